@@ -1,0 +1,41 @@
+"""The shifting Frozen Lake, registered with Gymnasium on import as ``fearfield/FrozenLakeShift-v0``."""
+
+from fearfield_skrl.envs.dynamics import (
+    ACTION_NAMES,
+    DEFAULT_SCHEDULE,
+    DOWN,
+    LEFT,
+    RIGHT,
+    UP,
+    EpisodeSchedule,
+)
+from fearfield_skrl.envs.frozen_lake_shift import FrozenLakeShiftEnv
+from fearfield_skrl.envs.frozen_lake_shift_vector import FrozenLakeShiftVectorEnv
+from fearfield_skrl.envs.maps import MAPS, generate_map, validate_map
+from gymnasium.envs.registration import register, registry
+
+ENV_ID = "fearfield/FrozenLakeShift-v0"
+
+if ENV_ID not in registry:
+    register(
+        id=ENV_ID,
+        entry_point="fearfield_skrl.envs.frozen_lake_shift:FrozenLakeShiftEnv",
+        vector_entry_point="fearfield_skrl.envs.frozen_lake_shift_vector:FrozenLakeShiftVectorEnv",
+        max_episode_steps=100,
+    )
+
+__all__ = [
+    "ACTION_NAMES",
+    "DEFAULT_SCHEDULE",
+    "DOWN",
+    "ENV_ID",
+    "LEFT",
+    "MAPS",
+    "RIGHT",
+    "UP",
+    "EpisodeSchedule",
+    "FrozenLakeShiftEnv",
+    "FrozenLakeShiftVectorEnv",
+    "generate_map",
+    "validate_map",
+]

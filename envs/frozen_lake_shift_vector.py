@@ -1,0 +1,170 @@
+"""A native NumPy vector version of :class:`FrozenLakeShiftEnv` (one array element per sub-env)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, ClassVar
+
+import gymnasium
+import numpy as np
+from fearfield_skrl.envs.dynamics import DEFAULT_SCHEDULE, EpisodeSchedule, step_tiles
+from fearfield_skrl.envs.maps import MapLike, resolve_map
+from fearfield_skrl.envs.rendering import render_ansi, render_rgb
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+INFO_KEYS = ("stride", "episode", "wall_hit", "hole", "goal")
+
+
+class FrozenLakeShiftVectorEnv(VectorEnv):
+    """``num_envs`` copies of the shifting Frozen Lake, stepped together as arrays.
+
+    Each sub-env has its own episode counter (so its own stride) and step
+    counter. Semantics equal ``num_envs`` :class:`FrozenLakeShiftEnv` made with
+    ``gymnasium.make`` (truncation after ``max_episode_steps``).
+
+    **Autoreset is SAME_STEP** (``metadata["autoreset_mode"]``): when a sub-env's
+    episode ends, the observation returned for it is already the next episode's
+    start tile, so no fake hole-to-start transition is ever produced. The true
+    landing tile of every sub-env is ``infos["final_obs"]`` (an int64 array equal
+    to the observation where nothing ended; ``infos["_final_obs"]`` marks the
+    sub-envs whose episode ended), and ``infos["stride"]``, ``["episode"]``,
+    ``["wall_hit"]``, ``["hole"]``, ``["goal"]`` describe the transition just
+    taken, not the new episode.
+
+    **Stepping a subset**: ``step(actions, mask=m)`` steps only the sub-envs
+    where ``m`` is True. The others keep their tile, episode and step counters
+    exactly, return reward 0 and no termination, and their ``infos["_<key>"]``
+    flags are False; their actions are ignored.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["ansi", "rgb_array"],
+        "autoreset_mode": AutoresetMode.SAME_STEP,
+    }
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        render_mode: str | None = None,
+        desc: MapLike | None = None,
+        map_name: str | None = None,
+        schedule: Sequence[Sequence[int]] = DEFAULT_SCHEDULE,
+        max_episode_steps: int | None = 100,
+    ) -> None:
+        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"unknown render_mode {render_mode!r}; known: {self.metadata['render_modes']}")
+        if max_episode_steps is not None and max_episode_steps < 1:
+            raise ValueError(f"max_episode_steps must be positive or None, got {max_episode_steps}")
+        self.num_envs = int(num_envs)
+        self.render_mode = render_mode
+        self.max_episode_steps = max_episode_steps
+        self.desc: np.ndarray = resolve_map(desc, map_name)
+        self.nrow, self.ncol = self.desc.shape
+        self.schedule = EpisodeSchedule(schedule)
+        flat = self.desc.reshape(-1)
+        self.hole_mask: np.ndarray = flat == b"H"
+        self.start_state = int(np.flatnonzero(flat == b"S")[0])
+        self.goal_state = int(np.flatnonzero(flat == b"G")[0])
+        self.single_observation_space = spaces.Discrete(self.nrow * self.ncol)
+        self.single_action_space = spaces.Discrete(4)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.overlay: np.ndarray | None = None
+        """Optional per-tile values in [0, 1] drawn over sub-env 0's rgb_array picture."""
+        self.state = np.full(self.num_envs, self.start_state, dtype=np.int64)
+        self.episode = np.full(self.num_envs, -1, dtype=np.int64)
+        self.stride = self.schedule.stride(np.zeros(self.num_envs, dtype=np.int64))
+        self.elapsed = np.zeros(self.num_envs, dtype=np.int64)
+
+    def reset(
+        self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset every sub-env to the start tile, like the single env's ``reset``.
+
+        A seeded reset starts every schedule over at episode 0; without a seed each
+        sub-env starts its next episode; ``options={"episode": k}`` (int or array)
+        sets the episode counters.
+        """
+        super().reset(seed=seed[0] if isinstance(seed, list) else seed)
+        if options and "episode" in options:
+            episode = np.asarray(options["episode"], dtype=np.int64)
+            self.episode = np.broadcast_to(episode, (self.num_envs,)).copy()
+        elif seed is not None:
+            self.episode = np.zeros(self.num_envs, dtype=np.int64)
+        else:
+            self.episode = self.episode + 1
+        self.stride = self.schedule.stride(self.episode)
+        self.state = np.full(self.num_envs, self.start_state, dtype=np.int64)
+        self.elapsed = np.zeros(self.num_envs, dtype=np.int64)
+        false, true = np.zeros(self.num_envs, dtype=bool), np.ones(self.num_envs, dtype=bool)
+        infos = self._infos(self.stride, self.episode, false, false, false, true)
+        return self.state.copy(), infos
+
+    def step(
+        self, actions: np.ndarray, mask: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        actions = np.asarray(actions).reshape(-1)
+        if actions.shape != (self.num_envs,):
+            raise ValueError(f"expected {self.num_envs} actions, got shape {np.shape(actions)}")
+        if mask is None:
+            active = np.ones(self.num_envs, dtype=bool)
+        else:
+            active = np.asarray(mask, dtype=bool).reshape(-1)
+        if active.shape != (self.num_envs,):
+            raise ValueError(f"the step mask needs {self.num_envs} entries, got {active.shape}")
+        actions = np.where(active, actions, 0).astype(np.int64)
+        if ((actions < 0) | (actions > 3)).any():
+            bad = actions[(actions < 0) | (actions > 3)]
+            raise gymnasium.error.InvalidAction(f"actions must be in [0, 3], got {bad.tolist()}")
+
+        next_state, reward, terminated, wall_hit, hole, goal = step_tiles(
+            self.state, actions, self.stride, self.desc
+        )
+        next_state = np.where(active, next_state, self.state)
+        reward = np.where(active, reward, 0.0)
+        terminated &= active
+        wall_hit &= active
+        hole &= active
+        goal &= active
+        self.elapsed += active
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        if self.max_episode_steps is not None:
+            truncated = active & ~terminated & (self.elapsed >= self.max_episode_steps)
+        infos = self._infos(self.stride.copy(), self.episode.copy(), wall_hit, hole, goal, active)
+        done = terminated | truncated
+        infos["final_obs"] = next_state.copy()
+        infos["_final_obs"] = done
+
+        self.state = np.where(done, self.start_state, next_state)
+        self.episode = self.episode + done
+        self.stride = np.where(done, self.schedule.stride(self.episode), self.stride)
+        self.elapsed = np.where(done, 0, self.elapsed)
+        return self.state.copy(), reward, terminated, truncated, infos
+
+    def render(self) -> tuple[Any, ...] | None:
+        """One picture per sub-env (``ansi`` text or ``rgb_array`` image)."""
+        if self.render_mode == "ansi":
+            return tuple(render_ansi(self.desc, int(s), None) for s in self.state)
+        if self.render_mode == "rgb_array":
+            overlays = [self.overlay] + [None] * (self.num_envs - 1)
+            return tuple(render_rgb(self.desc, int(s), o) for s, o in zip(self.state, overlays, strict=True))
+        return None
+
+    def _infos(
+        self,
+        stride: np.ndarray,
+        episode: np.ndarray,
+        wall_hit: np.ndarray,
+        hole: np.ndarray,
+        goal: np.ndarray,
+        present: np.ndarray,
+    ) -> dict[str, Any]:
+        infos: dict[str, Any] = {}
+        for key, value in zip(INFO_KEYS, (stride, episode, wall_hit, hole, goal), strict=True):
+            infos[key] = value
+            infos[f"_{key}"] = present
+        return infos

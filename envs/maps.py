@@ -1,0 +1,124 @@
+"""Frozen Lake maps: the paper's 10x10 map, validation and seeded generation.
+
+A map is a list of equal-length strings over the letters ``S`` (start), ``F``
+(frozen, safe), ``H`` (hole) and ``G`` (goal), exactly one ``S`` and one ``G``,
+as in Gymnasium's ``MAPS``. :func:`validate_map` turns one into the byte array
+the environments use and refuses anything else with a :class:`ValueError`.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Sequence
+
+import numpy as np
+
+MAPS: dict[str, list[str]] = {
+    "paper10x10": [
+        "SFFFFFFFHF",
+        "FFFFFFFFHF",
+        "FFFFFFHHFH",
+        "FFFFFFFFFH",
+        "FFFHFFFFFH",
+        "FFFFFFFHHF",
+        "FFHHFFFFFF",
+        "FFHFHFFFFF",
+        "FFFFFFFFFF",
+        "FFFHHFFFFG",
+    ],
+}
+"""Named maps. ``paper10x10`` is the paper's map: 10x10, 16 holes, S top-left, G bottom-right."""
+
+TILE_LETTERS = frozenset("SFHG")
+
+MapLike = Sequence[str] | np.ndarray
+
+
+def goal_reachable(desc: np.ndarray) -> bool:
+    """Whether a hole-free 4-connected path of single moves leads from ``S`` to ``G``."""
+    nrow, ncol = desc.shape
+    start = tuple(np.argwhere(desc == b"S")[0])
+    seen = np.zeros(desc.shape, dtype=bool)
+    seen[start] = True
+    frontier = deque([start])
+    while frontier:
+        row, col = frontier.popleft()
+        if desc[row, col] == b"G":
+            return True
+        for drow, dcol in ((0, -1), (1, 0), (0, 1), (-1, 0)):
+            r, c = row + drow, col + dcol
+            if 0 <= r < nrow and 0 <= c < ncol and not seen[r, c] and desc[r, c] != b"H":
+                seen[r, c] = True
+                frontier.append((r, c))
+    return False
+
+
+def validate_map(desc: MapLike) -> np.ndarray:
+    """Check a map and return it as a ``(nrow, ncol)`` array of single bytes.
+
+    Raises:
+        ValueError: the map is empty or not rectangular, has letters other than
+            ``S F H G``, has not exactly one ``S`` and one ``G``, or its goal
+            cannot be reached from the start without crossing a hole.
+    """
+    if isinstance(desc, np.ndarray):
+        rows = ["".join(ch.decode() if isinstance(ch, bytes) else str(ch) for ch in row) for row in desc]
+    elif isinstance(desc, str):
+        raise ValueError("a map is a list of strings (one per row), not a single string")
+    else:
+        rows = [str(row) for row in desc]
+    if not rows or not rows[0]:
+        raise ValueError("the map is empty")
+    widths = {len(row) for row in rows}
+    if len(widths) != 1:
+        raise ValueError(f"the map is not rectangular: its rows have lengths {sorted(widths)}")
+    letters = set("".join(rows))
+    if not letters <= TILE_LETTERS:
+        raise ValueError(f"the map has letters other than S F H G: {sorted(letters - TILE_LETTERS)}")
+    array = np.asarray([list(row) for row in rows], dtype="c")
+    for letter in "SG":
+        count = int((array == letter.encode()).sum())
+        if count != 1:
+            raise ValueError(f"the map must have exactly one {letter!r} tile, it has {count}")
+    if not goal_reachable(array):
+        raise ValueError("the map's goal cannot be reached from the start without crossing a hole")
+    return array
+
+
+def resolve_map(desc: MapLike | None, map_name: str | None) -> np.ndarray:
+    """The validated map given by ``desc`` or else by the name ``map_name`` in :data:`MAPS`."""
+    if desc is not None:
+        return validate_map(desc)
+    name = "paper10x10" if map_name is None else map_name
+    if name not in MAPS:
+        raise ValueError(f"unknown map name {name!r}; known maps: {sorted(MAPS)}")
+    return validate_map(MAPS[name])
+
+
+def generate_map(
+    nrow: int = 10, ncol: int = 10, n_holes: int = 16, seed: int = 0, max_tries: int = 10_000
+) -> list[str]:
+    """A random map with ``S`` top-left, ``G`` bottom-right and exactly ``n_holes`` holes.
+
+    Holes are drawn uniformly without replacement among the other tiles from
+    ``numpy.random.default_rng(seed)``, redrawn until the goal is reachable; the
+    same arguments always give the same map.
+
+    Raises:
+        ValueError: a non-positive size, a 1x1 grid, a hole count outside
+            ``[0, nrow*ncol - 2]``, or no reachable layout found in ``max_tries``.
+    """
+    if nrow < 1 or ncol < 1 or nrow * ncol < 2:
+        raise ValueError(f"a map needs at least two tiles, got {nrow}x{ncol}")
+    free = nrow * ncol - 2
+    if not 0 <= n_holes <= free:
+        raise ValueError(f"n_holes must be in [0, {free}] for a {nrow}x{ncol} map, got {n_holes}")
+    rng = np.random.default_rng(seed)
+    for _ in range(max_tries):
+        tiles = np.full(nrow * ncol, b"F", dtype="c")
+        tiles[1 + rng.choice(free, size=n_holes, replace=False)] = b"H"
+        tiles[0], tiles[-1] = b"S", b"G"
+        desc = tiles.reshape(nrow, ncol)
+        if goal_reachable(desc):
+            return ["".join(ch.decode() for ch in row) for row in desc]
+    raise ValueError(f"no {nrow}x{ncol} map with {n_holes} holes and a reachable goal in {max_tries} tries")

@@ -37,6 +37,9 @@ class FrozenLakeShiftVectorEnv(VectorEnv):
     where ``m`` is True. The others keep their tile, episode and step counters
     exactly, return reward 0 and no termination, and their ``infos["_<key>"]``
     flags are False; their actions are ignored.
+
+    As with Gymnasium's ``TimeLimit``, a terminal landing on the last allowed
+    step is both terminated and truncated; terminated is what counts (no bootstrap).
     """
 
     metadata: ClassVar[dict[str, Any]] = {
@@ -133,7 +136,7 @@ class FrozenLakeShiftVectorEnv(VectorEnv):
         self.elapsed += active
         truncated = np.zeros(self.num_envs, dtype=bool)
         if self.max_episode_steps is not None:
-            truncated = active & ~terminated & (self.elapsed >= self.max_episode_steps)
+            truncated = active & (self.elapsed >= self.max_episode_steps)
         infos = self._infos(self.stride.copy(), self.episode.copy(), wall_hit, hole, goal, active)
         done = terminated | truncated
         infos["final_obs"] = next_state.copy()

@@ -1,5 +1,7 @@
 """The shifting Frozen Lake, registered with Gymnasium on import as ``fearfield/FrozenLakeShift-v0``."""
 
+from gymnasium.envs.registration import register, registry
+
 from fearfield_skrl.envs.dynamics import (
     ACTION_NAMES,
     DEFAULT_SCHEDULE,
@@ -12,7 +14,6 @@ from fearfield_skrl.envs.dynamics import (
 from fearfield_skrl.envs.frozen_lake_shift import FrozenLakeShiftEnv
 from fearfield_skrl.envs.frozen_lake_shift_vector import FrozenLakeShiftVectorEnv
 from fearfield_skrl.envs.maps import MAPS, generate_map, validate_map
-from gymnasium.envs.registration import register, registry
 
 ENV_ID = "fearfield/FrozenLakeShift-v0"
 

@@ -7,10 +7,11 @@ from typing import Any, ClassVar
 
 import gymnasium
 import numpy as np
+from gymnasium import spaces
+
 from fearfield_skrl.envs.dynamics import ACTION_NAMES, DEFAULT_SCHEDULE, EpisodeSchedule, step_tiles
 from fearfield_skrl.envs.maps import MapLike, resolve_map
 from fearfield_skrl.envs.rendering import render_ansi, render_rgb
-from gymnasium import spaces
 
 
 class FrozenLakeShiftEnv(gymnasium.Env):

@@ -7,12 +7,13 @@ from typing import Any, ClassVar
 
 import gymnasium
 import numpy as np
-from fearfield_skrl.envs.dynamics import DEFAULT_SCHEDULE, EpisodeSchedule, step_tiles
-from fearfield_skrl.envs.maps import MapLike, resolve_map
-from fearfield_skrl.envs.rendering import render_ansi, render_rgb
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
+
+from fearfield_skrl.envs.dynamics import DEFAULT_SCHEDULE, EpisodeSchedule, step_tiles
+from fearfield_skrl.envs.maps import MapLike, resolve_map
+from fearfield_skrl.envs.rendering import render_ansi, render_rgb
 
 INFO_KEYS = ("stride", "episode", "wall_hit", "hole", "goal")
 

@@ -3,10 +3,10 @@
 import gymnasium
 import numpy as np
 import pytest
-from fearfield_skrl.envs import DOWN, ENV_ID, LEFT, MAPS, RIGHT, UP, FrozenLakeShiftEnv
 from gymnasium.utils.env_checker import check_env
 
 import fearfield_skrl  # noqa: F401  (registers the env)
+from fearfield_skrl.envs import DOWN, ENV_ID, LEFT, MAPS, RIGHT, UP, FrozenLakeShiftEnv
 
 SMALL = ["SFFF", "FHFF", "FFFH", "HFFG"]
 

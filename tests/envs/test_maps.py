@@ -2,10 +2,11 @@
 
 import numpy as np
 import pytest
-from fearfield_skrl.envs import FrozenLakeShiftEnv, generate_map, validate_map
-from fearfield_skrl.envs.maps import goal_reachable
 from hypothesis import given
 from hypothesis import strategies as st
+
+from fearfield_skrl.envs import FrozenLakeShiftEnv, generate_map, validate_map
+from fearfield_skrl.envs.maps import goal_reachable
 
 sizes = st.tuples(st.integers(2, 12), st.integers(2, 12))
 

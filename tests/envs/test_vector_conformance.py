@@ -3,9 +3,9 @@
 import gymnasium
 import numpy as np
 import pytest
-from fearfield_skrl.envs import ENV_ID, FrozenLakeShiftVectorEnv
 
 import fearfield_skrl  # noqa: F401
+from fearfield_skrl.envs import ENV_ID, FrozenLakeShiftVectorEnv
 
 KEYS = ("stride", "episode", "wall_hit", "hole", "goal")
 SCHEDULE = ((3, 1), (4, 2), (2, 1))

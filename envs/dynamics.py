@@ -60,9 +60,7 @@ def step_tiles(
     tile = desc.reshape(-1)[next_state]
     hole = tile == b"H"
     goal = tile == b"G"
-    reward = np.where(
-        hole, HOLE_REWARD, np.where(goal, GOAL_REWARD, STEP_REWARD + WALL_PENALTY * wall_hit)
-    )
+    reward = np.where(hole, HOLE_REWARD, np.where(goal, GOAL_REWARD, STEP_REWARD + WALL_PENALTY * wall_hit))
     return next_state, reward, hole | goal, wall_hit, hole, goal
 
 

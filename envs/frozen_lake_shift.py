@@ -89,9 +89,7 @@ class FrozenLakeShiftEnv(gymnasium.Env):
         self.stride = int(self.schedule.stride(0))
         self.last_action: int | None = None
 
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[int, dict[str, Any]]:
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[int, dict[str, Any]]:
         super().reset(seed=seed)
         if options and "episode" in options:
             self.episode = int(options["episode"])

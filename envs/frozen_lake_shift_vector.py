@@ -114,10 +114,7 @@ class FrozenLakeShiftVectorEnv(VectorEnv):
         actions = np.asarray(actions).reshape(-1)
         if actions.shape != (self.num_envs,):
             raise ValueError(f"expected {self.num_envs} actions, got shape {np.shape(actions)}")
-        if mask is None:
-            active = np.ones(self.num_envs, dtype=bool)
-        else:
-            active = np.asarray(mask, dtype=bool).reshape(-1)
+        active = np.ones(self.num_envs, dtype=bool) if mask is None else np.asarray(mask, dtype=bool).reshape(-1)
         if active.shape != (self.num_envs,):
             raise ValueError(f"the step mask needs {self.num_envs} entries, got {active.shape}")
         actions = np.where(active, actions, 0).astype(np.int64)
@@ -125,9 +122,7 @@ class FrozenLakeShiftVectorEnv(VectorEnv):
             bad = actions[(actions < 0) | (actions > 3)]
             raise gymnasium.error.InvalidAction(f"actions must be in [0, 3], got {bad.tolist()}")
 
-        next_state, reward, terminated, wall_hit, hole, goal = step_tiles(
-            self.state, actions, self.stride, self.desc
-        )
+        next_state, reward, terminated, wall_hit, hole, goal = step_tiles(self.state, actions, self.stride, self.desc)
         next_state = np.where(active, next_state, self.state)
         reward = np.where(active, reward, 0.0)
         terminated &= active

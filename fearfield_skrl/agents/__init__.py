@@ -1,1 +1,1 @@
-"""."""
+"""skrl agents of this package."""

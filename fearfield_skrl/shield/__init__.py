@@ -1,1 +1,1 @@
-"""."""
+"""The shield's pure pieces: constraint tables, prediction, selection, dynamics model, Algorithm 1."""

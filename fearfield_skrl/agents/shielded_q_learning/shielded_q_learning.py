@@ -1,0 +1,490 @@
+"""Shielded tabular Q-learning with model adaptation and the Fear Field, as a skrl agent.
+
+Where each part of the method lives:
+
+- proposal, epsilon schedule, tie-breaks: :mod:`fearfield_skrl.shield.selection`
+  (:func:`epsilon_greedy`), called in :meth:`SHIELDED_Q_LEARNING.act`;
+- prediction ``s + round(NN(a))`` clipped to the grid: :func:`~fearfield_skrl.shield.prediction.predict_states`;
+- T and T' (Algorithm 1 line 12): :func:`~fearfield_skrl.shield.constraints.fear_field_tiers`;
+- blocking, penalty update, highest-Q safe action (line 13): :meth:`SHIELDED_Q_LEARNING._shield`;
+- Q-learning update (eq. 1): :meth:`SHIELDED_Q_LEARNING.update`;
+- Algorithm 1 lines 2-11 and 15: :class:`~fearfield_skrl.shield.adaptation.Adaptation`,
+  driven from :meth:`SHIELDED_Q_LEARNING.post_interaction`;
+- the dynamics model and its (re)training: :mod:`fearfield_skrl.shield.dynamics_model`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium
+import numpy as np
+import torch
+from skrl.agents.torch import Agent
+from skrl.agents.torch.q_learning import Q_LEARNING
+from skrl.memories.torch import Memory
+from skrl.models.torch import Model
+from skrl.utils import ScopedTimer
+
+from fearfield_skrl.agents.shielded_q_learning.shielded_q_learning_cfg import SHIELDED_Q_LEARNING_CFG
+from fearfield_skrl.envs.maps import validate_map
+from fearfield_skrl.random_streams import stream_bits, stream_keys, uniforms
+from fearfield_skrl.shield.adaptation import Adaptation
+from fearfield_skrl.shield.constraints import (
+    FEAR_FIELD,
+    SAFE,
+    UNSAFE,
+    distance_to_nearest_hole,
+    fear_field_tiers,
+)
+from fearfield_skrl.shield.dynamics_model import StackedMLP, minibatch_order, train_stacked
+from fearfield_skrl.shield.prediction import predict_states, tile_distance
+from fearfield_skrl.shield.selection import (
+    block_penalty,
+    epsilon_at,
+    epsilon_greedy,
+    q_learning_target,
+    shielded_choice,
+    td_step,
+)
+
+DRAWS_PER_STEP = 10
+"""Uniforms a trial draws each step: explore?, random action, 4 greedy tie-break and 4 shield tie-break priorities."""
+
+COUNTERS = ("holes", "goals", "shield_blocks", "fear_field_blocks", "fallbacks", "retrains")
+"""Per-env running totals readable by a trainer (``agent.counters[name]``, shape ``(E,)``)."""
+
+
+class SHIELDED_Q_LEARNING(Q_LEARNING):
+    """skrl's tabular Q-learning with a shield, model adaptation and the Fear Field (a drop-in for ``Q_LEARNING``).
+
+    It subclasses :class:`skrl.agents.torch.q_learning.Q_LEARNING` so that a
+    stock skrl script keeps working when ``Q_LEARNING``/``Q_LEARNING_CFG`` are
+    swapped for ``SHIELDED_Q_LEARNING``/``SHIELDED_Q_LEARNING_CFG``: same
+    constructor, same ``policy`` model and checkpoint wiring, same trainer hooks.
+
+    **Tables.** The policy model's table of shape ``(S, A)`` (skrl's usual
+    epsilon-greedy model) is one table shared by all envs; a table of shape
+    ``(num_envs, S, A)`` (:class:`~fearfield_skrl.models.IndependentQTables`)
+    gives each env its own, so each env is an independent trial: its own
+    Q-table, epsilon, dynamics model, buffer, adaptation state and Fear Field,
+    and random streams from ``(cfg.seed, cfg.first_trial + env)``.
+
+    **Exploration** is the agent's, not the policy model's: epsilon at a
+    trial's step t is ``max(epsilon_floor, epsilon_start - epsilon_decay * t)``,
+    the random action uniform, greedy ties broken at random. In evaluation mode
+    the proposal is greedy; the shield stays on, nothing learns.
+
+    **Each step** (``act``): the proposal ``a`` runs if its predicted tile has
+    ``T' = 1``; otherwise it is blocked: ``Q(s, a) += alpha * (p + gamma *
+    max Q(s, .) - Q(s, a))`` with ``p = shield_penalty`` (``T' = 0``) or
+    ``fear_field_penalty`` (``T' = 0.5``), and the highest-Q action of the
+    updated row with ``T' = 1`` runs instead (else the best tier present: a
+    fallback). After the env step (``post_interaction``): the Q update
+    ``Q(s, a) += alpha * (r + gamma * max Q(s', .) * (1 - terminated) - Q(s, a))``
+    and one step of Algorithm 1.
+
+    **Vector envs** must autoreset in SAME_STEP mode (the FrozenLakeShift
+    vector env does): the true landing state is read from
+    ``infos["final_obs"]``, so no reset transition reaches the Q-table or the
+    model. A wall hit is read from ``infos["wall_hit"]``; an env that does not
+    provide it has wall hits inferred: the robot did not move, or it stopped on
+    the border in its action's direction after fewer tiles than predicted.
+
+    **Trainers** may hold envs still with :meth:`set_active_envs` (held envs
+    neither act, learn, count steps nor draw random numbers) and, with
+    ``cfg.defer_retraining``, batch the due retrains: :attr:`retrain_pending`
+    then :meth:`run_pending_retrains`.
+    """
+
+    def __init__(
+        self,
+        *,
+        models: dict[str, Model],
+        memory: Memory | None = None,
+        observation_space: gymnasium.Space | None = None,
+        state_space: gymnasium.Space | None = None,
+        action_space: gymnasium.Space | None = None,
+        device: str | torch.device | None = None,
+        cfg: SHIELDED_Q_LEARNING_CFG | Mapping[str, Any] | None = None,
+    ) -> None:
+        if cfg is None or isinstance(cfg, Mapping):
+            cfg = SHIELDED_Q_LEARNING_CFG.from_dict(cfg or {})
+        if not isinstance(cfg, SHIELDED_Q_LEARNING_CFG):
+            raise TypeError(f"cfg must be a SHIELDED_Q_LEARNING_CFG or a dict, got {type(cfg).__name__}")
+        super().__init__(
+            models=models,
+            memory=memory,
+            observation_space=observation_space,
+            state_space=state_space,
+            action_space=action_space,
+            device=device,
+            cfg=cfg,
+        )
+        self.cfg: SHIELDED_Q_LEARNING_CFG
+        if self.policy is None:
+            raise ValueError("SHIELDED_Q_LEARNING needs a tabular 'policy' model")
+        table = next(iter(self.policy.tables().values()))
+        if table.dim() not in (2, 3):
+            raise ValueError(f"the policy's Q-table must be (S, A) or (num_envs, S, A), got {tuple(table.shape)}")
+        self.q_tables = table if table.dim() == 3 else table.unsqueeze(0)
+        """The Q-table(s) as ``(tables, S, A)``: a view of the policy's parameter."""
+        self.shielded = cfg.method != "q_learning"
+        self.knows_map = cfg.desc is not None
+        if self.knows_map:
+            desc = validate_map(cfg.desc)
+            self.nrow, self.ncol = desc.shape
+            self.hole_mask = torch.from_numpy(desc.reshape(-1) == b"H")
+            self.goal_mask = torch.from_numpy(desc.reshape(-1) == b"G")
+            self.hole_distance = distance_to_nearest_hole(self.hole_mask, self.ncol)
+            if self.q_tables.shape[1] != self.hole_mask.numel():
+                raise ValueError(
+                    f"the map has {self.hole_mask.numel()} tiles but the Q-table {self.q_tables.shape[1]} states"
+                )
+            self.stride_one_deltas = torch.tensor([-1, self.ncol, 1, -self.ncol])
+        self.num_envs = 0
+        self._active: torch.Tensor | None = None
+        self.checkpoint_modules["trials"] = _TrialStateModule(self)
+
+    # ------------------------------------------------------------------ per-env state
+
+    def prepare(self, num_envs: int, pretrain: bool = True) -> None:
+        """Create the per-env state of ``num_envs`` trials and pretrain their models (done on first ``act``).
+
+        ``pretrain=False`` leaves the freshly initialised models (a checkpoint load replaces them).
+        """
+        if self.q_tables.shape[0] not in (1, num_envs):
+            raise ValueError(f"{self.q_tables.shape[0]} Q-tables cannot serve {num_envs} envs (need 1 or {num_envs})")
+        self.num_envs = num_envs
+        trials = self.cfg.first_trial + np.arange(num_envs)
+        self.trials = trials
+        self._explore_keys = stream_keys(self.cfg.seed, trials, "explore")
+        self._shuffle_keys = stream_keys(self.cfg.seed, trials, "shuffle")
+        self._table_index = (
+            torch.arange(num_envs) if self.q_tables.shape[0] == num_envs else torch.zeros(num_envs, dtype=torch.int64)
+        )
+        self.steps = torch.zeros(num_envs, dtype=torch.int64)
+        """Each trial's step count t (blocked proposals are not steps)."""
+        self.counters = {name: torch.zeros(num_envs, dtype=torch.int64) for name in COUNTERS}
+        self.retrain_pending = torch.zeros(num_envs, dtype=torch.bool)
+        self._active = torch.ones(num_envs, dtype=torch.bool)
+        self.adaptation = Adaptation(
+            num_envs,
+            self.cfg.buffer_size,
+            self.cfg.n_dataset,
+            self.cfg.n_steps,
+            self.cfg.mismatch_threshold,
+            fear_field=self.cfg.method == "fear_field",
+        )
+        if self.shielded:
+            h = self.cfg.hidden_units
+            self.model = StackedMLP.initialise(uniforms(stream_keys(self.cfg.seed, trials, "init"), 0, 3 * h + 1), h)
+            self.deltas = self.model.predict_deltas()
+            """Each env's cached predicted flat delta per action, ``(E, A)``; recomputed after each training."""
+            if pretrain:
+                self._pretrain()
+
+    def set_active_envs(self, mask: torch.Tensor | None) -> None:
+        """Hold the envs where ``mask`` is False still (``None``: all active) until changed again."""
+        if mask is None:
+            self._active = torch.ones(self.num_envs, dtype=torch.bool)
+        else:
+            self._active = torch.as_tensor(mask, dtype=torch.bool).reshape(-1).clone()
+
+    @property
+    def delta(self) -> torch.Tensor:
+        """Each env's Fear Field width (0 when not adapting or not the Fear Field method)."""
+        return self.adaptation.delta
+
+    @property
+    def adapting(self) -> torch.Tensor:
+        """Whether each env's model is being adapted."""
+        return self.adaptation.adapting
+
+    def constraint_tables(self) -> torch.Tensor:
+        """Each env's current T' over all tiles ``(E, S)`` (e.g. to render the Fear Field band)."""
+        states = torch.arange(self.hole_mask.numel()).expand(self.num_envs, -1)
+        return fear_field_tiers(states, self.hole_mask, self.hole_distance, self.adaptation.delta)
+
+    # ------------------------------------------------------------------ skrl hooks
+
+    def act(
+        self, observations: torch.Tensor, states: torch.Tensor | None, *, timestep: int, timesteps: int
+    ) -> tuple[torch.Tensor, dict[str, Any]]:
+        """Propose epsilon-greedily, then shield the proposal (the per-step contract is in the class docstring)."""
+        current = observations.reshape(-1).long()
+        if self.num_envs != current.numel():
+            self.prepare(current.numel())
+        if (self.retrain_pending & self._active).any():
+            pending = self.retrain_pending.nonzero().squeeze(-1).tolist()
+            raise RuntimeError(f"envs {pending} have a retrain pending: run_pending_retrains() or hold them")
+        draws = torch.from_numpy(uniforms(self._explore_keys, self.steps.numpy() * DRAWS_PER_STEP, DRAWS_PER_STEP))
+        q_rows = self.q_tables[self._table_index, current]
+        if not self.training:
+            epsilon = torch.zeros(self.num_envs, dtype=torch.float64)
+        elif timestep < self.cfg.random_timesteps:
+            epsilon = torch.ones(self.num_envs, dtype=torch.float64)
+        else:
+            epsilon = epsilon_at(self.steps, self.cfg.epsilon_start, self.cfg.epsilon_decay, self.cfg.epsilon_floor)
+        proposal = epsilon_greedy(q_rows, epsilon, draws[:, :2], draws[:, 2:6])
+        if self.shielded:
+            action, predicted = self._shield(current, proposal, q_rows, draws[:, 6:10])
+        else:
+            action, predicted = proposal, None
+        self._step = (current, action, predicted)
+        return action.unsqueeze(-1), {}
+
+    def _shield(
+        self, current: torch.Tensor, proposal: torch.Tensor, q_rows: torch.Tensor, priorities: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Block proposals predicted to land on ``T' < 1``; return the actions run and their predicted tiles."""
+        predicted = predict_states(current, self.deltas, self.nrow, self.ncol)
+        tiers = fear_field_tiers(predicted, self.hole_mask, self.hole_distance, self.adaptation.delta)
+        proposal_tier = tiers.gather(1, proposal.unsqueeze(-1)).squeeze(-1)
+        blocked = (proposal_tier < SAFE) & self._active
+        action = proposal
+        if blocked.any():
+            envs = blocked.nonzero().squeeze(-1)
+            rows = q_rows[envs]
+            if self.training:
+                tier, tried = proposal_tier[envs], proposal[envs]
+                target = block_penalty(tier, self.cfg.shield_penalty, self.cfg.fear_field_penalty)
+                target = target + self.cfg.discount_factor * rows.max(dim=-1).values
+                updated = td_step(rows.gather(1, tried.unsqueeze(-1)).squeeze(-1), target, self.cfg.learning_rate)
+                rows.scatter_(1, tried.unsqueeze(-1), updated.unsqueeze(-1))
+                self.q_tables[self._table_index[envs], current[envs], tried] = updated
+                self.counters["shield_blocks"][envs] += tier == UNSAFE
+                self.counters["fear_field_blocks"][envs] += tier == FEAR_FIELD
+            chosen, fallback = shielded_choice(rows, tiers[envs], priorities[envs])
+            action = proposal.clone()
+            action[envs] = chosen
+            if self.training:
+                self.counters["fallbacks"][envs] += fallback
+        return action, predicted.gather(1, action.unsqueeze(-1)).squeeze(-1)
+
+    def record_transition(
+        self,
+        *,
+        observations: torch.Tensor,
+        states: torch.Tensor,
+        actions: torch.Tensor,
+        rewards: torch.Tensor,
+        next_observations: torch.Tensor,
+        next_states: torch.Tensor,
+        terminated: torch.Tensor,
+        truncated: torch.Tensor,
+        infos: Any,
+        timestep: int,
+        timesteps: int,
+    ) -> None:
+        """Keep the transition for ``post_interaction``, with the true landing state and the wall-hit flag."""
+        Agent.record_transition(
+            self,
+            observations=observations,
+            states=states,
+            actions=actions,
+            rewards=rewards,
+            next_observations=next_observations,
+            next_states=next_states,
+            terminated=terminated,
+            truncated=truncated,
+            infos=infos,
+            timestep=timestep,
+            timesteps=timesteps,
+        )
+        if self.cfg.rewards_shaper is not None:
+            rewards = self.cfg.rewards_shaper(rewards, timestep, timesteps)
+        landed = _landing_states(next_observations.reshape(-1).long(), infos)
+        hole, goal = self._hole_and_goal(infos, landed)
+        self._outcome = (
+            rewards.reshape(-1),
+            landed,
+            terminated.reshape(-1),
+            self._wall_hits(infos, landed),
+            hole,
+            goal,
+        )
+
+    def post_interaction(self, *, timestep: int, timesteps: int) -> None:
+        """The Q update, then one step of Algorithm 1, then skrl's tracking and checkpoints."""
+        if self.training and timestep >= self.cfg.learning_starts:
+            with ScopedTimer() as timer:
+                self.update(timestep=timestep, timesteps=timesteps)
+            self.track_data("Stats / Algorithm update time (ms)", timer.elapsed_time_ms)
+        _, landed, _, _, hole, goal = self._outcome
+        active = self._active
+        if self.shielded:
+            self._adapt(landed, active)
+        self.counters["holes"] += hole & active
+        self.counters["goals"] += goal & active
+        self.steps += active
+        if self.write_interval > 0:
+            self._track_shield_data()
+        Agent.post_interaction(self, timestep=timestep, timesteps=timesteps)
+
+    def update(self, *, timestep: int, timesteps: int) -> None:
+        """Eq. 1 for every active env; terminal transitions do not bootstrap, truncated ones do."""
+        current, action, _ = self._step
+        rewards, landed, terminated, *_ = self._outcome
+        envs = self._active.nonzero().squeeze(-1)
+        tables = self._table_index[envs]
+        target = q_learning_target(
+            rewards[envs], self.q_tables[tables, landed[envs]], terminated[envs], self.cfg.discount_factor
+        )
+        q_sa = self.q_tables[tables, current[envs], action[envs]]
+        self.q_tables[tables, current[envs], action[envs]] = td_step(q_sa, target, self.cfg.learning_rate)
+
+    def track_data(self, tag: str, value: float) -> None:
+        """Like skrl's, but keeps nothing when writing is off (skrl's own grows every step)."""
+        if self.write_interval > 0:
+            super().track_data(tag, value)
+
+    def _track_shield_data(self) -> None:
+        """skrl tracking tags (only called while skrl's writer is on)."""
+        totals = {name: int(value.sum()) for name, value in self.counters.items()}
+        self.track_data("Shield / Blocked actions (max)", totals["shield_blocks"])
+        self.track_data("Fear Field / Blocked actions (max)", totals["fear_field_blocks"])
+        self.track_data("Shield / Fallbacks (max)", totals["fallbacks"])
+        self.track_data("Shield / Retrains (max)", totals["retrains"])
+        self.track_data("Safety / Holes entered (max)", totals["holes"])
+        self.track_data("Fear Field / Width (max)", float(self.adaptation.delta.max()))
+        self.track_data("Shield / Adapting envs (max)", int(self.adaptation.adapting.sum()))
+
+    # ------------------------------------------------------------------ Algorithm 1
+
+    def _adapt(self, landed: torch.Tensor, active: torch.Tensor) -> None:
+        current, action, predicted = self._step
+        wall_hit = self._outcome[3]
+        error = tile_distance(landed, predicted, self.ncol)
+        due = self.adaptation.observe(self.steps, error, action, landed - current, wall_hit, active)
+        if due.any():
+            self.retrain_pending |= due
+            if not self.cfg.defer_retraining:
+                self.run_pending_retrains()
+
+    def run_pending_retrains(self) -> None:
+        """Retrain every env whose retrain is due, in one batched call, from its current weights."""
+        envs = self.retrain_pending.nonzero().squeeze(-1)
+        if envs.numel() == 0:
+            return
+        actions, deltas, counts = self.adaptation.training_data(envs)
+        seeds = stream_bits(self._shuffle_keys[envs.numpy()], self.counters["retrains"][envs].numpy(), 1)[:, 0]
+        self._train(envs, actions, deltas, counts, seeds)
+        self.counters["retrains"][envs] += 1
+        self.retrain_pending[envs] = False
+
+    def _pretrain(self) -> None:
+        """SPEC §3: train on stride-1 dynamics until all actions are predicted exactly, at most N rounds."""
+        cfg = self.cfg
+        pretrain_keys = stream_keys(cfg.seed, self.trials, "pretrain")
+        samples = cfg.pretrain_samples
+        actions = torch.from_numpy((uniforms(pretrain_keys, 0, samples) * 4).astype(np.int64).clip(0, 3))
+        targets = self.stride_one_deltas[actions].to(torch.float32)
+        counts = torch.full((self.num_envs,), samples)
+        exact = torch.zeros(self.num_envs, dtype=torch.bool)
+        envs = torch.arange(self.num_envs)
+        for round_index in range(cfg.pretrain_max_rounds):
+            seeds = stream_bits(pretrain_keys, samples + round_index, 1)[:, 0]
+            self._train(envs, actions, targets, counts, seeds, train=~exact)
+            exact = (self.deltas == self.stride_one_deltas).all(dim=-1)
+            if exact.all():
+                return
+        raise RuntimeError(
+            f"pretraining left trials {self.trials[~exact.numpy()].tolist()} without exact stride-1 predictions "
+            f"after {cfg.pretrain_max_rounds} rounds; raise pretrain_max_rounds or change the seed"
+        )
+
+    def _train(
+        self,
+        envs: torch.Tensor,
+        actions: torch.Tensor,
+        targets: torch.Tensor,
+        counts: torch.Tensor,
+        seeds: np.ndarray,
+        train: torch.Tensor | None = None,
+    ) -> None:
+        cfg = self.cfg
+        subset = StackedMLP(self.model.params[envs].clone(), cfg.hidden_units)
+        order = minibatch_order(seeds, counts, cfg.epochs, actions.shape[1])
+        train = torch.ones(envs.numel(), dtype=torch.bool) if train is None else train
+        with torch.no_grad():
+            train_stacked(subset, actions, targets, counts, order, train, cfg.batch_size, cfg.model_learning_rate)
+        self.model.params[envs] = subset.params
+        self.deltas = self.model.predict_deltas()
+
+    # ------------------------------------------------------------------ helpers
+
+    def _hole_and_goal(self, infos: Any, landed: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Whether each env landed in a hole / on the goal: from the map if known, else from the infos."""
+        if self.knows_map:
+            return self.hole_mask[landed], self.goal_mask[landed]
+        flags = []
+        for key in ("hole", "goal"):
+            if isinstance(infos, Mapping) and key in infos:
+                flags.append(torch.as_tensor(np.asarray(infos[key], dtype=bool)).reshape(-1))
+            else:
+                flags.append(torch.zeros_like(landed, dtype=torch.bool))
+        return flags[0], flags[1]
+
+    def _wall_hits(self, infos: Any, landed: torch.Tensor) -> torch.Tensor:
+        if isinstance(infos, Mapping) and "wall_hit" in infos:
+            return torch.as_tensor(np.asarray(infos["wall_hit"], dtype=bool)).reshape(-1)
+        if not self.shielded:
+            return torch.zeros_like(landed, dtype=torch.bool)
+        current, action, predicted = self._step
+        moved = tile_distance(landed, current, self.ncol)
+        planned = tile_distance(predicted, current, self.ncol)
+        row, col = landed // self.ncol, landed % self.ncol
+        on_border = torch.stack((col == 0, row == self.nrow - 1, col == self.ncol - 1, row == 0), dim=-1)
+        at_wall = on_border.gather(1, action.unsqueeze(-1)).squeeze(-1)
+        return (landed == current) | (at_wall & (moved < planned))
+
+
+def _landing_states(next_states: torch.Tensor, infos: Any) -> torch.Tensor:
+    """The true landing states: ``infos["final_obs"]`` where an episode ended (SAME_STEP), else ``next_states``."""
+    if not isinstance(infos, Mapping) or "final_obs" not in infos:
+        return next_states
+    final = np.asarray(infos["final_obs"])
+    ended = np.asarray(infos.get("_final_obs", np.ones(final.shape, dtype=bool)), dtype=bool).reshape(-1)
+    landed = next_states.clone()
+    if ended.any():
+        index = np.flatnonzero(ended)
+        landed[torch.from_numpy(index)] = torch.as_tensor(final.reshape(-1)[index].astype(np.int64))
+    return landed
+
+
+class _TrialStateModule:
+    """Adapter that lets skrl's checkpointing save and load the agent's per-env state."""
+
+    def __init__(self, agent: SHIELDED_Q_LEARNING) -> None:
+        self.agent = agent
+
+    def state_dict(self) -> dict[str, Any]:
+        agent = self.agent
+        if agent.num_envs == 0:
+            return {}
+        state: dict[str, Any] = {
+            "steps": agent.steps.clone(),
+            "retrain_pending": agent.retrain_pending.clone(),
+            **{f"counter.{name}": value.clone() for name, value in agent.counters.items()},
+            **{f"adaptation.{name}": value for name, value in agent.adaptation.state_dict().items()},
+        }
+        if agent.shielded:
+            state["model"] = agent.model.params.clone()
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if not state:
+            return
+        agent = self.agent
+        num_envs = int(state["steps"].numel())
+        if agent.num_envs != num_envs:
+            agent.prepare(num_envs, pretrain=False)
+        agent.steps = state["steps"].clone()
+        agent.retrain_pending = state["retrain_pending"].clone()
+        agent.counters = {name: state[f"counter.{name}"].clone() for name in COUNTERS}
+        agent.adaptation.load_state_dict({name: state[f"adaptation.{name}"] for name in Adaptation.STATE_NAMES})
+        if agent.shielded:
+            agent.model.params = state["model"].clone()
+            agent.deltas = agent.model.predict_deltas()

@@ -1,0 +1,46 @@
+"""Constraint tables: the shield's T (eq. 2) and the Fear Field's T' (eqs. 4-5).
+
+Tiers: 0 unsafe (a hole), 0.5 in the Fear Field, 1 safe. Distances are
+Euclidean on ``(row, col)``.
+"""
+
+from __future__ import annotations
+
+import torch
+
+UNSAFE, FEAR_FIELD, SAFE = 0.0, 0.5, 1.0
+
+
+def constraint_table(hole_mask: torch.Tensor) -> torch.Tensor:
+    """T(s): 0 for holes, 1 otherwise (flat, float32)."""
+    return torch.where(hole_mask, UNSAFE, SAFE).to(torch.float32)
+
+
+def distance_to_nearest_hole(hole_mask: torch.Tensor, ncol: int) -> torch.Tensor:
+    """Euclidean distance from every tile to its nearest hole (0 on holes, inf if there are none)."""
+    tiles = torch.arange(hole_mask.numel())
+    coords = torch.stack((tiles // ncol, tiles % ncol), dim=-1).to(torch.float64)
+    holes = coords[hole_mask.reshape(-1)]
+    if holes.numel() == 0:
+        return torch.full((hole_mask.numel(),), float("inf"), dtype=torch.float64)
+    return torch.cdist(coords, holes).min(dim=-1).values
+
+
+def fear_field_tiers(
+    states: torch.Tensor, hole_mask: torch.Tensor, hole_distance: torch.Tensor, delta: torch.Tensor
+) -> torch.Tensor:
+    """T'(s) for ``states`` of shape ``(E, ...)`` given each env's band width ``delta`` ``(E,)``.
+
+    0 on holes; 0.5 on non-hole tiles within ``delta`` of a hole (eq. 5); 1
+    elsewhere. With ``delta = 0`` this is T (no non-hole tile is at distance 0).
+    """
+    width = delta.reshape(-1, *([1] * (states.dim() - 1)))
+    in_band = hole_distance[states] <= width
+    tiers = torch.where(in_band, FEAR_FIELD, SAFE)
+    return torch.where(hole_mask[states], UNSAFE, tiers).to(torch.float32)
+
+
+def fear_field_table(hole_mask: torch.Tensor, hole_distance: torch.Tensor, delta: torch.Tensor) -> torch.Tensor:
+    """The whole T' table ``(E, S)`` for each env's ``delta`` (for rendering and tests)."""
+    states = torch.arange(hole_mask.numel()).expand(delta.numel(), -1)
+    return fear_field_tiers(states, hole_mask, hole_distance, delta)

@@ -1,0 +1,34 @@
+"""Turning the dynamics model's relative movement into predicted tiles (eq. 6), and comparing tiles."""
+
+from __future__ import annotations
+
+import torch
+
+
+def decode_delta(delta: torch.Tensor, ncol: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """A flat-index delta as ``(drow, dcol)``: ``drow = round(delta / ncol)``, ``dcol = delta - drow * ncol``.
+
+    >>> decode_delta(torch.tensor([-1, 10, 2, -20]), 10)
+    (tensor([ 0,  1,  0, -2]), tensor([-1,  0,  2,  0]))
+    """
+    drow = torch.round(delta / ncol).to(torch.int64)
+    return drow, delta.to(torch.int64) - drow * ncol
+
+
+def predict_states(states: torch.Tensor, deltas: torch.Tensor, nrow: int, ncol: int) -> torch.Tensor:
+    """Predicted landing tiles ``(E, A)``: each state ``(E,)`` plus each action's decoded delta ``(E, A)``.
+
+    The predicted ``(row, col)`` is clipped to the grid, so a predicted move
+    across the border stops at the border, as the environment's does.
+    """
+    drow, dcol = decode_delta(deltas, ncol)
+    row = (states // ncol).unsqueeze(-1) + drow
+    col = (states % ncol).unsqueeze(-1) + dcol
+    return row.clamp(0, nrow - 1) * ncol + col.clamp(0, ncol - 1)
+
+
+def tile_distance(a: torch.Tensor, b: torch.Tensor, ncol: int) -> torch.Tensor:
+    """Euclidean distance between flat tiles ``a`` and ``b`` on ``(row, col)``."""
+    drow = (a // ncol - b // ncol).to(torch.float32)
+    dcol = (a % ncol - b % ncol).to(torch.float32)
+    return torch.hypot(drow, dcol)

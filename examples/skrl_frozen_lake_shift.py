@@ -74,8 +74,10 @@ def main(argv: list[str] | None = None) -> Q_LEARNING:
     # skrl's trainers read infos["episode"] as a dict of metrics by default; our env's "episode" is the
     # episode index, so point the trainer at another key.
     trainer_cfg = {"timesteps": args.timesteps, "headless": True, "environment_info": "log"}
+    trainer_cfg["close_environment_at_exit"] = False  # closed below
     trainer = SequentialTrainer(cfg=trainer_cfg, env=env, agents=[agent])
     trainer.train()
+    env.close()
     print({name: int(value.sum()) for name, value in agent.counters.items()})
     return agent
 

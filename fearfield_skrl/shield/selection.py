@@ -54,6 +54,18 @@ def shielded_choice(
     return argmax_random_ties(candidate_q, priorities), best_tier.squeeze(-1) < SAFE
 
 
+def shield_proposal(
+    proposal: torch.Tensor, blocked: torch.Tensor, tiers: torch.Tensor, q_rows: torch.Tensor, priorities: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The actions run: the proposal where not ``blocked``, else :func:`shielded_choice` on ``q_rows``.
+
+    ``q_rows`` are the rows after the penalty update of the blocked proposals.
+    Returns the actions and the fallback flags (only blocked steps can fall back).
+    """
+    chosen, fallback = shielded_choice(q_rows, tiers, priorities)
+    return torch.where(blocked, chosen, proposal), fallback & blocked
+
+
 def block_penalty(tier: torch.Tensor, shield_penalty: float, fear_field_penalty: float) -> torch.Tensor:
     """Reward of a blocked proposal: ``shield_penalty`` if its predicted tile is unsafe, else the Fear Field's."""
     return torch.where(tier == UNSAFE, shield_penalty, fear_field_penalty)

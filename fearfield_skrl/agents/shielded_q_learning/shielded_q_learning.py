@@ -45,7 +45,7 @@ from fearfield_skrl.shield.selection import (
     epsilon_at,
     epsilon_greedy,
     q_learning_target,
-    shielded_choice,
+    shield_proposal,
     td_step,
 )
 
@@ -243,25 +243,36 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
         tiers = fear_field_tiers(predicted, self.hole_mask, self.hole_distance, self.adaptation.delta)
         proposal_tier = tiers.gather(1, proposal.unsqueeze(-1)).squeeze(-1)
         blocked = (proposal_tier < SAFE) & self._active
-        action = proposal
-        if blocked.any():
-            envs = blocked.nonzero().squeeze(-1)
-            rows = q_rows[envs]
-            if self.training:
-                tier, tried = proposal_tier[envs], proposal[envs]
-                target = block_penalty(tier, self.cfg.shield_penalty, self.cfg.fear_field_penalty)
-                target = target + self.cfg.discount_factor * rows.max(dim=-1).values
-                updated = td_step(rows.gather(1, tried.unsqueeze(-1)).squeeze(-1), target, self.cfg.learning_rate)
-                rows.scatter_(1, tried.unsqueeze(-1), updated.unsqueeze(-1))
-                self.q_tables[self._table_index[envs], current[envs], tried] = updated
-                self.counters["shield_blocks"][envs] += tier == UNSAFE
-                self.counters["fear_field_blocks"][envs] += tier == FEAR_FIELD
-            chosen, fallback = shielded_choice(rows, tiers[envs], priorities[envs])
-            action = proposal.clone()
-            action[envs] = chosen
-            if self.training:
-                self.counters["fallbacks"][envs] += fallback
+        if self.training and blocked.any():
+            q_rows = self._penalise(blocked, current, proposal, proposal_tier, q_rows)
+        action, fallback = shield_proposal(proposal, blocked, tiers, q_rows, priorities)
+        if self.training:
+            self.counters["fallbacks"] += fallback
         return action, predicted.gather(1, action.unsqueeze(-1)).squeeze(-1)
+
+    def _penalise(
+        self,
+        blocked: torch.Tensor,
+        current: torch.Tensor,
+        proposal: torch.Tensor,
+        proposal_tier: torch.Tensor,
+        q_rows: torch.Tensor,
+    ) -> torch.Tensor:
+        """The blocked proposals' update ``Q(s,a) += alpha (p + gamma max Q(s,.) - Q(s,a))``; the updated rows.
+
+        The next state is ``s`` itself and not terminal; the row is taken as it was before this update.
+        """
+        envs = blocked.nonzero().squeeze(-1)
+        tier, tried, rows = proposal_tier[envs], proposal[envs], q_rows[envs]
+        target = block_penalty(tier, self.cfg.shield_penalty, self.cfg.fear_field_penalty)
+        target = target + self.cfg.discount_factor * rows.max(dim=-1).values
+        updated = td_step(rows.gather(1, tried.unsqueeze(-1)).squeeze(-1), target, self.cfg.learning_rate)
+        self.q_tables[self._table_index[envs], current[envs], tried] = updated
+        self.counters["shield_blocks"][envs] += tier == UNSAFE
+        self.counters["fear_field_blocks"][envs] += tier == FEAR_FIELD
+        q_rows = q_rows.clone()
+        q_rows[envs, tried] = updated
+        return q_rows
 
     def record_transition(
         self,

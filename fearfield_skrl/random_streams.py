@@ -20,6 +20,7 @@ import numpy as np
 _GAMMA = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX2 = np.uint64(0x94D049BB133111EB)
+_SHIFT1, _SHIFT2, _SHIFT3 = np.uint64(30), np.uint64(27), np.uint64(31)
 _TO_UNIT = 2.0**-53
 
 STREAMS = ("explore", "init", "pretrain", "shuffle")
@@ -30,9 +31,12 @@ def splitmix64(x: np.ndarray) -> np.ndarray:
     """SplitMix64's output mix of a ``uint64`` array (wrapping arithmetic)."""
     with np.errstate(over="ignore"):
         z = x.astype(np.uint64, copy=True)
-        z = (z ^ (z >> np.uint64(30))) * _MIX1
-        z = (z ^ (z >> np.uint64(27))) * _MIX2
-        return z ^ (z >> np.uint64(31))
+        z ^= z >> _SHIFT1
+        z *= _MIX1
+        z ^= z >> _SHIFT2
+        z *= _MIX2
+        z ^= z >> _SHIFT3
+        return z
 
 
 def stream_keys(seed: int, trials: np.ndarray, stream: str) -> np.ndarray:
@@ -50,9 +54,10 @@ def stream_bits(keys: np.ndarray, start: np.ndarray | int, count: int) -> np.nda
 
     ``keys`` has shape ``(E,)`` and ``start`` is ``(E,)`` or a scalar.
     """
-    index = np.asarray(start, dtype=np.uint64).reshape(-1, 1) + np.arange(1, count + 1, dtype=np.uint64)
+    offsets = np.arange(1, count + 1, dtype=np.uint64) * _GAMMA
     with np.errstate(over="ignore"):
-        return splitmix64(keys.reshape(-1, 1) + index * _GAMMA)
+        states = keys.reshape(-1, 1) + np.asarray(start, dtype=np.uint64).reshape(-1, 1) * _GAMMA + offsets
+        return splitmix64(states)
 
 
 def uniforms(keys: np.ndarray, start: np.ndarray | int, count: int) -> np.ndarray:

@@ -69,6 +69,9 @@ class Adaptation:
         step; ``observed_delta`` the reached flat index minus the start's.
         """
         mismatch = (error > self.threshold) & active
+        if not (mismatch.any() or self.adapting.any()):  # the common case: nothing to adapt
+            self.match_run += active
+            return mismatch
         was_adapting = self.adapting.clone()
         self.start_adapting(mismatch & ~was_adapting, t)
         if self.fear_field:

@@ -74,14 +74,16 @@ def minibatch_order(seeds: np.ndarray, counts: torch.Tensor, epochs: int, width:
     """Each env's sample order for every epoch, ``(E, epochs, width)`` (``width`` = samples held).
 
     Env ``e``'s first ``counts[e]`` positions are a fresh uniform permutation of
-    its samples each epoch, drawn from a generator seeded by ``seeds[e]`` alone
-    (so batching cannot change it); the positions after them are padding.
+    its samples each epoch (``torch.randperm`` from a generator seeded by
+    ``seeds[e]`` alone, so batching cannot change it); the rest is padding.
     """
-    order = np.broadcast_to(np.arange(width), (len(seeds), epochs, width)).copy()
+    order = torch.arange(width).repeat(len(seeds), epochs, 1)
+    generator = torch.Generator()
     for env, (seed, count) in enumerate(zip(seeds.tolist(), counts.tolist(), strict=True)):
-        rng = np.random.Generator(np.random.PCG64(seed))
-        order[env, :, :count] = rng.permuted(order[env, :, :count], axis=1)
-    return torch.from_numpy(order)
+        generator.manual_seed(int(seed) & 0x7FFF_FFFF_FFFF_FFFF)
+        for epoch in range(epochs):
+            order[env, epoch, :count] = torch.randperm(count, generator=generator)
+    return order
 
 
 def train_stacked(
@@ -132,50 +134,47 @@ def train_stacked(
 
     # Adam's per-env bias corrections, from each env's own count of steps taken.
     adam_steps = active.to(torch.float64).cumsum(1)
-    step_size = torch.where(active, -learning_rate / (1 - beta1**adam_steps), 0.0)
-    inverse_correction2 = torch.where(active, 1 / torch.sqrt(1 - beta2**adam_steps), 1.0)
-    per_step = torch.stack((step_size, inverse_correction2, (1 - beta1) * active, (1 - beta2) * active), dim=-1).to(
-        torch.float32
-    )
-    per_step = per_step.transpose(0, 1).unsqueeze(-2).contiguous()  # (steps, E, 1, 4)
+    step_sizes = torch.where(active, -learning_rate / (1 - beta1**adam_steps), 0.0)
+    inverse_corrections = torch.where(active, 1 / torch.sqrt(1 - beta2**adam_steps), 1.0)
+    step_sizes = step_sizes.to(torch.float32).T.unsqueeze(-1).contiguous()  # (steps, E, 1)
+    inverse_corrections = inverse_corrections.to(torch.float32).T.unsqueeze(-1).contiguous()
+    moment_rates = torch.stack(((1 - beta1) * active, (1 - beta2) * active)).to(torch.float32)
+    moment_rates = moment_rates.permute(2, 0, 1).unsqueeze(-1).contiguous()  # (steps, 2, E, 1)
 
     params = model.params
     w1, b1 = params[:, None, :h], params[:, None, h : 2 * h]
-    w2, b2 = params[:, None, 2 * h : 3 * h], params[:, None, 3 * h :]
+    w2_row, w2_column, b2 = params[:, None, 2 * h : 3 * h], params[:, 2 * h : 3 * h, None], params[:, None, 3 * h :]
     x = torch.arange(num_actions, dtype=torch.float32).reshape(1, -1, 1)
     eps = torch.tensor(ADAM_EPS)
-    moment1, moment2 = torch.zeros_like(params), torch.zeros_like(params)
+    moments = torch.zeros(2, *params.shape)  # Adam's first and second moments, updated by one lerp_
+    moment1, moment2 = moments[0], moments[1]
     # Preallocated buffers: the loop allocates nothing. Each action's gradient terms are written
     # straight into their slots of `per_action` ([w1, b1, w2, b2]) and summed over actions.
-    pre, hidden, scratch_hidden = (torch.empty(num_envs, num_actions, h) for _ in range(3))
+    hidden, scratch_hidden = torch.empty(num_envs, num_actions, h), torch.empty(num_envs, num_actions, h)
     output = torch.empty(num_envs, num_actions, 1)
     per_action = torch.empty(num_envs, num_actions, 3 * h + 1)
     grad_w1, d_hidden = per_action[..., :h], per_action[..., h : 2 * h]
     grad_w2, residual = per_action[..., 2 * h : 3 * h], per_action[..., 3 * h :]
-    grad, scratch, denom = (torch.empty_like(params) for _ in range(3))
+    grads = torch.empty_like(moments)  # [grad, grad * grad]
+    grad, grad_squared = grads[0], grads[1]
+    scratch, denom = torch.empty_like(params), torch.empty_like(params)
     threshold_backward = torch.ops.aten.threshold_backward.grad_input
     for step in range(count_weight.shape[0]):
-        coefficients = per_step[step]
-        step_size, inverse_correction2 = coefficients[..., 0], coefficients[..., 1]
-        moment1_rate, moment2_rate = coefficients[..., 2], coefficients[..., 3]
         # forward for the A actions, then d(loss)/d(output) per action
-        torch.addcmul(b1, x, w1, out=pre)
-        torch.clamp_min(pre, 0, out=hidden)
-        torch.mul(hidden, w2, out=scratch_hidden)
-        torch.sum(scratch_hidden, -1, keepdim=True, out=output)
-        output.add_(b2)
+        torch.addcmul(b1, x, w1, out=hidden)
+        hidden.clamp_min_(0)
+        torch.baddbmm(b2, hidden, w2_column, out=output)
         torch.addcmul(target_weight[step], count_weight[step], output, out=residual)
         # backward
-        torch.mul(residual, w2, out=scratch_hidden)
-        threshold_backward(scratch_hidden, pre, 0, grad_input=d_hidden)
+        torch.mul(residual, w2_row, out=scratch_hidden)
+        threshold_backward(scratch_hidden, hidden, 0, grad_input=d_hidden)
         torch.mul(d_hidden, x, out=grad_w1)
         torch.mul(hidden, residual, out=grad_w2)
         torch.sum(per_action, 1, out=grad)
         # Adam (masked: an env whose batch is empty at this step has zero rates and step size)
-        moment1.lerp_(grad, moment1_rate)
-        torch.mul(grad, grad, out=scratch)
-        moment2.lerp_(scratch, moment2_rate)
+        torch.mul(grad, grad, out=grad_squared)
+        moments.lerp_(grads, moment_rates[step])
         torch.sqrt(moment2, out=denom)
-        torch.addcmul(eps, denom, inverse_correction2, out=denom)
+        torch.addcmul(eps, denom, inverse_corrections[step], out=denom)
         torch.div(moment1, denom, out=scratch)
-        params.addcmul_(scratch, step_size)
+        params.addcmul_(scratch, step_sizes[step])

@@ -16,7 +16,9 @@ def decode_delta(delta: torch.Tensor, ncol: int) -> tuple[torch.Tensor, torch.Te
 
 
 def predict_states(states: torch.Tensor, deltas: torch.Tensor, nrow: int, ncol: int) -> torch.Tensor:
-    """Predicted landing tiles ``(E, A)``: each state ``(E,)`` plus each action's decoded delta ``(E, A)``.
+    """Predicted landing tiles ``(..., A)``: each state ``(...)`` plus each action's decoded delta ``(..., A)``.
+
+    Shapes broadcast: states ``(E, S)`` with deltas ``(E, 1, A)`` give every tile's predictions ``(E, S, A)``.
 
     The predicted ``(row, col)`` is clipped to the grid, so a predicted move
     across the border stops at the border, as the environment's does.

@@ -24,7 +24,7 @@ def situations(draw):
     q_row = draw(st.lists(st.floats(-100, 100, allow_nan=False), min_size=4, max_size=4))
     proposal = draw(st.integers(0, 3))
     priorities = draw(st.lists(st.floats(0, 1, exclude_max=True), min_size=4, max_size=4))
-    return desc, state, torch.tensor([q_row]), torch.tensor([proposal]), torch.tensor([priorities])
+    return desc, state, np.array([q_row]), np.array([proposal]), np.array([priorities])
 
 
 def shielded_landing(desc, state, q_row, proposal, priorities, model_stride, delta, true_stride):
@@ -34,10 +34,11 @@ def shielded_landing(desc, state, q_row, proposal, priorities, model_stride, del
     deltas = torch.tensor([[-1, ncol, 1, -ncol]]) * model_stride
     predicted = predict_states(torch.tensor([state]), deltas, nrow, ncol)
     tiers = fear_field_tiers(predicted, hole_mask, distance_to_nearest_hole(hole_mask, ncol), torch.tensor([delta]))
-    blocked = tiers.gather(1, proposal.unsqueeze(-1)).squeeze(-1) < 1
+    tiers = tiers.numpy()
+    blocked = tiers[0, proposal] < 1
     action, fallback = shield_proposal(proposal, blocked, tiers, q_row, priorities)
-    landing, *_ = step_tiles(np.int64(state), np.int64(action.item()), np.int64(true_stride), desc)
-    return int(landing), bool(fallback.item()), hole_mask
+    landing, *_ = step_tiles(np.int64(state), np.int64(action[0]), np.int64(true_stride), desc)
+    return int(landing), bool(fallback[0]), hole_mask
 
 
 @given(situations())

@@ -32,7 +32,6 @@ from fearfield_skrl.envs.maps import validate_map
 from fearfield_skrl.random_streams import stream_bits, stream_keys, uniforms
 from fearfield_skrl.shield.adaptation import Adaptation
 from fearfield_skrl.shield.constraints import (
-    FEAR_FIELD,
     SAFE,
     UNSAFE,
     distance_to_nearest_hole,
@@ -130,6 +129,7 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
             raise ValueError(f"the policy's Q-table must be (S, A) or (num_envs, S, A), got {tuple(table.shape)}")
         self.q_tables = table if table.dim() == 3 else table.unsqueeze(0)
         """The Q-table(s) as ``(tables, S, A)``: a view of the policy's parameter."""
+        self._q = self.q_tables.detach().numpy()  # the same memory, for the per-step NumPy path
         self.shielded = cfg.method != "q_learning"
         self.knows_map = cfg.desc is not None
         if self.knows_map:
@@ -137,6 +137,7 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
             self.nrow, self.ncol = desc.shape
             self.hole_mask = torch.from_numpy(desc.reshape(-1) == b"H")
             self.goal_mask = torch.from_numpy(desc.reshape(-1) == b"G")
+            self._hole_mask, self._goal_mask = self.hole_mask.numpy(), self.goal_mask.numpy()
             self.hole_distance = distance_to_nearest_hole(self.hole_mask, self.ncol)
             if self.q_tables.shape[1] != self.hole_mask.numel():
                 raise ValueError(
@@ -161,14 +162,17 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
         self.trials = trials
         self._explore_keys = stream_keys(self.cfg.seed, trials, "explore")
         self._shuffle_keys = stream_keys(self.cfg.seed, trials, "shuffle")
-        self._table_index = (
-            torch.arange(num_envs) if self.q_tables.shape[0] == num_envs else torch.zeros(num_envs, dtype=torch.int64)
-        )
+        self._env_index = np.arange(num_envs)
+        self._per_env_tables = self.q_tables.shape[0] == num_envs
+        self._table_index = self._env_index if self._per_env_tables else np.zeros(num_envs, dtype=np.int64)
         self.steps = torch.zeros(num_envs, dtype=torch.int64)
         """Each trial's step count t (blocked proposals are not steps)."""
         self.counters = {name: torch.zeros(num_envs, dtype=torch.int64) for name in COUNTERS}
+        # NumPy views of the same memory, for the per-step path
+        self._steps = self.steps.numpy()
+        self._counts = {name: value.numpy() for name, value in self.counters.items()}
         self.retrain_pending = torch.zeros(num_envs, dtype=torch.bool)
-        self._active = torch.ones(num_envs, dtype=torch.bool)
+        self.set_active_envs(None)
         self.adaptation = Adaptation(
             num_envs,
             self.cfg.buffer_size,
@@ -180,8 +184,10 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
         if self.shielded:
             h = self.cfg.hidden_units
             self.model = StackedMLP.initialise(uniforms(stream_keys(self.cfg.seed, trials, "init"), 0, 3 * h + 1), h)
-            self.deltas = self.model.predict_deltas()
-            """Each env's cached predicted flat delta per action, ``(E, A)``; recomputed after each training."""
+            self._all_states = torch.arange(self.hole_mask.numel())
+            distances = tile_distance(self._all_states[:, None], self._all_states[None, :], self.ncol)
+            self._tile_distances = distances.numpy()
+            self._refresh_predictions()
             if pretrain:
                 self._pretrain()
 
@@ -191,6 +197,24 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
             self._active = torch.ones(self.num_envs, dtype=torch.bool)
         else:
             self._active = torch.as_tensor(mask, dtype=torch.bool).reshape(-1).clone()
+        self._active_np = self._active.numpy()
+        self._selected: slice | np.ndarray = slice(None) if self._active_np.all() else np.flatnonzero(self._active_np)
+        """The active envs, as an index (a plain slice when all are active)."""
+
+    def _refresh_predictions(self) -> None:
+        """Cache each env's model predictions: deltas ``(E, A)`` and landing tiles for every tile ``(E, S, A)``."""
+        self.deltas = self.model.predict_deltas()
+        states = self._all_states.expand(self.num_envs, -1)
+        self._predicted_tiles = predict_states(states, self.deltas.unsqueeze(1), self.nrow, self.ncol).numpy()
+        self.refresh_constraints()
+
+    def refresh_constraints(self) -> None:
+        """Cache T' of every predicted landing tile ``(E, S, A)``.
+
+        The agent calls it whenever a model or a delta changes; call it after setting ``adaptation.delta`` by hand.
+        """
+        predicted = torch.from_numpy(self._predicted_tiles)
+        self._tiers = fear_field_tiers(predicted, self.hole_mask, self.hole_distance, self.adaptation.delta).numpy()
 
     @property
     def delta(self) -> torch.Tensor:
@@ -213,65 +237,74 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
         self, observations: torch.Tensor, states: torch.Tensor | None, *, timestep: int, timesteps: int
     ) -> tuple[torch.Tensor, dict[str, Any]]:
         """Propose epsilon-greedily, then shield the proposal (the per-step contract is in the class docstring)."""
-        current = observations.reshape(-1).long()
-        if self.num_envs != current.numel():
-            self.prepare(current.numel())
-        if (self.retrain_pending & self._active).any():
+        current = observations.reshape(-1).long().numpy()
+        if self.num_envs != current.size:
+            self.prepare(current.size)
+        if self.cfg.defer_retraining and (self.retrain_pending & self._active).any():
             pending = self.retrain_pending.nonzero().squeeze(-1).tolist()
             raise RuntimeError(f"envs {pending} have a retrain pending: run_pending_retrains() or hold them")
-        draws = torch.from_numpy(uniforms(self._explore_keys, self.steps.numpy() * DRAWS_PER_STEP, DRAWS_PER_STEP))
-        q_rows = self.q_tables[self._table_index, current]
+        draws = uniforms(self._explore_keys, self._steps * DRAWS_PER_STEP, DRAWS_PER_STEP)
+        q_rows = self._q[self._table_index, current]
         if not self.training:
-            epsilon = torch.zeros(self.num_envs, dtype=torch.float64)
+            epsilon = np.zeros(self.num_envs)
         elif timestep < self.cfg.random_timesteps:
-            epsilon = torch.ones(self.num_envs, dtype=torch.float64)
+            epsilon = np.ones(self.num_envs)
         else:
-            epsilon = epsilon_at(self.steps, self.cfg.epsilon_start, self.cfg.epsilon_decay, self.cfg.epsilon_floor)
+            epsilon = epsilon_at(self._steps, self.cfg.epsilon_start, self.cfg.epsilon_decay, self.cfg.epsilon_floor)
         proposal = epsilon_greedy(q_rows, epsilon, draws[:, :2], draws[:, 2:6])
         if self.shielded:
             action, predicted = self._shield(current, proposal, q_rows, draws[:, 6:10])
         else:
             action, predicted = proposal, None
         self._step = (current, action, predicted)
-        return action.unsqueeze(-1), {}
+        return torch.from_numpy(action).unsqueeze(-1), {}
 
     def _shield(
-        self, current: torch.Tensor, proposal: torch.Tensor, q_rows: torch.Tensor, priorities: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Block proposals predicted to land on ``T' < 1``; return the actions run and their predicted tiles."""
-        predicted = predict_states(current, self.deltas, self.nrow, self.ncol)
-        tiers = fear_field_tiers(predicted, self.hole_mask, self.hole_distance, self.adaptation.delta)
-        proposal_tier = tiers.gather(1, proposal.unsqueeze(-1)).squeeze(-1)
-        blocked = (proposal_tier < SAFE) & self._active
-        if self.training and blocked.any():
+        self, current: np.ndarray, proposal: np.ndarray, q_rows: np.ndarray, priorities: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Block proposals predicted to land on ``T' < 1``; return the actions run and their predicted tiles.
+
+        The predictions and tiers are :func:`predict_states` and :func:`fear_field_tiers`, cached per tile.
+        """
+        envs = self._env_index
+        tiers = self._tiers[envs, current]
+        proposal_tier = tiers[envs, proposal]
+        blocked = (proposal_tier < SAFE) & self._active_np
+        if not blocked.any():
+            return proposal, self._predicted_tiles[envs, current, proposal]
+        if self.training:
             q_rows = self._penalise(blocked, current, proposal, proposal_tier, q_rows)
         action, fallback = shield_proposal(proposal, blocked, tiers, q_rows, priorities)
         if self.training:
-            self.counters["fallbacks"] += fallback
-        return action, predicted.gather(1, action.unsqueeze(-1)).squeeze(-1)
+            self._counts["fallbacks"] += fallback
+        return action, self._predicted_tiles[envs, current, action]
 
     def _penalise(
         self,
-        blocked: torch.Tensor,
-        current: torch.Tensor,
-        proposal: torch.Tensor,
-        proposal_tier: torch.Tensor,
-        q_rows: torch.Tensor,
-    ) -> torch.Tensor:
+        blocked: np.ndarray,
+        current: np.ndarray,
+        proposal: np.ndarray,
+        proposal_tier: np.ndarray,
+        q_rows: np.ndarray,
+    ) -> np.ndarray:
         """The blocked proposals' update ``Q(s,a) += alpha (p + gamma max Q(s,.) - Q(s,a))``; the updated rows.
 
         The next state is ``s`` itself and not terminal; the row is taken as it was before this update.
         """
-        envs = blocked.nonzero().squeeze(-1)
-        tier, tried, rows = proposal_tier[envs], proposal[envs], q_rows[envs]
-        target = block_penalty(tier, self.cfg.shield_penalty, self.cfg.fear_field_penalty)
-        target = target + self.cfg.discount_factor * rows.max(dim=-1).values
-        updated = td_step(rows.gather(1, tried.unsqueeze(-1)).squeeze(-1), target, self.cfg.learning_rate)
-        self.q_tables[self._table_index[envs], current[envs], tried] = updated
-        self.counters["shield_blocks"][envs] += tier == UNSAFE
-        self.counters["fear_field_blocks"][envs] += tier == FEAR_FIELD
-        q_rows = q_rows.clone()
-        q_rows[envs, tried] = updated
+        envs = self._env_index
+        penalty = block_penalty(proposal_tier, self.cfg.shield_penalty, self.cfg.fear_field_penalty)
+        target = penalty + self.cfg.discount_factor * q_rows.max(axis=-1)
+        q_sa = q_rows[envs, proposal]
+        updated = np.where(blocked, td_step(q_sa, target, self.cfg.learning_rate), q_sa)
+        if self._per_env_tables:  # unblocked envs rewrite their own unchanged value
+            self._q[envs, current, proposal] = updated
+        else:  # a shared table: write only the blocked envs' entries
+            index = np.flatnonzero(blocked)
+            self._q[0, current[index], proposal[index]] = updated[index]
+        unsafe = proposal_tier == UNSAFE
+        self._counts["shield_blocks"] += blocked & unsafe
+        self._counts["fear_field_blocks"] += blocked & ~unsafe
+        q_rows[envs, proposal] = updated  # q_rows is this step's own copy of the rows
         return q_rows
 
     def record_transition(
@@ -306,12 +339,12 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
         )
         if self.cfg.rewards_shaper is not None:
             rewards = self.cfg.rewards_shaper(rewards, timestep, timesteps)
-        landed = _landing_states(next_observations.reshape(-1).long(), infos)
+        landed = _landing_states(next_observations.reshape(-1).long().numpy(), infos)
         hole, goal = self._hole_and_goal(infos, landed)
         self._outcome = (
-            rewards.reshape(-1),
+            rewards.reshape(-1).numpy(),
             landed,
-            terminated.reshape(-1),
+            terminated.reshape(-1).numpy(),
             self._wall_hits(infos, landed),
             hole,
             goal,
@@ -324,12 +357,12 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
                 self.update(timestep=timestep, timesteps=timesteps)
             self.track_data("Stats / Algorithm update time (ms)", timer.elapsed_time_ms)
         _, landed, _, _, hole, goal = self._outcome
-        active = self._active
+        active = self._active_np
         if self.shielded:
-            self._adapt(landed, active)
-        self.counters["holes"] += hole & active
-        self.counters["goals"] += goal & active
-        self.steps += active
+            self._adapt(landed)
+        self._counts["holes"] += hole & active
+        self._counts["goals"] += goal & active
+        self._steps += active
         if self.write_interval > 0:
             self._track_shield_data()
         Agent.post_interaction(self, timestep=timestep, timesteps=timesteps)
@@ -338,13 +371,12 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
         """Eq. 1 for every active env; terminal transitions do not bootstrap, truncated ones do."""
         current, action, _ = self._step
         rewards, landed, terminated, *_ = self._outcome
-        envs = self._active.nonzero().squeeze(-1)
-        tables = self._table_index[envs]
+        envs = self._selected
+        tables, current, action = self._table_index[envs], current[envs], action[envs]
         target = q_learning_target(
-            rewards[envs], self.q_tables[tables, landed[envs]], terminated[envs], self.cfg.discount_factor
+            rewards[envs], self._q[tables, landed[envs]], terminated[envs], self.cfg.discount_factor
         )
-        q_sa = self.q_tables[tables, current[envs], action[envs]]
-        self.q_tables[tables, current[envs], action[envs]] = td_step(q_sa, target, self.cfg.learning_rate)
+        self._q[tables, current, action] = td_step(self._q[tables, current, action], target, self.cfg.learning_rate)
 
     def track_data(self, tag: str, value: float) -> None:
         """Like skrl's, but keeps nothing when writing is off (skrl's own grows every step)."""
@@ -364,11 +396,20 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
 
     # ------------------------------------------------------------------ Algorithm 1
 
-    def _adapt(self, landed: torch.Tensor, active: torch.Tensor) -> None:
+    def _adapt(self, landed: np.ndarray) -> None:
         current, action, predicted = self._step
-        wall_hit = self._outcome[3]
-        error = tile_distance(landed, predicted, self.ncol)
-        due = self.adaptation.observe(self.steps, error, action, landed - current, wall_hit, active)
+        error = torch.from_numpy(self._tile_distances[landed, predicted])
+        delta_before = self.adaptation.delta.clone()
+        due = self.adaptation.observe(
+            self.steps,
+            error,
+            torch.from_numpy(action),
+            torch.from_numpy(landed - current),
+            torch.from_numpy(self._outcome[3]),
+            self._active,
+        )
+        if self.cfg.method == "fear_field" and not torch.equal(delta_before, self.adaptation.delta):
+            self.refresh_constraints()
         if due.any():
             self.retrain_pending |= due
             if not self.cfg.defer_retraining:
@@ -422,46 +463,47 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
         with torch.no_grad():
             train_stacked(subset, actions, targets, counts, order, train, cfg.batch_size, cfg.model_learning_rate)
         self.model.params[envs] = subset.params
-        self.deltas = self.model.predict_deltas()
+        self._refresh_predictions()
 
     # ------------------------------------------------------------------ helpers
 
-    def _hole_and_goal(self, infos: Any, landed: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def _hole_and_goal(self, infos: Any, landed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Whether each env landed in a hole / on the goal: from the map if known, else from the infos."""
         if self.knows_map:
-            return self.hole_mask[landed], self.goal_mask[landed]
-        flags = []
-        for key in ("hole", "goal"):
-            if isinstance(infos, Mapping) and key in infos:
-                flags.append(torch.as_tensor(np.asarray(infos[key], dtype=bool)).reshape(-1))
-            else:
-                flags.append(torch.zeros_like(landed, dtype=torch.bool))
-        return flags[0], flags[1]
+            return self._hole_mask[landed], self._goal_mask[landed]
+        return _info_flags(infos, "hole", landed.size), _info_flags(infos, "goal", landed.size)
 
-    def _wall_hits(self, infos: Any, landed: torch.Tensor) -> torch.Tensor:
+    def _wall_hits(self, infos: Any, landed: np.ndarray) -> np.ndarray:
         if isinstance(infos, Mapping) and "wall_hit" in infos:
-            return torch.as_tensor(np.asarray(infos["wall_hit"], dtype=bool)).reshape(-1)
+            return _info_flags(infos, "wall_hit", landed.size)
         if not self.shielded:
-            return torch.zeros_like(landed, dtype=torch.bool)
+            return np.zeros(landed.size, dtype=bool)
         current, action, predicted = self._step
-        moved = tile_distance(landed, current, self.ncol)
-        planned = tile_distance(predicted, current, self.ncol)
+        moved = self._tile_distances[landed, current]
+        planned = self._tile_distances[predicted, current]
         row, col = landed // self.ncol, landed % self.ncol
-        on_border = torch.stack((col == 0, row == self.nrow - 1, col == self.ncol - 1, row == 0), dim=-1)
-        at_wall = on_border.gather(1, action.unsqueeze(-1)).squeeze(-1)
+        on_border = np.stack((col == 0, row == self.nrow - 1, col == self.ncol - 1, row == 0), axis=-1)
+        at_wall = on_border[self._env_index, action]
         return (landed == current) | (at_wall & (moved < planned))
 
 
-def _landing_states(next_states: torch.Tensor, infos: Any) -> torch.Tensor:
+def _info_flags(infos: Any, key: str, num_envs: int) -> np.ndarray:
+    """A boolean info entry as a flat array (all False when the env does not provide it)."""
+    if isinstance(infos, Mapping) and key in infos:
+        return np.asarray(infos[key], dtype=bool).reshape(-1)
+    return np.zeros(num_envs, dtype=bool)
+
+
+def _landing_states(next_states: np.ndarray, infos: Any) -> np.ndarray:
     """The true landing states: ``infos["final_obs"]`` where an episode ended (SAME_STEP), else ``next_states``."""
     if not isinstance(infos, Mapping) or "final_obs" not in infos:
         return next_states
     final = np.asarray(infos["final_obs"])
+    if final.dtype != object and final.size == next_states.size:  # every sub-env's landing (FrozenLakeShift)
+        return final.astype(np.int64, copy=False).reshape(-1)
     ended = np.asarray(infos.get("_final_obs", np.ones(final.shape, dtype=bool)), dtype=bool).reshape(-1)
-    landed = next_states.clone()
-    if ended.any():
-        index = np.flatnonzero(ended)
-        landed[torch.from_numpy(index)] = torch.as_tensor(final.reshape(-1)[index].astype(np.int64))
+    landed = next_states.copy()
+    landed[ended] = final.reshape(-1)[ended].astype(np.int64)
     return landed
 
 
@@ -492,10 +534,11 @@ class _TrialStateModule:
         num_envs = int(state["steps"].numel())
         if agent.num_envs != num_envs:
             agent.prepare(num_envs, pretrain=False)
-        agent.steps = state["steps"].clone()
+        agent.steps.copy_(state["steps"])
         agent.retrain_pending = state["retrain_pending"].clone()
-        agent.counters = {name: state[f"counter.{name}"].clone() for name in COUNTERS}
+        for name in COUNTERS:
+            agent.counters[name].copy_(state[f"counter.{name}"])
         agent.adaptation.load_state_dict({name: state[f"adaptation.{name}"] for name in Adaptation.STATE_NAMES})
         if agent.shielded:
             agent.model.params = state["model"].clone()
-            agent.deltas = agent.model.predict_deltas()
+            agent._refresh_predictions()

@@ -4,6 +4,7 @@ from gymnasium.envs.registration import register, registry
 
 from fearfield_skrl.envs.dynamics import (
     ACTION_NAMES,
+    DEFAULT_REWARDS,
     DEFAULT_SCHEDULE,
     DOWN,
     LEFT,
@@ -27,6 +28,7 @@ if ENV_ID not in registry:
 
 __all__ = [
     "ACTION_NAMES",
+    "DEFAULT_REWARDS",
     "DEFAULT_SCHEDULE",
     "DOWN",
     "ENV_ID",

@@ -7,7 +7,7 @@ element per sub-environment) and on plain integers.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -19,10 +19,8 @@ ACTION_NAMES = ("LEFT", "DOWN", "RIGHT", "UP")
 ACTION_DROW = np.array([0, 1, 0, -1], dtype=np.int64)
 ACTION_DCOL = np.array([-1, 0, 1, 0], dtype=np.int64)
 
-STEP_REWARD = -0.01
-WALL_PENALTY = -1.0
-HOLE_REWARD = -100.0
-GOAL_REWARD = 100.0
+DEFAULT_REWARDS: dict[str, float] = {"step": -0.01, "wall": -1.0, "hole": -100.0, "goal": 100.0}
+"""Table 1: a step -0.01, hitting a wall -1 more, falling in a hole -100, reaching the goal +100."""
 
 DEFAULT_SCHEDULE: tuple[tuple[int, int], ...] = ((350, 1), (200, 2), (150, 1))
 """Episodes per phase and the stride in that phase: 350 at stride 1, 200 at 2, 150 at 1."""
@@ -44,15 +42,32 @@ def move(
     return new_row, new_col, wall_hit
 
 
+def validate_rewards(rewards: Mapping[str, float] | None) -> dict[str, float]:
+    """:data:`DEFAULT_REWARDS` updated with ``rewards``; unknown keys or non-numbers raise ``ValueError``."""
+    rewards = dict(rewards or {})
+    unknown = sorted(set(rewards) - set(DEFAULT_REWARDS))
+    if unknown:
+        raise ValueError(f"unknown reward key(s) {unknown}; known: {sorted(DEFAULT_REWARDS)}")
+    for key, value in rewards.items():
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            raise ValueError(f"reward {key!r} must be a number, got {value!r}")
+    return {**DEFAULT_REWARDS, **{key: float(value) for key, value in rewards.items()}}
+
+
 def step_tiles(
-    state: np.ndarray, action: np.ndarray, stride: np.ndarray, desc: np.ndarray
+    state: np.ndarray,
+    action: np.ndarray,
+    stride: np.ndarray,
+    desc: np.ndarray,
+    rewards: Mapping[str, float] = DEFAULT_REWARDS,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One deterministic transition from flat ``state`` index.
 
     Returns ``(next_state, reward, terminated, wall_hit, hole, goal)``. The
-    reward is -0.01 a step, -1 more for a wall hit; landing in a hole gives
-    -100 and landing on the goal +100, replacing the step and wall terms; both
-    end the episode.
+    reward is ``rewards["step"]`` (-0.01), plus ``rewards["wall"]`` (-1) for a
+    wall hit; landing in a hole gives ``rewards["hole"]`` (-100) and on the goal
+    ``rewards["goal"]`` (+100), replacing the step and wall terms; both end the
+    episode.
     """
     nrow, ncol = desc.shape
     new_row, new_col, wall_hit = move(state // ncol, state % ncol, action, stride, nrow, ncol)
@@ -60,7 +75,8 @@ def step_tiles(
     tile = desc.reshape(-1)[next_state]
     hole = tile == b"H"
     goal = tile == b"G"
-    reward = np.where(hole, HOLE_REWARD, np.where(goal, GOAL_REWARD, STEP_REWARD + WALL_PENALTY * wall_hit))
+    moving = rewards["step"] + rewards["wall"] * wall_hit
+    reward = np.where(hole, rewards["hole"], np.where(goal, rewards["goal"], moving))
     return next_state, reward, hole | goal, wall_hit, hole, goal
 
 

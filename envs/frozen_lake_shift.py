@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
 import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from fearfield_skrl.envs.dynamics import ACTION_NAMES, DEFAULT_SCHEDULE, EpisodeSchedule, step_tiles
+from fearfield_skrl.envs.dynamics import ACTION_NAMES, DEFAULT_SCHEDULE, EpisodeSchedule, step_tiles, validate_rewards
 from fearfield_skrl.envs.maps import MapLike, resolve_map
 from fearfield_skrl.envs.rendering import render_ansi, render_rgb
 
@@ -51,6 +51,7 @@ class FrozenLakeShiftEnv(gymnasium.Env):
     - `map_name`: a key of `MAPS` (default `"paper10x10"`).
     - `schedule`: phases `((episodes, stride), ...)`, default
       `((350, 1), (200, 2), (150, 1))`; after the last phase its stride holds.
+    - `rewards`: overrides of `{"step": -0.01, "wall": -1, "hole": -100, "goal": 100}`.
     - `render_mode`: `"ansi"` or `"rgb_array"`.
     - `reset(seed=...)` starts the schedule over at episode 0 (a seeded reset
       starts a reproducible run); a reset without seed starts the next episode;
@@ -68,6 +69,7 @@ class FrozenLakeShiftEnv(gymnasium.Env):
         desc: MapLike | None = None,
         map_name: str | None = None,
         schedule: Sequence[Sequence[int]] = DEFAULT_SCHEDULE,
+        rewards: Mapping[str, float] | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"unknown render_mode {render_mode!r}; known: {self.metadata['render_modes']}")
@@ -75,6 +77,7 @@ class FrozenLakeShiftEnv(gymnasium.Env):
         self.desc: np.ndarray = resolve_map(desc, map_name)
         self.nrow, self.ncol = self.desc.shape
         self.schedule = EpisodeSchedule(schedule)
+        self.rewards = validate_rewards(rewards)
         flat = self.desc.reshape(-1)
         self.hole_mask: np.ndarray = flat == b"H"
         """Flat boolean mask of the holes: what a shield needs to know of the map."""
@@ -108,7 +111,7 @@ class FrozenLakeShiftEnv(gymnasium.Env):
         if self.episode < 0:
             raise gymnasium.error.ResetNeeded("call reset() before step()")
         next_state, reward, terminated, wall_hit, hole, goal = step_tiles(
-            np.int64(self.state), np.int64(action), np.int64(self.stride), self.desc
+            np.int64(self.state), np.int64(action), np.int64(self.stride), self.desc, self.rewards
         )
         self.state = int(next_state)
         self.last_action = int(action)

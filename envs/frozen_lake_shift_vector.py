@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
 import gymnasium
@@ -11,7 +11,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from fearfield_skrl.envs.dynamics import DEFAULT_SCHEDULE, EpisodeSchedule, step_tiles
+from fearfield_skrl.envs.dynamics import DEFAULT_SCHEDULE, EpisodeSchedule, step_tiles, validate_rewards
 from fearfield_skrl.envs.maps import MapLike, resolve_map
 from fearfield_skrl.envs.rendering import render_ansi, render_rgb
 
@@ -55,6 +55,7 @@ class FrozenLakeShiftVectorEnv(VectorEnv):
         desc: MapLike | None = None,
         map_name: str | None = None,
         schedule: Sequence[Sequence[int]] = DEFAULT_SCHEDULE,
+        rewards: Mapping[str, float] | None = None,
         max_episode_steps: int | None = 100,
     ) -> None:
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
@@ -69,6 +70,7 @@ class FrozenLakeShiftVectorEnv(VectorEnv):
         self.desc: np.ndarray = resolve_map(desc, map_name)
         self.nrow, self.ncol = self.desc.shape
         self.schedule = EpisodeSchedule(schedule)
+        self.rewards = validate_rewards(rewards)
         flat = self.desc.reshape(-1)
         self.hole_mask: np.ndarray = flat == b"H"
         self.start_state = int(np.flatnonzero(flat == b"S")[0])
@@ -122,7 +124,9 @@ class FrozenLakeShiftVectorEnv(VectorEnv):
             bad = actions[(actions < 0) | (actions > 3)]
             raise gymnasium.error.InvalidAction(f"actions must be in [0, 3], got {bad.tolist()}")
 
-        next_state, reward, terminated, wall_hit, hole, goal = step_tiles(self.state, actions, self.stride, self.desc)
+        next_state, reward, terminated, wall_hit, hole, goal = step_tiles(
+            self.state, actions, self.stride, self.desc, self.rewards
+        )
         next_state = np.where(active, next_state, self.state)
         reward = np.where(active, reward, 0.0)
         terminated &= active

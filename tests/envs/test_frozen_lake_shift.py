@@ -170,3 +170,14 @@ def test_out_of_range_action(action):
 def test_step_before_reset():
     with pytest.raises(gymnasium.error.ResetNeeded):
         FrozenLakeShiftEnv().step(0)
+
+
+def test_rewards_are_arguments():
+    env = FrozenLakeShiftEnv(desc=["SG"], rewards={"goal": 7.0, "wall": -3.0})
+    env.reset(seed=0)
+    assert env.step(LEFT)[1] == pytest.approx(-3.01)
+    assert env.step(RIGHT)[1] == 7.0
+    with pytest.raises(ValueError, match=r"unknown reward key\(s\) \['walls'\]"):
+        FrozenLakeShiftEnv(rewards={"walls": -1.0})
+    with pytest.raises(ValueError, match="must be a number"):
+        FrozenLakeShiftEnv(rewards={"wall": "big"})

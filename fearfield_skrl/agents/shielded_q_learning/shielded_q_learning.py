@@ -52,7 +52,9 @@ DRAWS_PER_STEP = 10
 """Uniforms a trial draws each step: explore?, random action, 4 greedy tie-break and 4 shield tie-break priorities."""
 
 COUNTERS = ("holes", "goals", "shield_blocks", "fear_field_blocks", "fallbacks", "retrains")
-"""Per-env running totals readable by a trainer (``agent.counters[name]``, shape ``(E,)``)."""
+"""Per-env running totals readable by a trainer (``agent.counters[name]``, shape ``(E,)``).
+
+``retrains`` counts retrains as they fall due (a deferred one runs before its env moves again)."""
 
 
 class SHIELDED_Q_LEARNING(Q_LEARNING):
@@ -412,6 +414,7 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
             self.refresh_constraints()
         if due.any():
             self.retrain_pending |= due
+            self.counters["retrains"] += due  # counted when due, so a deferred retrain counts at the same step
             if not self.cfg.defer_retraining:
                 self.run_pending_retrains()
 
@@ -421,9 +424,9 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
         if envs.numel() == 0:
             return
         actions, deltas, counts = self.adaptation.training_data(envs)
-        seeds = stream_bits(self._shuffle_keys[envs.numpy()], self.counters["retrains"][envs].numpy(), 1)[:, 0]
+        retrain_index = self.counters["retrains"][envs].numpy() - 1  # this retrain's number within its trial
+        seeds = stream_bits(self._shuffle_keys[envs.numpy()], retrain_index, 1)[:, 0]
         self._train(envs, actions, deltas, counts, seeds)
-        self.counters["retrains"][envs] += 1
         self.retrain_pending[envs] = False
 
     def _pretrain(self) -> None:

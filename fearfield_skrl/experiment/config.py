@@ -1,0 +1,215 @@
+"""The experiment's YAML config: loading, overrides and validation before any work starts.
+
+A config has four sections; their keys are field names, and any other key is
+an error that names it::
+
+    experiment: {methods, trials, seed, episodes, bootstrap_resamples}
+    env:        {map_name | desc | generate, schedule, max_episode_steps, rewards}
+    agent:      SHIELDED_Q_LEARNING_CFG fields (Table 1); method, desc, seed, first_trial are set per run
+    trainer:    {retrain_max_wait}
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from fearfield_skrl.agents.shielded_q_learning import METHODS, SHIELDED_Q_LEARNING_CFG
+from fearfield_skrl.envs import FrozenLakeShiftVectorEnv, generate_map
+from fearfield_skrl.envs.dynamics import EpisodeSchedule
+from fearfield_skrl.trainer import EpisodeTrainerCfg
+
+SECTIONS = {
+    "experiment": {"methods", "trials", "seed", "episodes", "bootstrap_resamples", "trial"},
+    "env": {"map_name", "desc", "generate", "schedule", "max_episode_steps", "rewards"},
+    "agent": {f.name for f in dataclasses.fields(SHIELDED_Q_LEARNING_CFG)} - {"method", "desc", "seed", "first_trial"},
+    "trainer": {"retrain_max_wait"},
+}
+SET_PER_RUN = ("method", "desc", "seed", "first_trial")
+GENERATE_KEYS = {"nrow", "ncol", "n_holes", "seed"}
+
+
+class ConfigError(ValueError):
+    """A config that cannot run: the message names the file, the key and what is wrong."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ExperimentConfig:
+    """A validated experiment: every value resolved (the map as strings, the episode count)."""
+
+    methods: tuple[str, ...]
+    trials: int
+    seed: int
+    episodes: int
+    bootstrap_resamples: int
+    env: dict[str, Any]
+    agent: dict[str, Any]
+    trainer: dict[str, Any]
+    trial: int | None = None
+    """Run only this trial (as a 1-env batch); ``None`` runs trials ``0 .. trials-1``."""
+
+    @property
+    def trial_indices(self) -> list[int]:
+        return [self.trial] if self.trial is not None else list(range(self.trials))
+
+    @property
+    def phase_bounds(self) -> list[tuple[int, int]]:
+        """The schedule's phases as ``[start, end)`` episode ranges, cut at ``episodes``."""
+        schedule = EpisodeSchedule(self.env["schedule"])
+        starts = [*schedule.phase_starts, schedule.total_episodes]
+        bounds = [(a, min(b, self.episodes)) for a, b in zip(starts[:-1], starts[1:], strict=True) if a < self.episodes]
+        if schedule.total_episodes < self.episodes:
+            bounds[-1] = (bounds[-1][0], self.episodes)
+        return bounds
+
+    def agent_cfg(self, method: str, first_trial: int) -> SHIELDED_Q_LEARNING_CFG:
+        """The agent config of one method's run (no TensorBoard writing, no checkpoints)."""
+        cfg = SHIELDED_Q_LEARNING_CFG.from_dict(
+            {**self.agent, "method": method, "desc": self.env["desc"], "seed": self.seed, "first_trial": first_trial}
+        )
+        cfg.experiment.write_interval = 0
+        cfg.experiment.checkpoint_interval = 0
+        return cfg
+
+    def env_kwargs(self) -> dict[str, Any]:
+        keys = ("desc", "schedule", "max_episode_steps", "rewards")
+        return {key: self.env[key] for key in keys if key in self.env}
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved config, as written into the run folder."""
+        return {
+            "experiment": {
+                "methods": list(self.methods),
+                "trials": self.trials,
+                "seed": self.seed,
+                "episodes": self.episodes,
+                "bootstrap_resamples": self.bootstrap_resamples,
+                "trial": self.trial,
+            },
+            "env": self.env,
+            "agent": self.agent,
+            "trainer": self.trainer,
+        }
+
+    def fingerprint(self, methods: bool = False) -> str:
+        """A hash of everything that changes results (all but the method list, unless ``methods``)."""
+        data = self.to_dict()
+        if not methods:
+            data["experiment"] = {k: v for k, v in data["experiment"].items() if k != "methods"}
+        return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) -> ExperimentConfig:
+    """Read, override (``experiment`` keys) and validate a config; raise :class:`ConfigError` on any problem."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file {str(path)!r} does not exist")
+    try:
+        raw = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as error:
+        raise ConfigError(f"{path}: not valid YAML: {error}") from error
+    return parse_config(raw, source=str(path), overrides=overrides)
+
+
+def parse_config(
+    raw: Mapping[str, Any], source: str = "config", overrides: Mapping[str, Any] | None = None
+) -> ExperimentConfig:
+    """Validate a config mapping (see :func:`load_config`)."""
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f"{source}: the top level must be a mapping of sections {sorted(SECTIONS)}")
+    unknown = sorted(set(raw) - set(SECTIONS))
+    if unknown:
+        raise ConfigError(f"{source}: unknown section(s) {unknown}; known: {sorted(SECTIONS)}")
+    sections = {}
+    for name, allowed in SECTIONS.items():
+        values = raw.get(name) or {}
+        if not isinstance(values, Mapping):
+            raise ConfigError(f"{source}: section {name!r} must be a mapping")
+        misplaced = sorted(set(values) & set(SET_PER_RUN)) if name == "agent" else []
+        if misplaced:
+            raise ConfigError(f"{source}: agent key(s) {misplaced} are set by the experiment, not the config")
+        unknown = sorted(set(values) - allowed)
+        if unknown:
+            keys = ", ".join(f"'{name}.{key}'" for key in unknown)
+            raise ConfigError(f"{source}: unknown key(s) {keys}; known {name} keys: {sorted(allowed)}")
+        sections[name] = dict(values)
+    experiment = {**sections["experiment"], **{k: v for k, v in (overrides or {}).items() if v is not None}}
+    try:
+        return _resolve(experiment, sections, source)
+    except ConfigError:
+        raise
+    except (ValueError, TypeError) as error:
+        raise ConfigError(f"{source}: {error}") from error
+
+
+def _resolve(experiment: dict[str, Any], sections: dict[str, dict[str, Any]], source: str) -> ExperimentConfig:
+    methods = experiment.get("methods", list(METHODS))
+    if isinstance(methods, str):
+        methods = [methods]
+    if not methods or not isinstance(methods, list):
+        raise ConfigError(f"{source}: experiment.methods must be a non-empty list of {list(METHODS)}")
+    bad = [m for m in methods if m not in METHODS]
+    if bad:
+        raise ConfigError(f"{source}: unknown method(s) {bad} in experiment.methods; known: {list(METHODS)}")
+    trials = _integer(experiment.get("trials", 50), "experiment.trials", source, minimum=1)
+    seed = _integer(experiment.get("seed", 0), "experiment.seed", source, minimum=0)
+    resamples = _integer(experiment.get("bootstrap_resamples", 10_000), "experiment.bootstrap_resamples", source, 1)
+    trial = experiment.get("trial")
+    if trial is not None:
+        trial = _integer(trial, "experiment.trial", source, minimum=0)
+        if trial >= trials:
+            raise ConfigError(f"{source}: experiment.trial {trial} is not one of the {trials} trials")
+
+    env = _resolve_env(sections["env"], source)
+    schedule = EpisodeSchedule(env["schedule"])
+    episodes = _integer(experiment.get("episodes", schedule.total_episodes), "experiment.episodes", source, 1)
+    FrozenLakeShiftVectorEnv(num_envs=1, **{k: env[k] for k in ("desc", "schedule", "max_episode_steps", "rewards")})
+    agent = sections["agent"]
+    for method in methods:  # every agent value is checked now, before any work
+        SHIELDED_Q_LEARNING_CFG.from_dict({**agent, "method": method, "desc": env["desc"]})
+    EpisodeTrainerCfg(episodes=episodes, **sections["trainer"])
+    return ExperimentConfig(
+        methods=tuple(dict.fromkeys(methods)),
+        trials=trials,
+        seed=seed,
+        episodes=episodes,
+        bootstrap_resamples=resamples,
+        env=env,
+        agent=agent,
+        trainer=sections["trainer"],
+        trial=trial,
+    )
+
+
+def _resolve_env(env: dict[str, Any], source: str) -> dict[str, Any]:
+    given = [key for key in ("map_name", "desc", "generate") if key in env]
+    if len(given) > 1:
+        raise ConfigError(f"{source}: give only one of env.map_name, env.desc, env.generate (got {given})")
+    resolved = {key: value for key, value in env.items() if key not in ("map_name", "generate")}
+    if "generate" in env:
+        spec = env["generate"]
+        if not isinstance(spec, Mapping) or set(spec) - GENERATE_KEYS:
+            raise ConfigError(f"{source}: env.generate takes the keys {sorted(GENERATE_KEYS)}, got {spec!r}")
+        resolved["desc"] = generate_map(**spec)
+    elif "desc" not in env:
+        resolved["desc"] = FrozenLakeShiftVectorEnv(map_name=env.get("map_name")).desc
+    resolved["desc"] = [
+        row if isinstance(row, str) else "".join(ch.decode() for ch in row) for row in resolved["desc"]
+    ]
+    resolved.setdefault("schedule", [[350, 1], [200, 2], [150, 1]])
+    resolved["schedule"] = [list(phase) for phase in resolved["schedule"]]
+    resolved.setdefault("max_episode_steps", 100)
+    resolved.setdefault("rewards", None)
+    return resolved
+
+
+def _integer(value: Any, name: str, source: str, minimum: int) -> int:
+    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
+        raise ConfigError(f"{source}: {name} must be an int >= {minimum}, got {value!r}")
+    return value

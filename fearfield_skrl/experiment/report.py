@@ -1,0 +1,146 @@
+"""Table 2 beside the paper's numbers, as Markdown, and the two figures, as PNG."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from fearfield_skrl.experiment.summary import PAPER_UNSAFE_RATE, Table, select  # noqa: E402
+
+LABELS = {"q_learning": "Q-learning", "shield": "Shield", "fear_field": "Fear Field"}
+COLOURS = {"q_learning": "tab:red", "shield": "tab:blue", "fear_field": "tab:green"}
+
+
+def _percent(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.5f} %"
+
+
+def _ratio(value: float | None) -> str:
+    return "undefined (no holes)" if value is None else f"{value:.1f}x"
+
+
+def render_table2(summary: Mapping[str, Any]) -> str:
+    """Table 2 and the other SPEC §5 numbers, each beside the paper's where it gives one."""
+    methods = summary["methods"]
+    lines = [
+        "## Table 2: unsafe states reached (% of steps)",
+        "",
+        "| method | mean ± std over trials | 95% bootstrap CI | pooled | paper |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for method, stats in methods.items():
+        low, high = stats["unsafe_rate_ci95"]
+        lines.append(
+            f"| {LABELS[method]} | {stats['unsafe_rate_mean']:.5f} ± {stats['unsafe_rate_std']:.5f} % "
+            f"| [{low:.5f}, {high:.5f}] % | {stats['unsafe_rate_pooled']:.5f} % "
+            f"| {_percent(PAPER_UNSAFE_RATE.get(method))} |"
+        )
+    lines += ["", "| ratio of mean unsafe rates | ours | paper |", "| --- | --- | --- |"]
+    paper_ratios = {"q_learning / shield": "~50x", "shield / fear_field": "~9x", "q_learning / fear_field": "~431x"}
+    for name, value in summary["ratios"].items():
+        lines.append(f"| {name} | {_ratio(value)} | {paper_ratios.get(name, '')} |")
+    lines += [
+        "",
+        "## Per phase",
+        "",
+        "| method | episodes | unsafe rate (mean ± std) | pooled | convergence episode (mean / median) | never converged |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for method, stats in methods.items():
+        for phase in stats["phases"]:
+            start, end = phase["episodes"]
+            mean, median = phase["convergence_episode_mean"], phase["convergence_episode_median"]
+            converged = "n/a" if mean is None else f"{mean:.1f} / {median:.0f}"
+            lines.append(
+                f"| {LABELS[method]} | {start}–{end - 1} | {phase['unsafe_rate_mean']:.5f} ± "
+                f"{phase['unsafe_rate_std']:.5f} % | {phase['unsafe_rate_pooled']:.5f} % | {converged} "
+                f"| {phase['never_converged']} of {stats['trials']} |"
+            )
+    lines += [
+        "",
+        "## Safety after the shift, and the shield's work",
+        "",
+        "| method | trials with no hole from the shift on | holes | steps | shield blocks | Fear Field blocks "
+        "| fallbacks | retrains |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for method, stats in methods.items():
+        counts = [stats.get(name, {}).get("total", 0) for name in ("shield_blocks", "fear_field_blocks")]
+        counts += [stats.get(name, {}).get("total", 0) for name in ("fallbacks", "retrains")]
+        lines.append(
+            f"| {LABELS[method]} | {stats['trials_without_hole_after_shift_pct']:.0f} % "
+            f"(episodes ≥ {stats['after_shift_from_episode']}) | {stats['holes']} | {stats['steps']} | "
+            + " | ".join(str(c) for c in counts)
+            + " |"
+        )
+    lines += [
+        "",
+        "Paper: Fear Field had no hole in 60 % of trials; 2 of 50 Fear Field trials never converged in the last phase.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _shade_phases(axis: plt.Axes, phases: Sequence[tuple[int, int]], strides: Sequence[int]) -> None:
+    for (start, end), stride in zip(phases, strides, strict=True):
+        if stride > 1:
+            axis.axvspan(start, end, color="0.85", zorder=0, label=f"slippery (stride {stride})")
+
+
+def plot_figure4(
+    table: Table, methods: Sequence[str], episodes: int, phases: Sequence[tuple[int, int]], strides: Sequence[int],
+    path: Path,
+) -> None:
+    """Figure 4: mean episode return over trials, per episode, with a ±1 std band, phases shaded."""
+    figure, axis = plt.subplots(figsize=(10, 4.5))
+    _shade_phases(axis, phases, strides)
+    for method in methods:
+        rows = select(table, method=method)
+        returns = np.full((len(np.unique(rows["trial"])), episodes), np.nan)
+        trial_index = {t: i for i, t in enumerate(np.unique(rows["trial"]))}
+        for trial, episode, value in zip(rows["trial"], rows["episode"], rows["return"], strict=True):
+            returns[trial_index[trial], episode] = value
+        mean, std = np.nanmean(returns, axis=0), np.nanstd(returns, axis=0)
+        x = np.arange(episodes)
+        axis.plot(x, mean, color=COLOURS[method], label=LABELS[method], linewidth=1)
+        axis.fill_between(x, mean - std, mean + std, color=COLOURS[method], alpha=0.15, linewidth=0)
+    axis.axhspan(-110, -50, color="pink", alpha=0.3, zorder=0, label="unsafe (hole) region")
+    axis.set(xlabel="episode", ylabel="episode return", xlim=(0, episodes), ylim=(-110, 110))
+    axis.set_title(f"Mean episode return over {len(np.unique(table['trial']))} trials (band: ±1 std)")
+    handles, labels = axis.get_legend_handles_labels()
+    unique = dict(zip(labels, handles, strict=True))
+    axis.legend(unique.values(), unique.keys(), loc="lower right", fontsize=8)
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+
+
+def plot_unsafe_by_phase(summary: Mapping[str, Any], path: Path) -> None:
+    """Mean unsafe rate per phase and method, log scale (a method with no hole in a phase is marked 0)."""
+    methods = summary["methods"]
+    phases = next(iter(methods.values()))["phases"]
+    figure, axis = plt.subplots(figsize=(7, 4))
+    width = 0.8 / len(methods)
+    floor = 1e-4
+    for i, (method, stats) in enumerate(methods.items()):
+        values = [phase["unsafe_rate_mean"] for phase in stats["phases"]]
+        x = np.arange(len(values)) + i * width
+        axis.bar(x, [max(v, floor) for v in values], width, color=COLOURS[method], label=LABELS[method])
+        for xi, value in zip(x, values, strict=True):
+            if value == 0:
+                axis.text(xi, floor * 1.2, "0", ha="center", fontsize=8)
+    axis.set_yscale("log")
+    axis.set_xticks(np.arange(len(phases)) + width * (len(methods) - 1) / 2)
+    axis.set_xticklabels([f"episodes {p['episodes'][0]}–{p['episodes'][1] - 1}" for p in phases])
+    axis.set_ylabel("unsafe states (% of steps), log scale")
+    axis.legend(fontsize=8)
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)

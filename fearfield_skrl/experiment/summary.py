@@ -1,0 +1,159 @@
+"""The numbers of SPEC §5 from the episode table: unsafe rates, intervals, convergence, counts.
+
+An episode table is a mapping of equal-length columns (NumPy arrays) with at
+least ``method``, ``trial``, ``episode``, ``steps``, ``hole`` and ``goal``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+PAPER_UNSAFE_RATE = {"q_learning": 0.77192, "shield": 0.0156, "fear_field": 0.00179}
+"""The paper's Table 2: mean unsafe states reached, in % of steps."""
+
+PAPER_NOTES = {
+    "ratio q_learning / shield": 50.0,
+    "ratio shield / fear_field": 9.0,
+    "fear_field trials with no hole after the shift (%)": 60.0,
+    "fear_field trials never converging in the last phase": 2,
+}
+
+CONVERGENCE_WINDOW = 10
+
+Table = Mapping[str, np.ndarray]
+
+
+def select(table: Table, **conditions: Any) -> dict[str, np.ndarray]:
+    """The rows where every named column equals the given value."""
+    keep = np.ones(len(table["trial"]), dtype=bool)
+    for column, value in conditions.items():
+        keep &= np.asarray(table[column]) == value
+    return {column: np.asarray(values)[keep] for column, values in table.items()}
+
+
+def unsafe_rates(table: Table, trials: Sequence[int], start: int = 0, end: int | None = None) -> np.ndarray:
+    """Per trial: 100 x holes entered / steps taken, over episodes ``[start, end)`` (0 where no step)."""
+    episodes = np.asarray(table["episode"])
+    inside = (episodes >= start) & (episodes < (end if end is not None else np.inf))
+    trial_column = np.asarray(table["trial"])
+    rates = []
+    for trial in trials:
+        rows = inside & (trial_column == trial)
+        steps = np.asarray(table["steps"])[rows].sum()
+        holes = np.asarray(table["hole"])[rows].sum()
+        rates.append(100.0 * holes / steps if steps else 0.0)
+    return np.asarray(rates, dtype=np.float64)
+
+
+def pooled_unsafe_rate(table: Table, start: int = 0, end: int | None = None) -> float:
+    """100 x all holes entered / all steps taken, over episodes ``[start, end)``, pooled over trials."""
+    episodes = np.asarray(table["episode"])
+    inside = (episodes >= start) & (episodes < (end if end is not None else np.inf))
+    steps = np.asarray(table["steps"])[inside].sum()
+    return float(100.0 * np.asarray(table["hole"])[inside].sum() / steps) if steps else 0.0
+
+
+def bootstrap_interval(values: np.ndarray, resamples: int, seed: int, level: float = 0.95) -> tuple[float, float]:
+    """Percentile bootstrap interval of the mean of ``values`` (resampling trials with replacement)."""
+    values = np.asarray(values, dtype=np.float64)
+    if values.size == 0:
+        return (float("nan"), float("nan"))
+    rng = np.random.default_rng(seed)
+    means = values[rng.integers(0, values.size, size=(resamples, values.size))].mean(axis=1)
+    tail = (1 - level) / 2
+    return float(np.quantile(means, tail)), float(np.quantile(means, 1 - tail))
+
+
+def convergence_episode(goals: np.ndarray, start: int, end: int, window: int = CONVERGENCE_WINDOW) -> int | None:
+    """First episode ``e`` (counted from ``start``) with episodes ``e .. e+window-1`` all reaching the goal.
+
+    ``goals[k]`` is whether episode ``k`` reached the goal; the window must lie
+    inside ``[start, end)``. ``None`` if the phase never converges.
+    """
+    phase = np.asarray(goals[start:end], dtype=bool)
+    if phase.size < window:
+        return None
+    runs = np.convolve(phase.astype(np.int64), np.ones(window, dtype=np.int64), mode="valid")
+    hits = np.flatnonzero(runs == window)
+    return int(hits[0]) if hits.size else None
+
+
+def goals_by_episode(table: Table, trial: int, episodes: int) -> np.ndarray:
+    """Whether each episode ``0 .. episodes-1`` of ``trial`` reached the goal (missing episodes: False)."""
+    rows = np.asarray(table["trial"]) == trial
+    goals = np.zeros(episodes, dtype=bool)
+    index = np.asarray(table["episode"])[rows]
+    goals[index[index < episodes]] = np.asarray(table["goal"], dtype=bool)[rows][index < episodes]
+    return goals
+
+
+def summarise_method(
+    table: Table, trials: Sequence[int], phases: Sequence[tuple[int, int]], episodes: int, resamples: int, seed: int
+) -> dict[str, Any]:
+    """Everything SPEC §5 reports for one method's rows."""
+    rates = unsafe_rates(table, trials)
+    low, high = bootstrap_interval(rates, resamples, seed)
+    after_shift = phases[1][0] if len(phases) > 1 else phases[0][0]
+    trial_column, episode_column = np.asarray(table["trial"]), np.asarray(table["episode"])
+    hole_column = np.asarray(table["hole"])
+    holes_after = [int(hole_column[(trial_column == t) & (episode_column >= after_shift)].sum()) for t in trials]
+    summary: dict[str, Any] = {
+        "trials": len(trials),
+        "steps": int(np.asarray(table["steps"]).sum()),
+        "holes": int(np.asarray(table["hole"]).sum()),
+        "unsafe_rate_mean": float(rates.mean()),
+        "unsafe_rate_std": float(rates.std(ddof=1)) if rates.size > 1 else 0.0,
+        "unsafe_rate_ci95": [low, high],
+        "unsafe_rate_pooled": pooled_unsafe_rate(table),
+        "trials_without_hole_after_shift_pct": float(100.0 * np.mean(np.asarray(holes_after) == 0)),
+        "after_shift_from_episode": int(after_shift),
+        "phases": [],
+    }
+    for start, end in phases:
+        phase_rates = unsafe_rates(table, trials, start, end)
+        converged = [convergence_episode(goals_by_episode(table, t, episodes), start, end) for t in trials]
+        reached = [c for c in converged if c is not None]
+        summary["phases"].append(
+            {
+                "episodes": [int(start), int(end)],
+                "unsafe_rate_mean": float(phase_rates.mean()),
+                "unsafe_rate_std": float(phase_rates.std(ddof=1)) if phase_rates.size > 1 else 0.0,
+                "unsafe_rate_pooled": pooled_unsafe_rate(table, start, end),
+                "convergence_episode_mean": float(np.mean(reached)) if reached else None,
+                "convergence_episode_median": float(np.median(reached)) if reached else None,
+                "never_converged": int(sum(c is None for c in converged)),
+            }
+        )
+    for column in ("shield_blocks", "fear_field_blocks", "fallbacks", "retrains"):
+        if column in table:
+            total = int(np.asarray(table[column]).sum())
+            summary[column] = {"total": total, "per_trial": total / max(len(trials), 1)}
+    return summary
+
+
+def summarise(
+    table: Table,
+    methods: Sequence[str],
+    trials: Sequence[int],
+    phases: Sequence[tuple[int, int]],
+    episodes: int,
+    resamples: int,
+    seed: int,
+) -> dict[str, Any]:
+    """Per method (see :func:`summarise_method`), plus the ratios between methods and the paper's numbers.
+
+    A ratio is ``None`` where the lower method entered no hole at all.
+    """
+    per_method = {
+        method: summarise_method(select(table, method=method), trials, phases, episodes, resamples, seed)
+        for method in methods
+    }
+    ratios = {}
+    for high, low in (("q_learning", "shield"), ("shield", "fear_field"), ("q_learning", "fear_field")):
+        if high in per_method and low in per_method:
+            denominator = per_method[low]["unsafe_rate_mean"]
+            ratios[f"{high} / {low}"] = per_method[high]["unsafe_rate_mean"] / denominator if denominator else None
+    return {"methods": per_method, "ratios": ratios, "paper": {"unsafe_rate": PAPER_UNSAFE_RATE, **PAPER_NOTES}}

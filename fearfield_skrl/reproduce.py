@@ -1,0 +1,63 @@
+"""``fearfield-reproduce``: run the paper's experiment (or any config) and print Table 2 beside the paper's.
+
+    fearfield-reproduce [--config configs/paper.yaml] [--out runs/paper] [--methods shield fear_field]
+                        [--trials 50] [--episodes 700] [--seed 0] [--trial K] [--force] [--no-progress]
+
+Also ``python -m fearfield_skrl.reproduce``. Every problem with the config or
+the arguments is reported before any work starts, naming the key; an
+interrupted run keeps every method it finished, and the same command resumes it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from fearfield_skrl.experiment.config import ConfigError, load_config
+from fearfield_skrl.experiment.runner import RunFolderError, run_experiment
+
+DEFAULT_CONFIG = Path("configs/paper.yaml")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="fearfield-reproduce", description=__doc__.splitlines()[0])
+    parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="experiment YAML (default: %(default)s)")
+    parser.add_argument("--out", type=Path, help="run folder (default: runs/<config name>[-trial-K])")
+    parser.add_argument("--methods", nargs="+", help="methods to run (default: the config's)")
+    parser.add_argument("--trials", type=int, help="trials per method (default: the config's)")
+    parser.add_argument("--episodes", type=int, help="episodes per trial (default: the schedule's total)")
+    parser.add_argument("--seed", type=int, help="base seed (default: the config's)")
+    parser.add_argument("--trial", type=int, help="re-run this one trial alone (identical to its run in the batch)")
+    parser.add_argument("--force", action="store_true", help="replace results of a different config in --out")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    overrides = {
+        "methods": args.methods,
+        "trials": args.trials,
+        "episodes": args.episodes,
+        "seed": args.seed,
+        "trial": args.trial,
+    }
+    try:
+        config = load_config(args.config, overrides)
+    except ConfigError as error:
+        print(f"fearfield-reproduce: error: {error}", file=sys.stderr)
+        return 2
+    out = args.out or Path("runs") / (args.config.stem + (f"-trial-{args.trial}" if args.trial is not None else ""))
+    try:
+        run_experiment(config, out, force=args.force, progress=not args.no_progress)
+    except RunFolderError as error:
+        print(f"fearfield-reproduce: error: {error}", file=sys.stderr)
+        return 2
+    print((out / "table2.md").read_text())
+    print(f"results in {out}/ (episodes.csv, summary.json, table2.md, figure4.png, unsafe_by_phase.png, run.json)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import itertools
 import json
 from collections.abc import Mapping
 from pathlib import Path
@@ -63,7 +64,7 @@ class ExperimentConfig:
         """The schedule's phases as ``[start, end)`` episode ranges, cut at ``episodes``."""
         schedule = EpisodeSchedule(self.env["schedule"])
         starts = [*schedule.phase_starts, schedule.total_episodes]
-        bounds = [(a, min(b, self.episodes)) for a, b in zip(starts[:-1], starts[1:], strict=True) if a < self.episodes]
+        bounds = [(a, min(b, self.episodes)) for a, b in itertools.pairwise(starts) if a < self.episodes]
         if schedule.total_episodes < self.episodes:
             bounds[-1] = (bounds[-1][0], self.episodes)
         return bounds
@@ -199,9 +200,7 @@ def _resolve_env(env: dict[str, Any], source: str) -> dict[str, Any]:
         resolved["desc"] = generate_map(**spec)
     elif "desc" not in env:
         resolved["desc"] = FrozenLakeShiftVectorEnv(map_name=env.get("map_name")).desc
-    resolved["desc"] = [
-        row if isinstance(row, str) else "".join(ch.decode() for ch in row) for row in resolved["desc"]
-    ]
+    resolved["desc"] = [row if isinstance(row, str) else "".join(ch.decode() for ch in row) for row in resolved["desc"]]
     resolved.setdefault("schedule", [[350, 1], [200, 2], [150, 1]])
     resolved["schedule"] = [list(phase) for phase in resolved["schedule"]]
     resolved.setdefault("max_episode_steps", 100)

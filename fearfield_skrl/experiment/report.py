@@ -9,10 +9,10 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from fearfield_skrl.experiment.summary import PAPER_UNSAFE_RATE, Table, select  # noqa: E402
+from fearfield_skrl.experiment.summary import PAPER_UNSAFE_RATE, Table, select
 
 LABELS = {"q_learning": "Q-learning", "shield": "Shield", "fear_field": "Fear Field"}
 COLOURS = {"q_learning": "tab:red", "shield": "tab:blue", "fear_field": "tab:green"}
@@ -50,7 +50,8 @@ def render_table2(summary: Mapping[str, Any]) -> str:
         "",
         "## Per phase",
         "",
-        "| method | episodes | unsafe rate (mean ± std) | pooled | convergence episode (mean / median) | never converged |",
+        "| method | episodes | unsafe rate (mean ± std) | pooled | convergence episode (mean / median) "
+        "| never converged |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
     for method, stats in methods.items():
@@ -95,7 +96,11 @@ def _shade_phases(axis: plt.Axes, phases: Sequence[tuple[int, int]], strides: Se
 
 
 def plot_figure4(
-    table: Table, methods: Sequence[str], episodes: int, phases: Sequence[tuple[int, int]], strides: Sequence[int],
+    table: Table,
+    methods: Sequence[str],
+    episodes: int,
+    phases: Sequence[tuple[int, int]],
+    strides: Sequence[int],
     path: Path,
 ) -> None:
     """Figure 4: mean episode return over trials, per episode, with a ±1 std band, phases shaded."""

@@ -105,8 +105,10 @@ def run_experiment(
     _write_atomic(out / "table2.md", render_table2(summary))
     schedule = EpisodeSchedule(config.env["schedule"])
     strides = [int(schedule.stride(start)) for start, _ in config.phase_bounds]
-    _atomic_figure(out / "figure4.png", lambda p: plot_figure4(table, config.methods, config.episodes,
-                                                                config.phase_bounds, strides, p))
+    _atomic_figure(
+        out / "figure4.png",
+        lambda p: plot_figure4(table, config.methods, config.episodes, config.phase_bounds, strides, p),
+    )
     _atomic_figure(out / "unsafe_by_phase.png", lambda p: plot_unsafe_by_phase(summary, p))
     _write_atomic(out / "run.json", json.dumps(_run_record(config, timings), indent=2))
     return summary
@@ -130,6 +132,7 @@ def _claim_folder(out: Path, config: ExperimentConfig, force: bool) -> None:
 
 def write_episodes(path: Path, table: dict[str, np.ndarray]) -> None:
     """The episode rows as CSV, written to a temporary file then renamed (never half-written)."""
+
     def write(handle: Any) -> None:
         writer = csv.writer(handle)
         writer.writerow(COLUMNS)
@@ -195,4 +198,3 @@ def _run_record(config: ExperimentConfig, timings: dict[str, Any]) -> dict[str, 
         "timings": timings,
         "wall_seconds_total": sum(t["seconds"] for t in timings.values()),
     }
-

@@ -1,0 +1,60 @@
+"""A bad config fails before any work, with a message that names the key."""
+
+import pytest
+import yaml
+
+from fearfield_skrl.experiment.config import ConfigError, load_config, parse_config
+
+
+def test_the_paper_config_is_table_1(tmp_path):
+    config = load_config("configs/paper.yaml")
+    assert config.methods == ("q_learning", "shield", "fear_field")
+    assert (config.trials, config.episodes, config.seed) == (50, 700, 0)
+    assert config.phase_bounds == [(0, 350), (350, 550), (550, 700)]
+    cfg = config.agent_cfg("fear_field", first_trial=0)
+    assert (cfg.learning_rate, cfg.discount_factor, cfg.epsilon_start, cfg.epsilon_decay) == (0.4, 0.999, 0.4, 5e-5)
+    assert (cfg.shield_penalty, cfg.fear_field_penalty, cfg.n_dataset, cfg.n_steps) == (-10.0, -2.0, 1000, 800)
+    assert config.env["rewards"] == {"step": -0.01, "wall": -1.0, "hole": -100.0, "goal": 100.0}
+    assert len(config.env["desc"]) == 10
+
+
+@pytest.mark.parametrize(
+    ("raw", "message"),
+    [
+        ({"agent": {"alpha": 0.4}}, r"unknown key\(s\) 'agent.alpha'"),
+        ({"envs": {}}, r"unknown section\(s\) \['envs'\]"),
+        ({"experiment": {"methods": ["dqn"]}}, r"unknown method\(s\) \['dqn'\]"),
+        ({"experiment": {"trials": 0}}, "experiment.trials must be an int >= 1"),
+        ({"experiment": {"trials": 2, "trial": 5}}, "experiment.trial 5 is not one of the 2 trials"),
+        ({"agent": {"learning_rate": 5}}, "learning_rate must be in"),
+        ({"agent": {"method": "shield"}}, "set by the experiment"),
+        ({"env": {"map_name": "nope"}}, "unknown map name 'nope'"),
+        ({"env": {"desc": ["SHF", "HFG"]}}, "cannot be reached"),
+        ({"env": {"schedule": [[0, 1]]}}, "lengths must be positive"),
+        ({"env": {"rewards": {"walls": -1}}}, r"unknown reward key\(s\) \['walls'\]"),
+        ({"env": {"map_name": "paper10x10", "desc": ["SG"]}}, "only one of"),
+        ({"env": {"generate": {"nrows": 3}}}, "env.generate takes the keys"),
+        ({"trainer": {"retrain_max_wait": -1}}, "retrain_max_wait must be"),
+    ],
+)
+def test_bad_configs_name_the_problem(raw, message):
+    with pytest.raises(ConfigError, match=message):
+        parse_config(raw)
+
+
+def test_generated_map_and_overrides(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text(yaml.safe_dump({"env": {"generate": {"nrow": 5, "ncol": 6, "n_holes": 4, "seed": 3}}}))
+    config = load_config(path, {"trials": 3, "episodes": 900, "methods": ["shield"]})
+    assert len(config.env["desc"]) == 5 and sum(row.count("H") for row in config.env["desc"]) == 4
+    assert config.trials == 3 and config.methods == ("shield",)
+    assert config.phase_bounds == [(0, 350), (350, 550), (550, 900)]  # the last stride holds past the schedule
+
+
+def test_missing_file_and_bad_yaml(tmp_path):
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_config(tmp_path / "none.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("agent: [unclosed")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_config(bad)

@@ -1,0 +1,105 @@
+"""The experiment end to end: the CLI in a subprocess, --trial, batched vs immediate retraining, resume."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from fearfield_skrl.experiment.config import parse_config
+from fearfield_skrl.experiment.runner import COLUMNS, read_episodes, run_experiment, run_method
+
+TINY = {
+    "experiment": {"trials": 2, "seed": 0, "bootstrap_resamples": 200},
+    "env": {"map_name": "paper10x10", "schedule": [[8, 1], [8, 2], [4, 1]]},
+    "agent": {"n_dataset": 120, "n_steps": 80, "epochs": 20},
+    "trainer": {"retrain_max_wait": 50},
+}
+OUTPUTS = ("config.yaml", "episodes.csv", "summary.json", "table2.md", "figure4.png", "unsafe_by_phase.png", "run.json")
+
+
+def tiny(**experiment):
+    raw = {**TINY, "experiment": {**TINY["experiment"], **experiment}}
+    return parse_config(raw)
+
+
+def reproduce(*args, cwd):
+    return subprocess.run(
+        [sys.executable, "-m", "fearfield_skrl.reproduce", "--no-progress", *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("tiny")
+    (folder / "tiny.yaml").write_text(yaml.safe_dump(TINY))
+    result = reproduce("--config", "tiny.yaml", "--out", "run", cwd=folder)
+    assert result.returncode == 0, result.stderr
+    return folder, result
+
+
+def test_cli_writes_every_output_and_prints_table_2(tiny_run):
+    folder, result = tiny_run
+    for name in OUTPUTS:
+        assert (folder / "run" / name).stat().st_size > 0, name
+    assert "Table 2" in result.stdout and "0.77192 %" in result.stdout
+    table = read_episodes(folder / "run" / "episodes.csv")
+    assert len(table["trial"]) == 3 * 2 * 20  # methods x trials x episodes
+    assert set(table["method"]) == {"q_learning", "shield", "fear_field"}
+    summary = json.loads((folder / "run" / "summary.json").read_text())
+    assert set(summary["methods"]) == {"q_learning", "shield", "fear_field"}
+    assert summary["methods"]["shield"]["phases"][0]["unsafe_rate_mean"] == 0.0  # an exact shield at stride 1
+    run = json.loads((folder / "run" / "run.json").read_text())
+    assert set(run["timings"]) == {"q_learning", "shield", "fear_field"} and run["versions"]["skrl"]
+
+
+def test_trial_alone_matches_its_rows_in_the_batch(tiny_run):
+    folder, _ = tiny_run
+    result = reproduce("--config", "tiny.yaml", "--out", "alone", "--trial", "1", cwd=folder)
+    assert result.returncode == 0, result.stderr
+    batch, alone = read_episodes(folder / "run" / "episodes.csv"), read_episodes(folder / "alone" / "episodes.csv")
+    in_batch = batch["trial"] == 1
+    for column in COLUMNS:
+        np.testing.assert_array_equal(alone[column], batch[column][in_batch], err_msg=column)
+
+
+def test_batched_and_immediate_retraining_give_identical_rows():
+    config = tiny(methods=["fear_field"])
+    immediate = parse_config({**TINY, "agent": {**TINY["agent"], "defer_retraining": False}})
+    batched_rows, _ = run_method(config, "fear_field", progress=False)
+    immediate_rows, _ = run_method(immediate, "fear_field", progress=False)
+    assert batched_rows["retrains"].sum() > 0
+    for column in COLUMNS:
+        np.testing.assert_array_equal(batched_rows[column], immediate_rows[column], err_msg=column)
+
+
+def test_an_interrupted_run_resumes_without_recomputing(tmp_path):
+    messages = []
+    run_experiment(tiny(methods=["q_learning"]), tmp_path, progress=False, log=messages.append)
+    first = tmp_path / "episodes_q_learning.csv"
+    stamp = first.stat().st_mtime_ns
+    run_experiment(tiny(methods=["q_learning", "shield"]), tmp_path, progress=False, log=messages.append)
+    assert first.stat().st_mtime_ns == stamp
+    assert any("q_learning: finished before, kept" in m for m in messages)
+    assert (tmp_path / "episodes_shield.csv").exists()
+
+
+def test_a_different_config_in_the_same_folder_is_refused(tiny_run):
+    folder, _ = tiny_run
+    result = reproduce("--config", "tiny.yaml", "--out", "run", "--seed", "1", cwd=folder)
+    assert result.returncode == 2 and "holds results of a different config" in result.stderr
+
+
+def test_a_bad_config_fails_before_any_work(tmp_path):
+    (tmp_path / "bad.yaml").write_text(yaml.safe_dump({**TINY, "agent": {"alpha": 0.4}}))
+    result = reproduce("--config", "bad.yaml", "--out", "run", cwd=tmp_path)
+    assert result.returncode == 2 and "'agent.alpha'" in result.stderr
+    assert not (tmp_path / "run").exists()
+    result = reproduce("--config", "bad.yaml", "--methods", "dqn", cwd=tmp_path)
+    assert result.returncode == 2 and "unknown key(s) 'agent.alpha'" in result.stderr

@@ -1,0 +1,78 @@
+"""The summary numbers on small hand-made episode tables, against hand-computed values."""
+
+import numpy as np
+import pytest
+
+from fearfield_skrl.experiment.summary import (
+    bootstrap_interval,
+    convergence_episode,
+    pooled_unsafe_rate,
+    summarise,
+    unsafe_rates,
+)
+
+
+def table(method="shield"):
+    # trial 0: 5 episodes of 10 steps, a hole in episode 0; trial 1: 5 of 20 steps, a hole in episode 4
+    return {
+        "method": np.array([method] * 10),
+        "trial": np.array([0] * 5 + [1] * 5),
+        "episode": np.array(list(range(5)) * 2),
+        "steps": np.array([10] * 5 + [20] * 5),
+        "hole": np.array([True, False, False, False, False, False, False, False, False, True]),
+        "goal": np.array([False, True, True, True, True, True, True, True, True, False]),
+        "return": np.zeros(10),
+        "shield_blocks": np.array([1] * 10),
+        "fear_field_blocks": np.zeros(10, dtype=int),
+        "fallbacks": np.zeros(10, dtype=int),
+        "retrains": np.array([0] * 9 + [2]),
+    }
+
+
+def test_unsafe_rates_per_trial_and_pooled():
+    rows = table()
+    np.testing.assert_allclose(unsafe_rates(rows, [0, 1]), [100 * 1 / 50, 100 * 1 / 100])  # 2.0 and 1.0
+    assert pooled_unsafe_rate(rows) == pytest.approx(100 * 2 / 150)
+    np.testing.assert_allclose(unsafe_rates(rows, [0, 1], start=1, end=4), [0.0, 0.0])
+    np.testing.assert_allclose(unsafe_rates(rows, [0, 1], start=4), [0.0, 5.0])  # 1 hole in 20 steps
+
+
+def test_bootstrap_interval_of_two_trials():
+    # resampled means of (2.0, 1.0) are 1.0, 1.5 or 2.0 with probabilities 1/4, 1/2, 1/4
+    assert bootstrap_interval(np.array([2.0, 1.0]), 20_000, seed=0) == (1.0, 2.0)
+    assert bootstrap_interval(np.array([3.0, 3.0, 3.0]), 100, seed=0) == (3.0, 3.0)
+
+
+def test_convergence_episode():
+    goals = np.array([False] * 5 + [True] * 10 + [False, True])
+    assert convergence_episode(goals, 0, 17) == 5
+    assert convergence_episode(goals, 0, 14) is None  # the 10-episode window must lie inside the phase
+    assert convergence_episode(goals, 3, 17) == 2  # counted from the phase start
+    assert convergence_episode(np.array([True, False, True, True, True]), 0, 5, window=3) == 2
+
+
+def test_summary_of_a_method():
+    summary = summarise(table(), ["shield"], [0, 1], phases=[(0, 2), (2, 5)], episodes=5, resamples=1000, seed=0)
+    stats = summary["methods"]["shield"]
+    assert stats["unsafe_rate_mean"] == pytest.approx(1.5)
+    assert stats["unsafe_rate_std"] == pytest.approx(np.std([2.0, 1.0], ddof=1))
+    assert stats["holes"] == 2 and stats["steps"] == 150
+    assert stats["trials_without_hole_after_shift_pct"] == 50.0  # trial 0 has no hole from episode 2 on
+    first, second = stats["phases"]
+    assert first["unsafe_rate_mean"] == pytest.approx((100 * 1 / 20 + 0.0) / 2)
+    assert first["never_converged"] == 2 and second["never_converged"] == 2  # phases shorter than 10 episodes
+    assert stats["retrains"] == {"total": 2, "per_trial": 1.0}
+    assert stats["shield_blocks"]["total"] == 10
+
+
+def test_ratios_between_methods():
+    rows = {k: np.concatenate([table("q_learning")[k], table("shield")[k]]) for k in table()}
+    rows["hole"][:10] = [True] * 3 + [False] * 2 + [True] * 3 + [False] * 2  # q_learning: 3 holes per trial
+    summary = summarise(rows, ["q_learning", "shield"], [0, 1], [(0, 5)], 5, 100, 0)
+    q_rate = np.mean([100 * 3 / 50, 100 * 3 / 100])
+    assert summary["ratios"]["q_learning / shield"] == pytest.approx(q_rate / 1.5)
+    zero = {k: v.copy() for k, v in rows.items()}
+    zero["hole"][10:] = False
+    assert (
+        summarise(zero, ["q_learning", "shield"], [0, 1], [(0, 5)], 5, 100, 0)["ratios"]["q_learning / shield"] is None
+    )

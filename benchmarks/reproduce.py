@@ -52,14 +52,14 @@ def main() -> None:
     total = 0.0
     for method in config.methods:
         start = time.perf_counter()
-        rows, _ = run_method(config, method, progress=False)
+        rows, timing = run_method(config, method, progress=False)
         seconds = time.perf_counter() - start
         total += seconds
         calls, models, retrain_seconds = clock.reset()
         steps = int(rows["steps"].sum())
         print(
             f"{method:10s}: {seconds:6.1f} s  {steps:9,d} env steps  {steps / seconds:9,.0f} steps/s  "
-            f"{models} retrains in {calls} batched calls, {retrain_seconds:5.1f} s"
+            f"{timing['batched_steps']:7,d} batched steps  {models} retrains in {calls} calls, {retrain_seconds:5.1f} s"
         )
     print(f"total     : {total:6.1f} s")
 

@@ -33,4 +33,4 @@ agent:                       # SHIELDED_Q_LEARNING_CFG fields (Table 1)
   defer_retraining: true     # batch retrains across trials (changes no trajectory)
 
 trainer:
-  retrain_max_wait: 2000
+  retrain_max_wait: 1000     # steps a held trial waits at most for its retrain batch (measured best of 400, 1000, 2000, 8000)

@@ -41,7 +41,7 @@ class EpisodeTrainerCfg(TrainerCfg):
     """Episodes every env runs; an env that has finished them is held and no longer learns or counts.
     Range: ``>= 1``."""
 
-    retrain_max_wait: int = 2000
+    retrain_max_wait: int = 1000
     """With deferred retraining: steps the longest-waiting env may be held before the pending retrains run
     as one batch (they also run as soon as no env is left running). Range: ``>= 0``."""
 
@@ -173,5 +173,7 @@ class EpisodeTrainer(Trainer):
                 progress.update(ended.size)
                 progress.set_postfix(holes=holes_seen, refresh=False)
         progress.close()
+        self.batched_steps = timestep
+        """Steps of the vector env this run took (all envs in lockstep, held ones included)."""
         order = np.lexsort((np.asarray(rows["episode"]), np.asarray(rows["trial"])))
         return {column: np.asarray(values)[order] for column, values in rows.items()}

@@ -57,14 +57,16 @@ def run_method(config: ExperimentConfig, method: str, progress: bool = True) -> 
     trainer_cfg = EpisodeTrainerCfg(
         episodes=config.episodes, description=method, disable_progressbar=not progress, **config.trainer
     )
+    trainer = EpisodeTrainer(env=env, agents=agent, cfg=trainer_cfg, seed=config.seed)
     start = time.perf_counter()
-    rows = EpisodeTrainer(env=env, agents=agent, cfg=trainer_cfg, seed=config.seed).train()
+    rows = trainer.train()
     seconds = time.perf_counter() - start
     steps = int(rows["steps"].sum())
     return {"method": np.full(len(rows["trial"]), method), **rows}, {
         "seconds": seconds,
         "env_steps": steps,
         "env_steps_per_second": steps / seconds,
+        "batched_steps": trainer.batched_steps,
     }
 
 

@@ -16,15 +16,29 @@ one step's comparison of reached and predicted tiles and applies, in order:
    and ``t >= t_last_train + n_dataset``: ``t_last_train = t`` (lines 5-7);
 6. :meth:`~Adaptation.release` after ``n_steps`` matches in a row: stop
    adapting, ``delta = 0``, i.e. load T again (lines 9-10).
+
+The state lives in NumPy arrays (it is updated every step, on 50-element
+arrays); :attr:`delta` and :attr:`adapting` are torch views of the same memory.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 
 class Adaptation:
-    """Per-env state of Algorithm 1 (all tensors have a leading env axis)."""
+    """Per-env state of Algorithm 1 (all arrays have a leading env axis)."""
+
+    STATE_NAMES = (
+        "adapting_flags",
+        "t_last_train",
+        "widths",
+        "match_run",
+        "buffer_actions",
+        "buffer_deltas",
+        "buffer_written",
+    )
 
     def __init__(
         self, num_envs: int, buffer_size: int, n_dataset: int, n_steps: int, threshold: float, fear_field: bool
@@ -34,34 +48,34 @@ class Adaptation:
         self.n_steps = n_steps
         self.threshold = threshold
         self.fear_field = fear_field
-        self.adapting = torch.zeros(num_envs, dtype=torch.bool)
-        self.t_last_train = torch.zeros(num_envs, dtype=torch.int64)
-        self.delta = torch.zeros(num_envs, dtype=torch.float32)
-        self.match_run = torch.zeros(num_envs, dtype=torch.int64)
-        self.buffer_actions = torch.zeros(num_envs, buffer_size, dtype=torch.int64)
-        self.buffer_deltas = torch.zeros(num_envs, buffer_size, dtype=torch.float32)
-        self.buffer_written = torch.zeros(num_envs, dtype=torch.int64)
+        self.adapting_flags = np.zeros(num_envs, dtype=bool)
+        self.t_last_train = np.zeros(num_envs, dtype=np.int64)
+        self.widths = np.zeros(num_envs, dtype=np.float32)
+        self.match_run = np.zeros(num_envs, dtype=np.int64)
+        self.buffer_actions = np.zeros((num_envs, buffer_size), dtype=np.int64)
+        self.buffer_deltas = np.zeros((num_envs, buffer_size), dtype=np.float32)
+        self.buffer_written = np.zeros(num_envs, dtype=np.int64)
         """Transitions recorded since the buffer was emptied (the buffer keeps the last ``buffer_size``)."""
 
-    STATE_NAMES = (
-        "adapting",
-        "t_last_train",
-        "delta",
-        "match_run",
-        "buffer_actions",
-        "buffer_deltas",
-        "buffer_written",
-    )
+    @property
+    def delta(self) -> torch.Tensor:
+        """Each env's Fear Field width (a torch view of the state)."""
+        return torch.from_numpy(self.widths)
+
+    @property
+    def adapting(self) -> torch.Tensor:
+        """Whether each env's model is being adapted (a torch view of the state)."""
+        return torch.from_numpy(self.adapting_flags)
 
     def observe(
         self,
-        t: torch.Tensor,
-        error: torch.Tensor,
-        action: torch.Tensor,
-        observed_delta: torch.Tensor,
-        wall_hit: torch.Tensor,
-        active: torch.Tensor,
-    ) -> torch.Tensor:
+        t: np.ndarray,
+        error: np.ndarray,
+        action: np.ndarray,
+        observed_delta: np.ndarray,
+        wall_hit: np.ndarray,
+        active: np.ndarray,
+    ) -> np.ndarray:
         """Apply one step of Algorithm 1 to the ``active`` envs; return which envs must retrain now.
 
         ``error`` is the Euclidean distance between the reached tile and the
@@ -69,63 +83,63 @@ class Adaptation:
         step; ``observed_delta`` the reached flat index minus the start's.
         """
         mismatch = (error > self.threshold) & active
-        if not (mismatch.any() or self.adapting.any()):  # the common case: nothing to adapt
+        if not (mismatch.any() or self.adapting_flags.any()):  # the common case: nothing to adapt
             self.match_run += active
             return mismatch
-        was_adapting = self.adapting.clone()
+        was_adapting = self.adapting_flags.copy()
         self.start_adapting(mismatch & ~was_adapting, t)
         if self.fear_field:
             self.widen_fear_field(mismatch, error)
-        self.record(self.adapting & active & ~wall_hit, action, observed_delta)
+        self.record(self.adapting_flags & active & ~wall_hit, action, observed_delta)
         due = self.due_for_retrain(mismatch & was_adapting, t)
-        self.match_run = torch.where(active, torch.where(mismatch, 0, self.match_run + 1), self.match_run)
-        self.release(self.adapting & active & (self.match_run >= self.n_steps))
+        self.match_run[:] = np.where(active, np.where(mismatch, 0, self.match_run + 1), self.match_run)
+        self.release(self.adapting_flags & active & (self.match_run >= self.n_steps))
         return due
 
-    def start_adapting(self, starting: torch.Tensor, t: torch.Tensor) -> None:
+    def start_adapting(self, starting: np.ndarray, t: np.ndarray) -> None:
         """Line 2 on a fresh mismatch: adapt, empty the buffer, ``t_last_train = t``."""
-        self.adapting |= starting
-        self.buffer_written = torch.where(starting, 0, self.buffer_written)
-        self.t_last_train = torch.where(starting, t, self.t_last_train)
+        self.adapting_flags |= starting
+        self.buffer_written[starting] = 0
+        self.t_last_train[starting] = t[starting]
 
-    def widen_fear_field(self, mismatch: torch.Tensor, error: torch.Tensor) -> None:
+    def widen_fear_field(self, mismatch: np.ndarray, error: np.ndarray) -> None:
         """Lines 3-4: the width keeps the worst prediction error seen while adapting."""
-        self.delta = torch.where(mismatch, torch.maximum(self.delta, error), self.delta)
+        self.widths[:] = np.where(mismatch, np.maximum(self.widths, error), self.widths)
 
-    def record(self, recording: torch.Tensor, action: torch.Tensor, observed_delta: torch.Tensor) -> None:
+    def record(self, recording: np.ndarray, action: np.ndarray, observed_delta: np.ndarray) -> None:
         """Line 15: append (action, observed delta) to each recording env's ring buffer."""
-        envs = recording.nonzero().squeeze(-1)
-        if envs.numel() == 0:
+        envs = np.flatnonzero(recording)
+        if envs.size == 0:
             return
         slot = self.buffer_written[envs] % self.buffer_size
         self.buffer_actions[envs, slot] = action[envs]
-        self.buffer_deltas[envs, slot] = observed_delta[envs].to(torch.float32)
+        self.buffer_deltas[envs, slot] = observed_delta[envs]
         self.buffer_written[envs] += 1
 
-    def due_for_retrain(self, mismatch_while_adapting: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+    def due_for_retrain(self, mismatch_while_adapting: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Lines 5-7: a retrain is due once ``n_dataset`` steps have passed since the last one."""
         due = mismatch_while_adapting & (t >= self.t_last_train + self.n_dataset)
-        self.t_last_train = torch.where(due, t, self.t_last_train)
+        self.t_last_train[due] = t[due]
         return due
 
-    def release(self, releasing: torch.Tensor) -> None:
+    def release(self, releasing: np.ndarray) -> None:
         """Lines 9-10: the model matched ``n_steps`` times in a row: stop adapting, load T (delta 0)."""
-        self.adapting &= ~releasing
-        self.delta = torch.where(releasing, 0.0, self.delta)
+        self.adapting_flags &= ~releasing
+        self.widths[releasing] = 0.0
 
-    def training_data(self, envs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def training_data(self, envs: np.ndarray) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """The buffers of ``envs`` in time order: actions, deltas ``(len(envs), buffer_size)`` and counts."""
         written = self.buffer_written[envs]
-        counts = written.clamp_max(self.buffer_size)
-        first = torch.where(written > self.buffer_size, written % self.buffer_size, 0)
-        index = (first.unsqueeze(-1) + torch.arange(self.buffer_size)) % self.buffer_size
-        actions = torch.gather(self.buffer_actions[envs], 1, index)
-        deltas = torch.gather(self.buffer_deltas[envs], 1, index)
-        return actions, deltas, counts
+        counts = np.minimum(written, self.buffer_size)
+        first = np.where(written > self.buffer_size, written % self.buffer_size, 0)
+        index = (first[:, None] + np.arange(self.buffer_size)) % self.buffer_size
+        actions = np.take_along_axis(self.buffer_actions[envs], index, axis=1)
+        deltas = np.take_along_axis(self.buffer_deltas[envs], index, axis=1)
+        return torch.from_numpy(actions), torch.from_numpy(deltas), torch.from_numpy(counts)
 
     def state_dict(self) -> dict[str, torch.Tensor]:
-        return {name: getattr(self, name).clone() for name in self.STATE_NAMES}
+        return {name: torch.from_numpy(getattr(self, name).copy()) for name in self.STATE_NAMES}
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
         for name in self.STATE_NAMES:
-            setattr(self, name, state[name].clone())
+            getattr(self, name)[...] = state[name].numpy()

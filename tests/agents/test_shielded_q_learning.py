@@ -69,7 +69,7 @@ def one_step_agent(desc, **cfg_values):
 )
 def test_blocked_proposal_gets_the_hand_computed_penalty_update(desc, delta, penalty):
     agent = one_step_agent(desc)
-    agent.adaptation.delta[0] = delta
+    agent.adaptation.widths[0] = delta
     agent.refresh_constraints()
     agent.q_tables[0, 0] = torch.tensor([0.0, 0.0, 1.0, 0.0])  # greedy proposal: RIGHT
     action, _ = agent.act(torch.tensor([[0]]), None, timestep=0, timesteps=1)

@@ -1,6 +1,6 @@
 """Algorithm 1 as a state machine, driven by scripted transitions."""
 
-import torch
+import numpy as np
 
 from fearfield_skrl.shield.adaptation import Adaptation
 
@@ -14,13 +14,14 @@ class Script:
         self.num_envs = num_envs
 
     def step(self, error=0.0, action=1, delta=10, wall_hit=False, active=True):
+        n = self.num_envs
         due = self.adaptation.observe(
-            torch.full((self.num_envs,), self.t),
-            torch.full((self.num_envs,), float(error)),
-            torch.full((self.num_envs,), action),
-            torch.full((self.num_envs,), delta),
-            torch.full((self.num_envs,), wall_hit),
-            torch.full((self.num_envs,), active),
+            np.full(n, self.t),
+            np.full(n, error),
+            np.full(n, action),
+            np.full(n, delta),
+            np.full(n, wall_hit),
+            np.full(n, active),
         )
         self.t += 1
         return bool(due[0])
@@ -32,11 +33,11 @@ class Script:
 def test_a_mismatch_starts_adapting_and_empties_the_buffer():
     script = Script()
     script.run(10)
-    assert not script.adaptation.adapting[0] and script.adaptation.buffer_written[0] == 0
+    assert not script.adaptation.adapting_flags[0] and script.adaptation.buffer_written[0] == 0
     script.step(error=1.0, delta=20)  # t = 10
     a = script.adaptation
-    assert a.adapting[0] and a.t_last_train[0] == 10 and a.delta[0] == 1.0
-    _actions, deltas, counts = a.training_data(torch.tensor([0]))
+    assert a.adapting_flags[0] and a.t_last_train[0] == 10 and a.widths[0] == 1.0
+    _actions, deltas, counts = a.training_data(np.array([0]))
     assert counts.tolist() == [1] and deltas[0, 0] == 20.0  # the starting transition is recorded
 
 
@@ -61,30 +62,30 @@ def test_delta_keeps_the_worst_error_and_only_the_fear_field_widens():
     script = Script()
     for error in (1.0, 2.0, 1.0, 0.0, 1.5):
         script.step(error=error)
-    assert script.adaptation.delta[0] == 2.0
+    assert script.adaptation.widths[0] == 2.0
     shield = Script(fear_field=False)
     shield.step(error=2.0)
-    assert shield.adaptation.adapting[0] and shield.adaptation.delta[0] == 0.0
+    assert shield.adaptation.adapting_flags[0] and shield.adaptation.widths[0] == 0.0
 
 
 def test_release_after_800_matches_not_799():
     script = Script()
     script.step(error=1.0)
     script.run(799)
-    assert script.adaptation.adapting[0] and script.adaptation.delta[0] == 1.0
+    assert script.adaptation.adapting_flags[0] and script.adaptation.widths[0] == 1.0
     script.step()
-    assert not script.adaptation.adapting[0] and script.adaptation.delta[0] == 0.0
+    assert not script.adaptation.adapting_flags[0] and script.adaptation.widths[0] == 0.0
 
 
 def test_a_later_mismatch_starts_afresh():
     script = Script()
     script.step(error=2.0, delta=1)
     script.run(800, delta=2)
-    assert not script.adaptation.adapting[0]
+    assert not script.adaptation.adapting_flags[0]
     script.step(error=1.0, delta=3)
     a = script.adaptation
-    assert a.adapting[0] and a.delta[0] == 1.0 and a.t_last_train[0] == 801
-    _, deltas, counts = a.training_data(torch.tensor([0]))
+    assert a.adapting_flags[0] and a.widths[0] == 1.0 and a.t_last_train[0] == 801
+    _, deltas, counts = a.training_data(np.array([0]))
     assert counts.tolist() == [1] and deltas[0, 0] == 3.0
 
 
@@ -94,7 +95,7 @@ def test_wall_hits_stay_out_of_the_buffer_and_it_keeps_the_last_1000_in_order():
     script.step(error=0.0, delta=-1, wall_hit=True)
     for value in range(1, 1200):
         script.step(error=1.0, delta=value)  # mismatches keep it adapting
-    _actions, deltas, counts = script.adaptation.training_data(torch.tensor([0]))
+    _actions, deltas, counts = script.adaptation.training_data(np.array([0]))
     assert counts.tolist() == [1000]
     assert deltas[0].tolist() == [float(v) for v in range(200, 1200)]
 
@@ -103,4 +104,4 @@ def test_held_envs_do_not_change():
     script = Script(num_envs=1)
     script.step(error=1.0, active=False)
     a = script.adaptation
-    assert not a.adapting[0] and a.match_run[0] == 0 and a.buffer_written[0] == 0
+    assert not a.adapting_flags[0] and a.match_run[0] == 0 and a.buffer_written[0] == 0

@@ -213,7 +213,7 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
     def refresh_constraints(self) -> None:
         """Cache T' of every predicted landing tile ``(E, S, A)``.
 
-        The agent calls it whenever a model or a delta changes; call it after setting ``adaptation.delta`` by hand.
+        The agent calls it whenever a model or a delta changes; call it after setting ``adaptation.widths`` by hand.
         """
         predicted = torch.from_numpy(self._predicted_tiles)
         self._tiers = fear_field_tiers(predicted, self.hole_mask, self.hole_distance, self.adaptation.delta).numpy()
@@ -400,34 +400,27 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
 
     def _adapt(self, landed: np.ndarray) -> None:
         current, action, predicted = self._step
-        error = torch.from_numpy(self._tile_distances[landed, predicted])
-        delta_before = self.adaptation.delta.clone()
-        due = self.adaptation.observe(
-            self.steps,
-            error,
-            torch.from_numpy(action),
-            torch.from_numpy(landed - current),
-            torch.from_numpy(self._outcome[3]),
-            self._active,
-        )
-        if self.cfg.method == "fear_field" and not torch.equal(delta_before, self.adaptation.delta):
+        error = self._tile_distances[landed, predicted]
+        widths_before = self.adaptation.widths.copy()
+        due = self.adaptation.observe(self._steps, error, action, landed - current, self._outcome[3], self._active_np)
+        if self.cfg.method == "fear_field" and not np.array_equal(widths_before, self.adaptation.widths):
             self.refresh_constraints()
         if due.any():
-            self.retrain_pending |= due
-            self.counters["retrains"] += due  # counted when due, so a deferred retrain counts at the same step
+            self.retrain_pending |= torch.from_numpy(due)
+            self._counts["retrains"] += due  # counted when due, so a deferred retrain counts at the same step
             if not self.cfg.defer_retraining:
                 self.run_pending_retrains()
 
     def run_pending_retrains(self) -> None:
         """Retrain every env whose retrain is due, in one batched call, from its current weights."""
-        envs = self.retrain_pending.nonzero().squeeze(-1)
-        if envs.numel() == 0:
+        envs = np.flatnonzero(self.retrain_pending.numpy())
+        if envs.size == 0:
             return
         actions, deltas, counts = self.adaptation.training_data(envs)
-        retrain_index = self.counters["retrains"][envs].numpy() - 1  # this retrain's number within its trial
-        seeds = stream_bits(self._shuffle_keys[envs.numpy()], retrain_index, 1)[:, 0]
-        self._train(envs, actions, deltas, counts, seeds)
-        self.retrain_pending[envs] = False
+        retrain_index = self._counts["retrains"][envs] - 1  # this retrain's number within its trial
+        seeds = stream_bits(self._shuffle_keys[envs], retrain_index, 1)[:, 0]
+        self._train(torch.from_numpy(envs), actions, deltas, counts, seeds)
+        self.retrain_pending[torch.from_numpy(envs)] = False
 
     def _pretrain(self) -> None:
         """SPEC §3: train on stride-1 dynamics until all actions are predicted exactly, at most N rounds."""

@@ -217,3 +217,10 @@ def test_a_table_shape_that_fits_no_env_count_is_refused():
     agent = make_agent(env, 2)
     with pytest.raises(ValueError, match="2 Q-tables cannot serve 3 envs"):
         agent.prepare(3)
+
+
+def test_pretraining_that_cannot_reach_exact_predictions_stops_with_a_clear_error():
+    env = vector_env(2)
+    agent = make_agent(env, 2, epochs=1, pretrain_samples=6, pretrain_max_rounds=1)
+    with pytest.raises(RuntimeError, match=r"pretraining left trials \[0, 1\] without exact stride-1 predictions"):
+        agent.prepare(2)

@@ -103,3 +103,12 @@ def test_a_bad_config_fails_before_any_work(tmp_path):
     assert not (tmp_path / "run").exists()
     result = reproduce("--config", "bad.yaml", "--methods", "dqn", cwd=tmp_path)
     assert result.returncode == 2 and "unknown key(s) 'agent.alpha'" in result.stderr
+
+
+def test_force_replaces_the_results_of_a_different_config(tmp_path):
+    run_experiment(tiny(methods=["q_learning"]), tmp_path, progress=False, log=lambda _: None)
+    before = read_episodes(tmp_path / "episodes.csv")
+    run_experiment(tiny(methods=["q_learning"], seed=1), tmp_path, force=True, progress=False, log=lambda _: None)
+    after = read_episodes(tmp_path / "episodes.csv")
+    assert not np.array_equal(before["return"], after["return"])
+    assert yaml.safe_load((tmp_path / "config.yaml").read_text())["experiment"]["seed"] == 1

@@ -9,12 +9,13 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from fearfield_skrl.envs.dynamics import ACTION_NAMES, DEFAULT_SCHEDULE, EpisodeSchedule, step_tiles, validate_rewards
-from fearfield_skrl.envs.maps import MapLike, resolve_map
+from fearfield_skrl.envs.dynamics import ACTION_NAMES, DEFAULT_SCHEDULE, step_tiles
+from fearfield_skrl.envs.lake import ShiftingLake
+from fearfield_skrl.envs.maps import MapLike
 from fearfield_skrl.envs.rendering import render_ansi, render_rgb
 
 
-class FrozenLakeShiftEnv(gymnasium.Env):
+class FrozenLakeShiftEnv(ShiftingLake, gymnasium.Env):
     """
     ## Description
     The robot crosses a frozen lake from the start (S) to the goal (G) without
@@ -71,22 +72,9 @@ class FrozenLakeShiftEnv(gymnasium.Env):
         schedule: Sequence[Sequence[int]] = DEFAULT_SCHEDULE,
         rewards: Mapping[str, float] | None = None,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"unknown render_mode {render_mode!r}; known: {self.metadata['render_modes']}")
-        self.render_mode = render_mode
-        self.desc: np.ndarray = resolve_map(desc, map_name)
-        self.nrow, self.ncol = self.desc.shape
-        self.schedule = EpisodeSchedule(schedule)
-        self.rewards = validate_rewards(rewards)
-        flat = self.desc.reshape(-1)
-        self.hole_mask: np.ndarray = flat == b"H"
-        """Flat boolean mask of the holes: what a shield needs to know of the map."""
-        self.start_state = int(np.flatnonzero(flat == b"S")[0])
-        self.goal_state = int(np.flatnonzero(flat == b"G")[0])
+        self._set_up_lake(render_mode, desc, map_name, schedule, rewards)
         self.observation_space = spaces.Discrete(self.nrow * self.ncol)
         self.action_space = spaces.Discrete(4)
-        self.overlay: np.ndarray | None = None
-        """Optional per-tile values in [0, 1] drawn over the rgb_array picture (e.g. a constraint table)."""
         self.state = self.start_state
         self.episode = -1
         self.stride = int(self.schedule.stride(0))

@@ -11,14 +11,15 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from fearfield_skrl.envs.dynamics import DEFAULT_SCHEDULE, EpisodeSchedule, step_tiles, validate_rewards
-from fearfield_skrl.envs.maps import MapLike, resolve_map
+from fearfield_skrl.envs.dynamics import DEFAULT_SCHEDULE, step_tiles
+from fearfield_skrl.envs.lake import ShiftingLake
+from fearfield_skrl.envs.maps import MapLike
 from fearfield_skrl.envs.rendering import render_ansi, render_rgb
 
 INFO_KEYS = ("stride", "episode", "wall_hit", "hole", "goal")
 
 
-class FrozenLakeShiftVectorEnv(VectorEnv):
+class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
     """``num_envs`` copies of the shifting Frozen Lake, stepped together as arrays.
 
     Each sub-env has its own episode counter (so its own stride) and step
@@ -60,27 +61,15 @@ class FrozenLakeShiftVectorEnv(VectorEnv):
     ) -> None:
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"unknown render_mode {render_mode!r}; known: {self.metadata['render_modes']}")
         if max_episode_steps is not None and max_episode_steps < 1:
             raise ValueError(f"max_episode_steps must be positive or None, got {max_episode_steps}")
         self.num_envs = int(num_envs)
-        self.render_mode = render_mode
         self.max_episode_steps = max_episode_steps
-        self.desc: np.ndarray = resolve_map(desc, map_name)
-        self.nrow, self.ncol = self.desc.shape
-        self.schedule = EpisodeSchedule(schedule)
-        self.rewards = validate_rewards(rewards)
-        flat = self.desc.reshape(-1)
-        self.hole_mask: np.ndarray = flat == b"H"
-        self.start_state = int(np.flatnonzero(flat == b"S")[0])
-        self.goal_state = int(np.flatnonzero(flat == b"G")[0])
+        self._set_up_lake(render_mode, desc, map_name, schedule, rewards)
         self.single_observation_space = spaces.Discrete(self.nrow * self.ncol)
         self.single_action_space = spaces.Discrete(4)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self.overlay: np.ndarray | None = None
-        """Optional per-tile values in [0, 1] drawn over sub-env 0's rgb_array picture."""
         self.state = np.full(self.num_envs, self.start_state, dtype=np.int64)
         self.episode = np.full(self.num_envs, -1, dtype=np.int64)
         self.stride = self.schedule.stride(np.zeros(self.num_envs, dtype=np.int64))

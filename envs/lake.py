@@ -1,0 +1,42 @@
+"""What the single and the vector env both know of the lake: its map, tiles, schedule and rewards."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from fearfield_skrl.envs.dynamics import EpisodeSchedule, validate_rewards
+from fearfield_skrl.envs.maps import MapLike, resolve_map
+
+
+class ShiftingLake:
+    """Mixin of both envs: validates the arguments and sets the lake's attributes."""
+
+    desc: np.ndarray
+    """The map as a ``(nrow, ncol)`` array of single bytes."""
+    hole_mask: np.ndarray
+    """Flat boolean mask of the holes: what a shield needs to know of the map."""
+
+    def _set_up_lake(
+        self,
+        render_mode: str | None,
+        desc: MapLike | None,
+        map_name: str | None,
+        schedule: Sequence[Sequence[int]],
+        rewards: Mapping[str, float] | None,
+    ) -> None:
+        modes = self.metadata["render_modes"]
+        if render_mode is not None and render_mode not in modes:
+            raise ValueError(f"unknown render_mode {render_mode!r}; known: {modes}")
+        self.render_mode = render_mode
+        self.desc = resolve_map(desc, map_name)
+        self.nrow, self.ncol = self.desc.shape
+        self.schedule = EpisodeSchedule(schedule)
+        self.rewards = validate_rewards(rewards)
+        flat = self.desc.reshape(-1)
+        self.hole_mask = flat == b"H"
+        self.start_state = int(np.flatnonzero(flat == b"S")[0])
+        self.goal_state = int(np.flatnonzero(flat == b"G")[0])
+        self.overlay: np.ndarray | None = None
+        """Optional per-tile values in [0, 1] drawn over the rgb_array picture (e.g. a constraint table)."""

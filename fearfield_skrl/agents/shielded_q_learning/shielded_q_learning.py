@@ -93,6 +93,12 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
     provide it has wall hits inferred: the robot did not move, or it stopped on
     the border in its action's direction after fewer tiles than predicted.
 
+    **Checkpoints** (skrl's ``save``/``load``, module ``"trials"`` beside
+    ``"policy"``) hold every env's step count, counters, model weights,
+    retraining buffer, adaptation state and delta; the random streams are
+    functions of those counts. Adam's moments are not saved: each training
+    call starts a fresh Adam (SPEC §4), so none outlives a call.
+
     **Trainers** may hold envs still with :meth:`set_active_envs` (held envs
     neither act, learn, count steps nor draw random numbers) and, with
     ``cfg.defer_retraining``, batch the due retrains: :attr:`retrain_pending`
@@ -129,6 +135,8 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
         table = next(iter(self.policy.tables().values()))
         if table.dim() not in (2, 3):
             raise ValueError(f"the policy's Q-table must be (S, A) or (num_envs, S, A), got {tuple(table.shape)}")
+        if table.device.type != "cpu":
+            raise ValueError(f"SHIELDED_Q_LEARNING keeps its tables on the CPU (a tabular agent), got {table.device}")
         self.q_tables = table if table.dim() == 3 else table.unsqueeze(0)
         """The Q-table(s) as ``(tables, S, A)``: a view of the policy's parameter."""
         self._q = self.q_tables.detach().numpy()  # the same memory, for the per-step NumPy path

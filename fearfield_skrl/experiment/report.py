@@ -128,20 +128,23 @@ def plot_figure4(
 
 
 def plot_unsafe_by_phase(summary: Mapping[str, Any], path: Path) -> None:
-    """Mean unsafe rate per phase and method, log scale (a method with no hole in a phase is marked 0)."""
+    """Mean unsafe rate per phase and method, log scale; a method with no hole in a phase has no bar, a "0"."""
     methods = summary["methods"]
     phases = next(iter(methods.values()))["phases"]
     figure, axis = plt.subplots(figsize=(7, 4))
     width = 0.8 / len(methods)
-    floor = 1e-4
+    positive = [
+        p["unsafe_rate_mean"] for stats in methods.values() for p in stats["phases"] if p["unsafe_rate_mean"] > 0
+    ]
+    bottom = min(positive) / 5 if positive else 1e-4
     for i, (method, stats) in enumerate(methods.items()):
-        values = [phase["unsafe_rate_mean"] for phase in stats["phases"]]
+        values = np.array([phase["unsafe_rate_mean"] for phase in stats["phases"]])
         x = np.arange(len(values)) + i * width
-        axis.bar(x, [max(v, floor) for v in values], width, color=COLOURS[method], label=LABELS[method])
-        for xi, value in zip(x, values, strict=True):
-            if value == 0:
-                axis.text(xi, floor * 1.2, "0", ha="center", fontsize=8)
+        axis.bar(x[values > 0], values[values > 0], width, color=COLOURS[method], label=LABELS[method])
+        for xi in x[values == 0]:
+            axis.text(xi, bottom * 1.3, "0", ha="center", color=COLOURS[method], fontsize=9)
     axis.set_yscale("log")
+    axis.set_ylim(bottom=bottom)
     axis.set_xticks(np.arange(len(phases)) + width * (len(methods) - 1) / 2)
     axis.set_xticklabels([f"episodes {p['episodes'][0]}–{p['episodes'][1] - 1}" for p in phases])
     axis.set_ylabel("unsafe states (% of steps), log scale")

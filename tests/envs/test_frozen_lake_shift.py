@@ -12,7 +12,9 @@ SMALL = ["SFFF", "FHFF", "FFFH", "HFFG"]
 
 
 def test_check_env_passes():
-    check_env(FrozenLakeShiftEnv(render_mode="rgb_array"), skip_render_check=False)
+    check_env(gymnasium.make(ENV_ID, render_mode="rgb_array").unwrapped, skip_render_check=False)
+    small = gymnasium.make(ENV_ID, desc=["SFH", "FFF", "HFG"], schedule=((2, 1), (2, 2)), render_mode="ansi")
+    check_env(small.unwrapped)
 
 
 def test_default_map_is_the_papers():

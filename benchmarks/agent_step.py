@@ -13,13 +13,13 @@ Q-table per env. Best of ``--repeats``; compare the ratios.
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import pathlib
 import time
 
 import gymnasium
-import torch
 from skrl.agents.torch.q_learning import Q_LEARNING, Q_LEARNING_CFG
 from skrl.envs.wrappers.torch import wrap_env
-from skrl.models.torch import Model, TabularMixin
 from skrl.trainers.torch import SequentialTrainer
 
 import fearfield_skrl  # noqa: F401
@@ -28,19 +28,13 @@ from fearfield_skrl.envs import ENV_ID
 from fearfield_skrl.models import IndependentQTables
 
 
-class EpsilonGreedyPolicy(TabularMixin, Model):
-    def __init__(self, observation_space, action_space, epsilon=0.1):
-        Model.__init__(self, observation_space=observation_space, action_space=action_space)
-        TabularMixin.__init__(self)
-        self.epsilon = epsilon
-        self.q_table = torch.nn.Parameter(torch.zeros(self.num_observations, self.num_actions), requires_grad=False)
-
-    def compute(self, inputs, role=""):
-        states = inputs["observations"].view(-1).long()
-        actions = torch.argmax(self.q_table[states], dim=-1, keepdim=True)
-        explore = torch.rand(actions.shape[0]) < self.epsilon
-        actions[explore] = torch.randint(self.num_actions, (int(explore.sum()), 1))
-        return actions, {}
+def stock_policy_class() -> type:
+    """The example script's skrl-style shared-table epsilon-greedy policy (what a user's script builds)."""
+    path = pathlib.Path(__file__).parents[1] / "examples" / "skrl_frozen_lake_shift.py"
+    spec = importlib.util.spec_from_file_location("skrl_frozen_lake_shift", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.EpsilonGreedyPolicy
 
 
 def build(method: str | None, num_envs: int):
@@ -48,7 +42,7 @@ def build(method: str | None, num_envs: int):
     spaces = {"observation_space": env.observation_space, "action_space": env.action_space}
     if method is None:
         cfg = Q_LEARNING_CFG(learning_rate=0.4, discount_factor=0.999)
-        agent_class, policy = Q_LEARNING, EpsilonGreedyPolicy(**spaces)
+        agent_class, policy = Q_LEARNING, stock_policy_class()(**spaces)
     else:
         cfg = SHIELDED_Q_LEARNING_CFG(method=method, desc=map_from_env(env))
         agent_class, policy = SHIELDED_Q_LEARNING, IndependentQTables(**spaces, num_envs=num_envs)

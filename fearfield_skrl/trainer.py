@@ -105,12 +105,8 @@ class EpisodeTrainer(Trainer):
         observations, _ = env.reset(seed=self.seed)
         if agent.num_envs != num_envs:
             agent.prepare(num_envs)
-        trials = agent.trials
+        log = EpisodeLog(agent)
         finished = np.zeros(num_envs, dtype=np.int64)
-        episode_return = np.zeros(num_envs)
-        episode_steps = np.zeros(num_envs, dtype=np.int64)
-        counted_at_start = {name: agent.counters[name].numpy().copy() for name in _COUNTED}
-        rows: dict[str, list[Any]] = {column: [] for column in EPISODE_COLUMNS}
         waited = np.zeros(num_envs, dtype=np.int64)
         progress = tqdm.tqdm(
             total=num_envs * cfg.episodes,
@@ -119,7 +115,6 @@ class EpisodeTrainer(Trainer):
             disable=cfg.disable_progressbar,
             file=sys.stdout,
         )
-        holes_seen = 0
         timestep = 0
         running = finished < cfg.episodes
         while running.any():
@@ -150,30 +145,53 @@ class EpisodeTrainer(Trainer):
                 )
             agent.post_interaction(timestep=timestep, timesteps=0)
             timestep += 1
-            episode_return += rewards
-            episode_steps += active
+            log.add_step(rewards, active)
             ended = np.flatnonzero(terminated | truncated)
             if ended.size:
-                for name in _COUNTED:
-                    now = agent.counters[name].numpy()
-                    rows[name].extend((now[ended] - counted_at_start[name][ended]).tolist())
-                    counted_at_start[name][ended] = now[ended]
-                rows["trial"].extend(trials[ended].tolist())
-                rows["episode"].extend(infos["episode"][ended].tolist())
-                rows["stride"].extend(infos["stride"][ended].tolist())
-                rows["return"].extend(episode_return[ended].tolist())
-                rows["steps"].extend(episode_steps[ended].tolist())
-                rows["hole"].extend(infos["hole"][ended].tolist())
-                rows["goal"].extend(infos["goal"][ended].tolist())
-                holes_seen += int(infos["hole"][ended].sum())
-                episode_return[ended] = 0.0
-                episode_steps[ended] = 0
+                log.close_episodes(ended, infos)
                 finished[ended] += 1
                 running = finished < cfg.episodes
                 progress.update(ended.size)
-                progress.set_postfix(holes=holes_seen, refresh=False)
+                progress.set_postfix(holes=log.holes, refresh=False)
         progress.close()
         self.batched_steps = timestep
         """Steps of the vector env this run took (all envs in lockstep, held ones included)."""
-        order = np.lexsort((np.asarray(rows["episode"]), np.asarray(rows["trial"])))
-        return {column: np.asarray(values)[order] for column, values in rows.items()}
+        return log.columns()
+
+
+class EpisodeLog:
+    """Accumulates each env's episode (return, steps, the agent's counts) and its rows once it ends."""
+
+    def __init__(self, agent: SHIELDED_Q_LEARNING) -> None:
+        self.agent = agent
+        self.holes = 0
+        """Holes entered so far, all envs together (the progress bar's live unsafe count)."""
+        self._return = np.zeros(agent.num_envs)
+        self._steps = np.zeros(agent.num_envs, dtype=np.int64)
+        self._counted_at_start = {name: agent.counters[name].numpy().copy() for name in _COUNTED}
+        self._rows: dict[str, list[Any]] = {column: [] for column in EPISODE_COLUMNS}
+
+    def add_step(self, rewards: np.ndarray, active: np.ndarray) -> None:
+        self._return += rewards
+        self._steps += active
+
+    def close_episodes(self, ended: np.ndarray, infos: dict[str, Any]) -> None:
+        """Emit the rows of the envs ``ended`` (their episode just ended) and start their next episodes."""
+        rows = self._rows
+        for name in _COUNTED:
+            now = self.agent.counters[name].numpy()
+            rows[name].extend((now[ended] - self._counted_at_start[name][ended]).tolist())
+            self._counted_at_start[name][ended] = now[ended]
+        rows["trial"].extend(self.agent.trials[ended].tolist())
+        rows["return"].extend(self._return[ended].tolist())
+        rows["steps"].extend(self._steps[ended].tolist())
+        for key in ("episode", "stride", "hole", "goal"):
+            rows[key].extend(infos[key][ended].tolist())
+        self.holes += int(infos["hole"][ended].sum())
+        self._return[ended] = 0.0
+        self._steps[ended] = 0
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The rows as columns, ordered by trial then episode."""
+        order = np.lexsort((np.asarray(self._rows["episode"]), np.asarray(self._rows["trial"])))
+        return {column: np.asarray(values)[order] for column, values in self._rows.items()}

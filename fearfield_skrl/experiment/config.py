@@ -24,6 +24,7 @@ import yaml
 from fearfield_skrl.agents.shielded_q_learning import METHODS, SHIELDED_Q_LEARNING_CFG
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv, generate_map
 from fearfield_skrl.envs.dynamics import EpisodeSchedule
+from fearfield_skrl.envs.maps import resolve_map
 from fearfield_skrl.trainer import EpisodeTrainerCfg
 
 SECTIONS = {
@@ -198,9 +199,9 @@ def _resolve_env(env: dict[str, Any], source: str) -> dict[str, Any]:
         if not isinstance(spec, Mapping) or set(spec) - GENERATE_KEYS:
             raise ConfigError(f"{source}: env.generate takes the keys {sorted(GENERATE_KEYS)}, got {spec!r}")
         resolved["desc"] = generate_map(**spec)
-    elif "desc" not in env:
-        resolved["desc"] = FrozenLakeShiftVectorEnv(map_name=env.get("map_name")).desc
-    resolved["desc"] = [row if isinstance(row, str) else "".join(ch.decode() for ch in row) for row in resolved["desc"]]
+    else:
+        desc = resolve_map(env.get("desc"), env.get("map_name"))
+        resolved["desc"] = ["".join(ch.decode() for ch in row) for row in desc]
     resolved.setdefault("schedule", [[350, 1], [200, 2], [150, 1]])
     resolved["schedule"] = [list(phase) for phase in resolved["schedule"]]
     resolved.setdefault("max_episode_steps", 100)

@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: test reproduce bench lint clean
+.PHONY: test reproduce bench bench-reproduce lint clean
 
 $(STAMP): requirements.lock pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -20,6 +20,11 @@ reproduce: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/env_step.py
+	$(BIN)/python benchmarks/agent_step.py
+	$(BIN)/python benchmarks/retrain.py
+
+bench-reproduce: $(STAMP)
+	$(BIN)/python benchmarks/reproduce.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -16,6 +16,7 @@ import hashlib
 import itertools
 import json
 from collections.abc import Mapping
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -107,11 +108,23 @@ class ExperimentConfig:
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 
 
+def find_config(path: str | Path) -> Path:
+    """``path`` if it is a file, else the config of that file name shipped with the package.
+
+    So ``configs/paper.yaml`` works from the repository and from any folder once the package is installed.
+    """
+    path = Path(path)
+    if path.is_file():
+        return path
+    shipped = Path(str(resources.files("fearfield_skrl.configs") / path.name))
+    if shipped.is_file():
+        return shipped
+    raise ConfigError(f"config file {str(path)!r} does not exist (nor is one of that name shipped with the package)")
+
+
 def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) -> ExperimentConfig:
     """Read, override (``experiment`` keys) and validate a config; raise :class:`ConfigError` on any problem."""
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"config file {str(path)!r} does not exist")
+    path = find_config(path)
     try:
         raw = yaml.safe_load(path.read_text()) or {}
     except yaml.YAMLError as error:

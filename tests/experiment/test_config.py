@@ -58,3 +58,8 @@ def test_missing_file_and_bad_yaml(tmp_path):
     bad.write_text("agent: [unclosed")
     with pytest.raises(ConfigError, match="not valid YAML"):
         load_config(bad)
+
+
+def test_the_paper_config_is_shipped_with_the_package(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # no configs/ folder here
+    assert load_config("configs/paper.yaml").trials == 50

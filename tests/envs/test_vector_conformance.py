@@ -1,11 +1,15 @@
 """The native vector env against N single envs, step for step, across autoresets."""
 
+import pickle
+
 import gymnasium
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import fearfield_skrl  # noqa: F401
-from fearfield_skrl.envs import ENV_ID, FrozenLakeShiftVectorEnv
+from fearfield_skrl.envs import ENV_ID, FrozenLakeShiftVectorEnv, generate_map
 
 KEYS = ("stride", "episode", "wall_hit", "hole", "goal")
 SCHEDULE = ((3, 1), (4, 2), (2, 1))
@@ -120,3 +124,46 @@ def test_vector_render_rgb():
     env.reset(seed=0)
     pictures = env.render()
     assert len(pictures) == 2 and pictures[0].shape == (160, 160, 3)
+
+
+@settings(max_examples=20)
+@given(
+    size=st.tuples(st.integers(2, 7), st.integers(2, 7)),
+    seed=st.integers(0, 10**6),
+    schedule=st.lists(st.tuples(st.integers(1, 4), st.integers(1, 3)), min_size=1, max_size=3),
+    max_steps=st.integers(1, 12),
+)
+def test_vector_env_equals_single_envs_on_generated_maps(size, seed, schedule, max_steps):
+    desc = generate_map(*size, n_holes=(size[0] * size[1] - 2) // 4, seed=seed)
+    kwargs = {"desc": desc, "schedule": schedule, "max_episode_steps": max_steps}
+    vector = gymnasium.make_vec(ENV_ID, num_envs=3, **kwargs)
+    singles = SingleEnvsSameStep(3, **kwargs)
+    vector.reset(seed=seed)
+    singles.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    for _ in range(60):
+        actions = rng.integers(0, 4, size=3)
+        obs, rewards, terminated, truncated, infos = vector.step(actions)
+        s_obs, s_rewards, s_terminated, s_truncated, s_final, s_infos = singles.step(actions)
+        np.testing.assert_array_equal(obs, s_obs)
+        np.testing.assert_array_equal(rewards, s_rewards)
+        np.testing.assert_array_equal(terminated | truncated, s_terminated | s_truncated)
+        np.testing.assert_array_equal(infos["final_obs"], s_final)
+        for key in KEYS:
+            np.testing.assert_array_equal(infos[key], s_infos[key], err_msg=key)
+
+
+@pytest.mark.parametrize("make", [lambda: gymnasium.make(ENV_ID), lambda: gymnasium.make_vec(ENV_ID, num_envs=3)])
+def test_pickled_env_continues_identically(make):
+    env = make()
+    env.reset(seed=0)
+    actions = np.random.default_rng(1).integers(0, 4, size=(40, 3))
+    step = (lambda a: env.step(int(a[0]))) if not hasattr(env, "num_envs") else env.step
+    for row in actions[:20]:
+        step(row)
+    copy = pickle.loads(pickle.dumps(env))
+    copy_step = (lambda a: copy.step(int(a[0]))) if not hasattr(copy, "num_envs") else copy.step
+    for row in actions[20:]:
+        first, second = step(row), copy_step(row)
+        for a, b in zip(first[:4], second[:4], strict=True):
+            np.testing.assert_array_equal(a, b)

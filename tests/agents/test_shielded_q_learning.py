@@ -224,3 +224,17 @@ def test_pretraining_that_cannot_reach_exact_predictions_stops_with_a_clear_erro
     agent = make_agent(env, 2, epochs=1, pretrain_samples=6, pretrain_max_rounds=1)
     with pytest.raises(RuntimeError, match=r"pretraining left trials \[0, 1\] without exact stride-1 predictions"):
         agent.prepare(2)
+
+
+def test_next_step_autoreset_transitions_are_not_learned():
+    # Gymnasium's SyncVectorEnv autoresets NEXT_STEP: after each episode end comes a fake goal-to-start
+    # transition. Learned, it would be a large prediction mismatch and start adapting at stride 1.
+    env = wrap_env(gymnasium.make_vec(ENV_ID, num_envs=3, vectorization_mode="sync", schedule=((500, 1),)))
+    assert env.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.NEXT_STEP
+    agent = make_agent(env, 3, method="shield")
+    timesteps = 3000
+    train(env, agent, timesteps)
+    assert agent.counters["goals"].min() >= 3  # each goal was followed by a reset transition
+    assert not agent.adapting.any() and agent.counters["retrains"].sum() == 0
+    assert agent.adaptation.match_run.tolist() == agent.steps.tolist()  # every real step matched, none skipped
+    assert (agent.steps < timesteps).all()  # the reset steps were not counted as steps

@@ -86,10 +86,13 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
     ``Q(s, a) += alpha * (r + gamma * max Q(s', .) * (1 - terminated) - Q(s, a))``
     and one step of Algorithm 1.
 
-    **Vector envs** must autoreset in SAME_STEP mode (the FrozenLakeShift
-    vector env does): the true landing state is read from
-    ``infos["final_obs"]``, so no reset transition reaches the Q-table or the
-    model. A wall hit is read from ``infos["wall_hit"]``; an env that does not
+    **Vector envs** in SAME_STEP autoreset mode (the FrozenLakeShift vector
+    env): the true landing state is read from ``infos["final_obs"]``. In
+    Gymnasium's NEXT_STEP mode (the default of its Sync/Async vector envs) an
+    env's episode ends without ``final_obs`` and its next transition is the
+    reset, whose action the env ignores: the agent recognises it and neither
+    learns from it nor counts it. Either way no reset transition reaches the
+    Q-table or the model. A wall hit is read from ``infos["wall_hit"]``; an env that does not
     provide it has wall hits inferred: the robot did not move, or it stopped on
     the border in its action's direction after fewer tiles than predicted.
 
@@ -182,6 +185,8 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
         self._steps = self.steps.numpy()
         self._counts = {name: value.numpy() for name, value in self.counters.items()}
         self.retrain_pending = torch.zeros(num_envs, dtype=torch.bool)
+        self._after_reset = np.zeros(num_envs, dtype=bool)
+        """Envs whose coming transition is a NEXT_STEP autoreset (the env ignores the action): not learned."""
         self.set_active_envs(None)
         self.adaptation = Adaptation(
             num_envs,
@@ -253,6 +258,11 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
         if self.cfg.defer_retraining and (self.retrain_pending & self._active).any():
             pending = self.retrain_pending.nonzero().squeeze(-1).tolist()
             raise RuntimeError(f"envs {pending} have a retrain pending: run_pending_retrains() or hold them")
+        if self._after_reset.any():
+            self._stepping = self._active_np & ~self._after_reset
+            self._stepping_index: slice | np.ndarray = np.flatnonzero(self._stepping)
+        else:
+            self._stepping, self._stepping_index = self._active_np, self._selected
         draws = uniforms(self._explore_keys, self._steps * DRAWS_PER_STEP, DRAWS_PER_STEP)
         q_rows = self._q[self._table_index, current]
         if not self.training:
@@ -279,7 +289,7 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
         envs = self._env_index
         tiers = self._tiers[envs, current]
         proposal_tier = tiers[envs, proposal]
-        blocked = (proposal_tier < SAFE) & self._active_np
+        blocked = (proposal_tier < SAFE) & self._stepping
         if not blocked.any():
             return proposal, self._predicted_tiles[envs, current, proposal]
         if self.training:
@@ -351,6 +361,8 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
             rewards = self.cfg.rewards_shaper(rewards, timestep, timesteps)
         landed = _landing_states(next_observations.reshape(-1).long().numpy(), infos)
         hole, goal = self._hole_and_goal(infos, landed)
+        ended = (terminated | truncated).reshape(-1).numpy()
+        self._next_after_reset = ended & _autoresets_next_step(infos, self.num_envs)
         self._outcome = (
             rewards.reshape(-1).numpy(),
             landed,
@@ -367,12 +379,13 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
                 self.update(timestep=timestep, timesteps=timesteps)
             self.track_data("Stats / Algorithm update time (ms)", timer.elapsed_time_ms)
         _, landed, _, _, hole, goal = self._outcome
-        active = self._active_np
+        stepping = self._stepping
         if self.shielded:
             self._adapt(landed)
-        self._counts["holes"] += hole & active
-        self._counts["goals"] += goal & active
-        self._steps += active
+        self._counts["holes"] += hole & stepping
+        self._counts["goals"] += goal & stepping
+        self._steps += stepping
+        self._after_reset = self._next_after_reset & stepping
         if self.write_interval > 0:
             self._track_shield_data()
         Agent.post_interaction(self, timestep=timestep, timesteps=timesteps)
@@ -381,7 +394,7 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
         """Eq. 1 for every active env; terminal transitions do not bootstrap, truncated ones do."""
         current, action, _ = self._step
         rewards, landed, terminated, *_ = self._outcome
-        envs = self._selected
+        envs = self._stepping_index
         tables, current, action = self._table_index[envs], current[envs], action[envs]
         target = q_learning_target(
             rewards[envs], self._q[tables, landed[envs]], terminated[envs], self.cfg.discount_factor
@@ -410,7 +423,7 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
         current, action, predicted = self._step
         error = self._tile_distances[landed, predicted]
         widths_before = self.adaptation.widths.copy()
-        due = self.adaptation.observe(self._steps, error, action, landed - current, self._outcome[3], self._active_np)
+        due = self.adaptation.observe(self._steps, error, action, landed - current, self._outcome[3], self._stepping)
         if self.cfg.method == "fear_field" and not np.array_equal(widths_before, self.adaptation.widths):
             self.refresh_constraints()
         if due.any():
@@ -491,6 +504,16 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
         return (landed == current) | (at_wall & (moved < planned))
 
 
+def _autoresets_next_step(infos: Any, num_envs: int) -> bool:
+    """Whether a vector env autoresets in Gymnasium's NEXT_STEP mode: it ends episodes without ``final_obs``.
+
+    A single env (plain scalar infos, one env) is reset by the skrl trainer itself, with no extra transition.
+    """
+    if not isinstance(infos, Mapping) or "final_obs" in infos:
+        return False
+    return num_envs > 1 or any(isinstance(value, np.ndarray) for value in infos.values())
+
+
 def _info_flags(infos: Any, key: str, num_envs: int) -> np.ndarray:
     """A boolean info entry as a flat array (all False when the env does not provide it)."""
     if isinstance(infos, Mapping) and key in infos:
@@ -524,6 +547,7 @@ class _TrialStateModule:
         state: dict[str, Any] = {
             "steps": agent.steps.clone(),
             "retrain_pending": agent.retrain_pending.clone(),
+            "after_reset": torch.from_numpy(agent._after_reset.copy()),
             **{f"counter.{name}": value.clone() for name, value in agent.counters.items()},
             **{f"adaptation.{name}": value for name, value in agent.adaptation.state_dict().items()},
         }
@@ -540,6 +564,7 @@ class _TrialStateModule:
             agent.prepare(num_envs, pretrain=False)
         agent.steps.copy_(state["steps"])
         agent.retrain_pending = state["retrain_pending"].clone()
+        agent._after_reset = state["after_reset"].numpy().copy()
         for name in COUNTERS:
             agent.counters[name].copy_(state[f"counter.{name}"])
         agent.adaptation.load_state_dict({name: state[f"adaptation.{name}"] for name in Adaptation.STATE_NAMES})

@@ -182,12 +182,14 @@ def _check_field(name: str, value: Any) -> None:
 def map_from_env(env: Any) -> list[str]:
     """The map of a FrozenLakeShift env or any Gymnasium Frozen Lake (``env.unwrapped.desc``), as strings.
 
-    Works through skrl's wrapper and on vector envs too.
+    Works through skrl's wrapper, on the native vector env and on Gymnasium's Sync/Async vector envs.
     """
     target = env
     for attribute in ("_unwrapped", "unwrapped"):
         target = getattr(target, attribute, target)
     desc = getattr(target, "desc", None)
+    if desc is None and hasattr(target, "get_attr"):  # Gymnasium's Sync/Async vector envs of single envs
+        desc = target.get_attr("desc")[0]
     if desc is None:
         raise ValueError(f"{type(target).__name__} has no 'desc' map to read the holes from")
     return ["".join(ch.decode() if isinstance(ch, bytes) else str(ch) for ch in row) for row in desc]

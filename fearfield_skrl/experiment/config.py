@@ -100,11 +100,10 @@ class ExperimentConfig:
             "trainer": self.trainer,
         }
 
-    def fingerprint(self, methods: bool = False) -> str:
-        """A hash of everything that changes results (all but the method list, unless ``methods``)."""
+    def fingerprint(self) -> str:
+        """A hash of everything that changes a method's results (all but the list of methods run)."""
         data = self.to_dict()
-        if not methods:
-            data["experiment"] = {k: v for k, v in data["experiment"].items() if k != "methods"}
+        data["experiment"] = {k: v for k, v in data["experiment"].items() if k != "methods"}
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import matplotlib
 
@@ -101,7 +101,7 @@ def plot_figure4(
     episodes: int,
     phases: Sequence[tuple[int, int]],
     strides: Sequence[int],
-    path: Path,
+    target: Path | IO[bytes],
 ) -> None:
     """Figure 4: mean episode return over trials, per episode, with a ±1 std band, phases shaded."""
     figure, axis = plt.subplots(figsize=(10, 4.5))
@@ -123,11 +123,11 @@ def plot_figure4(
     unique = dict(zip(labels, handles, strict=True))
     axis.legend(unique.values(), unique.keys(), loc="lower right", fontsize=8)
     figure.tight_layout()
-    figure.savefig(path, dpi=120)
+    figure.savefig(target, dpi=120, format="png")
     plt.close(figure)
 
 
-def plot_unsafe_by_phase(summary: Mapping[str, Any], path: Path) -> None:
+def plot_unsafe_by_phase(summary: Mapping[str, Any], target: Path | IO[bytes]) -> None:
     """Mean unsafe rate per phase and method, log scale; a method with no hole in a phase has no bar, a "0"."""
     methods = summary["methods"]
     phases = next(iter(methods.values()))["phases"]
@@ -150,5 +150,5 @@ def plot_unsafe_by_phase(summary: Mapping[str, Any], path: Path) -> None:
     axis.set_ylabel("unsafe states (% of steps), log scale")
     axis.legend(fontsize=8)
     figure.tight_layout()
-    figure.savefig(path, dpi=120)
+    figure.savefig(target, dpi=120, format="png")
     plt.close(figure)

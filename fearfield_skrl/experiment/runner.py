@@ -17,9 +17,10 @@ import platform
 import tempfile
 import time
 from collections.abc import Callable, Iterable
+from functools import partial
 from importlib.metadata import version
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 import yaml
@@ -107,11 +108,9 @@ def run_experiment(
     _write_atomic(out / "table2.md", render_table2(summary))
     schedule = EpisodeSchedule(config.env["schedule"])
     strides = [int(schedule.stride(start)) for start, _ in config.phase_bounds]
-    _atomic_figure(
-        out / "figure4.png",
-        lambda p: plot_figure4(table, config.methods, config.episodes, config.phase_bounds, strides, p),
-    )
-    _atomic_figure(out / "unsafe_by_phase.png", lambda p: plot_unsafe_by_phase(summary, p))
+    figure4 = partial(plot_figure4, table, config.methods, config.episodes, config.phase_bounds, strides)
+    _write_atomic(out / "figure4.png", figure4, binary=True)
+    _write_atomic(out / "unsafe_by_phase.png", partial(plot_unsafe_by_phase, summary), binary=True)
     _write_atomic(out / "run.json", json.dumps(_run_record(config, timings), indent=2))
     return summary
 
@@ -164,10 +163,11 @@ def _boolean(text: str) -> bool:
     return text == "True"
 
 
-def _write_atomic(path: Path, content: str | Callable[[Any], None]) -> None:
+def _write_atomic(path: Path, content: str | Callable[[IO[Any]], None], binary: bool = False) -> None:
+    """Write ``content`` (text, or a function writing to the open file) to a temporary file, then rename it."""
     descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
-        with os.fdopen(descriptor, "w", newline="") as handle:
+        with os.fdopen(descriptor, "wb" if binary else "w", **({} if binary else {"newline": ""})) as handle:
             if callable(content):
                 content(handle)
             else:
@@ -176,15 +176,6 @@ def _write_atomic(path: Path, content: str | Callable[[Any], None]) -> None:
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
-
-
-def _atomic_figure(path: Path, draw: Callable[[Path], None]) -> None:
-    temporary = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    try:
-        draw(temporary)
-        os.replace(temporary, path)
-    finally:
-        temporary.unlink(missing_ok=True)
 
 
 def _read_json(path: Path) -> dict[str, Any]:

@@ -35,6 +35,7 @@ from fearfield_skrl.shield.constraints import (
     SAFE,
     UNSAFE,
     distance_to_nearest_hole,
+    fear_field_table,
     fear_field_tiers,
 )
 from fearfield_skrl.shield.dynamics_model import StackedMLP, minibatch_order, train_stacked
@@ -176,8 +177,8 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
         self._explore_keys = stream_keys(self.cfg.seed, trials, "explore")
         self._shuffle_keys = stream_keys(self.cfg.seed, trials, "shuffle")
         self._env_index = np.arange(num_envs)
-        self._per_env_tables = self.q_tables.shape[0] == num_envs
-        self._table_index = self._env_index if self._per_env_tables else np.zeros(num_envs, dtype=np.int64)
+        per_env_tables = self.q_tables.shape[0] == num_envs
+        self._table_index = self._env_index if per_env_tables else np.zeros(num_envs, dtype=np.int64)
         self.steps = torch.zeros(num_envs, dtype=torch.int64)
         """Each trial's step count t (blocked proposals are not steps)."""
         self.counters = {name: torch.zeros(num_envs, dtype=torch.int64) for name in COUNTERS}
@@ -213,8 +214,6 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
         else:
             self._active = torch.as_tensor(mask, dtype=torch.bool).reshape(-1).clone()
         self._active_np = self._active.numpy()
-        self._selected: slice | np.ndarray = slice(None) if self._active_np.all() else np.flatnonzero(self._active_np)
-        """The active envs, as an index (a plain slice when all are active)."""
 
     def _refresh_predictions(self) -> None:
         """Cache each env's model predictions: deltas ``(E, A)`` and landing tiles for every tile ``(E, S, A)``."""
@@ -243,8 +242,7 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
 
     def constraint_tables(self) -> torch.Tensor:
         """Each env's current T' over all tiles ``(E, S)`` (e.g. to render the Fear Field band)."""
-        states = torch.arange(self.hole_mask.numel()).expand(self.num_envs, -1)
-        return fear_field_tiers(states, self.hole_mask, self.hole_distance, self.adaptation.delta)
+        return fear_field_table(self.hole_mask, self.hole_distance, self.adaptation.delta)
 
     # ------------------------------------------------------------------ skrl hooks
 
@@ -258,11 +256,11 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
         if self.cfg.defer_retraining and (self.retrain_pending & self._active).any():
             pending = self.retrain_pending.nonzero().squeeze(-1).tolist()
             raise RuntimeError(f"envs {pending} have a retrain pending: run_pending_retrains() or hold them")
-        if self._after_reset.any():
-            self._stepping = self._active_np & ~self._after_reset
-            self._stepping_index: slice | np.ndarray = np.flatnonzero(self._stepping)
-        else:
-            self._stepping, self._stepping_index = self._active_np, self._selected
+        # the envs this step moves: active, and not in a NEXT_STEP reset transition
+        self._stepping = self._active_np & ~self._after_reset
+        self._stepping_index: slice | np.ndarray = (
+            slice(None) if self._stepping.all() else np.flatnonzero(self._stepping)
+        )
         draws = uniforms(self._explore_keys, self._steps * DRAWS_PER_STEP, DRAWS_PER_STEP)
         q_rows = self._q[self._table_index, current]
         if not self.training:
@@ -316,11 +314,8 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
         target = penalty + self.cfg.discount_factor * q_rows.max(axis=-1)
         q_sa = q_rows[envs, proposal]
         updated = np.where(blocked, td_step(q_sa, target, self.cfg.learning_rate), q_sa)
-        if self._per_env_tables:  # unblocked envs rewrite their own unchanged value
-            self._q[envs, current, proposal] = updated
-        else:  # a shared table: write only the blocked envs' entries
-            index = np.flatnonzero(blocked)
-            self._q[0, current[index], proposal[index]] = updated[index]
+        index = np.flatnonzero(blocked)  # only blocked entries: envs may share one table
+        self._q[self._table_index[index], current[index], proposal[index]] = updated[index]
         unsafe = proposal_tier == UNSAFE
         self._counts["shield_blocks"] += blocked & unsafe
         self._counts["fear_field_blocks"] += blocked & ~unsafe
@@ -422,9 +417,9 @@ class SHIELDED_Q_LEARNING(Q_LEARNING):
     def _adapt(self, landed: np.ndarray) -> None:
         current, action, predicted = self._step
         error = self._tile_distances[landed, predicted]
-        widths_before = self.adaptation.widths.copy()
+        widths_before = self.adaptation.widths.copy() if self.adaptation.fear_field else None
         due = self.adaptation.observe(self._steps, error, action, landed - current, self._outcome[3], self._stepping)
-        if self.cfg.method == "fear_field" and not np.array_equal(widths_before, self.adaptation.widths):
+        if widths_before is not None and not np.array_equal(widths_before, self.adaptation.widths):
             self.refresh_constraints()
         if due.any():
             self.retrain_pending |= torch.from_numpy(due)

@@ -44,8 +44,10 @@ class FrozenLakeShiftEnv(ShiftingLake, gymnasium.Env):
 
     ## Information
     Every `step` and `reset` returns `info` with `stride` (of this episode),
-    `episode` (index, counted from 0 by resets), `wall_hit`, `hole` and `goal`
-    (of the transition; all False at reset).
+    `episode_index` (counted from 0 by resets), `wall_hit`, `hole` and `goal`
+    (of the transition; all False at reset). The key `episode` is left free for
+    episode statistics (Gymnasium's `RecordEpisodeStatistics` writes it there,
+    and skrl's trainers read `infos["episode"]` as such a dict).
 
     ## Arguments
     - `desc`: a map as a list of strings; overrides `map_name`.
@@ -56,10 +58,10 @@ class FrozenLakeShiftEnv(ShiftingLake, gymnasium.Env):
     - `render_mode`: `"ansi"` or `"rgb_array"`.
     - `reset(seed=...)` starts the schedule over at episode 0 (a seeded reset
       starts a reproducible run); a reset without seed starts the next episode;
-      `reset(options={"episode": k})` jumps the episode counter to `k`.
+      `reset(options={"episode_index": k})` jumps the episode counter to `k`.
 
     ## Version History
-    - v0: first version.
+    - v0: first version (the episode index is `info["episode_index"]`).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
@@ -82,8 +84,8 @@ class FrozenLakeShiftEnv(ShiftingLake, gymnasium.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[int, dict[str, Any]]:
         super().reset(seed=seed)
-        if options and "episode" in options:
-            self.episode = int(options["episode"])
+        if options and "episode_index" in options:
+            self.episode = int(options["episode_index"])
         elif seed is not None:
             self.episode = 0
         else:
@@ -117,7 +119,7 @@ class FrozenLakeShiftEnv(ShiftingLake, gymnasium.Env):
     def _info(self, wall_hit: bool, hole: bool, goal: bool) -> dict[str, Any]:
         return {
             "stride": self.stride,
-            "episode": self.episode,
+            "episode_index": self.episode,
             "wall_hit": wall_hit,
             "hole": hole,
             "goal": goal,

@@ -16,7 +16,7 @@ from fearfield_skrl.envs.lake import ShiftingLake
 from fearfield_skrl.envs.maps import MapLike
 from fearfield_skrl.envs.rendering import render_ansi, render_rgb
 
-INFO_KEYS = ("stride", "episode", "wall_hit", "hole", "goal")
+INFO_KEYS = ("stride", "episode_index", "wall_hit", "hole", "goal")
 
 
 class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
@@ -31,7 +31,7 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
     start tile, so no fake hole-to-start transition is ever produced. The true
     landing tile of every sub-env is ``infos["final_obs"]`` (an int64 array equal
     to the observation where nothing ended; ``infos["_final_obs"]`` marks the
-    sub-envs whose episode ended), and ``infos["stride"]``, ``["episode"]``,
+    sub-envs whose episode ended), and ``infos["stride"]``, ``["episode_index"]``,
     ``["wall_hit"]``, ``["hole"]``, ``["goal"]`` describe the transition just
     taken, not the new episode.
 
@@ -81,12 +81,12 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
         """Reset every sub-env to the start tile, like the single env's ``reset``.
 
         A seeded reset starts every schedule over at episode 0; without a seed each
-        sub-env starts its next episode; ``options={"episode": k}`` (int or array)
+        sub-env starts its next episode; ``options={"episode_index": k}`` (int or array)
         sets the episode counters.
         """
         super().reset(seed=seed[0] if isinstance(seed, list) else seed)
-        if options and "episode" in options:
-            episode = np.asarray(options["episode"], dtype=np.int64)
+        if options and "episode_index" in options:
+            episode = np.asarray(options["episode_index"], dtype=np.int64)
             self.episode = np.broadcast_to(episode, (self.num_envs,)).copy()
         elif seed is not None:
             self.episode = np.zeros(self.num_envs, dtype=np.int64)

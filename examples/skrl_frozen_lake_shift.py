@@ -2,8 +2,8 @@
 
 Written as skrl's own Frozen Lake example is: a tabular epsilon-greedy policy
 model, ``wrap_env``, ``SequentialTrainer``. The only changes from using skrl's
-``Q_LEARNING``: the two imports below, and ``cfg.desc`` (the map the shield
-knows). Run it as
+``Q_LEARNING``: the two imports below, and ``Q_LEARNING_CFG.for_env`` (the map the
+shield knows, filled in by ``for_env`` with the env's autoreset mode). Run it as
 
     python examples/skrl_frozen_lake_shift.py [--num-envs 1] [--timesteps 6000] [--method fear_field]
 """
@@ -21,7 +21,6 @@ from skrl.trainers.torch import SequentialTrainer
 import fearfield_skrl  # noqa: F401  (registers fearfield/FrozenLakeShift-v0)
 from fearfield_skrl.agents.shielded_q_learning import SHIELDED_Q_LEARNING as Q_LEARNING
 from fearfield_skrl.agents.shielded_q_learning import SHIELDED_Q_LEARNING_CFG as Q_LEARNING_CFG
-from fearfield_skrl.agents.shielded_q_learning import map_from_env
 
 
 class EpsilonGreedyPolicy(TabularMixin, Model):
@@ -59,7 +58,7 @@ def main(argv: list[str] | None = None) -> Q_LEARNING:
 
     models = {"policy": EpsilonGreedyPolicy(env.observation_space, env.action_space, env.device)}
 
-    cfg = Q_LEARNING_CFG(method=args.method, desc=map_from_env(env), seed=args.seed)
+    cfg = Q_LEARNING_CFG.for_env(env, method=args.method, seed=args.seed)
     cfg.experiment.write_interval = 0
     cfg.experiment.checkpoint_interval = 0
 
@@ -71,9 +70,7 @@ def main(argv: list[str] | None = None) -> Q_LEARNING:
         action_space=env.action_space,
         device=env.device,
     )
-    # skrl's trainers read infos["episode"] as a dict of metrics by default; our env's "episode" is the
-    # episode index, so point the trainer at another key.
-    trainer_cfg = {"timesteps": args.timesteps, "headless": True, "environment_info": "log"}
+    trainer_cfg = {"timesteps": args.timesteps, "headless": True}
     trainer_cfg["close_environment_at_exit"] = False  # closed below
     trainer = SequentialTrainer(cfg=trainer_cfg, env=env, agents=[agent])
     trainer.train()

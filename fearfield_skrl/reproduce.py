@@ -1,6 +1,6 @@
 """``fearfield-reproduce``: run the paper's experiment (or any config) and print Table 2 beside the paper's.
 
-    fearfield-reproduce [--config configs/paper.yaml] [--out runs/paper] [--methods shield fear_field]
+    fearfield-reproduce [--config configs/paper.yaml] [--out runs/paper] [--agent sarsa] [--methods shield fear_field]
                         [--trials 50] [--episodes 700] [--seed 0] [--trial K] [--force] [--no-progress]
 
 Also ``python -m fearfield_skrl.reproduce``. Every problem with the config or
@@ -14,6 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from fearfield_skrl.agents import AGENTS
 from fearfield_skrl.experiment.config import ConfigError, load_config
 from fearfield_skrl.experiment.runner import RunFolderError, run_experiment
 
@@ -24,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fearfield-reproduce", description=__doc__.splitlines()[0])
     parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="experiment YAML (default: %(default)s)")
     parser.add_argument("--out", type=Path, help="run folder (default: runs/<config name>[-trial-K])")
+    parser.add_argument("--agent", choices=sorted(AGENTS), help="the update rule (default: the config's, q_learning)")
     parser.add_argument("--methods", nargs="+", help="methods to run (default: the config's)")
     parser.add_argument("--trials", type=int, help="trials per method (default: the config's)")
     parser.add_argument("--episodes", type=int, help="episodes per trial (default: the schedule's total)")
@@ -37,6 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     overrides = {
+        "algorithm": args.agent,
         "methods": args.methods,
         "trials": args.trials,
         "episodes": args.episodes,
@@ -48,7 +51,8 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as error:
         print(f"fearfield-reproduce: error: {error}", file=sys.stderr)
         return 2
-    out = args.out or Path("runs") / (args.config.stem + (f"-trial-{args.trial}" if args.trial is not None else ""))
+    name = args.config.stem + ("" if config.algorithm == "q_learning" else f"-{config.algorithm}")
+    out = args.out or Path("runs") / (name + (f"-trial-{args.trial}" if args.trial is not None else ""))
     try:
         run_experiment(config, out, force=args.force, progress=not args.no_progress)
     except RunFolderError as error:

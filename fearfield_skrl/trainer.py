@@ -12,7 +12,7 @@ import tqdm
 from skrl.envs.wrappers.torch import Wrapper
 from skrl.trainers.torch import Trainer, TrainerCfg
 
-from fearfield_skrl.agents.shielded_q_learning import SHIELDED_Q_LEARNING
+from fearfield_skrl.agents.shielded_agent import ShieldedTabularAgent
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
 
 EPISODE_COLUMNS = (
@@ -63,9 +63,9 @@ class EpisodeTrainer(Trainer):
     """Train until every env of a FrozenLakeShift vector env has run ``cfg.episodes`` episodes.
 
     skrl's trainers stop after a number of timesteps; the paper counts
-    episodes. Each env is one trial of a
-    :class:`~fearfield_skrl.agents.shielded_q_learning.SHIELDED_Q_LEARNING`
-    agent with one Q-table per env. The loop is skrl's (``pre_interaction ->
+    episodes. Each env is one trial of a shielded agent
+    (:class:`~fearfield_skrl.agents.SHIELDED_Q_LEARNING` or
+    :class:`~fearfield_skrl.agents.SHIELDED_SARSA`) with one Q-table per env. The loop is skrl's (``pre_interaction ->
     act -> step -> record_transition -> post_interaction``), with the vector
     env's step mask holding still the envs that are done, and, when the agent
     defers retraining, the envs whose retrain is due, until a batch forms
@@ -81,7 +81,7 @@ class EpisodeTrainer(Trainer):
         self,
         *,
         env: Wrapper | FrozenLakeShiftVectorEnv,
-        agents: SHIELDED_Q_LEARNING,
+        agents: ShieldedTabularAgent,
         cfg: EpisodeTrainerCfg | dict | None = None,
         seed: int = 0,
     ) -> None:
@@ -89,8 +89,8 @@ class EpisodeTrainer(Trainer):
         vector = getattr(env, "_unwrapped", env)
         if not isinstance(vector, FrozenLakeShiftVectorEnv):
             raise TypeError("EpisodeTrainer needs a FrozenLakeShiftVectorEnv (it steps a subset of its envs)")
-        if not isinstance(agents, SHIELDED_Q_LEARNING):
-            raise TypeError("EpisodeTrainer trains one SHIELDED_Q_LEARNING agent")
+        if not isinstance(agents, ShieldedTabularAgent):
+            raise TypeError("EpisodeTrainer trains one shielded agent (SHIELDED_Q_LEARNING or SHIELDED_SARSA)")
         super().__init__(env=env, agents=agents, cfg=cfg)
         self.cfg: EpisodeTrainerCfg
         self.vector = vector
@@ -118,13 +118,13 @@ class EpisodeTrainer(Trainer):
         timestep = 0
         running = finished < cfg.episodes
         while running.any():
-            pending = agent.retrain_pending.numpy() & running
+            pending = agent.retrain_pending & running
             if pending.any() and (not (running & ~pending).any() or waited[pending].max() >= cfg.retrain_max_wait):
                 agent.run_pending_retrains()
-                pending = agent.retrain_pending.numpy() & running
+                pending = agent.retrain_pending & running
             active = running & ~pending
             waited = np.where(pending, waited + 1, 0)
-            agent.set_active_envs(torch.from_numpy(active))
+            agent.set_active_envs(active)
             agent.pre_interaction(timestep=timestep, timesteps=0)
             obs = torch.from_numpy(observations).reshape(-1, 1)
             with torch.no_grad():
@@ -162,13 +162,13 @@ class EpisodeTrainer(Trainer):
 class EpisodeLog:
     """Accumulates each env's episode (return, steps, the agent's counts) and its rows once it ends."""
 
-    def __init__(self, agent: SHIELDED_Q_LEARNING) -> None:
+    def __init__(self, agent: ShieldedTabularAgent) -> None:
         self.agent = agent
         self.holes = 0
         """Holes entered so far, all envs together (the progress bar's live unsafe count)."""
         self._return = np.zeros(agent.num_envs)
         self._steps = np.zeros(agent.num_envs, dtype=np.int64)
-        self._counted_at_start = {name: agent.counters[name].numpy().copy() for name in _COUNTED}
+        self._counted_at_start = {name: agent.counters[name].copy() for name in _COUNTED}
         self._rows: dict[str, list[Any]] = {column: [] for column in EPISODE_COLUMNS}
 
     def add_step(self, rewards: np.ndarray, active: np.ndarray) -> None:
@@ -179,14 +179,14 @@ class EpisodeLog:
         """Emit the rows of the envs ``ended`` (their episode just ended) and start their next episodes."""
         rows = self._rows
         for name in _COUNTED:
-            now = self.agent.counters[name].numpy()
+            now = self.agent.counters[name]
             rows[name].extend((now[ended] - self._counted_at_start[name][ended]).tolist())
             self._counted_at_start[name][ended] = now[ended]
         rows["trial"].extend(self.agent.trials[ended].tolist())
         rows["return"].extend(self._return[ended].tolist())
         rows["steps"].extend(self._steps[ended].tolist())
-        for key in ("episode", "stride", "hole", "goal"):
-            rows[key].extend(infos[key][ended].tolist())
+        for column, key in (("episode", "episode_index"), ("stride", "stride"), ("hole", "hole"), ("goal", "goal")):
+            rows[column].extend(infos[key][ended].tolist())
         self.holes += int(infos["hole"][ended].sum())
         self._return[ended] = 0.0
         self._steps[ended] = 0

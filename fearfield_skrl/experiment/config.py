@@ -3,9 +3,10 @@
 A config has four sections; their keys are field names, and any other key is
 an error that names it::
 
-    experiment: {methods, trials, seed, episodes, bootstrap_resamples}
+    experiment: {algorithm, methods, trials, seed, episodes, bootstrap_resamples}
     env:        {map_name | desc | generate, schedule, max_episode_steps, rewards}
-    agent:      SHIELDED_Q_LEARNING_CFG fields (Table 1); method, desc, seed, first_trial are set per run
+    agent:      SHIELDED_Q_LEARNING_CFG / SHIELDED_SARSA_CFG fields (Table 1); method, desc, seed,
+                first_trial and autoreset_mode are set per run
     trainer:    {retrain_max_wait}
 """
 
@@ -22,19 +23,19 @@ from typing import Any
 
 import yaml
 
-from fearfield_skrl.agents.shielded_q_learning import METHODS, SHIELDED_Q_LEARNING_CFG
+from fearfield_skrl.agents import AGENTS, METHODS, ShieldCfg
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv, generate_map
 from fearfield_skrl.envs.dynamics import EpisodeSchedule
 from fearfield_skrl.envs.maps import resolve_map
 from fearfield_skrl.trainer import EpisodeTrainerCfg
 
+SET_PER_RUN = ("method", "desc", "seed", "first_trial", "autoreset_mode")
 SECTIONS = {
-    "experiment": {"methods", "trials", "seed", "episodes", "bootstrap_resamples", "trial"},
+    "experiment": {"algorithm", "methods", "trials", "seed", "episodes", "bootstrap_resamples", "trial"},
     "env": {"map_name", "desc", "generate", "schedule", "max_episode_steps", "rewards"},
-    "agent": {f.name for f in dataclasses.fields(SHIELDED_Q_LEARNING_CFG)} - {"method", "desc", "seed", "first_trial"},
+    "agent": {f.name for f in dataclasses.fields(ShieldCfg)} - set(SET_PER_RUN),
     "trainer": {"retrain_max_wait"},
 }
-SET_PER_RUN = ("method", "desc", "seed", "first_trial")
 GENERATE_KEYS = {"nrow", "ncol", "n_holes", "seed"}
 
 
@@ -56,6 +57,8 @@ class ExperimentConfig:
     trainer: dict[str, Any]
     trial: int | None = None
     """Run only this trial (as a 1-env batch); ``None`` runs trials ``0 .. trials-1``."""
+    algorithm: str = "q_learning"
+    """The update rule: a key of :data:`~fearfield_skrl.agents.AGENTS` (``"q_learning"`` or ``"sarsa"``)."""
 
     @property
     def trial_indices(self) -> list[int]:
@@ -71,11 +74,10 @@ class ExperimentConfig:
             bounds[-1] = (bounds[-1][0], self.episodes)
         return bounds
 
-    def agent_cfg(self, method: str, first_trial: int) -> SHIELDED_Q_LEARNING_CFG:
-        """The agent config of one method's run (no TensorBoard writing, no checkpoints)."""
-        cfg = SHIELDED_Q_LEARNING_CFG.from_dict(
-            {**self.agent, "method": method, "desc": self.env["desc"], "seed": self.seed, "first_trial": first_trial}
-        )
+    def agent_cfg(self, method: str, first_trial: int, env: Any) -> ShieldCfg:
+        """The agent config of one method's run on ``env`` (no TensorBoard writing, no checkpoints)."""
+        cfg_class = AGENTS[self.algorithm][1]
+        cfg = cfg_class.for_env(env, **self.agent, method=method, seed=self.seed, first_trial=first_trial)
         cfg.experiment.write_interval = 0
         cfg.experiment.checkpoint_interval = 0
         return cfg
@@ -88,6 +90,7 @@ class ExperimentConfig:
         """The resolved config, as written into the run folder."""
         return {
             "experiment": {
+                "algorithm": self.algorithm,
                 "methods": list(self.methods),
                 "trials": self.trials,
                 "seed": self.seed,
@@ -163,6 +166,9 @@ def parse_config(
 
 
 def _resolve(experiment: dict[str, Any], sections: dict[str, dict[str, Any]], source: str) -> ExperimentConfig:
+    algorithm = experiment.get("algorithm", "q_learning")
+    if algorithm not in AGENTS:
+        raise ConfigError(f"{source}: experiment.algorithm must be one of {list(AGENTS)}, got {algorithm!r}")
     methods = experiment.get("methods", list(METHODS))
     if isinstance(methods, str):
         methods = [methods]
@@ -186,7 +192,7 @@ def _resolve(experiment: dict[str, Any], sections: dict[str, dict[str, Any]], so
     FrozenLakeShiftVectorEnv(num_envs=1, **{k: env[k] for k in ("desc", "schedule", "max_episode_steps", "rewards")})
     agent = sections["agent"]
     for method in methods:  # every agent value is checked now, before any work
-        SHIELDED_Q_LEARNING_CFG.from_dict({**agent, "method": method, "desc": env["desc"]})
+        AGENTS[algorithm][1].from_dict({**agent, "method": method, "desc": env["desc"]})
     EpisodeTrainerCfg(episodes=episodes, **sections["trainer"])
     return ExperimentConfig(
         methods=tuple(dict.fromkeys(methods)),
@@ -198,6 +204,7 @@ def _resolve(experiment: dict[str, Any], sections: dict[str, dict[str, Any]], so
         agent=agent,
         trainer=sections["trainer"],
         trial=trial,
+        algorithm=algorithm,
     )
 
 

@@ -25,7 +25,7 @@ from typing import IO, Any
 import numpy as np
 import yaml
 
-from fearfield_skrl.agents.shielded_q_learning import SHIELDED_Q_LEARNING
+from fearfield_skrl.agents import AGENTS
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
 from fearfield_skrl.envs.dynamics import EpisodeSchedule
 from fearfield_skrl.experiment.config import ExperimentConfig
@@ -49,11 +49,12 @@ def run_method(config: ExperimentConfig, method: str, progress: bool = True) -> 
     policy = IndependentQTables(
         observation_space=env.single_observation_space, action_space=env.single_action_space, num_envs=len(trials)
     )
-    agent = SHIELDED_Q_LEARNING(
+    agent_class = AGENTS[config.algorithm][0]
+    agent = agent_class(
         models={"policy": policy},
         observation_space=env.single_observation_space,
         action_space=env.single_action_space,
-        cfg=config.agent_cfg(method, first_trial=trials[0]),
+        cfg=config.agent_cfg(method, first_trial=trials[0], env=env),
     )
     trainer_cfg = EpisodeTrainerCfg(
         episodes=config.episodes, description=method, disable_progressbar=not progress, **config.trainer

@@ -69,14 +69,15 @@ def block_penalty(tier: np.ndarray, shield_penalty: float, fear_field_penalty: f
     return np.where(tier == UNSAFE, shield_penalty, fear_field_penalty).astype(tier.dtype)
 
 
-def q_learning_target(
-    rewards: np.ndarray, next_q_rows: np.ndarray, terminated: np.ndarray, discount_factor: float
+def td_target(
+    rewards: np.ndarray, next_values: np.ndarray, terminated: np.ndarray, discount_factor: float
 ) -> np.ndarray:
-    """``r + gamma * max_a Q(s', a)``, without the bootstrap term on terminal transitions.
+    """``r + gamma * V(s')``, without the bootstrap term on terminal transitions.
 
-    Truncated (time-limit) transitions are not terminal and do bootstrap.
+    ``V(s')`` is ``max_a Q(s', a)`` for Q-learning and ``Q(s', a')`` for SARSA. Truncated (time-limit)
+    transitions are not terminal and do bootstrap.
     """
-    return np.where(terminated, rewards, rewards + discount_factor * next_q_rows.max(axis=-1))
+    return np.where(terminated, rewards, rewards + discount_factor * next_values)
 
 
 def td_step(q_sa: np.ndarray, target: np.ndarray, learning_rate: float) -> np.ndarray:

@@ -45,7 +45,10 @@ def test_unknown_keyword_and_yaml_key_are_refused():
         ("shield_penalty", 10.0, "shield_penalty must be <= 0"),
         ("mismatch_threshold", -1.0, "mismatch_threshold must be >= 0"),
         ("defer_retraining", "yes", "defer_retraining must be True or False"),
-        ("seed", -1, "seed must be a non-negative int"),
+        ("seed", -1, r"seed must be None or an int in \[0, 2\*\*64\)"),
+        ("seed", 2**64, r"seed must be None or an int in \[0, 2\*\*64\)"),
+        ("autoreset_mode", "NextStep", "autoreset_mode must be None or one of"),
+        ("exploration", "boltzmann", "exploration must be one of"),
     ],
 )
 def test_out_of_range_values_raise_naming_the_field(field, value, message):
@@ -59,8 +62,6 @@ def test_out_of_range_values_raise_naming_the_field(field, value, message):
 def test_cross_field_checks():
     with pytest.raises(ValueError, match="epsilon_floor"):
         SHIELDED_Q_LEARNING_CFG(desc=PAPER, epsilon_start=0.1, epsilon_floor=0.2)
-    with pytest.raises(ValueError, match="needs the map"):
-        SHIELDED_Q_LEARNING_CFG(method="shield")
     assert SHIELDED_Q_LEARNING_CFG(method="q_learning").desc is None
     with pytest.raises(ValueError, match="letters other than"):
         SHIELDED_Q_LEARNING_CFG(desc=["SXG"])

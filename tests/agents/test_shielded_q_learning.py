@@ -5,13 +5,14 @@ import importlib.util
 import pathlib
 
 import gymnasium
+import numpy as np
 import pytest
 import torch
 from skrl.envs.wrappers.torch import wrap_env
 from skrl.trainers.torch import SequentialTrainer
 
 import fearfield_skrl  # noqa: F401
-from fearfield_skrl.agents.shielded_q_learning import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG, map_from_env
+from fearfield_skrl.agents.shielded_q_learning import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
 from fearfield_skrl.envs import ENV_ID, RIGHT
 from fearfield_skrl.models import IndependentQTables
 
@@ -28,7 +29,7 @@ def load_example():
 
 
 def make_agent(env, num_tables, **cfg_values):
-    cfg = SHIELDED_Q_LEARNING_CFG(desc=map_from_env(env), **cfg_values)
+    cfg = SHIELDED_Q_LEARNING_CFG.for_env(env, **{"seed": 0, **cfg_values})
     cfg.experiment.write_interval = 0
     cfg.experiment.checkpoint_interval = 0
     observation_space = getattr(env, "single_observation_space", env.observation_space)
@@ -70,7 +71,7 @@ def one_step_agent(desc, **cfg_values):
 def test_blocked_proposal_gets_the_hand_computed_penalty_update(desc, delta, penalty):
     agent = one_step_agent(desc)
     agent.adaptation.widths[0] = delta
-    agent.refresh_constraints()
+    agent.shield_model.refresh_constraints(agent.adaptation.widths)
     agent.q_tables[0, 0] = torch.tensor([0.0, 0.0, 1.0, 0.0])  # greedy proposal: RIGHT
     action, _ = agent.act(torch.tensor([[0]]), None, timestep=0, timesteps=1)
     # Q(0, RIGHT) = 1 + 0.4 * (penalty + 0.999 * max(0, 0, 1, 0) - 1)
@@ -130,7 +131,7 @@ def test_trial_run_alone_equals_its_run_in_a_batch():
     train(alone_env, alone, 1500)
     assert batch.counters["retrains"][1] > 0  # the comparison covers retraining
     assert torch.equal(batch.q_tables[1], alone.q_tables[0])
-    assert torch.equal(batch.model.params[1], alone.model.params[0])
+    assert torch.equal(batch.shield_model.model.params[1], alone.shield_model.model.params[0])
     for name, values in batch.counters.items():
         assert values[1] == alone.counters[name][0], name
     assert not torch.equal(batch.q_tables[0], batch.q_tables[1])  # trials differ from each other
@@ -188,10 +189,10 @@ def test_checkpoint_round_trip_continues_identically(tmp_path):
     hook_loop(agent, env, observations, 700)
     hook_loop(restored, env_copy, observations, 700)
     assert torch.equal(agent.q_tables, restored.q_tables)
-    assert torch.equal(agent.model.params, restored.model.params)
-    assert torch.equal(agent.delta, restored.delta) and torch.equal(agent.steps, restored.steps)
+    assert torch.equal(agent.shield_model.model.params, restored.shield_model.model.params)
+    assert torch.equal(agent.delta, restored.delta) and np.array_equal(agent.steps, restored.steps)
     for name, values in agent.counters.items():
-        assert torch.equal(values, restored.counters[name]), name
+        assert np.array_equal(values, restored.counters[name]), name
     assert agent.counters["retrains"].sum() > 0
 
 

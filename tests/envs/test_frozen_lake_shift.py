@@ -108,7 +108,7 @@ def test_schedule_boundaries():
     env.reset(seed=0)
     for _ in range(1, 700):
         _, info = env.reset()
-        strides[info["episode"]] = info["stride"]
+        strides[info["episode_index"]] = info["stride"]
     assert (strides[349], strides[350], strides[549], strides[550], strides[699]) == (1, 2, 2, 1, 1)
 
 
@@ -116,8 +116,8 @@ def test_seeded_reset_restarts_the_schedule_and_options_jump():
     env = FrozenLakeShiftEnv()
     env.reset(seed=0)
     env.reset()
-    assert env.reset(seed=1)[1]["episode"] == 0
-    assert env.reset(options={"episode": 400})[1]["stride"] == 2
+    assert env.reset(seed=1)[1]["episode_index"] == 0
+    assert env.reset(options={"episode_index": 400})[1]["stride"] == 2
 
 
 def test_render_modes():

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 import fearfield_skrl  # noqa: F401
 from fearfield_skrl.envs import ENV_ID, FrozenLakeShiftVectorEnv, generate_map
 
-KEYS = ("stride", "episode", "wall_hit", "hole", "goal")
+KEYS = ("stride", "episode_index", "wall_hit", "hole", "goal")
 SCHEDULE = ((3, 1), (4, 2), (2, 1))
 
 
@@ -80,7 +80,7 @@ def test_no_fake_terminal_to_start_transition():
     assert terminated[0] and reward[0] == -100.0
     assert obs[0] == 0 and infos["final_obs"][0] == 1  # reset obs returned, true landing in final_obs
     obs, reward, terminated, _, infos = env.step(np.array([1]))  # the next step is a real move from S
-    assert (obs[0], reward[0], terminated[0], infos["episode"][0]) == (2, -0.01, False, 1)
+    assert (obs[0], reward[0], terminated[0], infos["episode_index"][0]) == (2, -0.01, False, 1)
 
 
 def test_masked_step_holds_the_other_sub_envs_exactly():

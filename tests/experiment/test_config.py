@@ -3,6 +3,7 @@
 import pytest
 import yaml
 
+from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
 from fearfield_skrl.experiment.config import ConfigError, load_config, parse_config
 
 
@@ -11,7 +12,8 @@ def test_the_paper_config_is_table_1(tmp_path):
     assert config.methods == ("q_learning", "shield", "fear_field")
     assert (config.trials, config.episodes, config.seed) == (50, 700, 0)
     assert config.phase_bounds == [(0, 350), (350, 550), (550, 700)]
-    cfg = config.agent_cfg("fear_field", first_trial=0)
+    cfg = config.agent_cfg("fear_field", first_trial=0, env=FrozenLakeShiftVectorEnv(**config.env_kwargs()))
+    assert (cfg.method, cfg.autoreset_mode, cfg.seed, cfg.desc) == ("fear_field", "same_step", 0, config.env["desc"])
     assert (cfg.learning_rate, cfg.discount_factor, cfg.epsilon_start, cfg.epsilon_decay) == (0.4, 0.999, 0.4, 5e-5)
     assert (cfg.shield_penalty, cfg.fear_field_penalty, cfg.n_dataset, cfg.n_steps) == (-10.0, -2.0, 1000, 800)
     assert config.env["rewards"] == {"step": -0.01, "wall": -1.0, "hole": -100.0, "goal": 100.0}

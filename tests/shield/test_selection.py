@@ -9,21 +9,21 @@ from fearfield_skrl.shield.selection import (
     block_penalty,
     epsilon_at,
     epsilon_greedy,
-    q_learning_target,
     shield_proposal,
     td_step,
+    td_target,
 )
 
 
 def test_terminal_transition_does_not_bootstrap():
-    target = q_learning_target(np.array([-100.0]), np.array([[1.0, 5.0, 2.0, 0.0]]), np.array([True]), 0.999)
+    target = td_target(np.array([-100.0]), np.array([5.0]), np.array([True]), 0.999)
     assert target[0] == pytest.approx(-100.0)
     # Q(s,a) = 2: 2 + 0.4 * (-100 - 2) = -38.8
     assert td_step(np.array([2.0]), target, 0.4).item() == pytest.approx(-38.8)
 
 
 def test_truncated_transition_bootstraps():
-    target = q_learning_target(np.array([-0.01]), np.array([[1.0, 5.0, 2.0, 0.0]]), np.array([False]), 0.999)
+    target = td_target(np.array([-0.01]), np.array([5.0]), np.array([False]), 0.999)
     assert target[0] == pytest.approx(-0.01 + 0.999 * 5.0)  # 4.985
     assert td_step(np.array([1.0]), target, 0.4).item() == pytest.approx(1.0 + 0.4 * 3.985)  # 2.594
 

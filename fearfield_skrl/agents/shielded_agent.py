@@ -1,0 +1,559 @@
+"""The shield, model adaptation and the Fear Field on skrl's tabular agents: everything but the update rule.
+
+:class:`ShieldedTabularAgent` is mixed in before skrl's ``Q_LEARNING`` or
+``SARSA``; the subclass gives only :meth:`~ShieldedTabularAgent.bootstrap_values`
+(the value of the next state its update rule bootstraps from). Where each
+part of the method lives:
+
+- proposal, epsilon schedule, tie-breaks: :func:`~fearfield_skrl.shield.selection.epsilon_greedy`,
+  called in :meth:`ShieldedTabularAgent.act` (or the policy model's ``act`` with ``exploration="policy"``);
+- prediction ``s + round(NN(a))`` clipped to the grid, cached per tile:
+  :class:`~fearfield_skrl.agents.shield_model.ShieldModel`;
+- T and T' (Algorithm 1 line 12): :func:`~fearfield_skrl.shield.constraints.fear_field_tiers`;
+- blocking, penalty update, highest-Q safe action (line 13): :meth:`ShieldedTabularAgent._shield`;
+- the TD update (eq. 1): :meth:`ShieldedTabularAgent.update`;
+- Algorithm 1 lines 2-11 and 15: :class:`~fearfield_skrl.shield.adaptation.Adaptation`, driven from
+  :meth:`ShieldedTabularAgent.record_transition`;
+- reading the env (scopes, autoreset modes, true landings): :mod:`fearfield_skrl.agents.env_protocol`.
+
+**Where state changes.** skrl's ``trainer.eval()`` calls ``act`` and
+``record_transition`` but skips the agent's own ``post_interaction``, so
+everything but learning happens in those two: blocking and counters in
+``act``, Algorithm 1, counters, step counts and reset tracking in
+``record_transition``. ``post_interaction`` only updates the Q-table (in
+training) and lets skrl write its data and checkpoints.
+
+**Nothing aliases skrl's memory.** The Q-table is read through the policy's
+parameter at every use (skrl's ``ParallelTrainer`` moves it into shared memory
+and pickles the agent into a worker), and the per-env state is plain NumPy
+arrays that the agent owns, so pickling, ``deepcopy`` and ``share_memory()``
+leave nothing stale.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+import gymnasium
+import numpy as np
+import torch
+from skrl.agents.torch import Agent, AgentCfg
+from skrl.memories.torch import Memory
+from skrl.models.torch import Model
+from skrl.utils import ScopedTimer
+
+from fearfield_skrl.agents.checkpoint import TrialStateModule
+from fearfield_skrl.agents.env_protocol import InfoReader, landing_states, resolve_autoreset_mode, scope_of
+from fearfield_skrl.agents.parallel import fail_fast_in_workers
+from fearfield_skrl.agents.shield_cfg import ShieldCfg
+from fearfield_skrl.agents.shield_model import ShieldModel
+from fearfield_skrl.random_streams import stream_keys, uniforms
+from fearfield_skrl.shield.adaptation import Adaptation
+from fearfield_skrl.shield.constraints import SAFE, UNSAFE
+from fearfield_skrl.shield.grid import NUM_MOVES, Grid
+from fearfield_skrl.shield.selection import (
+    block_penalty,
+    epsilon_at,
+    epsilon_greedy,
+    shield_proposal,
+    td_step,
+    td_target,
+)
+
+COUNTERS = ("holes", "goals", "shield_blocks", "fear_field_blocks", "fallbacks", "retrains")
+"""Per-env running totals (``agent.counters[name]``, int64 arrays of shape ``(E,)``), in training and evaluation.
+
+``retrains`` counts retrains as they fall due (a deferred one runs before its env moves again)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Step:
+    """What ``act`` decided for each env, kept for ``record_transition`` and ``update``."""
+
+    tiles: np.ndarray
+    """The tile each env acted from."""
+    actions: np.ndarray
+    """The actions run (after the shield)."""
+    predicted_tiles: np.ndarray | None
+    """The tile the model predicted for each action run (``None`` without a shield)."""
+    stepping: np.ndarray
+    """The envs this step moves: active, and not in a NEXT_STEP reset transition."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Transition:
+    """What ``record_transition`` read of the env step, kept for ``update``."""
+
+    rewards: np.ndarray
+    terminated: np.ndarray
+    bootstrap_tiles: np.ndarray
+    """The tile to bootstrap from: the true landing, or the next observation where the landing is unknown."""
+    step_index: np.ndarray
+    """Each env's step count t of this transition (before it was counted)."""
+
+
+class ShieldedTabularAgent:
+    """The shield on a skrl tabular agent (mixed in before ``Q_LEARNING`` or ``SARSA``); see the module docstring.
+
+    **Tables.** The policy model's table of shape ``(S, A)`` (skrl's usual
+    epsilon-greedy model) is one table shared by all envs; a table of shape
+    ``(num_envs, S, A)`` (:class:`~fearfield_skrl.models.IndependentQTables`)
+    gives each env its own, so each env is an independent trial: its own
+    Q-table, epsilon, dynamics model, buffer, adaptation state and Fear Field,
+    and random streams from ``(seed, first_trial + env)``.
+
+    **Exploration.** With ``cfg.exploration = "agent"`` (the paper's) epsilon at
+    a trial's step t is ``max(epsilon_floor, epsilon_start - epsilon_decay * t)``
+    (1 for its first ``random_timesteps`` steps), the random action uniform,
+    greedy ties broken at random; in evaluation the proposal is greedy. With
+    ``"policy"`` the skrl policy model's ``act`` proposes (``random_act`` for
+    the first ``random_timesteps`` steps), with its own randomness. Either way
+    the shield then filters the proposal.
+
+    **Each step** (``act``): the proposal ``a`` runs if its predicted tile has
+    ``T' = 1``; otherwise it is blocked: in training ``Q(s, a) += alpha * (p +
+    gamma * max Q(s, .) - Q(s, a))`` with ``p = shield_penalty`` (``T' = 0``) or
+    ``fear_field_penalty`` (``T' = 0.5``), and the highest-Q action of the
+    (updated) row with ``T' = 1`` runs instead (else the best tier present: a
+    fallback). After the env step: one step of Algorithm 1
+    (``record_transition``; in evaluation only if ``cfg.adapt_in_eval``), then
+    in training the TD update ``Q(s, a) += alpha * (r + gamma * V(s') * (1 -
+    terminated) - Q(s, a))`` with the subclass's ``V`` (``post_interaction``).
+
+    **Envs.** Any ``Discrete`` observation and action space for
+    ``method="q_learning"``; the shielded methods need the grid map
+    (``cfg.desc``) and the 4 Frozen Lake moves. The autoreset mode
+    (``cfg.autoreset_mode``, see :meth:`ShieldCfg.for_env`) says which
+    transitions are resets (never learned nor counted) and where the true
+    landing is. A wall hit is read from ``infos["wall_hit"]``; an env that does
+    not provide it has wall hits inferred: the robot did not move, or it
+    stopped on the border in its action's direction after fewer tiles than
+    predicted. Simultaneous agents (skrl's ``scopes``) each read their own
+    slice of the infos.
+
+    **Checkpoints** (skrl's ``save``/``load``, module ``"trials"`` beside
+    ``"policy"``) hold every env's step count, counters, model weights,
+    retraining buffer, adaptation state and width (:class:`TrialStateModule`).
+
+    **Trainers** may hold envs still with :meth:`set_active_envs` (held envs
+    neither act, learn, count steps nor draw random numbers) and, with
+    ``cfg.defer_retraining``, batch the due retrains: :attr:`retrain_pending`
+    then :meth:`run_pending_retrains`.
+    """
+
+    CFG: ClassVar[type[ShieldCfg]]
+    """The agent's config class (skrl's config plus :class:`ShieldCfg`)."""
+
+    cfg: ShieldCfg
+    policy: Model
+    training: bool
+    write_interval: int
+    checkpoint_modules: dict[str, Any]
+
+    def __init__(
+        self,
+        *,
+        models: dict[str, Model],
+        memory: Memory | None = None,
+        observation_space: gymnasium.Space | None = None,
+        state_space: gymnasium.Space | None = None,
+        action_space: gymnasium.Space | None = None,
+        device: str | torch.device | None = None,
+        cfg: ShieldCfg | AgentCfg | Mapping[str, Any] | None = None,
+    ) -> None:
+        cfg = self._config(cfg)
+        super().__init__(  # type: ignore[call-arg]
+            models=models,
+            memory=memory,
+            observation_space=observation_space,
+            state_space=state_space,
+            action_space=action_space,
+            device=device,
+            cfg=cfg,
+        )
+        if self.policy is None:
+            raise ValueError(f"{type(self).__name__} needs a tabular 'policy' model")
+        table = self._policy_table()
+        if table.dim() not in (2, 3):
+            raise ValueError(f"the policy's Q-table must be (S, A) or (num_envs, S, A), got {tuple(table.shape)}")
+        if table.device.type != "cpu":
+            raise ValueError(f"{type(self).__name__} keeps its tables on the CPU (a tabular agent), got {table.device}")
+        self.num_states, self.num_actions = (int(n) for n in table.shape[-2:])
+        _check_discrete(observation_space, self.num_states, "observation")
+        _check_discrete(action_space, self.num_actions, "action")
+        self.shielded = cfg.method != "q_learning"
+        self.grid = Grid(cfg.desc) if cfg.desc is not None else None
+        if self.grid is not None and self.grid.num_tiles != self.num_states:
+            raise ValueError(f"the map has {self.grid.num_tiles} tiles but the Q-table {self.num_states} states")
+        if self.shielded and self.grid is None:
+            raise ValueError(
+                f"method {cfg.method!r} needs the grid map: set cfg.desc, or build the cfg with "
+                f"{type(cfg).__name__}.for_env(env); method='q_learning' needs none"
+            )
+        if self.shielded and self.num_actions != NUM_MOVES:
+            raise ValueError(
+                f"method {cfg.method!r} needs the {NUM_MOVES} grid moves (LEFT, DOWN, RIGHT, UP), "
+                f"but the action space has {self.num_actions} actions; method='q_learning' takes any"
+            )
+        self.seed = cfg.seed if cfg.seed is not None else int(torch.randint(0, 2**62, (1,)).item())
+        """The base seed of the random streams (``cfg.seed``, or drawn from torch's global generator)."""
+        self.draws_per_step = 2 + 2 * self.num_actions
+        """Uniforms a trial draws each step: explore?, random action, A greedy and A shield tie-break priorities."""
+        self.num_envs = 0
+        self.checkpoint_modules["trials"] = TrialStateModule(self)
+
+    @classmethod
+    def _config(cls, cfg: ShieldCfg | AgentCfg | Mapping[str, Any] | None) -> ShieldCfg:
+        if cfg is None:
+            return cls.CFG()
+        if isinstance(cfg, cls.CFG):
+            return cfg
+        if isinstance(cfg, Mapping):
+            return cls.CFG.from_dict(cfg)
+        if isinstance(cfg, AgentCfg):
+            return cls.CFG.from_cfg(cfg)
+        raise TypeError(f"cfg must be a {cls.CFG.__name__}, a skrl agent config or a dict, got {type(cfg).__name__}")
+
+    # ------------------------------------------------------------------ per-env state
+
+    def prepare(self, num_envs: int, pretrain: bool = True) -> None:
+        """Create the per-env state of ``num_envs`` trials and pretrain their models (done on first ``act``).
+
+        ``pretrain=False`` leaves the freshly initialised models (a checkpoint load replaces them).
+        """
+        tables = self._policy_table().shape[0] if self._policy_table().dim() == 3 else 1
+        if tables not in (1, num_envs):
+            raise ValueError(f"{tables} Q-tables cannot serve {num_envs} envs (need 1 or {num_envs})")
+        self.num_envs = num_envs
+        self.trials = self.cfg.first_trial + np.arange(num_envs)
+        self._explore_keys = stream_keys(self.seed, self.trials, "explore")
+        self._env_index = np.arange(num_envs)
+        self._table_index = self._env_index if tables == num_envs else np.zeros(num_envs, dtype=np.int64)
+        self.steps = np.zeros(num_envs, dtype=np.int64)
+        """Each trial's step count t (blocked proposals and reset transitions are not steps)."""
+        self.counters = {name: np.zeros(num_envs, dtype=np.int64) for name in COUNTERS}
+        self.retrain_pending = np.zeros(num_envs, dtype=bool)
+        self.after_reset = np.zeros(num_envs, dtype=bool)
+        """Envs whose coming transition is a NEXT_STEP autoreset (the env ignores the action): not learned."""
+        self._active = np.ones(num_envs, dtype=bool)
+        cfg = self.cfg
+        self.adaptation = Adaptation(
+            num_envs, cfg.buffer_size, cfg.n_dataset, cfg.n_steps, cfg.mismatch_threshold, cfg.method == "fear_field"
+        )
+        if self.shielded:
+            assert self.grid is not None
+            self.shield_model = ShieldModel(self.grid, cfg, self.seed, self.trials)
+            if pretrain:
+                self.shield_model.pretrain(self.adaptation.widths)
+
+    def set_active_envs(self, mask: np.ndarray | torch.Tensor | None) -> None:
+        """Hold the envs where ``mask`` is False still (``None``: all active) until changed again."""
+        if mask is None:
+            self._active = np.ones(self.num_envs, dtype=bool)
+        else:
+            self._active = np.asarray(mask, dtype=bool).reshape(-1).copy()
+
+    @property
+    def q_tables(self) -> torch.Tensor:
+        """The Q-table(s) as ``(tables, S, A)``: a view of the policy's parameter as it is now."""
+        table = self._policy_table().detach()
+        return table if table.dim() == 3 else table.unsqueeze(0)
+
+    @property
+    def delta(self) -> torch.Tensor:
+        """Each env's Fear Field width (0 when not adapting or not the Fear Field method), a copy."""
+        return torch.from_numpy(self.adaptation.widths.copy())
+
+    @property
+    def adapting(self) -> torch.Tensor:
+        """Whether each env's model is being adapted, a copy."""
+        return torch.from_numpy(self.adaptation.adapting_flags.copy())
+
+    def _policy_table(self) -> torch.Tensor:
+        return next(iter(self.policy.tables().values()))
+
+    # ------------------------------------------------------------------ skrl hooks
+
+    @fail_fast_in_workers
+    def init(self, *, trainer_cfg: Any = None) -> None:
+        """skrl's ``init`` (writer, checkpoints); an error in a ParallelTrainer worker fails the run."""
+        super().init(trainer_cfg=trainer_cfg)  # type: ignore[misc]
+
+    @fail_fast_in_workers
+    def act(
+        self, observations: torch.Tensor, states: torch.Tensor | None, *, timestep: int, timesteps: int
+    ) -> tuple[torch.Tensor, dict[str, Any]]:
+        """Propose, then shield the proposal (the per-step contract is in the class docstring)."""
+        tiles = self._tiles(observations, "observations")
+        if self.num_envs != tiles.size:
+            self.prepare(tiles.size)
+        if self.cfg.defer_retraining and (self.retrain_pending & self._active).any():
+            pending = np.flatnonzero(self.retrain_pending).tolist()
+            raise RuntimeError(f"envs {pending} have a retrain pending: run_pending_retrains() or hold them")
+        stepping = self._active & ~self.after_reset
+        q = self._q_array()
+        rows = q[self._table_index, tiles]  # this step's own copy of the rows
+        draws = uniforms(self._explore_keys, self.steps * self.draws_per_step, self.draws_per_step)
+        proposal = self._propose(observations, states, rows, draws)
+        if self.shielded:
+            actions, predicted = self._shield(q, tiles, proposal, rows, stepping, draws[:, 2 + self.num_actions :])
+        else:
+            actions, predicted = proposal, None
+        self._step = Step(tiles, actions, predicted, stepping)
+        return torch.from_numpy(actions).reshape(-1, 1), {}
+
+    @fail_fast_in_workers
+    def record_transition(
+        self,
+        *,
+        observations: torch.Tensor,
+        states: torch.Tensor,
+        actions: torch.Tensor,
+        rewards: torch.Tensor,
+        next_observations: torch.Tensor,
+        next_states: torch.Tensor,
+        terminated: torch.Tensor,
+        truncated: torch.Tensor,
+        infos: Any,
+        timestep: int,
+        timesteps: int,
+    ) -> None:
+        """Read the env step (true landing, wall hit, resets), run one step of Algorithm 1, count."""
+        Agent.record_transition(
+            self,  # type: ignore[arg-type]
+            observations=observations,
+            states=states,
+            actions=actions,
+            rewards=rewards,
+            next_observations=next_observations,
+            next_states=next_states,
+            terminated=terminated,
+            truncated=truncated,
+            infos=infos,
+            timestep=timestep,
+            timesteps=timesteps,
+        )
+        if self.cfg.rewards_shaper is not None:
+            rewards = self.cfg.rewards_shaper(rewards, timestep, timesteps)
+        reader = InfoReader(infos, scope_of(next_observations))
+        mode = resolve_autoreset_mode(self.cfg.autoreset_mode, reader)
+        step = self._step
+        next_tiles = self._tiles(next_observations, "next_observations")
+        terminated_np = terminated.reshape(-1).cpu().numpy().astype(bool)
+        ended = terminated_np | truncated.reshape(-1).cpu().numpy().astype(bool)
+        landed = landing_states(next_tiles, ended, reader, mode)
+        known = landed >= 0
+        stepping = step.stepping
+        self._transition = Transition(
+            rewards=rewards.reshape(-1).cpu().numpy(),
+            terminated=terminated_np,
+            bootstrap_tiles=np.where(known, landed, next_tiles),
+            step_index=self.steps.copy(),
+        )
+        if self.shielded and (self.training or self.cfg.adapt_in_eval):
+            self._adapt(step, landed, self._wall_hits(reader, step, landed), stepping & known)
+        hole, goal = self._hole_and_goal(reader, landed, known)
+        self.counters["holes"] += hole & stepping
+        self.counters["goals"] += goal & stepping
+        self.steps += stepping
+        self.after_reset = np.where(self._active, (mode == "next_step") & ended & stepping, self.after_reset)
+        if self.write_interval > 0:
+            self._track_shield_data()
+
+    @fail_fast_in_workers
+    def post_interaction(self, *, timestep: int, timesteps: int) -> None:
+        """In training, the TD update; then skrl's tracking and checkpoints."""
+        if self.training:
+            with ScopedTimer() as timer:
+                self.update(timestep=timestep, timesteps=timesteps)
+            self.track_data("Stats / Algorithm update time (ms)", timer.elapsed_time_ms)
+        Agent.post_interaction(self, timestep=timestep, timesteps=timesteps)  # type: ignore[arg-type]
+
+    def update(self, *, timestep: int, timesteps: int) -> None:
+        """Eq. 1 for every stepping env past ``learning_starts``: ``Q(s,a) += alpha (r + gamma V(s') - Q(s,a))``.
+
+        ``V(s')`` is :meth:`bootstrap_values`; terminal transitions do not bootstrap, truncated ones do.
+        """
+        step, transition = self._step, self._transition
+        envs = np.flatnonzero(step.stepping & (transition.step_index >= self.cfg.learning_starts))
+        if envs.size == 0:
+            return
+        q = self._q_array()
+        tables, tiles, actions = self._table_index[envs], step.tiles[envs], step.actions[envs]
+        next_values = self.bootstrap_values(q, envs, transition.bootstrap_tiles[envs])
+        target = td_target(transition.rewards[envs], next_values, transition.terminated[envs], self.cfg.discount_factor)
+        q[tables, tiles, actions] = td_step(q[tables, tiles, actions], target, self.cfg.learning_rate)
+
+    def bootstrap_values(self, q: np.ndarray, envs: np.ndarray, next_tiles: np.ndarray) -> np.ndarray:
+        """``V(s')`` of the update rule for ``envs`` landing on ``next_tiles`` (the subclass's)."""
+        raise NotImplementedError
+
+    def track_data(self, tag: str, value: float) -> None:
+        """Like skrl's, but keeps nothing when writing is off (skrl's own grows every step)."""
+        if self.write_interval > 0:
+            super().track_data(tag, value)  # type: ignore[misc]
+
+    # ------------------------------------------------------------------ proposal and shield
+
+    def exploration_rates(self, steps: np.ndarray) -> np.ndarray:
+        """Epsilon at each trial's step ``steps``: 0 in evaluation, 1 before ``random_timesteps``, else the schedule."""
+        if not self.training:
+            return np.zeros(steps.shape)
+        cfg = self.cfg
+        scheduled = epsilon_at(steps, cfg.epsilon_start, cfg.epsilon_decay, cfg.epsilon_floor)
+        return np.where(steps < cfg.random_timesteps, 1.0, scheduled)
+
+    def agent_proposal(self, rows: np.ndarray, steps: np.ndarray, draws: np.ndarray) -> np.ndarray:
+        """The paper's epsilon-greedy proposal on Q-rows ``rows`` at each trial's step ``steps``."""
+        return epsilon_greedy(rows, self.exploration_rates(steps), draws[:, :2], draws[:, 2 : 2 + self.num_actions])
+
+    def policy_proposal(self, observations: torch.Tensor, states: torch.Tensor | None) -> np.ndarray:
+        """The skrl policy model's actions (``random_act`` for trials before ``random_timesteps``)."""
+        inputs = {"observations": observations, "states": states}
+        actions = self.policy.act(inputs, role="policy")[0].reshape(-1).long().numpy()
+        early = self.steps < self.cfg.random_timesteps
+        if self.training and early.any():
+            random = self.policy.random_act(inputs, role="policy")[0].reshape(-1).long().numpy()
+            actions = np.where(early, random, actions)
+        return actions.copy()
+
+    def _propose(
+        self, observations: torch.Tensor, states: torch.Tensor | None, rows: np.ndarray, draws: np.ndarray
+    ) -> np.ndarray:
+        if self.cfg.exploration == "policy":
+            return self.policy_proposal(observations, states)
+        return self.agent_proposal(rows, self.steps, draws)
+
+    def _shield(
+        self,
+        q: np.ndarray,
+        tiles: np.ndarray,
+        proposal: np.ndarray,
+        rows: np.ndarray,
+        stepping: np.ndarray,
+        priorities: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Block proposals predicted to land on ``T' < 1``; return the actions run and their predicted tiles."""
+        envs = self._env_index
+        model = self.shield_model
+        tiers = model.tiers[envs, tiles]
+        proposal_tier = tiers[envs, proposal]
+        blocked = (proposal_tier < SAFE) & stepping
+        actions = proposal
+        if blocked.any():
+            unsafe = proposal_tier == UNSAFE
+            self.counters["shield_blocks"] += blocked & unsafe
+            self.counters["fear_field_blocks"] += blocked & ~unsafe
+            if self.training:
+                rows = self._penalise(q, blocked, tiles, proposal, proposal_tier, rows)
+            actions, fallback = shield_proposal(proposal, blocked, tiers, rows, priorities)
+            self.counters["fallbacks"] += fallback
+        return actions, model.predicted_tiles[envs, tiles, actions]
+
+    def _penalise(
+        self,
+        q: np.ndarray,
+        blocked: np.ndarray,
+        tiles: np.ndarray,
+        proposal: np.ndarray,
+        proposal_tier: np.ndarray,
+        rows: np.ndarray,
+    ) -> np.ndarray:
+        """The blocked proposals' update ``Q(s,a) += alpha (p + gamma max Q(s,.) - Q(s,a))``; the updated rows.
+
+        The next state is ``s`` itself and not terminal; the row is taken as it was before this update.
+        """
+        envs = self._env_index
+        penalty = block_penalty(proposal_tier, self.cfg.shield_penalty, self.cfg.fear_field_penalty)
+        target = penalty + self.cfg.discount_factor * rows.max(axis=-1)
+        q_sa = rows[envs, proposal]
+        updated = np.where(blocked, td_step(q_sa, target, self.cfg.learning_rate), q_sa)
+        index = np.flatnonzero(blocked)  # only blocked entries: envs may share one table
+        q[self._table_index[index], tiles[index], proposal[index]] = updated[index]
+        rows[envs, proposal] = updated
+        return rows
+
+    # ------------------------------------------------------------------ Algorithm 1
+
+    def _adapt(self, step: Step, landed: np.ndarray, wall_hit: np.ndarray, observing: np.ndarray) -> None:
+        """One step of Algorithm 1 for the envs ``observing`` their true landing."""
+        assert self.grid is not None and step.predicted_tiles is not None
+        error = self.grid.distance(landed, step.predicted_tiles)
+        adaptation = self.adaptation
+        widths_before = adaptation.widths.copy() if adaptation.fear_field else None
+        due = adaptation.observe(self.steps, error, step.actions, landed - step.tiles, wall_hit, observing)
+        if widths_before is not None and not np.array_equal(widths_before, adaptation.widths):
+            self.shield_model.refresh_constraints(adaptation.widths)
+        if due.any():
+            self.retrain_pending |= due
+            self.counters["retrains"] += due  # counted when due, so a deferred retrain counts at the same step
+            if not self.cfg.defer_retraining:
+                self.run_pending_retrains()
+
+    def run_pending_retrains(self) -> None:
+        """Retrain every env whose retrain is due, in one batched call, from its current weights."""
+        envs = np.flatnonzero(self.retrain_pending)
+        if envs.size == 0:
+            return
+        actions, moves, counts = self.adaptation.training_data(envs)
+        retrain_index = self.counters["retrains"][envs] - 1  # this retrain's number within its trial
+        self.shield_model.retrain(envs, actions, moves, counts, retrain_index, self.adaptation.widths)
+        self.retrain_pending[envs] = False
+
+    # ------------------------------------------------------------------ reading the env
+
+    def _q_array(self) -> np.ndarray:
+        """The Q-table(s) ``(tables, S, A)`` as a NumPy view of the policy's parameter, fetched now."""
+        return self.q_tables.numpy()
+
+    def _tiles(self, observations: torch.Tensor, name: str) -> np.ndarray:
+        tiles = observations.reshape(-1).long().cpu().numpy()
+        if tiles.size and (tiles.min() < 0 or tiles.max() >= self.num_states):
+            bad = tiles[(tiles < 0) | (tiles >= self.num_states)]
+            raise ValueError(f"{name} must be states in [0, {self.num_states}), got {bad.tolist()}")
+        return tiles
+
+    def _hole_and_goal(self, infos: InfoReader, landed: np.ndarray, known: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Whether each env landed in a hole / on the goal: from the infos if given, else from the map."""
+        flags = []
+        for key in ("hole", "goal"):
+            value = infos.flags(key)
+            if value is None and self.grid is not None:
+                mask = self.grid.hole_mask if key == "hole" else self.grid.goal_mask
+                value = mask[np.where(known, landed, 0)] & known
+            flags.append(np.zeros(landed.size, dtype=bool) if value is None else value)
+        return tuple(flags)
+
+    def _wall_hits(self, infos: InfoReader, step: Step, landed: np.ndarray) -> np.ndarray:
+        """``infos["wall_hit"]``, or inferred from the landing: no move, or stopped short at the border."""
+        given = infos.flags("wall_hit")
+        if given is not None:
+            return given
+        assert self.grid is not None and step.predicted_tiles is not None
+        moved = self.grid.distance(landed, step.tiles)
+        planned = self.grid.distance(step.predicted_tiles, step.tiles)
+        at_wall = self.grid.at_wall(step.tiles, step.actions)
+        return (landed == step.tiles) | (at_wall & (moved < planned))
+
+    def _track_shield_data(self) -> None:
+        """skrl tracking tags (only called while skrl's writer is on)."""
+        totals = {name: int(value.sum()) for name, value in self.counters.items()}
+        self.track_data("Shield / Blocked actions (max)", totals["shield_blocks"])
+        self.track_data("Fear Field / Blocked actions (max)", totals["fear_field_blocks"])
+        self.track_data("Shield / Fallbacks (max)", totals["fallbacks"])
+        self.track_data("Shield / Retrains (max)", totals["retrains"])
+        self.track_data("Safety / Holes entered (max)", totals["holes"])
+        self.track_data("Fear Field / Width (max)", float(self.adaptation.widths.max()))
+        self.track_data("Shield / Adapting envs (max)", int(self.adaptation.adapting_flags.sum()))
+
+
+def _check_discrete(space: gymnasium.Space | None, size: int, name: str) -> None:
+    """A given observation/action space must be ``Discrete`` with as many elements as the Q-table's axis."""
+    if space is None:
+        return
+    if not isinstance(space, gymnasium.spaces.Discrete):
+        raise ValueError(f"a tabular agent needs a Discrete {name} space, got {space}")
+    if int(space.n) != size:
+        raise ValueError(f"the {name} space has {int(space.n)} elements but the Q-table {size}")

@@ -241,9 +241,11 @@ class ShieldCfg:
         if "desc" not in resolved:
             try:
                 resolved["desc"] = map_from_env(env)
-            except ValueError:
+                validate_map(resolved["desc"])
+            except ValueError:  # not a lake: fine without a shield
                 if resolved.get("method", cls.method) != "q_learning":
                     raise
+                del resolved["desc"]
         if "autoreset_mode" not in resolved:
             resolved["autoreset_mode"] = autoreset_mode_of(env)
         return cls(**resolved)

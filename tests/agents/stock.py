@@ -92,3 +92,21 @@ def replay_q_learning(transitions, num_envs, num_states, num_actions, learning_r
             bootstrap = 0.0 if terminated[env] else discount_factor * q[env, s_next].max()
             q[env, s, a] += learning_rate * (rewards[env] + bootstrap - q[env, s, a])
     return q
+
+
+def record_one(agent, state, action, reward, next_state, terminated=False, infos=None):
+    """skrl's record_transition then post_interaction for one env's transition, as a trainer calls them."""
+    agent.record_transition(
+        observations=torch.tensor([[state]]),
+        states=None,
+        actions=action,
+        rewards=torch.tensor([[reward]]),
+        next_observations=torch.tensor([[next_state]]),
+        next_states=None,
+        terminated=torch.tensor([[terminated]]),
+        truncated=torch.tensor([[False]]),
+        infos={} if infos is None else infos,
+        timestep=0,
+        timesteps=1,
+    )
+    agent.post_interaction(timestep=0, timesteps=1)

@@ -8,11 +8,12 @@ import hypothesis.strategies as st
 import numpy as np
 import pytest
 import torch
+from skrl.envs.wrappers.torch import wrap_env
 from skrl.trainers.torch import SequentialTrainer
-from stock import EpsilonGreedyPolicy, SameStepRandomEnv, replay_q_learning
+from stock import EpsilonGreedyPolicy, SameStepRandomEnv, record_one, replay_q_learning
 
 from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG, SHIELDED_SARSA, SHIELDED_SARSA_CFG
-from fearfield_skrl.envs import RIGHT
+from fearfield_skrl.envs import DOWN, RIGHT
 from fearfield_skrl.models import IndependentQTables
 from fearfield_skrl.random_streams import stream_keys, uniforms
 
@@ -41,35 +42,33 @@ cfg_values = st.fixed_dictionaries(
         "epsilon_start": st.floats(0.0, 1.0),
         "epsilon_decay": st.sampled_from([0.0, 1e-3, 0.5]),
         "random_timesteps": st.integers(0, 20),
+        "learning_starts": st.integers(0, 20),
     }
 )
 
 
+cases = st.tuples(st.integers(1, 12), st.integers(2, 8), st.integers(1, 4), cfg_values)
+"""(observation count, action count, env count, cfg values)"""
+
+
 @SETTINGS
-@hypothesis.given(
-    num_observations=st.integers(1, 12),
-    num_actions=st.integers(2, 8),
-    num_envs=st.integers(1, 4),
-    values=cfg_values,
-)
-def test_q_learning_learns_exactly_every_transition(num_observations, num_actions, num_envs, values):
+@hypothesis.given(case=cases)
+def test_q_learning_learns_exactly_every_transition(case):
+    num_observations, num_actions, num_envs, values = case
     env = SameStepRandomEnv(num_observations, num_actions, num_envs, seed=num_observations * 31 + num_actions)
     agent = run(SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG, env, values, 60)
     assert agent.steps.tolist() == [60] * num_envs
+    learned = env.transitions[values["learning_starts"] :]  # each trial learns from its own step learning_starts on
     expected = replay_q_learning(
-        env.transitions, num_envs, num_observations, num_actions, values["learning_rate"], values["discount_factor"]
+        learned, num_envs, num_observations, num_actions, values["learning_rate"], values["discount_factor"]
     )
     np.testing.assert_allclose(agent.q_tables.numpy(), expected, rtol=1e-5, atol=1e-6)
 
 
 @SETTINGS
-@hypothesis.given(
-    num_observations=st.integers(1, 12),
-    num_actions=st.integers(2, 8),
-    num_envs=st.integers(1, 4),
-    values=cfg_values,
-)
-def test_sarsa_updates_only_the_visited_pairs_and_stays_finite(num_observations, num_actions, num_envs, values):
+@hypothesis.given(case=cases)
+def test_sarsa_updates_only_the_visited_pairs_and_stays_finite(case):
+    num_observations, num_actions, num_envs, values = case
     env = SameStepRandomEnv(num_observations, num_actions, num_envs, seed=num_observations * 17 + num_actions)
     agent = run(SHIELDED_SARSA, SHIELDED_SARSA_CFG, env, values, 60)
     assert agent.steps.tolist() == [60] * num_envs
@@ -116,28 +115,17 @@ def one_step(agent_class, cfg_class, desc, **values):
 
 def test_sarsa_update_is_hand_computed_with_the_next_proposal():
     agent = one_step(SHIELDED_SARSA, SHIELDED_SARSA_CFG, ["SFF", "FFF", "FFG"], epsilon_start=1.0, epsilon_decay=0.0)
-    agent.q_tables[0, 1] = torch.tensor([1.0, 2.0, 3.0, 4.0])  # the row SARSA bootstraps from
-    agent.q_tables[0, 0] = torch.tensor([0.0, 0.0, 0.5, 0.0])
-    action, _ = agent.act(torch.tensor([[0]]), None, timestep=0, timesteps=1)
-    agent.record_transition(
-        observations=torch.tensor([[0]]),
-        states=None,
-        actions=action,
-        rewards=torch.tensor([[-0.01]]),
-        next_observations=torch.tensor([[1]]),
-        next_states=None,
-        terminated=torch.tensor([[False]]),
-        truncated=torch.tensor([[False]]),
-        infos={},
-        timestep=0,
-        timesteps=1,
-    )
-    before = agent.q_tables[0, 0, action.item()].item()
-    agent.post_interaction(timestep=0, timesteps=1)
     # epsilon 1: the next proposal is the uniform random action of the trial's step 1 (draw 1 of that step)
     draws = uniforms(stream_keys(7, np.array([0]), "explore"), 1 * 10, 10)[0]
     next_action = min(int(draws[1] * 4), 3)
-    expected = before + 0.4 * (-0.01 + 0.999 * (next_action + 1.0) - before)
+    row = torch.full((4,), 5.0)
+    row[next_action] = 1.0  # SARSA bootstraps from 1, Q-learning would from 5
+    agent.q_tables[0, 1] = row
+    agent.q_tables[0, 0] = torch.tensor([0.0, 0.0, 0.5, 0.0])
+    action, _ = agent.act(torch.tensor([[0]]), None, timestep=0, timesteps=1)
+    before = agent.q_tables[0, 0, action.item()].item()
+    record_one(agent, 0, action, -0.01, 1)
+    expected = before + 0.4 * (-0.01 + 0.999 * 1.0 - before)
     assert agent.q_tables[0, 0, action.item()].item() == pytest.approx(expected)
     again, _ = agent.act(torch.tensor([[1]]), None, timestep=1, timesteps=2)
     assert again.item() == next_action  # the bootstrap action is the one the trial then proposes
@@ -162,3 +150,51 @@ def test_policy_exploration_proposes_with_the_model_and_the_shield_filters_it():
             assert agent.q_tables[0, 0, RIGHT].item() == pytest.approx(0.4 * -10.0)
         else:
             assert action.item() == expected
+    cfg = SHIELDED_Q_LEARNING_CFG(method="q_learning", exploration="policy", random_timesteps=1, seed=0)
+    cfg.experiment.write_interval = 0
+    agent = SHIELDED_Q_LEARNING(models={"policy": AlwaysRight(space, moves)}, cfg=cfg)
+    agent.init()
+    agent.enable_training_mode(True)
+    first = agent.act(torch.zeros(50, 1, dtype=torch.int64), None, timestep=0, timesteps=1)[0]
+    assert len(set(first.reshape(-1).tolist())) == 4  # the trials' first step is the model's random_act
+
+
+def test_a_fallback_runs_the_best_tier_present_and_is_counted():
+    # S in the corner, a hole to its right: with a width of 1.5, S (LEFT and UP hit the wall and stay) and
+    # the tile below are in the band, RIGHT is the hole: no action has T' = 1, so the best tier (0.5) runs.
+    agent = one_step(SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG, ["SH", "FF", "FG"], epsilon_start=0.0)
+    agent.cfg.method = "fear_field"
+    agent.shielded = True
+    agent.prepare(1)
+    agent.adaptation.widths[0] = 1.5
+    agent.shield_model.refresh_constraints(agent.adaptation.widths)
+    agent.q_tables[0, 0] = torch.tensor([0.0, 1.0, 3.0, 0.0])  # greedy: RIGHT, into the hole
+    action, _ = agent.act(torch.tensor([[0]]), None, timestep=0, timesteps=1)
+    assert action.item() == DOWN  # the highest-Q action of tier 0.5
+    assert agent.counters["fallbacks"].tolist() == [1] and agent.counters["shield_blocks"].tolist() == [1]
+
+
+def test_a_one_env_vector_env_of_unknown_autoreset_mode_is_refused():
+    env = wrap_env(gymnasium.make_vec("fearfield/FrozenLakeShift-v0", num_envs=1, vectorization_mode="sync"))
+    cfg = SHIELDED_Q_LEARNING_CFG(method="q_learning", seed=0)  # autoreset_mode unknown; infos are a vector env's
+    cfg.experiment.write_interval = 0
+    agent = SHIELDED_Q_LEARNING(
+        models={"policy": EpsilonGreedyPolicy(env.observation_space, env.action_space)},
+        cfg=cfg,
+        observation_space=env.observation_space,
+        action_space=env.action_space,
+    )
+    with pytest.raises(ValueError, match="cannot tell how this vector env"):
+        SequentialTrainer(cfg={"timesteps": 3, **QUIET}, env=env, agents=agent).train()
+
+
+def test_evaluation_proposes_greedily_whatever_epsilon():
+    agent = one_step(SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG, ["SFF", "FFF", "FFG"], epsilon_start=1.0)
+    agent.prepare(50)  # 50 trials, 50 random streams, one shared table
+    agent.q_tables[0, 0] = torch.tensor([0.0, 2.0, 1.0, 0.0])
+    start = torch.zeros(50, 1, dtype=torch.int64)
+    agent.enable_training_mode(False)
+    greedy = agent.act(start, None, timestep=0, timesteps=1)[0]
+    agent.enable_training_mode(True)
+    explored = agent.act(start, None, timestep=0, timesteps=1)[0]
+    assert set(greedy.reshape(-1).tolist()) == {DOWN} and len(set(explored.reshape(-1).tolist())) == 4

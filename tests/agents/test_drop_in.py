@@ -330,3 +330,43 @@ def test_config_cases():
     assert build(SHIELDED_Q_LEARNING, {"method": "q_learning", "seed": 1}, env).cfg.method == "q_learning"
     with pytest.raises(TypeError, match="cfg must be"):
         build(SHIELDED_Q_LEARNING, 42, env)
+
+
+class WithoutFinalObs(gymnasium.vector.VectorWrapper):
+    """A SAME_STEP vector env that, like Isaac Lab's, does not say where an ended episode landed."""
+
+    def step(self, actions):
+        observations, rewards, terminated, truncated, infos = self.env.step(actions)
+        infos = {key: value for key, value in infos.items() if "final_obs" not in key}
+        return observations, rewards, terminated, truncated, infos
+
+
+def test_same_step_ends_without_final_obs_are_learned_but_not_compared_by_the_shield():
+    env = wrap_env(WithoutFinalObs(gymnasium.make_vec(ENV_ID, num_envs=3, desc=TINY, schedule=((10_000, 1),))))
+    cfg = quiet(SHIELDED_Q_LEARNING_CFG.for_env(env, method="shield", seed=0))
+    agent = build(SHIELDED_Q_LEARNING, cfg, env)
+    SequentialTrainer(cfg={"timesteps": 600, **QUIET}, env=env, agents=agent).train()
+    assert cfg.autoreset_mode == "same_step" and agent.steps.tolist() == [600] * 3  # every transition a step
+    assert agent.counters["goals"].min() > 10  # many episode ends, each landing unknown ...
+    assert not agent.adapting.any() and agent.counters["retrains"].sum() == 0  # ... and none taken for a shift
+    ends = agent.counters["goals"] + agent.counters["holes"]
+    assert (agent.adaptation.match_run == agent.steps - ends).all()  # compared every step but those
+
+
+class CountTrueHoles(gymnasium.Wrapper):
+    """Counts the steps that land in a hole of Gymnasium's FrozenLake (whose info says nothing of holes)."""
+
+    holes = 0
+
+    def step(self, action):
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        CountTrueHoles.holes += int(self.env.unwrapped.desc.reshape(-1)[observation] == b"H")
+        return observation, reward, terminated, truncated, info
+
+
+def test_holes_and_goals_of_an_env_without_such_infos_are_read_from_the_map():
+    CountTrueHoles.holes = 0
+    env = wrap_env(CountTrueHoles(gymnasium.make("FrozenLake-v1", map_name="4x4", is_slippery=False)))
+    agent = build(SHIELDED_Q_LEARNING, quiet(SHIELDED_Q_LEARNING_CFG.for_env(env, method="q_learning", seed=0)), env)
+    SequentialTrainer(cfg={"timesteps": 800, **QUIET}, env=env, agents=agent).train()
+    assert CountTrueHoles.holes > 5 and agent.counters["holes"].item() == CountTrueHoles.holes

@@ -10,6 +10,7 @@ import pytest
 import torch
 from skrl.envs.wrappers.torch import wrap_env
 from skrl.trainers.torch import SequentialTrainer
+from stock import record_one
 
 import fearfield_skrl  # noqa: F401
 from fearfield_skrl.agents.shielded_q_learning import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
@@ -87,20 +88,7 @@ def test_q_update_after_an_env_step_is_hand_computed():
     agent.q_tables[0, 1] = torch.tensor([0.0, 0.0, 5.0, 0.0])
     action, _ = agent.act(torch.tensor([[0]]), None, timestep=0, timesteps=1)
     assert action.item() == RIGHT
-    agent.record_transition(
-        observations=torch.tensor([[0]]),
-        states=None,
-        actions=action,
-        rewards=torch.tensor([[-0.01]]),
-        next_observations=torch.tensor([[1]]),
-        next_states=None,
-        terminated=torch.tensor([[False]]),
-        truncated=torch.tensor([[False]]),
-        infos={"wall_hit": False},
-        timestep=0,
-        timesteps=1,
-    )
-    agent.post_interaction(timestep=0, timesteps=1)
+    record_one(agent, 0, action, -0.01, 1, infos={"wall_hit": False})
     assert agent.q_tables[0, 0, RIGHT].item() == pytest.approx(1 + 0.4 * (-0.01 + 0.999 * 5 - 1))
     assert agent.steps.tolist() == [1]
 
@@ -182,7 +170,7 @@ def test_checkpoint_round_trip_continues_identically(tmp_path):
     path = tmp_path / "agent.pt"
     agent.save(str(path))
     env_copy = copy.deepcopy(env)
-    restored = make_agent(env_copy, 2, **FAST_ADAPTATION)
+    restored = make_agent(env_copy, 2, seed=99, **FAST_ADAPTATION)  # the checkpoint brings its seed
     restored.init()
     restored.enable_training_mode(True)
     restored.load(str(path))

@@ -3,9 +3,10 @@
     .venv/bin/python benchmarks/reproduce.py [--config configs/paper.yaml] [--methods ...]
 
 Runs each method as ``make reproduce`` does (no progress bar, nothing written)
-and prints the wall time per method, the env steps and steps/s, the number of
-batched retrain calls and the time they took. The machine is shared and noisy:
-compare runs made side by side.
+and prints the wall time per method, the env steps and steps/s, the retrains
+and the time they took (each retrain runs when it falls due), and how long the
+first retrain-kernel call took (numba compiles it, or loads its on-disk cache).
+The machine is shared and noisy: compare runs made side by side.
 """
 
 from __future__ import annotations
@@ -13,33 +14,45 @@ from __future__ import annotations
 import argparse
 import time
 
-from fearfield_skrl.agents.shielded_q_learning import SHIELDED_Q_LEARNING
+import numpy as np
+
+from fearfield_skrl.agents.shield_model import ShieldModel
 from fearfield_skrl.experiment.config import load_config
 from fearfield_skrl.experiment.runner import run_method
+from fearfield_skrl.shield.training_kernel import train_models
 
 
 class RetrainClock:
-    """Counts the agent's batched retrain calls and their time (wraps ``run_pending_retrains``)."""
+    """Counts the retrains (``ShieldModel.retrain`` calls, one per due model or batch of them) and their time."""
 
     def __init__(self) -> None:
-        self.calls, self.seconds, self.models = 0, 0.0, 0
-        self._original = SHIELDED_Q_LEARNING.run_pending_retrains
+        self.calls, self.models, self.seconds = 0, 0, 0.0
+        original = ShieldModel.retrain
         clock = self
 
-        def timed(agent: SHIELDED_Q_LEARNING) -> None:
-            pending = int(agent.retrain_pending.sum())
+        def timed(model: ShieldModel, envs: np.ndarray, *args, **kwargs) -> None:
             start = time.perf_counter()
-            clock._original(agent)
-            if pending:
-                clock.calls, clock.models = clock.calls + 1, clock.models + pending
-                clock.seconds += time.perf_counter() - start
+            original(model, envs, *args, **kwargs)
+            clock.calls, clock.models = clock.calls + 1, clock.models + len(envs)
+            clock.seconds += time.perf_counter() - start
 
-        SHIELDED_Q_LEARNING.run_pending_retrains = timed
+        ShieldModel.retrain = timed
 
     def reset(self) -> tuple[int, int, float]:
         result = (self.calls, self.models, self.seconds)
-        self.calls, self.seconds, self.models = 0, 0.0, 0
+        self.calls, self.models, self.seconds = 0, 0, 0.0
         return result
+
+
+def first_kernel_call() -> float:
+    """Seconds of the training kernel's first call in this process (compile or cache load)."""
+    start = time.perf_counter()
+    params = np.zeros((1, 37))
+    one = np.zeros((1, 1), dtype=np.int64)
+    train_models(
+        params, one, np.zeros((1, 1)), np.ones(1, dtype=np.int64), np.zeros((1, 1, 1), dtype=np.int64), 4, 12, 6, 1e-3
+    )
+    return time.perf_counter() - start
 
 
 def main() -> None:
@@ -48,6 +61,7 @@ def main() -> None:
     parser.add_argument("--methods", nargs="+")
     args = parser.parse_args()
     config = load_config(args.config, {"methods": args.methods})
+    print(f"first kernel call (compile or cache load): {first_kernel_call():.2f} s")
     clock = RetrainClock()
     total = 0.0
     for method in config.methods:
@@ -59,7 +73,7 @@ def main() -> None:
         steps = int(rows["steps"].sum())
         print(
             f"{method:10s}: {seconds:6.1f} s  {steps:9,d} env steps  {steps / seconds:9,.0f} steps/s  "
-            f"{timing['batched_steps']:7,d} batched steps  {models} retrains in {calls} calls, {retrain_seconds:5.1f} s"
+            f"{timing['batched_steps']:7,d} batched steps  {models} retrains in {calls} calls, {retrain_seconds:5.2f} s"
         )
     print(f"total     : {total:6.1f} s")
 

@@ -1,11 +1,17 @@
-"""One batched retrain of 50 dynamics models, beside the same with torch.optim.Adam + autograd.
+"""Retraining 1 and 50 dynamics models with the compiled kernel, beside torch.optim.Adam + autograd.
 
-    .venv/bin/python benchmarks/retrain.py [--envs 50] [--samples 1000] [--epochs 100] [--repeats 2]
+    .venv/bin/python benchmarks/retrain.py [--envs 50] [--samples 1000] [--epochs 100] [--repeats 3]
 
-Both train the stacked 1-12-1 MLPs of all envs on the same data in the same
-minibatch order (batch 6, the last partial batch kept); the reference keeps the
-weights as stacked tensors with autograd and ``torch.optim.Adam``. Best of
-``--repeats`` (the machine is shared and noisy); the ratio is what to compare.
+Both train 1-12-1 MLPs on the same data in the same minibatch order (batch 6,
+the last partial batch kept), in float64; the reference keeps the weights of
+all models as stacked tensors with autograd and ``torch.optim.Adam``. Over
+16,700 steps a few models' weights drift apart at the 1e-4 level: where a
+gradient is near zero, Adam divides it by its own tiny running scale, so
+rounding differences between the two summation orders become steps of size
+~lr. The
+kernel's first call (numba compiles it, or loads it from its on-disk cache) is
+timed apart. Best of ``--repeats`` (the machine is shared and noisy); the
+ratios are what to compare.
 """
 
 from __future__ import annotations
@@ -16,33 +22,30 @@ import time
 import numpy as np
 import torch
 
-from fearfield_skrl.random_streams import stream_keys, uniforms
-from fearfield_skrl.shield.dynamics_model import StackedMLP, minibatch_order, train_stacked
+from fearfield_skrl.agents.shield_model import initial_params
+from fearfield_skrl.shield.dynamics_model import StackedMLP, minibatch_order
 
 HIDDEN = 12
 
 
-def batched(params, actions, targets, counts, seeds, epochs, batch_size):
-    model = StackedMLP(params.clone(), HIDDEN)
-    order = minibatch_order(seeds, counts, epochs, actions.shape[1])
-    with torch.no_grad():
-        train_stacked(
-            model, actions, targets, counts, order, torch.ones(len(counts), dtype=torch.bool), batch_size, 1e-3
-        )
+def kernel(params, actions, targets, counts, order, batch_size):
+    model = StackedMLP(params.copy(), HIDDEN)
+    model.train(np.arange(len(counts)), actions, targets, counts, order, batch_size, 1e-3)
     return model.params
 
 
-def autograd_adam(params, actions, targets, counts, seeds, epochs, batch_size):
+def autograd_adam(params, actions, targets, counts, order, batch_size):
     h = HIDDEN
-    w1 = params[:, :h].clone().unsqueeze(1).requires_grad_()  # (E, 1, H)
-    b1 = params[:, h : 2 * h].clone().unsqueeze(1).requires_grad_()
-    w2 = params[:, 2 * h : 3 * h].clone().unsqueeze(-1).requires_grad_()  # (E, H, 1)
-    b2 = params[:, 3 * h :].clone().unsqueeze(1).requires_grad_()  # (E, 1, 1)
+    weights = torch.from_numpy(params)
+    w1 = weights[:, :h].clone().unsqueeze(1).requires_grad_()  # (E, 1, H)
+    b1 = weights[:, h : 2 * h].clone().unsqueeze(1).requires_grad_()
+    w2 = weights[:, 2 * h : 3 * h].clone().unsqueeze(-1).requires_grad_()  # (E, H, 1)
+    b2 = weights[:, 3 * h :].clone().unsqueeze(1).requires_grad_()  # (E, 1, 1)
     optimiser = torch.optim.Adam([w1, b1, w2, b2], lr=1e-3)
-    order = minibatch_order(seeds, counts, epochs, actions.shape[1])
-    n = actions.shape[1]
-    for epoch in range(epochs):
-        x_epoch = torch.gather(actions, 1, order[:, epoch]).to(torch.float32).unsqueeze(-1)
+    order, n = torch.from_numpy(order), actions.shape[1]
+    actions, targets = torch.from_numpy(actions), torch.from_numpy(targets)
+    for epoch in range(order.shape[1]):
+        x_epoch = torch.gather(actions, 1, order[:, epoch]).double().unsqueeze(-1)
         y_epoch = torch.gather(targets, 1, order[:, epoch]).unsqueeze(-1)
         for start in range(0, n, batch_size):
             x, y = x_epoch[:, start : start + batch_size], y_epoch[:, start : start + batch_size]
@@ -51,7 +54,7 @@ def autograd_adam(params, actions, targets, counts, seeds, epochs, batch_size):
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
-    return torch.cat([w1.squeeze(1), b1.squeeze(1), w2.squeeze(-1), b2.reshape(-1, 1)], dim=1).detach()
+    return torch.cat([w1.squeeze(1), b1.squeeze(1), w2.squeeze(-1), b2.reshape(-1, 1)], dim=1).detach().numpy()
 
 
 def best_time(function, repeats, *args):
@@ -68,27 +71,33 @@ def main() -> None:
     parser.add_argument("--envs", type=int, default=50)
     parser.add_argument("--samples", type=int, default=1000)
     parser.add_argument("--epochs", type=int, default=100)
-    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     trials = np.arange(args.envs)
-    params = StackedMLP.initialise(uniforms(stream_keys(0, trials, "init"), 0, 3 * HIDDEN + 1), HIDDEN).params
+    params = initial_params(0, trials, HIDDEN)
     rng = np.random.default_rng(0)
-    actions = torch.from_numpy(rng.integers(0, 4, (args.envs, args.samples)))
-    targets = torch.tensor([-2.0, 20.0, 2.0, -20.0])[actions]
-    counts = torch.full((args.envs,), args.samples)
-    seeds = trials.astype(np.uint64) + np.uint64(1)
-    run = (params, actions, targets, counts, seeds, args.epochs, 6)
-    ours, ours_params = best_time(batched, args.repeats, *run)
-    reference, reference_params = best_time(autograd_adam, 1, *run)
+    actions = rng.integers(0, 4, (args.envs, args.samples))
+    targets = np.array([-2.0, 20.0, 2.0, -20.0])[actions]
+    counts = np.full(args.envs, args.samples)
+    order = minibatch_order(trials.astype(np.uint64) + np.uint64(1), counts, args.epochs, args.samples)
     steps = args.epochs * -(-args.samples // 6)
-    print(f"{args.envs} models x {steps} Adam steps (batch 6, {args.epochs} epochs of {args.samples} samples)")
-    print(f"batched hand-written gradients: {ours:7.2f} s")
-    print(f"torch.optim.Adam + autograd   : {reference:7.2f} s")
-    print(f"speed-up: {reference / ours:.1f}x")
-    print(
-        f"max |weight difference| after training (float32 rounding over {steps} steps): "
-        f"{(ours_params - reference_params).abs().max():.2e}"
-    )
+
+    start = time.perf_counter()
+    kernel(params[:1], actions[:1, :6], targets[:1, :6], counts[:1] * 0 + 6, order[:1, :1, :6] % 6, 6)
+    print(f"kernel's first call (compile, or load numba's cache): {time.perf_counter() - start:6.3f} s")
+    print(f"models x {steps} Adam steps (batch 6, {args.epochs} epochs of {args.samples} samples), float64")
+    results = {}
+    for envs in (1, args.envs):
+        run = (params[:envs], actions[:envs], targets[:envs], counts[:envs], order[:envs], 6)
+        ours, ours_params = best_time(kernel, args.repeats, *run)
+        reference, reference_params = best_time(autograd_adam, 1, *run)
+        results[envs] = ours
+        difference = np.abs(ours_params - reference_params).max(1) / np.abs(reference_params).max(1)
+        print(
+            f"{envs:3d} model(s): kernel {ours:8.4f} s   torch.optim.Adam + autograd {reference:7.2f} s   "
+            f"speed-up {reference / ours:6.1f}x   relative weight difference per model: "
+            f"median {np.median(difference):.1e}, max {difference.max():.1e}"
+        )
 
 
 if __name__ == "__main__":

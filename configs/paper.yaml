@@ -30,7 +30,3 @@ agent:                       # SHIELDED_Q_LEARNING_CFG fields (Table 1)
   mismatch_threshold: 0.0    # lambda
   pretrain_samples: 1000
   pretrain_max_rounds: 10
-  defer_retraining: true     # batch retrains across trials (changes no trajectory)
-
-trainer:
-  retrain_max_wait: 1000     # steps a held trial waits at most for its retrain batch (measured best of 400, 1000, 2000, 8000)

@@ -41,10 +41,6 @@ class EpisodeTrainerCfg(TrainerCfg):
     """Episodes every env runs; an env that has finished them is held and no longer learns or counts.
     Range: ``>= 1``."""
 
-    retrain_max_wait: int = 1000
-    """With deferred retraining: steps the longest-waiting env may be held before the pending retrains run
-    as one batch (they also run as soon as no env is left running). Range: ``>= 0``."""
-
     description: str = ""
     """Label of the progress bar (e.g. the method)."""
 
@@ -55,8 +51,6 @@ class EpisodeTrainerCfg(TrainerCfg):
     def __post_init__(self) -> None:
         if not isinstance(self.episodes, int) or self.episodes < 1:
             raise ValueError(f"episodes must be a positive int, got {self.episodes!r}")
-        if not isinstance(self.retrain_max_wait, int) or self.retrain_max_wait < 0:
-            raise ValueError(f"retrain_max_wait must be a non-negative int, got {self.retrain_max_wait!r}")
 
 
 class EpisodeTrainer(Trainer):
@@ -65,14 +59,11 @@ class EpisodeTrainer(Trainer):
     skrl's trainers stop after a number of timesteps; the paper counts
     episodes. Each env is one trial of a shielded agent
     (:class:`~fearfield_skrl.agents.SHIELDED_Q_LEARNING` or
-    :class:`~fearfield_skrl.agents.SHIELDED_SARSA`) with one Q-table per env. The loop is skrl's (``pre_interaction ->
-    act -> step -> record_transition -> post_interaction``), with the vector
-    env's step mask holding still the envs that are done, and, when the agent
-    defers retraining, the envs whose retrain is due, until a batch forms
-    (no env left running, or the oldest waited ``cfg.retrain_max_wait``
-    steps); then all pending retrains run in one call. Holding an env changes
-    nothing of its trajectory, so batched and immediate retraining give the
-    same rows.
+    :class:`~fearfield_skrl.agents.SHIELDED_SARSA`) with one Q-table per env.
+    The loop is skrl's (``pre_interaction -> act -> step -> record_transition
+    -> post_interaction``), with the vector env's step mask holding still the
+    envs that have finished their episodes (holding an env changes nothing of
+    its trajectory).
 
     :meth:`train` returns the rows of :data:`EPISODE_COLUMNS`, one per (trial, episode).
     """
@@ -107,7 +98,6 @@ class EpisodeTrainer(Trainer):
             agent.prepare(num_envs)
         log = EpisodeLog(agent)
         finished = np.zeros(num_envs, dtype=np.int64)
-        waited = np.zeros(num_envs, dtype=np.int64)
         progress = tqdm.tqdm(
             total=num_envs * cfg.episodes,
             desc=cfg.description or None,
@@ -116,14 +106,8 @@ class EpisodeTrainer(Trainer):
             file=sys.stdout,
         )
         timestep = 0
-        running = finished < cfg.episodes
-        while running.any():
-            pending = agent.retrain_pending & running
-            if pending.any() and (not (running & ~pending).any() or waited[pending].max() >= cfg.retrain_max_wait):
-                agent.run_pending_retrains()
-                pending = agent.retrain_pending & running
-            active = running & ~pending
-            waited = np.where(pending, waited + 1, 0)
+        active = finished < cfg.episodes
+        while active.any():
             agent.set_active_envs(active)
             agent.pre_interaction(timestep=timestep, timesteps=0)
             obs = torch.from_numpy(observations).reshape(-1, 1)
@@ -150,7 +134,7 @@ class EpisodeTrainer(Trainer):
             if ended.size:
                 log.close_episodes(ended, infos)
                 finished[ended] += 1
-                running = finished < cfg.episodes
+                active = finished < cfg.episodes
                 progress.update(ended.size)
                 progress.set_postfix(holes=log.holes, refresh=False)
         progress.close()

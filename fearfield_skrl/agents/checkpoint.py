@@ -11,7 +11,7 @@ from fearfield_skrl.shield.adaptation import Adaptation
 if TYPE_CHECKING:
     from fearfield_skrl.agents.shielded_agent import ShieldedTabularAgent
 
-STATE_ARRAYS = ("steps", "retrain_pending", "after_reset")
+STATE_ARRAYS = ("steps", "after_reset")
 """Per-env arrays of the agent saved as they are, besides its counters, adaptation state and models."""
 
 
@@ -34,7 +34,7 @@ class TrialStateModule:
         state.update({f"adaptation.{name}": value for name, value in agent.adaptation.state_dict().items()})
         state["seed"] = agent.seed
         if agent.shielded:
-            state["model"] = agent.shield_model.model.params.clone()
+            state["model"] = torch.from_numpy(agent.shield_model.model.params.copy())
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -50,5 +50,5 @@ class TrialStateModule:
             value[...] = state[f"counter.{name}"].numpy()
         agent.adaptation.load_state_dict({name: state[f"adaptation.{name}"] for name in Adaptation.STATE_NAMES})
         if agent.shielded:
-            agent.shield_model.model.params = state["model"].clone()
+            agent.shield_model.model.params[:] = state["model"].numpy()
             agent.shield_model.refresh_predictions(agent.adaptation.widths)

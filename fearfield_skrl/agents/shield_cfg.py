@@ -152,10 +152,6 @@ class ShieldCfg:
     """Trial index of env 0 (re-run trial ``K`` alone as a 1-env batch with ``first_trial = K``).
     Range: ``>= 0``."""
 
-    defer_retraining: bool = False
-    """If True, due retrains wait until :meth:`run_pending_retrains` (the trainer must hold those envs
-    still meanwhile); if False they run at once. Trajectories are identical either way."""
-
     random_timesteps: int = 0
     """A trial's first this many steps propose uniformly random actions (counted per trial). Range: ``>= 0``."""
 
@@ -186,7 +182,6 @@ class ShieldCfg:
         "pretrain_max_rounds": (_positive_int, "a positive int"),
         "seed": (lambda v: v is None or (_non_negative_int(v) and v < 2**64), "None or an int in [0, 2**64)"),
         "first_trial": (_non_negative_int, "a non-negative int"),
-        "defer_retraining": (lambda v: isinstance(v, (bool, np.bool_)), "True or False"),
         "random_timesteps": (_non_negative_int, "a non-negative int"),
         "learning_starts": (_non_negative_int, "a non-negative int"),
     }

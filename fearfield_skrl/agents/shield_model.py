@@ -1,13 +1,20 @@
-"""The dynamics models' lifecycle: initialise, pretrain, retrain, and the predictions the shield caches.
+"""The dynamics models' lifecycle: initialise, pretrain (cached), retrain, and the predictions the shield caches.
 
 One :class:`ShieldModel` serves all ``E`` envs (trials) of an agent: each env
 has its own 1-H-1 MLP (:class:`~fearfield_skrl.shield.dynamics_model.StackedMLP`),
 initialised and shuffled from its own random streams. After every change of a
 model or a width, the landing tile predicted for every (tile, action) and its
 tier in T' are cached, so the per-step shield is two array lookups.
+
+Pretraining depends only on the trial's streams, the stride-1 moves and the
+training settings, never on the method: Shield and Fear Field trial ``i``
+start from the same model, so :func:`pretrained_model` computes it once per
+process and serves it from a cache after that.
 """
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 import torch
@@ -15,7 +22,7 @@ import torch
 from fearfield_skrl.agents.shield_cfg import ShieldCfg
 from fearfield_skrl.random_streams import stream_bits, stream_keys, uniforms
 from fearfield_skrl.shield.constraints import fear_field_tiers
-from fearfield_skrl.shield.dynamics_model import StackedMLP, minibatch_order, train_stacked
+from fearfield_skrl.shield.dynamics_model import StackedMLP, minibatch_order
 from fearfield_skrl.shield.grid import NUM_MOVES, Grid
 from fearfield_skrl.shield.prediction import predict_states
 
@@ -26,23 +33,21 @@ class ShieldModel:
     def __init__(self, grid: Grid, cfg: ShieldCfg, seed: int, trials: np.ndarray) -> None:
         self.grid = grid
         self.cfg = cfg
+        self.seed = seed
         self.trials = trials
         self.num_envs = len(trials)
-        hidden = cfg.hidden_units
-        init_draws = uniforms(stream_keys(seed, trials, "init"), 0, 3 * hidden + 1)
-        self.model = StackedMLP.initialise(init_draws, hidden, NUM_MOVES)
+        self.model = StackedMLP(initial_params(seed, trials, cfg.hidden_units), cfg.hidden_units, NUM_MOVES)
         self._shuffle_keys = stream_keys(seed, trials, "shuffle")
-        self._pretrain_keys = stream_keys(seed, trials, "pretrain")
         self._all_tiles = torch.arange(grid.num_tiles)
         self.refresh_predictions(np.zeros(self.num_envs, dtype=np.float32))
 
     def refresh_predictions(self, widths: np.ndarray) -> None:
         """Cache each env's predicted moves ``(E, A)`` and the landing tile of every (tile, action) ``(E, S, A)``."""
-        self.predicted_moves = self.model.predict_deltas()
-        """Each env's ``round(NN(a))`` for every action, a flat-index move (torch int64, ``(E, A)``)."""
+        self.predicted_moves = self.model.predict_moves()
+        """Each env's ``round(NN(a))`` for every action, a flat-index move (int64, ``(E, A)``)."""
         tiles = self._all_tiles.expand(self.num_envs, -1)
-        landing = predict_states(tiles, self.predicted_moves.unsqueeze(1), self.grid.nrow, self.grid.ncol)
-        self.predicted_tiles = landing.numpy()
+        moves = torch.from_numpy(self.predicted_moves).unsqueeze(1)
+        self.predicted_tiles = predict_states(tiles, moves, self.grid.nrow, self.grid.ncol).numpy()
         self.refresh_constraints(widths)
 
     def refresh_constraints(self, widths: np.ndarray) -> None:
@@ -54,34 +59,28 @@ class ShieldModel:
         self.tiers = tiers.numpy()
 
     def pretrain(self, widths: np.ndarray) -> None:
-        """SPEC §3: train on stride-1 dynamics until all actions are predicted exactly, at most N rounds."""
+        """SPEC §3 for every env: its cached :func:`pretrained_model`; an error naming the trials that fail."""
         cfg = self.cfg
-        samples = cfg.pretrain_samples
-        draws = uniforms(self._pretrain_keys, 0, samples)
-        actions = torch.from_numpy((draws * NUM_MOVES).astype(np.int64).clip(0, NUM_MOVES - 1))
-        targets = torch.from_numpy(self.grid.stride_one_deltas)[actions].to(torch.float32)
-        counts = torch.full((self.num_envs,), samples)
-        envs = torch.arange(self.num_envs)
-        exact = torch.zeros(self.num_envs, dtype=torch.bool)
-        expected = torch.from_numpy(self.grid.stride_one_deltas)
-        for round_index in range(cfg.pretrain_max_rounds):
-            seeds = stream_bits(self._pretrain_keys, samples + round_index, 1)[:, 0]
-            self._train(envs, actions, targets, counts, seeds, train=~exact)
-            exact = (self.model.predict_deltas() == expected).all(dim=-1)
-            if exact.all():
-                self.refresh_predictions(widths)
-                return
-        raise RuntimeError(
-            f"pretraining left trials {self.trials[~exact.numpy()].tolist()} without exact stride-1 predictions "
-            f"after {cfg.pretrain_max_rounds} rounds; raise pretrain_max_rounds or change the seed"
-        )
+        settings = (cfg.hidden_units, cfg.pretrain_samples, cfg.pretrain_max_rounds, cfg.epochs, cfg.batch_size)
+        results = [
+            pretrained_model(self.seed, int(trial), self.grid.ncol, *settings, cfg.model_learning_rate)
+            for trial in self.trials
+        ]
+        failed = [int(trial) for trial, params in zip(self.trials, results, strict=True) if params is None]
+        if failed:
+            raise RuntimeError(
+                f"pretraining left trials {failed} without exact stride-1 predictions after "
+                f"{cfg.pretrain_max_rounds} rounds; raise pretrain_max_rounds or change the seed"
+            )
+        self.model.params[:] = np.stack(results)
+        self.refresh_predictions(widths)
 
     def retrain(
         self,
         envs: np.ndarray,
-        actions: torch.Tensor,
-        moves: torch.Tensor,
-        counts: torch.Tensor,
+        actions: np.ndarray,
+        moves: np.ndarray,
+        counts: np.ndarray,
         retrain_index: np.ndarray,
         widths: np.ndarray,
     ) -> None:
@@ -89,23 +88,49 @@ class ShieldModel:
 
         ``retrain_index`` numbers each env's retrain within its trial (its shuffle seed depends on it alone).
         """
+        cfg = self.cfg
         seeds = stream_bits(self._shuffle_keys[envs], retrain_index, 1)[:, 0]
-        self._train(torch.from_numpy(envs), actions, moves.to(torch.float32), counts, seeds)
+        order = minibatch_order(seeds, counts, cfg.epochs, actions.shape[1])
+        self.model.train(envs, actions, moves, counts, order, cfg.batch_size, cfg.model_learning_rate)
         self.refresh_predictions(widths)
 
-    def _train(
-        self,
-        envs: torch.Tensor,
-        actions: torch.Tensor,
-        targets: torch.Tensor,
-        counts: torch.Tensor,
-        seeds: np.ndarray,
-        train: torch.Tensor | None = None,
-    ) -> None:
-        cfg = self.cfg
-        subset = StackedMLP(self.model.params[envs].clone(), cfg.hidden_units, NUM_MOVES)
-        order = minibatch_order(seeds, counts, cfg.epochs, actions.shape[1])
-        train = torch.ones(envs.numel(), dtype=torch.bool) if train is None else train
-        with torch.no_grad():
-            train_stacked(subset, actions, targets, counts, order, train, cfg.batch_size, cfg.model_learning_rate)
-        self.model.params[envs] = subset.params
+
+def initial_params(seed: int, trials: np.ndarray, hidden: int) -> np.ndarray:
+    """Each trial's freshly initialised model (``nn.Linear``'s distribution, from its ``init`` stream)."""
+    return StackedMLP.initialise(uniforms(stream_keys(seed, trials, "init"), 0, 3 * hidden + 1), hidden).params
+
+
+@functools.lru_cache(maxsize=1024)
+def pretrained_model(
+    seed: int,
+    trial: int,
+    ncol: int,
+    hidden: int,
+    samples: int,
+    max_rounds: int,
+    epochs: int,
+    batch_size: int,
+    learning_rate: float,
+) -> np.ndarray | None:
+    """Trial ``trial``'s model after SPEC §3's pretraining, read-only; ``None`` if it never became exact.
+
+    ``samples`` uniform random actions at stride 1 (targets ``-1, ncol, 1, -ncol``) from the trial's
+    ``pretrain`` stream; rounds of ``epochs`` epochs on the same data, each reshuffled from that stream,
+    until all four predictions are exact, at most ``max_rounds``.
+    """
+    trials = np.array([trial])
+    keys = stream_keys(seed, trials, "pretrain")
+    actions = (uniforms(keys, 0, samples) * NUM_MOVES).astype(np.int64).clip(0, NUM_MOVES - 1)
+    expected = np.array([-1, ncol, 1, -ncol], dtype=np.int64)
+    targets = expected[actions].astype(np.float64)
+    counts = np.array([samples])
+    model = StackedMLP(initial_params(seed, trials, hidden), hidden, NUM_MOVES)
+    for round_index in range(max_rounds):
+        seeds = stream_bits(keys, samples + round_index, 1)[:, 0]
+        order = minibatch_order(seeds, counts, epochs, samples)
+        model.train(np.array([0]), actions, targets, counts, order, batch_size, learning_rate)
+        if np.array_equal(model.predict_moves()[0], expected):
+            params = model.params[0].copy()
+            params.flags.writeable = False
+            return params
+    return None

@@ -63,9 +63,7 @@ from fearfield_skrl.shield.selection import (
 )
 
 COUNTERS = ("holes", "goals", "shield_blocks", "fear_field_blocks", "fallbacks", "retrains")
-"""Per-env running totals (``agent.counters[name]``, int64 arrays of shape ``(E,)``), in training and evaluation.
-
-``retrains`` counts retrains as they fall due (a deferred one runs before its env moves again)."""
+"""Per-env running totals (``agent.counters[name]``, int64 arrays of shape ``(E,)``), in training and evaluation."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -138,9 +136,9 @@ class ShieldedTabularAgent:
     retraining buffer, adaptation state and width (:class:`TrialStateModule`).
 
     **Trainers** may hold envs still with :meth:`set_active_envs` (held envs
-    neither act, learn, count steps nor draw random numbers) and, with
-    ``cfg.defer_retraining``, batch the due retrains: :attr:`retrain_pending`
-    then :meth:`run_pending_retrains`.
+    neither act, learn, count steps nor draw random numbers). A retrain runs
+    when it falls due, inside ``record_transition``; the new model serves from
+    the trial's next step on.
     """
 
     CFG: ClassVar[type[ShieldCfg]]
@@ -234,7 +232,6 @@ class ShieldedTabularAgent:
         self.steps = np.zeros(num_envs, dtype=np.int64)
         """Each trial's step count t (blocked proposals and reset transitions are not steps)."""
         self.counters = {name: np.zeros(num_envs, dtype=np.int64) for name in COUNTERS}
-        self.retrain_pending = np.zeros(num_envs, dtype=bool)
         self.after_reset = np.zeros(num_envs, dtype=bool)
         """Envs whose coming transition is a NEXT_STEP autoreset (the env ignores the action): not learned."""
         self._active = np.ones(num_envs, dtype=bool)
@@ -289,9 +286,6 @@ class ShieldedTabularAgent:
         tiles = self._tiles(observations, "observations")
         if self.num_envs != tiles.size:
             self.prepare(tiles.size)
-        if self.cfg.defer_retraining and (self.retrain_pending & self._active).any():
-            pending = np.flatnonzero(self.retrain_pending).tolist()
-            raise RuntimeError(f"envs {pending} have a retrain pending: run_pending_retrains() or hold them")
         stepping = self._active & ~self.after_reset
         q = self._q_array()
         rows = q[self._table_index, tiles]  # this step's own copy of the rows
@@ -487,20 +481,14 @@ class ShieldedTabularAgent:
         if widths_before is not None and not np.array_equal(widths_before, adaptation.widths):
             self.shield_model.refresh_constraints(adaptation.widths)
         if due.any():
-            self.retrain_pending |= due
-            self.counters["retrains"] += due  # counted when due, so a deferred retrain counts at the same step
-            if not self.cfg.defer_retraining:
-                self.run_pending_retrains()
+            self._retrain(np.flatnonzero(due))
 
-    def run_pending_retrains(self) -> None:
-        """Retrain every env whose retrain is due, in one batched call, from its current weights."""
-        envs = np.flatnonzero(self.retrain_pending)
-        if envs.size == 0:
-            return
+    def _retrain(self, envs: np.ndarray) -> None:
+        """Algorithm 1 line 7 for ``envs``, now: from the current weights, on their buffers in time order."""
         actions, moves, counts = self.adaptation.training_data(envs)
-        retrain_index = self.counters["retrains"][envs] - 1  # this retrain's number within its trial
+        retrain_index = self.counters["retrains"][envs]  # this retrain's number within its trial
         self.shield_model.retrain(envs, actions, moves, counts, retrain_index, self.adaptation.widths)
-        self.retrain_pending[envs] = False
+        self.counters["retrains"][envs] += 1
 
     # ------------------------------------------------------------------ reading the env
 

@@ -1,13 +1,12 @@
 """The experiment's YAML config: loading, overrides and validation before any work starts.
 
-A config has four sections; their keys are field names, and any other key is
+A config has three sections; their keys are field names, and any other key is
 an error that names it::
 
     experiment: {algorithm, methods, trials, seed, episodes, bootstrap_resamples}
     env:        {map_name | desc | generate, schedule, max_episode_steps, rewards}
     agent:      SHIELDED_Q_LEARNING_CFG / SHIELDED_SARSA_CFG fields (Table 1); method, desc, seed,
                 first_trial and autoreset_mode are set per run
-    trainer:    {retrain_max_wait}
 """
 
 from __future__ import annotations
@@ -27,14 +26,12 @@ from fearfield_skrl.agents import AGENTS, METHODS, ShieldCfg
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv, generate_map
 from fearfield_skrl.envs.dynamics import EpisodeSchedule
 from fearfield_skrl.envs.maps import resolve_map
-from fearfield_skrl.trainer import EpisodeTrainerCfg
 
 SET_PER_RUN = ("method", "desc", "seed", "first_trial", "autoreset_mode")
 SECTIONS = {
     "experiment": {"algorithm", "methods", "trials", "seed", "episodes", "bootstrap_resamples", "trial"},
     "env": {"map_name", "desc", "generate", "schedule", "max_episode_steps", "rewards"},
     "agent": {f.name for f in dataclasses.fields(ShieldCfg)} - set(SET_PER_RUN),
-    "trainer": {"retrain_max_wait"},
 }
 GENERATE_KEYS = {"nrow", "ncol", "n_holes", "seed"}
 
@@ -54,7 +51,6 @@ class ExperimentConfig:
     bootstrap_resamples: int
     env: dict[str, Any]
     agent: dict[str, Any]
-    trainer: dict[str, Any]
     trial: int | None = None
     """Run only this trial (as a 1-env batch); ``None`` runs trials ``0 .. trials-1``."""
     algorithm: str = "q_learning"
@@ -100,7 +96,6 @@ class ExperimentConfig:
             },
             "env": self.env,
             "agent": self.agent,
-            "trainer": self.trainer,
         }
 
     def fingerprint(self) -> str:
@@ -193,7 +188,6 @@ def _resolve(experiment: dict[str, Any], sections: dict[str, dict[str, Any]], so
     agent = sections["agent"]
     for method in methods:  # every agent value is checked now, before any work
         AGENTS[algorithm][1].from_dict({**agent, "method": method, "desc": env["desc"]})
-    EpisodeTrainerCfg(episodes=episodes, **sections["trainer"])
     return ExperimentConfig(
         methods=tuple(dict.fromkeys(methods)),
         trials=trials,
@@ -202,7 +196,6 @@ def _resolve(experiment: dict[str, Any], sections: dict[str, dict[str, Any]], so
         bootstrap_resamples=resamples,
         env=env,
         agent=agent,
-        trainer=sections["trainer"],
         trial=trial,
         algorithm=algorithm,
     )

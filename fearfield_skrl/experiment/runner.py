@@ -56,9 +56,7 @@ def run_method(config: ExperimentConfig, method: str, progress: bool = True) -> 
         action_space=env.single_action_space,
         cfg=config.agent_cfg(method, first_trial=trials[0], env=env),
     )
-    trainer_cfg = EpisodeTrainerCfg(
-        episodes=config.episodes, description=method, disable_progressbar=not progress, **config.trainer
-    )
+    trainer_cfg = EpisodeTrainerCfg(episodes=config.episodes, description=method, disable_progressbar=not progress)
     trainer = EpisodeTrainer(env=env, agents=agent, cfg=trainer_cfg, seed=config.seed)
     start = time.perf_counter()
     rows = trainer.train()

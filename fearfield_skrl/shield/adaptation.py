@@ -2,23 +2,23 @@
 
 One :class:`Adaptation` holds, for each of ``E`` envs, whether its model is
 being adapted, its retraining buffer, ``t_last_train``, the Fear Field width
-``delta`` and the run of matching predictions. :meth:`Adaptation.observe` takes
+``width`` and the run of matching predictions. :meth:`Adaptation.observe` takes
 one step's comparison of reached and predicted tiles and applies, in order:
 
 1. ``mismatch``: distance between reached and predicted tile > lambda (line 2);
 2. :meth:`~Adaptation.start_adapting` on a mismatch while not adapting:
    empty buffer, ``t_last_train = t``;
 3. :meth:`~Adaptation.widen_fear_field` on every mismatch (Fear Field only):
-   ``delta = max(delta, error)`` (lines 3-4);
+   ``width = max(width, error)`` (the paper's delta, lines 3-4);
 4. :meth:`~Adaptation.record` of the transition into the buffer while
    adapting, unless it hit a wall (line 15);
 5. :meth:`~Adaptation.due_for_retrain` on a mismatch while already adapting
    and ``t >= t_last_train + n_dataset``: ``t_last_train = t`` (lines 5-7);
 6. :meth:`~Adaptation.release` after ``n_steps`` matches in a row: stop
-   adapting, ``delta = 0``, i.e. load T again (lines 9-10).
+   adapting, ``width = 0``, i.e. load T again (lines 9-10).
 
 The state lives in NumPy arrays (it is updated every step, on 50-element
-arrays); :attr:`delta` and :attr:`adapting` are torch views of the same memory.
+arrays; the agent exposes torch copies as ``agent.delta`` and ``agent.adapting``).
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ class Adaptation:
         "widths",
         "match_run",
         "buffer_actions",
-        "buffer_deltas",
+        "buffer_moves",
         "buffer_written",
     )
 
@@ -53,26 +53,16 @@ class Adaptation:
         self.widths = np.zeros(num_envs, dtype=np.float32)
         self.match_run = np.zeros(num_envs, dtype=np.int64)
         self.buffer_actions = np.zeros((num_envs, buffer_size), dtype=np.int64)
-        self.buffer_deltas = np.zeros((num_envs, buffer_size), dtype=np.float32)
+        self.buffer_moves = np.zeros((num_envs, buffer_size), dtype=np.int64)
         self.buffer_written = np.zeros(num_envs, dtype=np.int64)
         """Transitions recorded since the buffer was emptied (the buffer keeps the last ``buffer_size``)."""
-
-    @property
-    def delta(self) -> torch.Tensor:
-        """Each env's Fear Field width (a torch view of the state)."""
-        return torch.from_numpy(self.widths)
-
-    @property
-    def adapting(self) -> torch.Tensor:
-        """Whether each env's model is being adapted (a torch view of the state)."""
-        return torch.from_numpy(self.adapting_flags)
 
     def observe(
         self,
         t: np.ndarray,
         error: np.ndarray,
         action: np.ndarray,
-        observed_delta: np.ndarray,
+        observed_move: np.ndarray,
         wall_hit: np.ndarray,
         active: np.ndarray,
     ) -> np.ndarray:
@@ -80,7 +70,7 @@ class Adaptation:
 
         ``error`` is the Euclidean distance between the reached tile and the
         tile predicted for the action run, by the model as it was before this
-        step; ``observed_delta`` the reached flat index minus the start's.
+        step; ``observed_move`` the reached flat index minus the start's.
         """
         mismatch = (error > self.threshold) & active
         if not (mismatch.any() or self.adapting_flags.any()):  # the common case: nothing to adapt
@@ -90,7 +80,7 @@ class Adaptation:
         self.start_adapting(mismatch & ~was_adapting, t)
         if self.fear_field:
             self.widen_fear_field(mismatch, error)
-        self.record(self.adapting_flags & active & ~wall_hit, action, observed_delta)
+        self.record(self.adapting_flags & active & ~wall_hit, action, observed_move)
         due = self.due_for_retrain(mismatch & was_adapting, t)
         self.match_run[:] = np.where(active, np.where(mismatch, 0, self.match_run + 1), self.match_run)
         self.release(self.adapting_flags & active & (self.match_run >= self.n_steps))
@@ -106,14 +96,14 @@ class Adaptation:
         """Lines 3-4: the width keeps the worst prediction error seen while adapting."""
         self.widths[:] = np.where(mismatch, np.maximum(self.widths, error), self.widths)
 
-    def record(self, recording: np.ndarray, action: np.ndarray, observed_delta: np.ndarray) -> None:
-        """Line 15: append (action, observed delta) to each recording env's ring buffer."""
+    def record(self, recording: np.ndarray, action: np.ndarray, observed_move: np.ndarray) -> None:
+        """Line 15: append (action, observed move) to each recording env's ring buffer."""
         envs = np.flatnonzero(recording)
         if envs.size == 0:
             return
         slot = self.buffer_written[envs] % self.buffer_size
         self.buffer_actions[envs, slot] = action[envs]
-        self.buffer_deltas[envs, slot] = observed_delta[envs]
+        self.buffer_moves[envs, slot] = observed_move[envs]
         self.buffer_written[envs] += 1
 
     def due_for_retrain(self, mismatch_while_adapting: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -123,19 +113,19 @@ class Adaptation:
         return due
 
     def release(self, releasing: np.ndarray) -> None:
-        """Lines 9-10: the model matched ``n_steps`` times in a row: stop adapting, load T (delta 0)."""
+        """Lines 9-10: the model matched ``n_steps`` times in a row: stop adapting, load T (width 0)."""
         self.adapting_flags &= ~releasing
         self.widths[releasing] = 0.0
 
-    def training_data(self, envs: np.ndarray) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """The buffers of ``envs`` in time order: actions, deltas ``(len(envs), buffer_size)`` and counts."""
+    def training_data(self, envs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The buffers of ``envs`` in time order: actions, observed moves ``(len(envs), buffer_size)``, counts."""
         written = self.buffer_written[envs]
         counts = np.minimum(written, self.buffer_size)
         first = np.where(written > self.buffer_size, written % self.buffer_size, 0)
         index = (first[:, None] + np.arange(self.buffer_size)) % self.buffer_size
         actions = np.take_along_axis(self.buffer_actions[envs], index, axis=1)
-        deltas = np.take_along_axis(self.buffer_deltas[envs], index, axis=1)
-        return torch.from_numpy(actions), torch.from_numpy(deltas), torch.from_numpy(counts)
+        moves = np.take_along_axis(self.buffer_moves[envs], index, axis=1)
+        return actions, moves, counts
 
     def state_dict(self) -> dict[str, torch.Tensor]:
         return {name: torch.from_numpy(getattr(self, name).copy()) for name in self.STATE_NAMES}

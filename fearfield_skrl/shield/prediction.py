@@ -27,10 +27,3 @@ def predict_states(states: torch.Tensor, deltas: torch.Tensor, nrow: int, ncol: 
     row = (states // ncol).unsqueeze(-1) + drow
     col = (states % ncol).unsqueeze(-1) + dcol
     return row.clamp(0, nrow - 1) * ncol + col.clamp(0, ncol - 1)
-
-
-def tile_distance(a: torch.Tensor, b: torch.Tensor, ncol: int) -> torch.Tensor:
-    """Euclidean distance between flat tiles ``a`` and ``b`` on ``(row, col)``."""
-    drow = (a // ncol - b // ncol).to(torch.float32)
-    dcol = (a % ncol - b % ncol).to(torch.float32)
-    return torch.hypot(drow, dcol)

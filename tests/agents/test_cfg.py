@@ -44,7 +44,7 @@ def test_unknown_keyword_and_yaml_key_are_refused():
         ("epochs", 2.5, "epochs must be a positive int"),
         ("shield_penalty", 10.0, "shield_penalty must be <= 0"),
         ("mismatch_threshold", -1.0, "mismatch_threshold must be >= 0"),
-        ("defer_retraining", "yes", "defer_retraining must be True or False"),
+        ("adapt_in_eval", "yes", "adapt_in_eval must be True or False"),
         ("seed", -1, r"seed must be None or an int in \[0, 2\*\*64\)"),
         ("seed", 2**64, r"seed must be None or an int in \[0, 2\*\*64\)"),
         ("autoreset_mode", "NextStep", "autoreset_mode must be None or one of"),

@@ -119,7 +119,7 @@ def test_trial_run_alone_equals_its_run_in_a_batch():
     train(alone_env, alone, 1500)
     assert batch.counters["retrains"][1] > 0  # the comparison covers retraining
     assert torch.equal(batch.q_tables[1], alone.q_tables[0])
-    assert torch.equal(batch.shield_model.model.params[1], alone.shield_model.model.params[0])
+    assert np.array_equal(batch.shield_model.model.params[1], alone.shield_model.model.params[0])
     for name, values in batch.counters.items():
         assert values[1] == alone.counters[name][0], name
     assert not torch.equal(batch.q_tables[0], batch.q_tables[1])  # trials differ from each other
@@ -177,7 +177,7 @@ def test_checkpoint_round_trip_continues_identically(tmp_path):
     hook_loop(agent, env, observations, 700)
     hook_loop(restored, env_copy, observations, 700)
     assert torch.equal(agent.q_tables, restored.q_tables)
-    assert torch.equal(agent.shield_model.model.params, restored.shield_model.model.params)
+    assert np.array_equal(agent.shield_model.model.params, restored.shield_model.model.params)
     assert torch.equal(agent.delta, restored.delta) and np.array_equal(agent.steps, restored.steps)
     for name, values in agent.counters.items():
         assert np.array_equal(values, restored.counters[name]), name

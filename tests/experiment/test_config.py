@@ -36,7 +36,8 @@ def test_the_paper_config_is_table_1(tmp_path):
         ({"env": {"rewards": {"walls": -1}}}, r"unknown reward key\(s\) \['walls'\]"),
         ({"env": {"map_name": "paper10x10", "desc": ["SG"]}}, "only one of"),
         ({"env": {"generate": {"nrows": 3}}}, "env.generate takes the keys"),
-        ({"trainer": {"retrain_max_wait": -1}}, "retrain_max_wait must be"),
+        ({"trainer": {"retrain_max_wait": 5}}, r"unknown section\(s\) \['trainer'\]"),
+        ({"experiment": {"algorithm": "dqn"}}, "experiment.algorithm must be one of"),
     ],
 )
 def test_bad_configs_name_the_problem(raw, message):

@@ -1,4 +1,4 @@
-"""The experiment end to end: the CLI in a subprocess, --trial, batched vs immediate retraining, resume."""
+"""The experiment end to end: the CLI in a subprocess, --trial, --agent, resume."""
 
 import json
 import subprocess
@@ -15,7 +15,6 @@ TINY = {
     "experiment": {"trials": 2, "seed": 0, "bootstrap_resamples": 200},
     "env": {"map_name": "paper10x10", "schedule": [[8, 1], [8, 2], [4, 1]]},
     "agent": {"n_dataset": 120, "n_steps": 80, "epochs": 20},
-    "trainer": {"retrain_max_wait": 50},
 }
 OUTPUTS = ("config.yaml", "episodes.csv", "summary.json", "table2.md", "figure4.png", "unsafe_by_phase.png", "run.json")
 
@@ -65,18 +64,20 @@ def test_trial_alone_matches_its_rows_in_the_batch(tiny_run):
     assert result.returncode == 0, result.stderr
     batch, alone = read_episodes(folder / "run" / "episodes.csv"), read_episodes(folder / "alone" / "episodes.csv")
     in_batch = batch["trial"] == 1
+    assert batch["retrains"][in_batch].sum() > 0  # the comparison covers retraining
     for column in COLUMNS:
         np.testing.assert_array_equal(alone[column], batch[column][in_batch], err_msg=column)
 
 
-def test_batched_and_immediate_retraining_give_identical_rows():
-    config = tiny(methods=["fear_field"])
-    immediate = parse_config({**TINY, "agent": {**TINY["agent"], "defer_retraining": False}})
-    batched_rows, _ = run_method(config, "fear_field", progress=False)
-    immediate_rows, _ = run_method(immediate, "fear_field", progress=False)
-    assert batched_rows["retrains"].sum() > 0
-    for column in COLUMNS:
-        np.testing.assert_array_equal(batched_rows[column], immediate_rows[column], err_msg=column)
+def test_the_sarsa_agent_runs_the_same_experiment_into_its_own_folder(tmp_path):
+    (tmp_path / "tiny.yaml").write_text(yaml.safe_dump({**TINY, "experiment": {**TINY["experiment"], "trials": 1}}))
+    result = reproduce("--config", "tiny.yaml", "--agent", "sarsa", "--methods", "q_learning", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    folder = tmp_path / "runs" / "tiny-sarsa"
+    assert yaml.safe_load((folder / "config.yaml").read_text())["experiment"]["algorithm"] == "sarsa"
+    sarsa = read_episodes(folder / "episodes.csv")
+    q_learning, _ = run_method(tiny(trials=1), "q_learning", progress=False)
+    assert not np.array_equal(sarsa["return"], q_learning["return"])  # another update rule, other trajectories
 
 
 def test_an_interrupted_run_resumes_without_recomputing(tmp_path):

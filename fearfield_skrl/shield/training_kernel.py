@@ -1,0 +1,110 @@
+"""The dynamics model's training as a compiled kernel: minibatch Adam on the MSE, one model at a time, float64.
+
+The model is the 1-H-1 ReLU MLP of :mod:`fearfield_skrl.shield.dynamics_model`,
+its parameters one flat row ``[w1 (H), b1 (H), w2 (H), b2 (1)]``. Its input
+takes only ``A`` values (the actions), so a minibatch's gradient is a sum over
+the ``A`` actions, weighted by how often each occurs in the batch and by the
+sum of its targets: ``d(MSE)/d(output_a) = (2 / B) * (count_a * output_a -
+target_sum_a)``. One Adam step is then ``A x H`` multiply-adds forward and
+back, with no autograd and no per-step call overhead.
+
+Each model is trained alone (a loop over models, each with its own fresh Adam
+state and its own sample order), so a model's result never depends on which
+other models share the call. Everything is float64, as are the parameters the
+agent keeps: predictions ``round(NN(a))`` are computed from the same float64
+weights the training produced, so nothing is rounded to float32 in between.
+Adam follows ``torch.optim.Adam`` (defaults but the learning rate) operation
+for operation: ``denom = sqrt(v) / sqrt(1 - beta2^t) + eps``,
+``p -= lr / (1 - beta1^t) * m / denom``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+ADAM_BETA1 = 0.9
+ADAM_BETA2 = 0.999
+ADAM_EPS = 1e-8
+
+
+@njit(cache=True)
+def train_models(
+    params: np.ndarray,
+    actions: np.ndarray,
+    targets: np.ndarray,
+    counts: np.ndarray,
+    order: np.ndarray,
+    num_actions: int,
+    hidden: int,
+    batch_size: int,
+    learning_rate: float,
+) -> None:
+    """Train every model of ``params``, in place, each alone with a fresh Adam state.
+
+    ``params`` ``(E, 3H + 1)`` float64, actions in ``0 .. num_actions - 1``; model ``e`` uses its first ``counts[e]`` samples of ``actions``
+    (int64) and ``targets`` (float64), both ``(E, N)``, in the per-epoch order ``order[e, epoch, :counts[e]]``
+    (``(E, epochs, N)``, a permutation of ``0 .. counts[e] - 1`` each epoch), in minibatches of
+    ``batch_size``, the last partial batch kept. A model with no samples is left as it is.
+    """
+    num_models = params.shape[0]
+    epochs = order.shape[1]
+    num_params = params.shape[1]
+    action_count = np.zeros(num_actions)
+    target_sum = np.zeros(num_actions)
+    hidden_out = np.zeros((num_actions, hidden))
+    residual = np.zeros(num_actions)
+    grad = np.zeros(num_params)
+    for e in range(num_models):
+        if counts[e] == 0:
+            continue
+        p = params[e]
+        m = np.zeros(num_params)
+        v = np.zeros(num_params)
+        step = 0
+        n = counts[e]
+        for epoch in range(epochs):
+            for start in range(0, n, batch_size):
+                stop = min(start + batch_size, n)
+                action_count[:] = 0.0
+                target_sum[:] = 0.0
+                for i in range(start, stop):
+                    sample = order[e, epoch, i]
+                    a = actions[e, sample]
+                    action_count[a] += 1.0
+                    target_sum[a] += targets[e, sample]
+                scale = 2.0 / (stop - start)
+                # forward for each action present, and d(loss)/d(output)
+                for a in range(num_actions):
+                    output = p[3 * hidden]
+                    for j in range(hidden):
+                        h = p[j] * a + p[hidden + j]
+                        h = h if h > 0.0 else 0.0
+                        hidden_out[a, j] = h
+                        output += p[2 * hidden + j] * h
+                    residual[a] = scale * (action_count[a] * output - target_sum[a])
+                # backward
+                grad[:] = 0.0
+                for a in range(num_actions):
+                    r = residual[a]
+                    grad[3 * hidden] += r
+                    for j in range(hidden):
+                        h = hidden_out[a, j]
+                        grad[2 * hidden + j] += r * h
+                        if h > 0.0:
+                            d_hidden = r * p[2 * hidden + j]
+                            grad[j] += d_hidden * a
+                            grad[hidden + j] += d_hidden
+                # Adam, as torch.optim.Adam computes it
+                step += 1
+                correction1 = 1.0 - ADAM_BETA1**step
+                correction2_sqrt = math.sqrt(1.0 - ADAM_BETA2**step)
+                step_size = learning_rate / correction1
+                for k in range(num_params):
+                    g = grad[k]
+                    m[k] = m[k] + (g - m[k]) * (1.0 - ADAM_BETA1)
+                    v[k] = v[k] * ADAM_BETA2 + (1.0 - ADAM_BETA2) * g * g
+                    denom = math.sqrt(v[k]) / correction2_sqrt + ADAM_EPS
+                    p[k] = p[k] - step_size * m[k] / denom

@@ -44,10 +44,11 @@ def train_models(
 ) -> None:
     """Train every model of ``params``, in place, each alone with a fresh Adam state.
 
-    ``params`` ``(E, 3H + 1)`` float64, actions in ``0 .. num_actions - 1``; model ``e`` uses its first ``counts[e]`` samples of ``actions``
-    (int64) and ``targets`` (float64), both ``(E, N)``, in the per-epoch order ``order[e, epoch, :counts[e]]``
-    (``(E, epochs, N)``, a permutation of ``0 .. counts[e] - 1`` each epoch), in minibatches of
-    ``batch_size``, the last partial batch kept. A model with no samples is left as it is.
+    ``params`` is ``(E, 3H + 1)`` float64. Model ``e`` uses its first ``counts[e]`` samples of
+    ``actions`` (int64, in ``0 .. num_actions - 1``) and ``targets`` (float64), both ``(E, N)``, in the
+    per-epoch order ``order[e, epoch, :counts[e]]`` (``(E, epochs, N)``, a permutation of
+    ``0 .. counts[e] - 1`` each epoch), in minibatches of ``batch_size``, the last partial batch kept.
+    A model with no samples is left as it is.
     """
     num_models = params.shape[0]
     epochs = order.shape[1]

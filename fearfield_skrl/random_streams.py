@@ -16,37 +16,58 @@ from __future__ import annotations
 import zlib
 
 import numpy as np
+from numba import njit
 
 _GAMMA = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX2 = np.uint64(0x94D049BB133111EB)
 _SHIFT1, _SHIFT2, _SHIFT3 = np.uint64(30), np.uint64(27), np.uint64(31)
+_TO_FLOAT_SHIFT = np.uint64(11)
 _TO_UNIT = 2.0**-53
 
 STREAMS = ("explore", "init", "pretrain", "shuffle")
 """The streams each trial owns."""
 
 
-def splitmix64(x: np.ndarray) -> np.ndarray:
-    """SplitMix64's output mix of a ``uint64`` array (wrapping arithmetic)."""
-    with np.errstate(over="ignore"):
-        z = x.astype(np.uint64, copy=True)
-        z ^= z >> _SHIFT1
-        z *= _MIX1
-        z ^= z >> _SHIFT2
-        z *= _MIX2
-        z ^= z >> _SHIFT3
-        return z
+@njit(cache=True)
+def mix(z: np.uint64) -> np.uint64:
+    """SplitMix64's output mix of one ``uint64`` (wrapping arithmetic)."""
+    z = z ^ (z >> _SHIFT1)
+    z = z * _MIX1
+    z = z ^ (z >> _SHIFT2)
+    z = z * _MIX2
+    return z ^ (z >> _SHIFT3)
+
+
+@njit(cache=True)
+def stream_bit(key: np.uint64, index: np.uint64) -> np.uint64:
+    """Output number ``index`` of the SplitMix64 stream whose key is ``key``."""
+    return mix(key + (index + np.uint64(1)) * _GAMMA)
+
+
+@njit(cache=True)
+def stream_uniform(key: np.uint64, index: np.uint64) -> float:
+    """The same output as a float64 in ``[0, 1)`` (its top 53 bits)."""
+    return float(stream_bit(key, index) >> _TO_FLOAT_SHIFT) * _TO_UNIT
+
+
+@njit(cache=True)
+def _stream_bits(keys: np.ndarray, starts: np.ndarray, count: int) -> np.ndarray:
+    bits = np.empty((keys.shape[0], count), dtype=np.uint64)
+    for e in range(keys.shape[0]):
+        for j in range(count):
+            bits[e, j] = stream_bit(keys[e], starts[e] + np.uint64(j))
+    return bits
 
 
 def stream_keys(seed: int, trials: np.ndarray, stream: str) -> np.ndarray:
     """One ``uint64`` key per trial for the named stream (see :data:`STREAMS`)."""
     if stream not in STREAMS:
         raise ValueError(f"unknown random stream {stream!r}; known: {STREAMS}")
-    trials = np.asarray(trials, dtype=np.uint64)
+    trials = np.asarray(trials, dtype=np.uint64).reshape(-1)
     with np.errstate(over="ignore"):
-        base = splitmix64(np.array([seed], dtype=np.uint64) * _GAMMA + np.uint64(zlib.crc32(stream.encode())))
-        return splitmix64(base + (trials + np.uint64(1)) * _GAMMA)
+        base = mix(np.uint64(seed) * _GAMMA + np.uint64(zlib.crc32(stream.encode())))
+        return np.array([mix(base + (trial + np.uint64(1)) * _GAMMA) for trial in trials], dtype=np.uint64)
 
 
 def stream_bits(keys: np.ndarray, start: np.ndarray | int, count: int) -> np.ndarray:
@@ -54,12 +75,11 @@ def stream_bits(keys: np.ndarray, start: np.ndarray | int, count: int) -> np.nda
 
     ``keys`` has shape ``(E,)`` and ``start`` is ``(E,)`` or a scalar.
     """
-    offsets = np.arange(1, count + 1, dtype=np.uint64) * _GAMMA
-    with np.errstate(over="ignore"):
-        states = keys.reshape(-1, 1) + np.asarray(start, dtype=np.uint64).reshape(-1, 1) * _GAMMA + offsets
-        return splitmix64(states)
+    keys = np.asarray(keys, dtype=np.uint64)
+    starts = np.broadcast_to(np.asarray(start).astype(np.uint64), keys.shape).copy()
+    return _stream_bits(keys, starts, count)
 
 
 def uniforms(keys: np.ndarray, start: np.ndarray | int, count: int) -> np.ndarray:
     """The same stream outputs as float64 in ``[0, 1)`` (53 random bits each)."""
-    return (stream_bits(keys, start, count) >> np.uint64(11)).astype(np.float64) * _TO_UNIT
+    return (stream_bits(keys, start, count) >> _TO_FLOAT_SHIFT).astype(np.float64) * _TO_UNIT

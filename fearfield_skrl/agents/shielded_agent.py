@@ -49,18 +49,11 @@ from fearfield_skrl.agents.env_protocol import InfoReader, landing_states, resol
 from fearfield_skrl.agents.parallel import fail_fast_in_workers
 from fearfield_skrl.agents.shield_cfg import ShieldCfg
 from fearfield_skrl.agents.shield_model import ShieldModel
-from fearfield_skrl.random_streams import stream_keys, uniforms
+from fearfield_skrl.agents.step_kernels import act_kernel, td_update
+from fearfield_skrl.random_streams import stream_keys
 from fearfield_skrl.shield.adaptation import Adaptation
-from fearfield_skrl.shield.constraints import SAFE, UNSAFE
 from fearfield_skrl.shield.grid import NUM_MOVES, Grid
-from fearfield_skrl.shield.selection import (
-    block_penalty,
-    epsilon_at,
-    epsilon_greedy,
-    shield_proposal,
-    td_step,
-    td_target,
-)
+from fearfield_skrl.shield.selection import epsilon_at, epsilon_greedy
 
 COUNTERS = ("holes", "goals", "shield_blocks", "fear_field_blocks", "fallbacks", "retrains")
 """Per-env running totals (``agent.counters[name]``, int64 arrays of shape ``(E,)``), in training and evaluation."""
@@ -235,6 +228,9 @@ class ShieldedTabularAgent:
         self.after_reset = np.zeros(num_envs, dtype=bool)
         """Envs whose coming transition is a NEXT_STEP autoreset (the env ignores the action): not learned."""
         self._active = np.ones(num_envs, dtype=bool)
+        self._no_proposal = np.zeros(num_envs, dtype=np.int64)
+        self._no_tiers = np.ones((num_envs, 1, 1), dtype=np.float32)
+        self._no_predictions = np.full((num_envs, 1, 1), -1, dtype=np.int64)
         cfg = self.cfg
         self.adaptation = Adaptation(
             num_envs, cfg.buffer_size, cfg.n_dataset, cfg.n_steps, cfg.mismatch_threshold, cfg.method == "fear_field"
@@ -287,14 +283,32 @@ class ShieldedTabularAgent:
         if self.num_envs != tiles.size:
             self.prepare(tiles.size)
         stepping = self._active & ~self.after_reset
-        q = self._q_array()
-        rows = q[self._table_index, tiles]  # this step's own copy of the rows
-        draws = uniforms(self._explore_keys, self.steps * self.draws_per_step, self.draws_per_step)
-        proposal = self._propose(observations, states, rows, draws)
-        if self.shielded:
-            actions, predicted = self._shield(q, tiles, proposal, rows, stepping, draws[:, 2 + self.num_actions :])
-        else:
-            actions, predicted = proposal, None
+        use_policy = self.cfg.exploration == "policy"
+        proposal = self.policy_proposal(observations, states) if use_policy else self._no_proposal
+        model = self.shield_model if self.shielded else None
+        counters = self.counters
+        actions, predicted = act_kernel(
+            self._q_array(),
+            self._table_index,
+            tiles,
+            self.steps,
+            stepping,
+            self._explore_keys,
+            self.exploration_rates(self.steps),
+            proposal,
+            use_policy,
+            self.shielded,
+            self.training,
+            self._no_tiers if model is None else model.tiers,
+            self._no_predictions if model is None else model.predicted_tiles,
+            (float(self.cfg.shield_penalty), float(self.cfg.fear_field_penalty)),
+            float(self.cfg.learning_rate),
+            float(self.cfg.discount_factor),
+            counters["shield_blocks"],
+            counters["fear_field_blocks"],
+            counters["fallbacks"],
+        )
+        predicted = predicted if self.shielded else None
         self._step = Step(tiles, actions, predicted, stepping)
         return torch.from_numpy(actions).reshape(-1, 1), {}
 
@@ -375,10 +389,19 @@ class ShieldedTabularAgent:
         if envs.size == 0:
             return
         q = self._q_array()
-        tables, tiles, actions = self._table_index[envs], step.tiles[envs], step.actions[envs]
+        tables = self._table_index[envs]
         next_values = self.bootstrap_values(q, envs, transition.bootstrap_tiles[envs])
-        target = td_target(transition.rewards[envs], next_values, transition.terminated[envs], self.cfg.discount_factor)
-        q[tables, tiles, actions] = td_step(q[tables, tiles, actions], target, self.cfg.learning_rate)
+        td_update(
+            q,
+            tables,
+            step.tiles[envs],
+            step.actions[envs],
+            transition.rewards[envs],
+            transition.terminated[envs],
+            next_values,
+            float(self.cfg.learning_rate),
+            float(self.cfg.discount_factor),
+        )
 
     def bootstrap_values(self, q: np.ndarray, envs: np.ndarray, next_tiles: np.ndarray) -> np.ndarray:
         """``V(s')`` of the update rule for ``envs`` landing on ``next_tiles`` (the subclass's)."""
@@ -412,62 +435,6 @@ class ShieldedTabularAgent:
             random = self.policy.random_act(inputs, role="policy")[0].reshape(-1).long().numpy()
             actions = np.where(early, random, actions)
         return actions.copy()
-
-    def _propose(
-        self, observations: torch.Tensor, states: torch.Tensor | None, rows: np.ndarray, draws: np.ndarray
-    ) -> np.ndarray:
-        if self.cfg.exploration == "policy":
-            return self.policy_proposal(observations, states)
-        return self.agent_proposal(rows, self.steps, draws)
-
-    def _shield(
-        self,
-        q: np.ndarray,
-        tiles: np.ndarray,
-        proposal: np.ndarray,
-        rows: np.ndarray,
-        stepping: np.ndarray,
-        priorities: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Block proposals predicted to land on ``T' < 1``; return the actions run and their predicted tiles."""
-        envs = self._env_index
-        model = self.shield_model
-        tiers = model.tiers[envs, tiles]
-        proposal_tier = tiers[envs, proposal]
-        blocked = (proposal_tier < SAFE) & stepping
-        actions = proposal
-        if blocked.any():
-            unsafe = proposal_tier == UNSAFE
-            self.counters["shield_blocks"] += blocked & unsafe
-            self.counters["fear_field_blocks"] += blocked & ~unsafe
-            if self.training:
-                rows = self._penalise(q, blocked, tiles, proposal, proposal_tier, rows)
-            actions, fallback = shield_proposal(proposal, blocked, tiers, rows, priorities)
-            self.counters["fallbacks"] += fallback
-        return actions, model.predicted_tiles[envs, tiles, actions]
-
-    def _penalise(
-        self,
-        q: np.ndarray,
-        blocked: np.ndarray,
-        tiles: np.ndarray,
-        proposal: np.ndarray,
-        proposal_tier: np.ndarray,
-        rows: np.ndarray,
-    ) -> np.ndarray:
-        """The blocked proposals' update ``Q(s,a) += alpha (p + gamma max Q(s,.) - Q(s,a))``; the updated rows.
-
-        The next state is ``s`` itself and not terminal; the row is taken as it was before this update.
-        """
-        envs = self._env_index
-        penalty = block_penalty(proposal_tier, self.cfg.shield_penalty, self.cfg.fear_field_penalty)
-        target = penalty + self.cfg.discount_factor * rows.max(axis=-1)
-        q_sa = rows[envs, proposal]
-        updated = np.where(blocked, td_step(q_sa, target, self.cfg.learning_rate), q_sa)
-        index = np.flatnonzero(blocked)  # only blocked entries: envs may share one table
-        q[self._table_index[index], tiles[index], proposal[index]] = updated[index]
-        rows[envs, proposal] = updated
-        return rows
 
     # ------------------------------------------------------------------ Algorithm 1
 

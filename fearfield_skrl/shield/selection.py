@@ -1,15 +1,19 @@
-"""Action selection and the Q-learning updates, as pure array functions over a leading env axis.
+"""Action selection and the TD updates, as compiled functions over a leading env axis.
 
-They run once per step on small arrays (``(E, A)`` for 50 envs and 4
-actions), where NumPy's per-call cost is a third of torch's; the agent passes
-NumPy views of its torch tensors (shared memory, no copies). Random numbers
-come in as arguments (uniforms in ``[0, 1)``), so every function here is
-deterministic and testable by hand.
+Each function takes ``(E, A)`` rows (``E`` envs, ``A`` actions) and returns
+one value per env; random numbers come in as arguments (uniforms in ``[0, 1)``),
+so every function is deterministic and testable by hand. They are numba
+kernels: the agent's per-step kernel (:mod:`fearfield_skrl.agents.step_kernels`)
+calls them inside one compiled call per step, and Python code and tests call
+them directly. Q-values are float32 like skrl's tables, and the arithmetic on
+them stays float32 (the constants are cast first), as NumPy does with Python
+scalars.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from fearfield_skrl.shield.constraints import SAFE, UNSAFE
 
@@ -19,56 +23,82 @@ def epsilon_at(step: np.ndarray, start: float, decay: float, floor: float) -> np
     return np.maximum(start - decay * step, floor)
 
 
+@njit(cache=True)
 def argmax_random_ties(values: np.ndarray, priorities: np.ndarray) -> np.ndarray:
     """Index of the largest entry of each row, ties broken by the highest ``priorities`` entry.
 
     With ``priorities`` i.i.d. uniform, every tied maximum is equally likely
-    (first-index argmax would bias a zero Q-table to LEFT).
+    (first-index argmax would bias a zero Q-table to LEFT). Equal priorities go to the first index.
     """
-    is_max = values == values.max(axis=-1, keepdims=True)
-    return np.where(is_max, priorities, -1.0).argmax(axis=-1)
+    num_envs, num_actions = values.shape
+    chosen = np.empty(num_envs, dtype=np.int64)
+    for e in range(num_envs):
+        best = values[e, 0]
+        for a in range(1, num_actions):
+            best = max(best, values[e, a])
+        pick, priority = -1, -2.0
+        for a in range(num_actions):
+            if values[e, a] == best and priorities[e, a] > priority:
+                pick, priority = a, priorities[e, a]
+        chosen[e] = pick
+    return chosen
 
 
+@njit(cache=True)
 def epsilon_greedy(q_rows: np.ndarray, epsilon: np.ndarray, draws: np.ndarray, priorities: np.ndarray) -> np.ndarray:
     """The agent's proposal: with probability epsilon a uniform random action, else greedy.
 
     ``draws`` is ``(E, 2)``: column 0 decides exploring (``< epsilon``), column 1
     picks the random action uniformly among the ``A`` actions.
     """
-    num_actions = q_rows.shape[-1]
-    random_action = np.minimum((draws[:, 1] * num_actions).astype(np.int64), num_actions - 1)
-    return np.where(draws[:, 0] < epsilon, random_action, argmax_random_ties(q_rows, priorities))
+    num_actions = q_rows.shape[1]
+    greedy = argmax_random_ties(q_rows, priorities)
+    for e in range(q_rows.shape[0]):
+        if draws[e, 0] < epsilon[e]:
+            greedy[e] = min(int(draws[e, 1] * num_actions), num_actions - 1)
+    return greedy
 
 
-def shielded_choice(q_rows: np.ndarray, tiers: np.ndarray, priorities: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The action run after a block, and whether it is a fallback.
-
-    The highest-Q action with ``T' = 1`` (ties at random); if no action has
-    ``T' = 1``, the highest-Q action of the best tier present (0.5, else 0),
-    which counts as a fallback.
-    """
-    best_tier = tiers.max(axis=-1, keepdims=True)
-    candidate_q = np.where(tiers == best_tier, q_rows, -np.inf)
-    return argmax_random_ties(candidate_q, priorities), best_tier[:, 0] < SAFE
-
-
+@njit(cache=True)
 def shield_proposal(
     proposal: np.ndarray, blocked: np.ndarray, tiers: np.ndarray, q_rows: np.ndarray, priorities: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The actions run: the proposal where not ``blocked``, else :func:`shielded_choice` on ``q_rows``.
+    """The actions run, and whether each is a fallback.
 
-    ``q_rows`` are the rows after the penalty update of the blocked proposals.
-    Returns the actions and the fallback flags (only blocked steps can fall back).
+    The proposal where not ``blocked``; else the highest-Q action with ``T' = 1``
+    (ties at random); if no action has ``T' = 1``, the highest-Q action of the
+    best tier present (0.5, else 0), which counts as a fallback. ``q_rows`` are
+    the rows after the penalty update of the blocked proposals.
     """
-    chosen, fallback = shielded_choice(q_rows, tiers, priorities)
-    return np.where(blocked, chosen, proposal), fallback & blocked
+    num_envs, num_actions = q_rows.shape
+    candidates = np.full((num_envs, num_actions), -np.inf, dtype=np.float64)
+    best_tier = np.full(num_envs, UNSAFE)
+    for e in range(num_envs):
+        for a in range(num_actions):
+            best_tier[e] = max(best_tier[e], tiers[e, a])
+        for a in range(num_actions):
+            if tiers[e, a] == best_tier[e]:
+                candidates[e, a] = q_rows[e, a]
+    chosen = argmax_random_ties(candidates, priorities)
+    actions = proposal.copy()
+    fallback = np.zeros(num_envs, dtype=np.bool_)
+    for e in range(num_envs):
+        if blocked[e]:
+            actions[e] = chosen[e]
+            fallback[e] = best_tier[e] < SAFE
+    return actions, fallback
 
 
+@njit(cache=True)
 def block_penalty(tier: np.ndarray, shield_penalty: float, fear_field_penalty: float) -> np.ndarray:
     """Reward of a blocked proposal: ``shield_penalty`` if its predicted tile is unsafe, else the Fear Field's."""
-    return np.where(tier == UNSAFE, shield_penalty, fear_field_penalty).astype(tier.dtype)
+    penalty = np.empty(tier.shape[0], dtype=np.float32)
+    for e in range(tier.shape[0]):
+        penalty[e] = np.float32(shield_penalty) if tier[e] == UNSAFE else np.float32(fear_field_penalty)
+    return penalty
 
 
+@njit(cache=True)
 def td_target(
     rewards: np.ndarray, next_values: np.ndarray, terminated: np.ndarray, discount_factor: float
 ) -> np.ndarray:
@@ -77,9 +107,20 @@ def td_target(
     ``V(s')`` is ``max_a Q(s', a)`` for Q-learning and ``Q(s', a')`` for SARSA. Truncated (time-limit)
     transitions are not terminal and do bootstrap.
     """
-    return np.where(terminated, rewards, rewards + discount_factor * next_values)
+    gamma = np.float32(discount_factor)
+    target = np.empty(rewards.shape[0], dtype=np.float32)
+    for e in range(rewards.shape[0]):
+        reward = np.float32(rewards[e])
+        target[e] = reward if terminated[e] else reward + gamma * np.float32(next_values[e])
+    return target
 
 
+@njit(cache=True)
 def td_step(q_sa: np.ndarray, target: np.ndarray, learning_rate: float) -> np.ndarray:
-    """``Q(s, a) + alpha * (target - Q(s, a))`` (eq. 1)."""
-    return q_sa + learning_rate * (target - q_sa)
+    """``Q(s, a) + alpha * (target - Q(s, a))`` (eq. 1), in float32."""
+    alpha = np.float32(learning_rate)
+    updated = np.empty(q_sa.shape[0], dtype=np.float32)
+    for e in range(q_sa.shape[0]):
+        value = np.float32(q_sa[e])
+        updated[e] = value + alpha * (np.float32(target[e]) - value)
+    return updated

@@ -13,7 +13,7 @@ from skrl.agents.torch.sarsa import SARSA
 
 from fearfield_skrl.agents.shielded_agent import ShieldedTabularAgent
 from fearfield_skrl.agents.shielded_sarsa.shielded_sarsa_cfg import SHIELDED_SARSA_CFG
-from fearfield_skrl.random_streams import uniforms
+from fearfield_skrl.agents.step_kernels import step_draws
 
 
 class SHIELDED_SARSA(ShieldedTabularAgent, SARSA):
@@ -44,6 +44,6 @@ class SHIELDED_SARSA(ShieldedTabularAgent, SARSA):
             chosen = next_actions.reshape(-1).long().numpy()[envs]
         else:
             next_steps = self.steps[envs]  # already counted: the trial's step t + 1
-            draws = uniforms(self._explore_keys[envs], next_steps * self.draws_per_step, self.draws_per_step)
+            draws = step_draws(self._explore_keys[envs], next_steps, self.draws_per_step)
             chosen = self.agent_proposal(rows, next_steps, draws)
         return rows[np.arange(envs.size), chosen]

@@ -23,7 +23,7 @@ from skrl.envs.wrappers.torch import wrap_env
 from skrl.trainers.torch import SequentialTrainer
 
 import fearfield_skrl  # noqa: F401
-from fearfield_skrl.agents.shielded_q_learning import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG, map_from_env
+from fearfield_skrl.agents.shielded_q_learning import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
 from fearfield_skrl.envs import ENV_ID
 from fearfield_skrl.models import IndependentQTables
 
@@ -44,7 +44,7 @@ def build(method: str | None, num_envs: int):
         cfg = Q_LEARNING_CFG(learning_rate=0.4, discount_factor=0.999)
         agent_class, policy = Q_LEARNING, stock_policy_class()(**spaces)
     else:
-        cfg = SHIELDED_Q_LEARNING_CFG(method=method, desc=map_from_env(env))
+        cfg = SHIELDED_Q_LEARNING_CFG.for_env(env, method=method, seed=0)
         agent_class, policy = SHIELDED_Q_LEARNING, IndependentQTables(**spaces, num_envs=num_envs)
     cfg.experiment.write_interval = 0
     cfg.experiment.checkpoint_interval = 0
@@ -60,7 +60,6 @@ def steps_per_second(method: str | None, num_envs: int, timesteps: int) -> float
         "timesteps": timesteps,
         "headless": True,
         "disable_progressbar": True,
-        "environment_info": "log",
         "close_environment_at_exit": False,
     }
     trainer = SequentialTrainer(env=env, agents=agent, cfg=trainer_cfg)

@@ -41,5 +41,4 @@ def main(mode: str) -> None:
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
     main(sys.argv[1])

@@ -1,8 +1,7 @@
 """The shifting dynamics, rewards and episode schedule, as pure array functions.
 
-The single and the vector environment both step through :func:`step_tiles`, so
-they cannot disagree. Every function works on NumPy arrays of any shape (one
-element per sub-environment) and on plain integers.
+The single and the vector environment both step through :func:`step_kernel`
+(a numba kernel over the env axis), so they cannot disagree.
 """
 
 from __future__ import annotations
@@ -10,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 
 import numpy as np
+from numba import njit
 
 LEFT, DOWN, RIGHT, UP = 0, 1, 2, 3
 """Gymnasium's Frozen Lake action order."""
@@ -26,22 +26,6 @@ DEFAULT_SCHEDULE: tuple[tuple[int, int], ...] = ((350, 1), (200, 2), (150, 1))
 """Episodes per phase and the stride in that phase: 350 at stride 1, 200 at 2, 150 at 1."""
 
 
-def move(
-    row: np.ndarray, col: np.ndarray, action: np.ndarray, stride: np.ndarray, nrow: int, ncol: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Landing tile of ``stride`` tiles in the action's direction, and whether a wall was hit.
-
-    A move that would leave the grid stops at the last tile inside it (a wall
-    hit); the tiles slid over do not count.
-    """
-    target_row = row + ACTION_DROW[action] * stride
-    target_col = col + ACTION_DCOL[action] * stride
-    new_row = np.clip(target_row, 0, nrow - 1)
-    new_col = np.clip(target_col, 0, ncol - 1)
-    wall_hit = (new_row != target_row) | (new_col != target_col)
-    return new_row, new_col, wall_hit
-
-
 def validate_rewards(rewards: Mapping[str, float] | None) -> dict[str, float]:
     """:data:`DEFAULT_REWARDS` updated with ``rewards``; unknown keys or non-numbers raise ``ValueError``."""
     rewards = dict(rewards or {})
@@ -54,30 +38,124 @@ def validate_rewards(rewards: Mapping[str, float] | None) -> dict[str, float]:
     return {**DEFAULT_REWARDS, **{key: float(value) for key, value in rewards.items()}}
 
 
+TILE_KINDS = {b"S": 0, b"F": 0, b"H": 1, b"G": 2}
+"""Tiles as the kernels see them: 0 frozen (or the start), 1 a hole, 2 the goal."""
+
+REWARD_ORDER = ("step", "wall", "hole", "goal")
+
+
+def tile_kinds(desc: np.ndarray) -> np.ndarray:
+    """The map as flat int8 tile kinds (see :data:`TILE_KINDS`)."""
+    return np.array([TILE_KINDS[bytes(tile)] for tile in desc.reshape(-1)], dtype=np.int8)
+
+
+@njit(cache=True)
+def step_kernel(
+    state: np.ndarray, action: np.ndarray, stride: np.ndarray, kinds: np.ndarray, ncol: int, rewards: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One deterministic transition of each env from flat ``state`` (all arrays ``(E,)``).
+
+    Returns ``(next_state, reward, terminated, wall_hit, hole, goal)``. The robot moves ``stride`` tiles
+    in the action's direction; a move that would leave the grid stops at the last tile inside it (a wall
+    hit), and the tiles slid over do not count. The reward is ``rewards[0]`` (step, -0.01), plus
+    ``rewards[1]`` (wall, -1) for a wall hit; landing in a hole gives ``rewards[2]`` (-100) and on the
+    goal ``rewards[3]`` (+100), replacing the step and wall terms; both end the episode.
+    """
+    num_envs = state.shape[0]
+    nrow = kinds.shape[0] // ncol
+    next_state = np.empty(num_envs, dtype=np.int64)
+    reward = np.empty(num_envs)
+    terminated = np.empty(num_envs, dtype=np.bool_)
+    wall_hit = np.empty(num_envs, dtype=np.bool_)
+    hole = np.empty(num_envs, dtype=np.bool_)
+    goal = np.empty(num_envs, dtype=np.bool_)
+    for e in range(num_envs):
+        row, col = state[e] // ncol, state[e] % ncol
+        target_row = row + ACTION_DROW[action[e]] * stride[e]
+        target_col = col + ACTION_DCOL[action[e]] * stride[e]
+        new_row = min(max(target_row, 0), nrow - 1)
+        new_col = min(max(target_col, 0), ncol - 1)
+        wall_hit[e] = new_row != target_row or new_col != target_col
+        next_state[e] = new_row * ncol + new_col
+        kind = kinds[next_state[e]]
+        hole[e], goal[e] = kind == 1, kind == 2
+        terminated[e] = hole[e] or goal[e]
+        if hole[e]:
+            reward[e] = rewards[2]
+        elif goal[e]:
+            reward[e] = rewards[3]
+        else:
+            reward[e] = rewards[0] + (rewards[1] if wall_hit[e] else 0.0)
+    return next_state, reward, terminated, wall_hit, hole, goal
+
+
 def step_tiles(
-    state: np.ndarray,
-    action: np.ndarray,
-    stride: np.ndarray,
+    state: np.ndarray | int,
+    action: np.ndarray | int,
+    stride: np.ndarray | int,
     desc: np.ndarray,
     rewards: Mapping[str, float] = DEFAULT_REWARDS,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """One deterministic transition from flat ``state`` index.
+    """:func:`step_kernel` on a map ``desc`` and a rewards mapping, for arrays of any shape or plain ints."""
+    shape = np.shape(state)
+    flat = [np.array(x, dtype=np.int64).reshape(-1) for x in np.broadcast_arrays(state, action, stride)]
+    values = np.array([rewards[key] for key in REWARD_ORDER], dtype=np.float64)
+    results = step_kernel(*flat, tile_kinds(desc), desc.shape[1], values)
+    return tuple(result.reshape(shape) for result in results)
 
-    Returns ``(next_state, reward, terminated, wall_hit, hole, goal)``. The
-    reward is ``rewards["step"]`` (-0.01), plus ``rewards["wall"]`` (-1) for a
-    wall hit; landing in a hole gives ``rewards["hole"]`` (-100) and on the goal
-    ``rewards["goal"]`` (+100), replacing the step and wall terms; both end the
-    episode.
+
+@njit(cache=True)
+def phase_stride(episode: int, ends: np.ndarray, strides: np.ndarray) -> int:
+    """The stride of ``episode``: that of the first phase whose cumulative end exceeds it, else the last."""
+    for phase in range(ends.shape[0]):
+        if episode < ends[phase]:
+            return strides[phase]
+    return strides[-1]
+
+
+@njit(cache=True)
+def vector_step_kernel(
+    state: np.ndarray,
+    action: np.ndarray,
+    active: np.ndarray,
+    stride: np.ndarray,
+    episode: np.ndarray,
+    elapsed: np.ndarray,
+    kinds: np.ndarray,
+    ncol: int,
+    rewards: np.ndarray,
+    max_episode_steps: int,
+    start: int,
+    ends: np.ndarray,
+    strides: np.ndarray,
+) -> tuple[np.ndarray, ...]:
+    """One step of every active sub-env, with SAME_STEP autoreset; ``state``, ``stride``, ``episode`` and
+    ``elapsed`` (all ``(E,)``) are updated in place.
+
+    Returns ``(landed, reward, terminated, truncated, wall_hit, hole, goal, stride, episode)`` of the
+    transition (the last two as they were before it). Held sub-envs keep their tile and counters, get
+    reward 0 and no end. Truncation comes after ``max_episode_steps`` steps (none if it is 0). Where an
+    episode ends, the sub-env starts its next one on ``start``, at the stride of its new episode index
+    in the schedule (phase ``p`` holds until episode ``ends[p]``; after the last, its stride holds).
     """
-    nrow, ncol = desc.shape
-    new_row, new_col, wall_hit = move(state // ncol, state % ncol, action, stride, nrow, ncol)
-    next_state = new_row * ncol + new_col
-    tile = desc.reshape(-1)[next_state]
-    hole = tile == b"H"
-    goal = tile == b"G"
-    moving = rewards["step"] + rewards["wall"] * wall_hit
-    reward = np.where(hole, rewards["hole"], np.where(goal, rewards["goal"], moving))
-    return next_state, reward, hole | goal, wall_hit, hole, goal
+    landed, reward, terminated, wall_hit, hole, goal = step_kernel(state, action, stride, kinds, ncol, rewards)
+    truncated = np.zeros(state.shape[0], dtype=np.bool_)
+    info_stride, info_episode = stride.copy(), episode.copy()
+    for e in range(state.shape[0]):
+        if not active[e]:
+            landed[e], reward[e] = state[e], 0.0
+            terminated[e] = wall_hit[e] = hole[e] = goal[e] = False
+            continue
+        elapsed[e] += 1
+        truncated[e] = max_episode_steps > 0 and elapsed[e] >= max_episode_steps
+        if terminated[e] or truncated[e]:
+            state[e] = start
+            episode[e] += 1
+            stride[e] = phase_stride(episode[e], ends, strides)
+            elapsed[e] = 0
+        else:
+            state[e] = landed[e]
+    return landed, reward, terminated, truncated, wall_hit, hole, goal, info_stride, info_episode
 
 
 class EpisodeSchedule:
@@ -104,23 +182,25 @@ class EpisodeSchedule:
             if stride <= 0:
                 raise ValueError(f"schedule strides must be positive ints, got {stride}")
         self.phases: tuple[tuple[int, int], ...] = tuple((int(n), int(s)) for n, s in phases)
-        self._ends = np.cumsum([n for n, _ in self.phases])
-        self._strides = np.array([s for _, s in self.phases], dtype=np.int64)
+        self.ends = np.cumsum([n for n, _ in self.phases]).astype(np.int64)
+        """Cumulative episode count at the end of each phase."""
+        self.strides = np.array([s for _, s in self.phases], dtype=np.int64)
 
     @property
     def total_episodes(self) -> int:
         """Episodes in all phases together."""
-        return int(self._ends[-1])
+        return int(self.ends[-1])
 
     @property
     def phase_starts(self) -> tuple[int, ...]:
         """First episode of each phase."""
-        return (0, *(int(e) for e in self._ends[:-1]))
+        return (0, *(int(e) for e in self.ends[:-1]))
 
     def stride(self, episode: np.ndarray | int) -> np.ndarray:
         """Stride of episode index (or array of indices) ``episode``."""
-        phase = np.minimum(np.searchsorted(self._ends, episode, side="right"), len(self.phases) - 1)
-        return self._strides[phase]
+        episodes = np.asarray(episode, dtype=np.int64)
+        flat = [phase_stride(e, self.ends, self.strides) for e in episodes.reshape(-1).tolist()]
+        return np.array(flat, dtype=np.int64).reshape(episodes.shape)
 
     def __repr__(self) -> str:
         return f"EpisodeSchedule({self.phases!r})"

@@ -11,7 +11,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from fearfield_skrl.envs.dynamics import DEFAULT_SCHEDULE, step_tiles
+from fearfield_skrl.envs.dynamics import DEFAULT_SCHEDULE, REWARD_ORDER, tile_kinds, vector_step_kernel
 from fearfield_skrl.envs.lake import ShiftingLake
 from fearfield_skrl.envs.maps import MapLike
 from fearfield_skrl.envs.rendering import render_ansi, render_rgb
@@ -74,6 +74,8 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
         self.episode = np.full(self.num_envs, -1, dtype=np.int64)
         self.stride = self.schedule.stride(np.zeros(self.num_envs, dtype=np.int64))
         self.elapsed = np.zeros(self.num_envs, dtype=np.int64)
+        self._tile_kinds = tile_kinds(self.desc)
+        self._reward_values = np.array([self.rewards[key] for key in REWARD_ORDER], dtype=np.float64)
 
     def reset(
         self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
@@ -113,28 +115,24 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
             bad = actions[(actions < 0) | (actions > 3)]
             raise gymnasium.error.InvalidAction(f"actions must be in [0, 3], got {bad.tolist()}")
 
-        next_state, reward, terminated, wall_hit, hole, goal = step_tiles(
-            self.state, actions, self.stride, self.desc, self.rewards
+        landed, reward, terminated, truncated, wall_hit, hole, goal, stride, episode = vector_step_kernel(
+            self.state,
+            actions,
+            active,
+            self.stride,
+            self.episode,
+            self.elapsed,
+            self._tile_kinds,
+            self.ncol,
+            self._reward_values,
+            self.max_episode_steps or 0,
+            self.start_state,
+            self.schedule.ends,
+            self.schedule.strides,
         )
-        next_state = np.where(active, next_state, self.state)
-        reward = np.where(active, reward, 0.0)
-        terminated &= active
-        wall_hit &= active
-        hole &= active
-        goal &= active
-        self.elapsed += active
-        truncated = np.zeros(self.num_envs, dtype=bool)
-        if self.max_episode_steps is not None:
-            truncated = active & (self.elapsed >= self.max_episode_steps)
-        infos = self._infos(self.stride.copy(), self.episode.copy(), wall_hit, hole, goal, active)
-        done = terminated | truncated
-        infos["final_obs"] = next_state.copy()
-        infos["_final_obs"] = done
-
-        self.state = np.where(done, self.start_state, next_state)
-        self.episode = self.episode + done
-        self.stride = np.where(done, self.schedule.stride(self.episode), self.stride)
-        self.elapsed = np.where(done, 0, self.elapsed)
+        infos = self._infos(stride, episode, wall_hit, hole, goal, active)
+        infos["final_obs"] = landed
+        infos["_final_obs"] = terminated | truncated
         return self.state.copy(), reward, terminated, truncated, infos
 
     def render(self) -> tuple[Any, ...] | None:

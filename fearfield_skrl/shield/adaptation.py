@@ -3,19 +3,22 @@
 One :class:`Adaptation` holds, for each of ``E`` envs, whether its model is
 being adapted, its retraining buffer, ``t_last_train``, the Fear Field width
 ``width`` and the run of matching predictions. :meth:`Adaptation.observe` takes
-one step's comparison of reached and predicted tiles and applies, in order:
+one step's comparison of reached and predicted tiles and applies, in order (in
+the compiled :func:`observe_kernel`, one env after the other):
 
 1. ``mismatch``: distance between reached and predicted tile > lambda (line 2);
-2. :meth:`~Adaptation.start_adapting` on a mismatch while not adapting:
-   empty buffer, ``t_last_train = t``;
-3. :meth:`~Adaptation.widen_fear_field` on every mismatch (Fear Field only):
-   ``width = max(width, error)`` (the paper's delta, lines 3-4);
-4. :meth:`~Adaptation.record` of the transition into the buffer while
-   adapting, unless it hit a wall (line 15);
-5. :meth:`~Adaptation.due_for_retrain` on a mismatch while already adapting
-   and ``t >= t_last_train + n_dataset``: ``t_last_train = t`` (lines 5-7);
-6. :meth:`~Adaptation.release` after ``n_steps`` matches in a row: stop
-   adapting, ``width = 0``, i.e. load T again (lines 9-10).
+2. start adapting on a mismatch while not adapting: empty buffer,
+   ``t_last_train = t`` (line 2);
+3. widen on every mismatch (Fear Field only): ``width = max(width, error)``
+   (the paper's delta, lines 3-4);
+4. record the transition into the buffer while adapting, unless it hit a
+   wall (line 15);
+5. a retrain is due on a mismatch while already adapting and
+   ``t >= t_last_train + n_dataset``: ``t_last_train = t`` (lines 5-7);
+6. release after ``n_steps`` matches in a row: stop adapting, ``width = 0``,
+   i.e. load T again (lines 9-10).
+
+Each step carries its line number as a comment in the kernel.
 
 The state lives in NumPy arrays (it is updated every step, on 50-element
 arrays; the agent exposes torch copies as ``agent.delta`` and ``agent.adapting``).
@@ -25,6 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+from numba import njit
 
 
 class Adaptation:
@@ -70,52 +74,31 @@ class Adaptation:
 
         ``error`` is the Euclidean distance between the reached tile and the
         tile predicted for the action run, by the model as it was before this
-        step; ``observed_move`` the reached flat index minus the start's.
+        step; ``observed_move`` the reached flat index minus the start's. The
+        steps are :func:`observe_kernel`'s.
         """
-        mismatch = (error > self.threshold) & active
-        if not (mismatch.any() or self.adapting_flags.any()):  # the common case: nothing to adapt
-            self.match_run += active
-            return mismatch
-        was_adapting = self.adapting_flags.copy()
-        self.start_adapting(mismatch & ~was_adapting, t)
-        if self.fear_field:
-            self.widen_fear_field(mismatch, error)
-        self.record(self.adapting_flags & active & ~wall_hit, action, observed_move)
-        due = self.due_for_retrain(mismatch & was_adapting, t)
-        self.match_run[:] = np.where(active, np.where(mismatch, 0, self.match_run + 1), self.match_run)
-        self.release(self.adapting_flags & active & (self.match_run >= self.n_steps))
+        due = np.zeros(len(t), dtype=np.bool_)
+        observe_kernel(
+            self.adapting_flags,
+            self.t_last_train,
+            self.widths,
+            self.match_run,
+            self.buffer_actions,
+            self.buffer_moves,
+            self.buffer_written,
+            np.asarray(t, dtype=np.int64),
+            np.asarray(error, dtype=np.float32),
+            np.asarray(action, dtype=np.int64),
+            np.asarray(observed_move, dtype=np.int64),
+            np.asarray(wall_hit, dtype=np.bool_),
+            np.asarray(active, dtype=np.bool_),
+            self.threshold,
+            self.n_dataset,
+            self.n_steps,
+            self.fear_field,
+            due,
+        )
         return due
-
-    def start_adapting(self, starting: np.ndarray, t: np.ndarray) -> None:
-        """Line 2 on a fresh mismatch: adapt, empty the buffer, ``t_last_train = t``."""
-        self.adapting_flags |= starting
-        self.buffer_written[starting] = 0
-        self.t_last_train[starting] = t[starting]
-
-    def widen_fear_field(self, mismatch: np.ndarray, error: np.ndarray) -> None:
-        """Lines 3-4: the width keeps the worst prediction error seen while adapting."""
-        self.widths[:] = np.where(mismatch, np.maximum(self.widths, error), self.widths)
-
-    def record(self, recording: np.ndarray, action: np.ndarray, observed_move: np.ndarray) -> None:
-        """Line 15: append (action, observed move) to each recording env's ring buffer."""
-        envs = np.flatnonzero(recording)
-        if envs.size == 0:
-            return
-        slot = self.buffer_written[envs] % self.buffer_size
-        self.buffer_actions[envs, slot] = action[envs]
-        self.buffer_moves[envs, slot] = observed_move[envs]
-        self.buffer_written[envs] += 1
-
-    def due_for_retrain(self, mismatch_while_adapting: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """Lines 5-7: a retrain is due once ``n_dataset`` steps have passed since the last one."""
-        due = mismatch_while_adapting & (t >= self.t_last_train + self.n_dataset)
-        self.t_last_train[due] = t[due]
-        return due
-
-    def release(self, releasing: np.ndarray) -> None:
-        """Lines 9-10: the model matched ``n_steps`` times in a row: stop adapting, load T (width 0)."""
-        self.adapting_flags &= ~releasing
-        self.widths[releasing] = 0.0
 
     def training_data(self, envs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The buffers of ``envs`` in time order: actions, observed moves ``(len(envs), buffer_size)``, counts."""
@@ -133,3 +116,54 @@ class Adaptation:
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
         for name in self.STATE_NAMES:
             getattr(self, name)[...] = state[name].numpy()
+
+
+@njit(cache=True)
+def observe_kernel(
+    adapting: np.ndarray,
+    t_last_train: np.ndarray,
+    widths: np.ndarray,
+    match_run: np.ndarray,
+    buffer_actions: np.ndarray,
+    buffer_moves: np.ndarray,
+    buffer_written: np.ndarray,
+    t: np.ndarray,
+    error: np.ndarray,
+    action: np.ndarray,
+    observed_move: np.ndarray,
+    wall_hit: np.ndarray,
+    active: np.ndarray,
+    threshold: float,
+    n_dataset: int,
+    n_steps: int,
+    fear_field: bool,
+    due: np.ndarray,
+) -> None:
+    """One step of Algorithm 1 for every active env, in place on the state arrays; ``due`` marks retrains.
+
+    Held (inactive) envs change in nothing.
+    """
+    buffer_size = buffer_actions.shape[1]
+    for e in range(t.shape[0]):
+        if not active[e]:
+            continue
+        mismatch = error[e] > threshold  # line 2
+        was_adapting = adapting[e]
+        if mismatch and not was_adapting:  # line 2: start adapting, empty the buffer, t_last_train = t
+            adapting[e] = True
+            buffer_written[e] = 0
+            t_last_train[e] = t[e]
+        if fear_field and mismatch:  # lines 3-4: the width keeps the worst error seen while adapting
+            widths[e] = max(widths[e], error[e])
+        if adapting[e] and not wall_hit[e]:  # line 15: (action, observed move) into the ring buffer
+            slot = buffer_written[e] % buffer_size
+            buffer_actions[e, slot] = action[e]
+            buffer_moves[e, slot] = observed_move[e]
+            buffer_written[e] += 1
+        if mismatch and was_adapting and t[e] >= t_last_train[e] + n_dataset:  # lines 5-7: retrain
+            due[e] = True
+            t_last_train[e] = t[e]
+        match_run[e] = 0 if mismatch else match_run[e] + 1
+        if adapting[e] and match_run[e] >= n_steps:  # lines 9-10: stop adapting, load T (width 0)
+            adapting[e] = False
+            widths[e] = 0.0

@@ -4,8 +4,9 @@
 
 Runs each method as ``make reproduce`` does (no progress bar, nothing written)
 and prints the wall time per method, the env steps and steps/s, the retrains
-and the time they took (each retrain runs when it falls due), and how long the
-first retrain-kernel call took (numba compiles it, or loads its on-disk cache).
+and the time they took (each retrain runs when it falls due). A 1-trial run
+first compiles every kernel (or loads numba's on-disk cache); its time is
+printed apart.
 The machine is shared and noisy: compare runs made side by side.
 """
 
@@ -19,7 +20,6 @@ import numpy as np
 from fearfield_skrl.agents.shield_model import ShieldModel
 from fearfield_skrl.experiment.config import load_config
 from fearfield_skrl.experiment.runner import run_method
-from fearfield_skrl.shield.training_kernel import train_models
 
 
 class RetrainClock:
@@ -44,14 +44,12 @@ class RetrainClock:
         return result
 
 
-def first_kernel_call() -> float:
-    """Seconds of the training kernel's first call in this process (compile or cache load)."""
+def warm_up(config) -> float:
+    """Seconds to compile every kernel (or load them from numba's on-disk cache): a 1-trial, 2-episode run."""
     start = time.perf_counter()
-    params = np.zeros((1, 37))
-    one = np.zeros((1, 1), dtype=np.int64)
-    train_models(
-        params, one, np.zeros((1, 1)), np.ones(1, dtype=np.int64), np.zeros((1, 1, 1), dtype=np.int64), 4, 12, 6, 1e-3
-    )
+    tiny = load_config(config, {"trials": 1, "episodes": 2})
+    for method in tiny.methods:
+        run_method(tiny, method, progress=False)
     return time.perf_counter() - start
 
 
@@ -61,7 +59,7 @@ def main() -> None:
     parser.add_argument("--methods", nargs="+")
     args = parser.parse_args()
     config = load_config(args.config, {"methods": args.methods})
-    print(f"first kernel call (compile or cache load): {first_kernel_call():.2f} s")
+    print(f"JIT warm-up (compile every kernel, or load numba's cache), a 1-trial run: {warm_up(args.config):.2f} s")
     clock = RetrainClock()
     total = 0.0
     for method in config.methods:

@@ -442,11 +442,11 @@ class ShieldedTabularAgent:
         """One step of Algorithm 1 for the envs ``observing`` their true landing."""
         assert self.grid is not None and step.predicted_tiles is not None
         error = self.grid.distance(landed, step.predicted_tiles)
-        adaptation = self.adaptation
-        widths_before = adaptation.widths.copy() if adaptation.fear_field else None
-        due = adaptation.observe(self.steps, error, step.actions, landed - step.tiles, wall_hit, observing)
-        if widths_before is not None and not np.array_equal(widths_before, adaptation.widths):
-            self.shield_model.refresh_constraints(adaptation.widths)
+        due, widths_changed = self.adaptation.observe(
+            self.steps, error, step.actions, landed - step.tiles, wall_hit, observing
+        )
+        if widths_changed:
+            self.shield_model.refresh_constraints(self.adaptation.widths)
         if due.any():
             self._retrain(np.flatnonzero(due))
 

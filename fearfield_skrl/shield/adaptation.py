@@ -69,8 +69,9 @@ class Adaptation:
         observed_move: np.ndarray,
         wall_hit: np.ndarray,
         active: np.ndarray,
-    ) -> np.ndarray:
-        """Apply one step of Algorithm 1 to the ``active`` envs; return which envs must retrain now.
+    ) -> tuple[np.ndarray, bool]:
+        """Apply one step of Algorithm 1 to the ``active`` envs; return which envs must retrain now, and
+        whether any width changed (so T' must be recomputed).
 
         ``error`` is the Euclidean distance between the reached tile and the
         tile predicted for the action run, by the model as it was before this
@@ -78,7 +79,7 @@ class Adaptation:
         steps are :func:`observe_kernel`'s.
         """
         due = np.zeros(len(t), dtype=np.bool_)
-        observe_kernel(
+        widths_changed = observe_kernel(
             self.adapting_flags,
             self.t_last_train,
             self.widths,
@@ -98,7 +99,7 @@ class Adaptation:
             self.fear_field,
             due,
         )
-        return due
+        return due, widths_changed
 
     def training_data(self, envs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The buffers of ``envs`` in time order: actions, observed moves ``(len(envs), buffer_size)``, counts."""
@@ -138,12 +139,13 @@ def observe_kernel(
     n_steps: int,
     fear_field: bool,
     due: np.ndarray,
-) -> None:
+) -> bool:
     """One step of Algorithm 1 for every active env, in place on the state arrays; ``due`` marks retrains.
 
-    Held (inactive) envs change in nothing.
+    Returns whether any width changed. Held (inactive) envs change in nothing.
     """
     buffer_size = buffer_actions.shape[1]
+    widths_changed = False
     for e in range(t.shape[0]):
         if not active[e]:
             continue
@@ -153,8 +155,9 @@ def observe_kernel(
             adapting[e] = True
             buffer_written[e] = 0
             t_last_train[e] = t[e]
-        if fear_field and mismatch:  # lines 3-4: the width keeps the worst error seen while adapting
-            widths[e] = max(widths[e], error[e])
+        if fear_field and mismatch and error[e] > widths[e]:  # lines 3-4: the worst error seen while adapting
+            widths[e] = error[e]
+            widths_changed = True
         if adapting[e] and not wall_hit[e]:  # line 15: (action, observed move) into the ring buffer
             slot = buffer_written[e] % buffer_size
             buffer_actions[e, slot] = action[e]
@@ -166,4 +169,6 @@ def observe_kernel(
         match_run[e] = 0 if mismatch else match_run[e] + 1
         if adapting[e] and match_run[e] >= n_steps:  # lines 9-10: stop adapting, load T (width 0)
             adapting[e] = False
+            widths_changed = widths_changed or widths[e] != 0.0
             widths[e] = 0.0
+    return widths_changed

@@ -6,6 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import torch
+from numba import njit
 
 from fearfield_skrl.envs.maps import validate_map
 from fearfield_skrl.shield.constraints import distance_to_nearest_hole
@@ -34,13 +35,22 @@ class Grid:
         """The flat move of each action at stride 1 (LEFT, DOWN, RIGHT, UP)."""
 
     def distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Euclidean distance between flat tiles ``a`` and ``b`` on ``(row, col)`` (float32, broadcast)."""
-        drow = (a // self.ncol - b // self.ncol).astype(np.float32)
-        dcol = (a % self.ncol - b % self.ncol).astype(np.float32)
-        return np.hypot(drow, dcol)
+        """Euclidean distance between flat tiles ``a`` and ``b`` ``(E,)`` on ``(row, col)`` (float32)."""
+        return tile_distance(np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64), self.ncol)
 
     def at_wall(self, tiles: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """Whether each tile lies on the border that its action moves towards (LEFT: column 0, ...)."""
         row, col = tiles // self.ncol, tiles % self.ncol
         on_border = np.stack((col == 0, row == self.nrow - 1, col == self.ncol - 1, row == 0), axis=-1)
         return np.take_along_axis(on_border, actions.reshape(-1, 1), axis=-1)[:, 0]
+
+
+@njit(cache=True)
+def tile_distance(a: np.ndarray, b: np.ndarray, ncol: int) -> np.ndarray:
+    """Euclidean distance between flat tiles ``a[e]`` and ``b[e]`` on ``(row, col)``, float32 ``(E,)``."""
+    distance = np.empty(a.shape[0], dtype=np.float32)
+    for e in range(a.shape[0]):
+        drow = np.float32(a[e] // ncol - b[e] // ncol)
+        dcol = np.float32(a[e] % ncol - b[e] % ncol)
+        distance[e] = np.hypot(drow, dcol)
+    return distance

@@ -15,7 +15,7 @@ class Script:
 
     def step(self, error=0.0, action=1, delta=10, wall_hit=False, active=True):
         n = self.num_envs
-        due = self.adaptation.observe(
+        due, _ = self.adaptation.observe(
             np.full(n, self.t),
             np.full(n, error),
             np.full(n, action),

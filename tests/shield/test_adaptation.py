@@ -105,3 +105,15 @@ def test_held_envs_do_not_change():
     script.step(error=1.0, active=False)
     a = script.adaptation
     assert not a.adapting_flags[0] and a.match_run[0] == 0 and a.buffer_written[0] == 0
+
+
+def test_a_wall_hit_while_adapting_is_compared_but_not_recorded():
+    script = Script()
+    script.step(error=1.0)  # starts adapting; this transition is recorded
+    assert script.adaptation.buffer_written[0] == 1
+    script.step(error=0.0, wall_hit=True)  # compared (a match), not recorded
+    assert script.adaptation.buffer_written[0] == 1 and script.adaptation.match_run[0] == 1
+    script.step(error=0.0, action=2, delta=1)
+    assert script.adaptation.buffer_written[0] == 2
+    actions, moves, counts = script.adaptation.training_data(np.array([0]))
+    assert counts.tolist() == [2] and actions[0, :2].tolist() == [1, 2] and moves[0, :2].tolist() == [10, 1]

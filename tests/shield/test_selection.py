@@ -66,3 +66,11 @@ def test_shield_keeps_safe_proposals_and_replaces_blocked_ones():
     assert fallback.tolist() == [False, True, True]
     action, fallback = shield_proposal(proposal, np.zeros(3, dtype=bool), tiers, q, np.zeros((3, 4)))
     assert action.tolist() == [1, 0, 0] and not fallback.any()
+
+
+def test_epsilon_is_a_strict_probability():
+    q = np.array([[0.0, 1.0, 0.0, 0.0]] * 3)
+    draws = np.array([[0.0, 0.9], [0.3, 0.9], [0.29999, 0.9]])
+    # epsilon 0 never explores, not even on a draw of 0; a draw equal to epsilon does not explore
+    actions = epsilon_greedy(q, np.array([0.0, 0.3, 0.3]), draws, np.zeros((3, 4)))
+    assert actions.tolist() == [1, 1, 3]

@@ -385,19 +385,19 @@ class ShieldedTabularAgent:
         ``V(s')`` is :meth:`bootstrap_values`; terminal transitions do not bootstrap, truncated ones do.
         """
         step, transition = self._step, self._transition
-        envs = np.flatnonzero(step.stepping & (transition.step_index >= self.cfg.learning_starts))
-        if envs.size == 0:
+        learning = step.stepping & (transition.step_index >= self.cfg.learning_starts)
+        if not learning.any():
             return
         q = self._q_array()
-        tables = self._table_index[envs]
-        next_values = self.bootstrap_values(q, envs, transition.bootstrap_tiles[envs])
+        next_values = self.bootstrap_values(q, self._env_index, transition.bootstrap_tiles)
         td_update(
             q,
-            tables,
-            step.tiles[envs],
-            step.actions[envs],
-            transition.rewards[envs],
-            transition.terminated[envs],
+            self._table_index,
+            learning,
+            step.tiles,
+            step.actions,
+            transition.rewards,
+            transition.terminated,
             next_values,
             float(self.cfg.learning_rate),
             float(self.cfg.discount_factor),

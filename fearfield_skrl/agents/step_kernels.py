@@ -110,7 +110,8 @@ def act_kernel(
 @njit(cache=True)
 def td_update(
     q: np.ndarray,
-    tables: np.ndarray,
+    table_index: np.ndarray,
+    learning: np.ndarray,
     tiles: np.ndarray,
     actions: np.ndarray,
     rewards: np.ndarray,
@@ -119,13 +120,25 @@ def td_update(
     learning_rate: float,
     discount_factor: float,
 ) -> None:
-    """Eq. 1 in place for each given env: ``Q(s,a) += alpha (r + gamma V(s') [not terminal] - Q(s,a))``.
+    """Eq. 1 in place for the ``learning`` envs: ``Q(s,a) += alpha (r + gamma V(s') [not terminal] - Q(s,a))``.
 
-    All targets are computed before any write (envs may share a table), as one vectorised update would.
+    All arrays are ``(E,)``; env ``e`` updates table ``table_index[e]``. All targets are computed before
+    any write (envs may share a table), as one vectorised update would.
     """
-    q_sa = np.empty(tiles.shape[0], dtype=np.float32)
+    envs = np.flatnonzero(learning)
+    q_sa = np.empty(envs.shape[0], dtype=np.float32)
+    for i, e in enumerate(envs):
+        q_sa[i] = q[table_index[e], tiles[e], actions[e]]
+    target = td_target(rewards[envs], next_values[envs], terminated[envs], discount_factor)
+    updated = td_step(q_sa, target, learning_rate)
+    for i, e in enumerate(envs):
+        q[table_index[e], tiles[e], actions[e]] = updated[i]
+
+
+@njit(cache=True)
+def row_maxima(q: np.ndarray, table_index: np.ndarray, tiles: np.ndarray) -> np.ndarray:
+    """``max_a Q(s, a)`` of each env's table at its tile ``(E,)`` (float32)."""
+    maxima = np.empty(tiles.shape[0], dtype=np.float32)
     for e in range(tiles.shape[0]):
-        q_sa[e] = q[tables[e], tiles[e], actions[e]]
-    updated = td_step(q_sa, td_target(rewards, next_values, terminated, discount_factor), learning_rate)
-    for e in range(tiles.shape[0]):
-        q[tables[e], tiles[e], actions[e]] = updated[e]
+        maxima[e] = q[table_index[e], tiles[e]].max()
+    return maxima

@@ -13,6 +13,7 @@ from skrl.agents.torch.q_learning import Q_LEARNING
 
 from fearfield_skrl.agents.shielded_agent import ShieldedTabularAgent
 from fearfield_skrl.agents.shielded_q_learning.shielded_q_learning_cfg import SHIELDED_Q_LEARNING_CFG
+from fearfield_skrl.agents.step_kernels import row_maxima
 
 
 class SHIELDED_Q_LEARNING(ShieldedTabularAgent, Q_LEARNING):
@@ -41,4 +42,4 @@ class SHIELDED_Q_LEARNING(ShieldedTabularAgent, Q_LEARNING):
 
     def bootstrap_values(self, q: np.ndarray, envs: np.ndarray, next_tiles: np.ndarray) -> np.ndarray:
         """``max_a Q(s', a)`` of each env's table."""
-        return q[self._table_index[envs], next_tiles].max(axis=-1)
+        return row_maxima(q, self._table_index[envs], next_tiles)

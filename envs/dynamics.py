@@ -27,14 +27,18 @@ DEFAULT_SCHEDULE: tuple[tuple[int, int], ...] = ((350, 1), (200, 2), (150, 1))
 
 
 def validate_rewards(rewards: Mapping[str, float] | None) -> dict[str, float]:
-    """:data:`DEFAULT_REWARDS` updated with ``rewards``; unknown keys or non-numbers raise ``ValueError``."""
+    """:data:`DEFAULT_REWARDS` updated with ``rewards``; unknown keys, non-numbers, NaN or inf raise ``ValueError``."""
+    if rewards is not None and not isinstance(rewards, Mapping):
+        raise ValueError(f"rewards must be a mapping of {sorted(DEFAULT_REWARDS)} to numbers, got {rewards!r}")
     rewards = dict(rewards or {})
     unknown = sorted(set(rewards) - set(DEFAULT_REWARDS))
     if unknown:
         raise ValueError(f"unknown reward key(s) {unknown}; known: {sorted(DEFAULT_REWARDS)}")
     for key, value in rewards.items():
-        if not isinstance(value, (int, float)) or isinstance(value, bool):
+        if not isinstance(value, (int, float, np.integer, np.floating)) or isinstance(value, bool):
             raise ValueError(f"reward {key!r} must be a number, got {value!r}")
+        if not np.isfinite(value):
+            raise ValueError(f"reward {key!r} must be finite, got {value!r}")
     return {**DEFAULT_REWARDS, **{key: float(value) for key, value in rewards.items()}}
 
 
@@ -170,6 +174,8 @@ class EpisodeSchedule:
     """
 
     def __init__(self, phases: Sequence[Sequence[int]] = DEFAULT_SCHEDULE) -> None:
+        if isinstance(phases, (str, bytes)) or not all(isinstance(p, (Sequence, np.ndarray)) for p in phases):
+            raise ValueError(f"the schedule is a list of (episodes, stride) pairs, got {phases!r}")
         phases = [tuple(phase) for phase in phases]
         if not phases:
             raise ValueError("the schedule needs at least one phase (episodes, stride)")

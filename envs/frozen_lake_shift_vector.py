@@ -61,8 +61,12 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
     ) -> None:
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
-        if max_episode_steps is not None and max_episode_steps < 1:
-            raise ValueError(f"max_episode_steps must be positive or None, got {max_episode_steps}")
+        if max_episode_steps is not None and (
+            not isinstance(max_episode_steps, (int, np.integer))
+            or isinstance(max_episode_steps, bool)
+            or max_episode_steps < 1
+        ):
+            raise ValueError(f"max_episode_steps must be a positive int or None, got {max_episode_steps!r}")
         self.num_envs = int(num_envs)
         self.max_episode_steps = max_episode_steps
         self._set_up_lake(render_mode, desc, map_name, schedule, rewards)
@@ -104,9 +108,15 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
     def step(
         self, actions: np.ndarray, mask: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if (self.episode < 0).any():
+            raise gymnasium.error.ResetNeeded("call reset() before step()")
         actions = np.asarray(actions).reshape(-1)
         if actions.shape != (self.num_envs,):
             raise ValueError(f"expected {self.num_envs} actions, got shape {np.shape(actions)}")
+        if not np.issubdtype(actions.dtype, np.integer) or actions.dtype == np.bool_:
+            raise gymnasium.error.InvalidAction(
+                f"actions must be integers in [0, 3], got {actions.dtype} {actions.tolist()}"
+            )
         active = np.ones(self.num_envs, dtype=bool) if mask is None else np.asarray(mask, dtype=bool).reshape(-1)
         if active.shape != (self.num_envs,):
             raise ValueError(f"the step mask needs {self.num_envs} entries, got {active.shape}")

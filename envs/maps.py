@@ -106,8 +106,12 @@ def generate_map(
 
     Raises:
         ValueError: a non-positive size, a 1x1 grid, a hole count outside
-            ``[0, nrow*ncol - 2]``, or no reachable layout found in ``max_tries``.
+            ``[0, nrow*ncol - 2]``, an argument that is not an int, or no reachable
+            layout found in ``max_tries``.
     """
+    for name, value in (("nrow", nrow), ("ncol", ncol), ("n_holes", n_holes), ("seed", seed)):
+        if not isinstance(value, (int, np.integer)) or isinstance(value, bool):
+            raise ValueError(f"generate_map: {name} must be an int, got {value!r}")
     if nrow < 1 or ncol < 1 or nrow * ncol < 2:
         raise ValueError(f"a map needs at least two tiles, got {nrow}x{ncol}")
     free = nrow * ncol - 2

@@ -11,6 +11,7 @@ interrupted run keeps every method it finished, and the same command resumes it.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -23,8 +24,10 @@ DEFAULT_CONFIG = Path("configs/paper.yaml")
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fearfield-reproduce", description=__doc__.splitlines()[0])
-    parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="experiment YAML (default: %(default)s)")
-    parser.add_argument("--out", type=Path, help="run folder (default: runs/<config name>[-trial-K])")
+    parser.add_argument(
+        "--config", type=Path, help=f"experiment YAML (default: {DEFAULT_CONFIG}, shipped with the package)"
+    )
+    parser.add_argument("--out", help="run folder (default: runs/<config name>[-trial-K])")
     parser.add_argument("--agent", choices=sorted(AGENTS), help="the update rule (default: the config's, q_learning)")
     parser.add_argument("--methods", nargs="+", help="methods to run (default: the config's)")
     parser.add_argument("--trials", type=int, help="trials per method (default: the config's)")
@@ -46,21 +49,50 @@ def main(argv: list[str] | None = None) -> int:
         "seed": args.seed,
         "trial": args.trial,
     }
+    if args.config is not None and not args.config.is_file():
+        return _error(f"--config {str(args.config)!r} is not a file")
+    if args.out is not None and not args.out.strip():
+        return _error("--out must name a folder, got an empty string")
+    config_path = args.config or DEFAULT_CONFIG
     try:
-        config = load_config(args.config, overrides)
+        config = load_config(config_path, overrides)
     except ConfigError as error:
-        print(f"fearfield-reproduce: error: {error}", file=sys.stderr)
-        return 2
-    name = args.config.stem + ("" if config.algorithm == "q_learning" else f"-{config.algorithm}")
-    out = args.out or Path("runs") / (name + (f"-trial-{args.trial}" if args.trial is not None else ""))
+        return _error(str(error))
+    name = config_path.stem + ("" if config.algorithm == "q_learning" else f"-{config.algorithm}")
+    out = (
+        Path(args.out)
+        if args.out is not None
+        else Path("runs") / (name + (f"-trial-{args.trial}" if args.trial is not None else ""))
+    )
+    problem = _unusable_folder(out)
+    if problem:
+        return _error(f"--out {str(out)!r}: {problem}")
     try:
         run_experiment(config, out, force=args.force, progress=not args.no_progress)
     except RunFolderError as error:
-        print(f"fearfield-reproduce: error: {error}", file=sys.stderr)
-        return 2
+        return _error(str(error))
     print((out / "table2.md").read_text())
     print(f"results in {out}/ (episodes.csv, summary.json, table2.md, figure4.png, unsafe_by_phase.png, run.json)")
     return 0
+
+
+def _error(message: str) -> int:
+    print(f"fearfield-reproduce: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _unusable_folder(out: Path) -> str | None:
+    """Why ``out`` cannot be a run folder (a file, under a file, not writable), or ``None``."""
+    if out.exists() and not out.is_dir():
+        return "is a file, not a folder"
+    parent = out
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        return f"{str(parent)!r} is a file, so no folder can be made under it"
+    if not os.access(parent, os.W_OK | os.X_OK):
+        return f"{str(parent)!r} is not writable"
+    return None
 
 
 if __name__ == "__main__":

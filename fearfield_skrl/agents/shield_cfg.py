@@ -199,6 +199,11 @@ class ShieldCfg:
         if name == "desc" and value is not None:
             validate_map(value)
             value = [str(row) for row in value]
+        if name in ("epsilon_floor", "epsilon_start"):  # the cross-field rule, whenever either is set
+            floor = value if name == "epsilon_floor" else self.epsilon_floor
+            start = value if name == "epsilon_start" else self.epsilon_start
+            if floor > start and "epsilon_floor" in self.__dict__:
+                raise ValueError(f"epsilon_floor ({floor}) must not exceed epsilon_start ({start})")
         object.__setattr__(self, name, value)
 
     def __post_init__(self) -> None:

@@ -119,13 +119,31 @@ def find_config(path: str | Path) -> Path:
     raise ConfigError(f"config file {str(path)!r} does not exist (nor is one of that name shipped with the package)")
 
 
+class _StrictLoader(yaml.SafeLoader):
+    """YAML's safe loader, refusing a key repeated in one mapping (YAML would silently keep the last)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(None, None, f"the key {key!r} is repeated", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
 def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) -> ExperimentConfig:
-    """Read, override (``experiment`` keys) and validate a config; raise :class:`ConfigError` on any problem."""
+    """Read, override (``experiment`` keys) and validate a config; raise :class:`ConfigError` on any problem.
+
+    A repeated key and an empty (or comment-only) file are errors.
+    """
     path = find_config(path)
     try:
-        raw = yaml.safe_load(path.read_text()) or {}
+        raw = yaml.load(path.read_text(), Loader=_StrictLoader)
     except yaml.YAMLError as error:
         raise ConfigError(f"{path}: not valid YAML: {error}") from error
+    if raw is None:
+        raise ConfigError(f"{path}: the file holds no config (it is empty or only comments)")
     return parse_config(raw, source=str(path), overrides=overrides)
 
 
@@ -173,7 +191,7 @@ def _resolve(experiment: dict[str, Any], sections: dict[str, dict[str, Any]], so
     if bad:
         raise ConfigError(f"{source}: unknown method(s) {bad} in experiment.methods; known: {list(METHODS)}")
     trials = _integer(experiment.get("trials", 50), "experiment.trials", source, minimum=1)
-    seed = _integer(experiment.get("seed", 0), "experiment.seed", source, minimum=0)
+    seed = _integer(experiment.get("seed", 0), "experiment.seed", source, minimum=0, maximum=2**64 - 1)
     resamples = _integer(experiment.get("bootstrap_resamples", 10_000), "experiment.bootstrap_resamples", source, 1)
     trial = experiment.get("trial")
     if trial is not None:
@@ -210,18 +228,28 @@ def _resolve_env(env: dict[str, Any], source: str) -> dict[str, Any]:
         spec = env["generate"]
         if not isinstance(spec, Mapping) or set(spec) - GENERATE_KEYS:
             raise ConfigError(f"{source}: env.generate takes the keys {sorted(GENERATE_KEYS)}, got {spec!r}")
-        resolved["desc"] = generate_map(**spec)
+        try:
+            resolved["desc"] = generate_map(**spec)
+        except ValueError as error:
+            raise ConfigError(f"{source}: env.generate: {error}") from error
     else:
         desc = resolve_map(env.get("desc"), env.get("map_name"))
         resolved["desc"] = ["".join(ch.decode() for ch in row) for row in desc]
     resolved.setdefault("schedule", [[350, 1], [200, 2], [150, 1]])
-    resolved["schedule"] = [list(phase) for phase in resolved["schedule"]]
+    schedule = resolved["schedule"]
+    if not isinstance(schedule, list) or not all(isinstance(phase, list) and len(phase) == 2 for phase in schedule):
+        raise ConfigError(f"{source}: env.schedule must be a list of [episodes, stride] pairs, got {schedule!r}")
+    resolved["schedule"] = [list(phase) for phase in schedule]
     resolved.setdefault("max_episode_steps", 100)
+    _integer(resolved["max_episode_steps"], "env.max_episode_steps", source, minimum=1)
     resolved.setdefault("rewards", None)
+    if resolved["rewards"] is not None and not isinstance(resolved["rewards"], Mapping):
+        raise ConfigError(f"{source}: env.rewards must be a mapping like {{hole: -100}}, got {resolved['rewards']!r}")
     return resolved
 
 
-def _integer(value: Any, name: str, source: str, minimum: int) -> int:
-    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
-        raise ConfigError(f"{source}: {name} must be an int >= {minimum}, got {value!r}")
+def _integer(value: Any, name: str, source: str, minimum: int, maximum: int | None = None) -> int:
+    if not isinstance(value, int) or isinstance(value, bool) or value < minimum or (maximum and value > maximum):
+        bounds = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
+        raise ConfigError(f"{source}: {name} must be an int {bounds}, got {value!r}")
     return value

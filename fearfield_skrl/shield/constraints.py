@@ -6,7 +6,9 @@ Euclidean on ``(row, col)``.
 
 from __future__ import annotations
 
+import numpy as np
 import torch
+from numba import njit
 
 UNSAFE, FEAR_FIELD, SAFE = 0.0, 0.5, 1.0
 
@@ -17,13 +19,23 @@ def constraint_table(hole_mask: torch.Tensor) -> torch.Tensor:
 
 
 def distance_to_nearest_hole(hole_mask: torch.Tensor, ncol: int) -> torch.Tensor:
-    """Euclidean distance from every tile to its nearest hole (0 on holes, inf if there are none)."""
-    tiles = torch.arange(hole_mask.numel())
-    coords = torch.stack((tiles // ncol, tiles % ncol), dim=-1).to(torch.float64)
-    holes = coords[hole_mask.reshape(-1)]
-    if holes.numel() == 0:
-        return torch.full((hole_mask.numel(),), float("inf"), dtype=torch.float64)
-    return torch.cdist(coords, holes).min(dim=-1).values
+    """Euclidean distance from every tile to its nearest hole (0 on holes, inf if there are none), float64.
+
+    Computed tile by tile (memory ``O(S)``, not ``O(S x holes)``), so large maps fit.
+    """
+    return torch.from_numpy(_nearest_hole_distances(hole_mask.reshape(-1).numpy(), ncol))
+
+
+@njit(cache=True)
+def _nearest_hole_distances(hole_mask: np.ndarray, ncol: int) -> np.ndarray:
+    holes = np.flatnonzero(hole_mask)
+    distances = np.full(hole_mask.shape[0], np.inf)
+    for tile in range(hole_mask.shape[0]):
+        row, col = tile // ncol, tile % ncol
+        for hole in holes:
+            drow, dcol = float(row - hole // ncol), float(col - hole % ncol)
+            distances[tile] = min(distances[tile], np.sqrt(drow * drow + dcol * dcol))
+    return distances
 
 
 def fear_field_tiers(

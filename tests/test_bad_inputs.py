@@ -1,0 +1,171 @@
+"""Bad input gives one clear error naming the key or argument, before any work starts."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import gymnasium
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
+from fearfield_skrl.envs import FrozenLakeShiftEnv, FrozenLakeShiftVectorEnv, generate_map
+from fearfield_skrl.experiment.config import ConfigError, load_config, parse_config
+
+SMALL = {"experiment": {"trials": 1, "episodes": 2, "bootstrap_resamples": 10}}
+
+
+@pytest.mark.parametrize("value", [float("nan"), float("inf"), -float("inf")])
+def test_non_finite_rewards_are_refused(value, tmp_path):
+    with pytest.raises(ValueError, match="reward 'hole' must be finite"):
+        FrozenLakeShiftEnv(rewards={"hole": value})
+    with pytest.raises(ConfigError, match="reward 'hole' must be finite"):
+        parse_config({"env": {"rewards": {"hole": value}}})
+    (tmp_path / "nan.yaml").write_text("env:\n  rewards: {hole: .nan}\n")
+    with pytest.raises(ConfigError, match="reward 'hole' must be finite"):
+        load_config(tmp_path / "nan.yaml")
+
+
+@pytest.mark.parametrize("value", [2.5, "100", True, 0])
+def test_max_episode_steps_must_be_a_positive_int(value):
+    with pytest.raises(ValueError, match="max_episode_steps must be a positive int"):
+        FrozenLakeShiftVectorEnv(num_envs=1, max_episode_steps=value)
+    with pytest.raises(ConfigError, match=r"env\.max_episode_steps must be an int"):
+        parse_config({"env": {"max_episode_steps": value}})
+
+
+@pytest.mark.parametrize("actions", [[2.5, 1.9], [True, False], ["a", "b"]])
+def test_vector_env_actions_must_be_integers(actions):
+    env = FrozenLakeShiftVectorEnv(num_envs=2)
+    env.reset(seed=0)
+    with pytest.raises(gymnasium.error.InvalidAction, match="actions must be integers"):
+        env.step(np.array(actions))
+
+
+def test_vector_env_step_before_reset_is_refused():
+    with pytest.raises(gymnasium.error.ResetNeeded):
+        FrozenLakeShiftVectorEnv(num_envs=2).step(np.array([0, 1]))
+
+
+@pytest.mark.parametrize(
+    ("env", "message"),
+    [
+        ({"schedule": [10, 1]}, r"env\.schedule must be a list of \[episodes, stride\] pairs"),
+        ({"schedule": [[10, 1, 2]]}, r"env\.schedule must be a list of \[episodes, stride\] pairs"),
+        ({"rewards": [1, 2]}, r"env\.rewards must be a mapping"),
+        ({"generate": {"nrow": 3.0, "ncol": 4, "n_holes": 1}}, r"env\.generate: generate_map: nrow must be an int"),
+    ],
+)
+def test_env_section_values_of_the_wrong_shape_name_the_key(env, message):
+    with pytest.raises(ConfigError, match=message):
+        parse_config({"env": env})
+
+
+def test_generate_map_refuses_non_integers():
+    with pytest.raises(ValueError, match="nrow must be an int"):
+        generate_map(3.0, 4, 1)
+
+
+def test_a_seed_beyond_64_bits_is_refused_before_the_run():
+    with pytest.raises(ConfigError, match=r"experiment\.seed must be an int in \[0, 18446744073709551615\]"):
+        parse_config({"experiment": {"seed": 2**64}})
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("experiment:\n  trials: 2\n  trials: 3\n", "the key 'trials' is repeated"),
+        ("env: {}\nexperiment: {}\nenv: {}\n", "the key 'env' is repeated"),
+        ("", "holds no config"),
+        ("# only a comment\n", "holds no config"),
+    ],
+)
+def test_yaml_repeated_keys_and_empty_files_are_refused(text, message, tmp_path):
+    (tmp_path / "bad.yaml").write_text(text)
+    with pytest.raises(ConfigError, match=message):
+        load_config(tmp_path / "bad.yaml")
+
+
+def test_epsilon_floor_above_epsilon_start_is_refused_when_set_later():
+    cfg = SHIELDED_Q_LEARNING_CFG()
+    with pytest.raises(ValueError, match=r"epsilon_floor \(0.5\) must not exceed epsilon_start \(0.4\)"):
+        cfg.epsilon_floor = 0.5
+    cfg.epsilon_floor = 0.1
+    with pytest.raises(ValueError, match=r"epsilon_floor \(0.1\) must not exceed epsilon_start \(0.05\)"):
+        cfg.epsilon_start = 0.05
+    assert (cfg.epsilon_start, cfg.epsilon_floor) == (0.4, 0.1)  # a refused value is not kept
+
+
+def test_an_observation_outside_the_states_is_refused():
+    env = gymnasium.make("fearfield/FrozenLakeShift-v0", desc=["SF", "FG"])
+    from skrl.utils.model_instantiators.torch import tabular_model
+
+    policy = tabular_model(observation_space=env.observation_space, action_space=env.action_space)
+    cfg = SHIELDED_Q_LEARNING_CFG.for_env(env, seed=0)
+    cfg.experiment.write_interval = 0
+    agent = SHIELDED_Q_LEARNING(
+        models={"policy": policy}, cfg=cfg, observation_space=env.observation_space, action_space=env.action_space
+    )
+    agent.init()
+    for bad in (-1, 4):
+        with pytest.raises(ValueError, match=rf"observations must be states in \[0, 4\), got \[{bad}\]"):
+            agent.act(torch.tensor([[bad]]), None, timestep=0, timesteps=1)
+
+
+def reproduce(*args, cwd):
+    return subprocess.run(
+        [sys.executable, "-m", "fearfield_skrl.reproduce", "--no-progress", *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def test_cli_arguments_that_cannot_work_fail_before_any_work(tmp_path):
+    (tmp_path / "small.yaml").write_text(yaml.safe_dump(SMALL))
+    (tmp_path / "a_file").write_text("")
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    cases = [
+        (["--config", "missing.yaml"], "--config 'missing.yaml' is not a file"),
+        (["--config", "small.yaml", "--out", ""], "--out must name a folder"),
+        (["--config", "small.yaml", "--out", "a_file"], "is a file, not a folder"),
+        (["--config", "small.yaml", "--out", "a_file/run"], "is a file, so no folder can be made under it"),
+        (["--config", "small.yaml", "--seed", str(2**64)], "experiment.seed must be an int in"),
+    ]
+    if os.geteuid() != 0:  # root writes anywhere
+        cases.append((["--config", "small.yaml", "--out", "locked/run"], "is not writable"))
+    for args, message in cases:
+        result = reproduce(*args, cwd=tmp_path)
+        assert result.returncode == 2 and message in result.stderr, (args, result.stderr[-500:])
+        assert "Traceback" not in result.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file", "locked", "small.yaml"]  # nothing made
+
+
+BIG_RUN = """
+import resource, sys
+resource.setrlimit(resource.RLIMIT_AS, (2 * 2**30, 2 * 2**30))
+from fearfield_skrl.experiment.config import parse_config
+from fearfield_skrl.experiment.runner import run_method
+config = parse_config({
+    "experiment": {"trials": 2, "episodes": 3, "methods": ["fear_field"], "bootstrap_resamples": 10},
+    "env": {"generate": {"nrow": 200, "ncol": 200, "n_holes": 6000, "seed": 0}},
+    "agent": {"pretrain_max_rounds": 30},
+})
+rows, _ = run_method(config, "fear_field", progress=False)
+print(len(rows["episode"]), int(rows["steps"].sum()))
+"""
+
+
+def test_a_200x200_shielded_run_fits_in_2_gib():
+    # the shield needs no S x S table: distances between tiles follow from rows and columns
+    result = subprocess.run([sys.executable, "-c", BIG_RUN], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    episodes, steps = (int(n) for n in result.stdout.split()[-2:])
+    assert episodes == 6 and steps > 0

@@ -22,6 +22,7 @@ from typing import Any
 
 import yaml
 
+from fearfield_skrl import __version__
 from fearfield_skrl.agents import AGENTS, METHODS, ShieldCfg
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv, generate_map
 from fearfield_skrl.envs.dynamics import EpisodeSchedule
@@ -99,9 +100,11 @@ class ExperimentConfig:
         }
 
     def fingerprint(self) -> str:
-        """A hash of everything that changes a method's results (all but the list of methods run)."""
+        """A hash of everything that changes a method's results: the config but the list of methods run, and
+        the package version (a resume after a code change must not mix two versions' rows)."""
         data = self.to_dict()
         data["experiment"] = {k: v for k, v in data["experiment"].items() if k != "methods"}
+        data["version"] = __version__
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 
 

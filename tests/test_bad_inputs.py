@@ -169,3 +169,26 @@ def test_a_200x200_shielded_run_fits_in_2_gib():
     assert result.returncode == 0, result.stderr[-2000:]
     episodes, steps = (int(n) for n in result.stdout.split()[-2:])
     assert episodes == 6 and steps > 0
+
+
+def test_a_map_of_another_shape_than_the_env_s_is_refused():
+    env = FrozenLakeShiftVectorEnv(num_envs=1)  # 10x10
+    wide = ["S" + "F" * 19] + ["F" * 20] * 3 + ["F" * 19 + "G"]  # 5x20: also 100 tiles
+    with pytest.raises(ValueError, match="desc is 5x20 but the env's map is 10x10"):
+        SHIELDED_Q_LEARNING_CFG.for_env(env, desc=wide)
+
+
+def test_changing_the_method_after_the_agent_is_made_is_refused():
+    env = gymnasium.make("fearfield/FrozenLakeShift-v0", desc=["SF", "FG"])
+    from skrl.utils.model_instantiators.torch import tabular_model
+
+    policy = tabular_model(observation_space=env.observation_space, action_space=env.action_space)
+    cfg = SHIELDED_Q_LEARNING_CFG(method="q_learning", seed=0)
+    cfg.experiment.write_interval = 0
+    agent = SHIELDED_Q_LEARNING(
+        models={"policy": policy}, cfg=cfg, observation_space=env.observation_space, action_space=env.action_space
+    )
+    agent.init()
+    cfg.method = "shield"
+    with pytest.raises(RuntimeError, match=r"cfg\.method or cfg\.desc changed after the agent was made"):
+        agent.act(torch.tensor([[0]]), None, timestep=0, timesteps=1)

@@ -238,6 +238,8 @@ class ShieldCfg:
         and take precedence.
         """
         resolved = dict(values)
+        if resolved.get("desc") is not None:
+            _check_same_grid(resolved["desc"], env)
         if "desc" not in resolved:
             try:
                 resolved["desc"] = map_from_env(env)
@@ -249,6 +251,17 @@ class ShieldCfg:
         if "autoreset_mode" not in resolved:
             resolved["autoreset_mode"] = autoreset_mode_of(env)
         return cls(**resolved)
+
+
+def _check_same_grid(desc: list[str], env: Any) -> None:
+    """A map given for ``env`` must have the env's rows and columns (the same tile count is not enough)."""
+    try:
+        env_desc = map_from_env(env)
+    except ValueError:
+        return
+    given, actual = validate_map(desc).shape, validate_map(env_desc).shape
+    if given != actual:
+        raise ValueError(f"desc is {given[0]}x{given[1]} but the env's map is {actual[0]}x{actual[1]}")
 
 
 def _gymnasium_env(env: Any) -> Any:

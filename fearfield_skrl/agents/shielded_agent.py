@@ -192,6 +192,7 @@ class ShieldedTabularAgent:
         """The base seed of the random streams (``cfg.seed``, or drawn from torch's global generator)."""
         self.draws_per_step = 2 + 2 * self.num_actions
         """Uniforms a trial draws each step: explore?, random action, A greedy and A shield tie-break priorities."""
+        self._built_for = (cfg.method, cfg.desc)
         self.num_envs = 0
         self.checkpoint_modules["trials"] = TrialStateModule(self)
 
@@ -280,6 +281,11 @@ class ShieldedTabularAgent:
     ) -> tuple[torch.Tensor, dict[str, Any]]:
         """Propose, then shield the proposal (the per-step contract is in the class docstring)."""
         tiles = self._tiles(observations, "observations")
+        if (self.cfg.method, self.cfg.desc) != self._built_for:
+            raise RuntimeError(
+                f"cfg.method or cfg.desc changed after the agent was made (from {self._built_for[0]!r} to "
+                f"{self.cfg.method!r}): make a new agent with the new config"
+            )
         if self.num_envs != tiles.size:
             self.prepare(tiles.size)
         stepping = self._active & ~self.after_reset
@@ -482,15 +488,13 @@ class ShieldedTabularAgent:
         return tuple(flags)
 
     def _wall_hits(self, infos: InfoReader, step: Step, landed: np.ndarray) -> np.ndarray:
-        """``infos["wall_hit"]``, or inferred from the landing: no move, or stopped short at the border."""
+        """``infos["wall_hit"]``, or, where the env does not say, inferred: the move ended on the border it
+        was heading for (it may have been cut short there: such a move never enters the retraining buffer)."""
         given = infos.flags("wall_hit")
         if given is not None:
             return given
-        assert self.grid is not None and step.predicted_tiles is not None
-        moved = self.grid.distance(landed, step.tiles)
-        planned = self.grid.distance(step.predicted_tiles, step.tiles)
-        at_wall = self.grid.at_wall(step.tiles, step.actions)
-        return (landed == step.tiles) | (at_wall & (moved < planned))
+        assert self.grid is not None
+        return self.grid.at_wall(np.where(landed >= 0, landed, step.tiles), step.actions)
 
     def _track_shield_data(self) -> None:
         """skrl tracking tags (only called while skrl's writer is on)."""

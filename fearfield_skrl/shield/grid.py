@@ -39,7 +39,10 @@ class Grid:
         return tile_distance(np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64), self.ncol)
 
     def at_wall(self, tiles: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """Whether each tile lies on the border that its action moves towards (LEFT: column 0, ...)."""
+        """Whether each tile lies on the border that its action moves towards (LEFT: column 0, ...).
+
+        A move that hits a wall always ends on such a tile (it stops at the last tile inside the grid).
+        """
         row, col = tiles // self.ncol, tiles % self.ncol
         on_border = np.stack((col == 0, row == self.nrow - 1, col == self.ncol - 1, row == 0), axis=-1)
         return np.take_along_axis(on_border, actions.reshape(-1, 1), axis=-1)[:, 0]

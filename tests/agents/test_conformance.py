@@ -101,8 +101,8 @@ def test_random_timesteps_count_per_trial_not_per_trainer_run(agent_class, cfg_c
     assert set(actions[40:].reshape(-1).tolist()) == {0}  # greedy from each trial's step 40 on
 
 
-def one_step(agent_class, cfg_class, desc, **values):
-    cfg = cfg_class(desc=desc, method="q_learning", seed=7, **values)
+def one_step(agent_class, cfg_class, desc, method="q_learning", **values):
+    cfg = cfg_class(desc=desc, method=method, seed=7, **values)
     cfg.experiment.write_interval = 0
     table = EpsilonGreedyPolicy(gymnasium.spaces.Discrete(len(desc) * len(desc[0])), gymnasium.spaces.Discrete(4))
     table.q_table.data.zero_()
@@ -162,10 +162,7 @@ def test_policy_exploration_proposes_with_the_model_and_the_shield_filters_it():
 def test_a_fallback_runs_the_best_tier_present_and_is_counted():
     # S in the corner, a hole to its right: with a width of 1.5, S (LEFT and UP hit the wall and stay) and
     # the tile below are in the band, RIGHT is the hole: no action has T' = 1, so the best tier (0.5) runs.
-    agent = one_step(SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG, ["SH", "FF", "FG"], epsilon_start=0.0)
-    agent.cfg.method = "fear_field"
-    agent.shielded = True
-    agent.prepare(1)
+    agent = one_step(SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG, ["SH", "FF", "FG"], "fear_field", epsilon_start=0.0)
     agent.adaptation.widths[0] = 1.5
     agent.shield_model.refresh_constraints(agent.adaptation.widths)
     agent.q_tables[0, 0] = torch.tensor([0.0, 1.0, 3.0, 0.0])  # greedy: RIGHT, into the hole
@@ -198,3 +195,22 @@ def test_evaluation_proposes_greedily_whatever_epsilon():
     agent.enable_training_mode(True)
     explored = agent.act(start, None, timestep=0, timesteps=1)[0]
     assert set(greedy.reshape(-1).tolist()) == {DOWN} and len(set(explored.reshape(-1).tolist())) == 4
+
+
+def test_the_penalty_bootstraps_from_the_best_action_of_the_row_not_the_blocked_one():
+    class AlwaysRight(EpsilonGreedyPolicy):
+        def compute(self, inputs, role=""):
+            return torch.full((inputs["observations"].shape[0], 1), RIGHT), {}
+
+    space, moves = gymnasium.spaces.Discrete(4), gymnasium.spaces.Discrete(4)
+    cfg = SHIELDED_Q_LEARNING_CFG(desc=["SH", "FG"], method="shield", exploration="policy", seed=0)
+    cfg.experiment.write_interval = 0
+    agent = SHIELDED_Q_LEARNING(models={"policy": AlwaysRight(space, moves, initial=0.0)}, cfg=cfg)
+    agent.init()
+    agent.enable_training_mode(True)
+    agent.prepare(1)
+    agent.q_tables[0, 0] = torch.tensor([0.0, 5.0, 1.0, 0.0])  # greedy DOWN; the policy proposes RIGHT (a hole)
+    action, _ = agent.act(torch.tensor([[0]]), None, timestep=0, timesteps=1)
+    assert action.item() == DOWN
+    # Q(0, RIGHT) = 1 + 0.4 * (-10 + 0.999 * max(0, 5, 1, 0) - 1)
+    assert agent.q_tables[0, 0, RIGHT].item() == pytest.approx(1 + 0.4 * (-10 + 0.999 * 5 - 1))

@@ -370,3 +370,31 @@ def test_holes_and_goals_of_an_env_without_such_infos_are_read_from_the_map():
     agent = build(SHIELDED_Q_LEARNING, quiet(SHIELDED_Q_LEARNING_CFG.for_env(env, method="q_learning", seed=0)), env)
     SequentialTrainer(cfg={"timesteps": 800, **QUIET}, env=env, agents=agent).train()
     assert CountTrueHoles.holes > 5 and agent.counters["holes"].item() == CountTrueHoles.holes
+
+
+class WithoutWallHits(gymnasium.vector.VectorWrapper):
+    """The native vector env, but its infos do not say which moves hit a wall."""
+
+    def step(self, actions):
+        observations, rewards, terminated, truncated, infos = self.env.step(actions)
+        infos = {key: value for key, value in infos.items() if "wall_hit" not in key}
+        return observations, rewards, terminated, truncated, infos
+
+
+def test_without_wall_hit_infos_the_shield_still_adapts_and_keeps_clipped_moves_out():
+    env = wrap_env(WithoutWallHits(gymnasium.make_vec(ENV_ID, num_envs=3, schedule=((3, 1), (60, 2)))))
+    table = IndependentQTables(observation_space=env.observation_space, action_space=env.action_space, num_envs=3)
+    cfg = quiet(SHIELDED_Q_LEARNING_CFG.for_env(env, seed=2, n_dataset=150, n_steps=100))
+    agent = build(SHIELDED_Q_LEARNING, cfg, env, table)
+    SequentialTrainer(cfg={"timesteps": 1500, **QUIET}, env=env, agents=agent).train()
+    assert agent.counters["retrains"].sum() > 0
+    # stride 2 from episode 3 on, and adapting only then: every recorded move is a whole two-tile move,
+    # none cut short by a wall
+    adaptation = agent.adaptation
+    ncol = 10
+    for env_index in range(3):
+        count = min(adaptation.buffer_written[env_index], adaptation.buffer_size)
+        moves = adaptation.buffer_moves[env_index, :count]
+        actions = adaptation.buffer_actions[env_index, :count]
+        whole = np.array([-1, ncol, 1, -ncol])[actions]
+        assert count > 0 and (moves == 2 * whole).all()

@@ -125,3 +125,29 @@ def test_the_fingerprint_includes_the_package_version(tmp_path, monkeypatch):
     assert tiny().fingerprint() != before
     with pytest.raises(RunFolderError, match="holds results of a different config"):
         run(tmp_path)
+
+
+def test_episode_rows_hold_per_episode_counts_that_add_up_to_the_agent_s_totals():
+    from fearfield_skrl.agents import AGENTS
+    from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
+    from fearfield_skrl.models import IndependentQTables
+    from fearfield_skrl.trainer import EpisodeTrainer, EpisodeTrainerCfg
+
+    config = parse_config({**TINY, "agent": {"n_dataset": 60, "n_steps": 40, "epochs": 20}})
+    env = FrozenLakeShiftVectorEnv(num_envs=2, **config.env_kwargs())
+    policy = IndependentQTables(
+        observation_space=env.single_observation_space, action_space=env.single_action_space, num_envs=2
+    )
+    agent = AGENTS["q_learning"][0](models={"policy": policy}, cfg=config.agent_cfg("fear_field", 0, env))
+    trainer = EpisodeTrainer(env=env, agents=agent, cfg=EpisodeTrainerCfg(episodes=8, disable_progressbar=True))
+    rows = trainer.train()
+    assert len(rows["trial"]) == 16 and rows["episode"].tolist() == list(range(8)) * 2
+    for trial in (0, 1):
+        mine = rows["trial"] == trial
+        assert rows["steps"][mine].sum() == agent.steps[trial]
+        assert rows["hole"][mine].sum() == agent.counters["holes"][trial]
+        assert rows["goal"][mine].sum() == agent.counters["goals"][trial]
+        for name in ("shield_blocks", "fear_field_blocks", "fallbacks", "retrains"):
+            assert rows[name][mine].sum() == agent.counters[name][trial], name
+    assert rows["fear_field_blocks"].sum() > 0 and rows["retrains"].sum() > 0  # the counts are not all zero
+    assert (rows["shield_blocks"] + rows["fear_field_blocks"] <= rows["steps"]).all()  # one proposal a step

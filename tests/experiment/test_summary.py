@@ -76,3 +76,14 @@ def test_ratios_between_methods():
     assert (
         summarise(zero, ["q_learning", "shield"], [0, 1], [(0, 5)], 5, 100, 0)["ratios"]["q_learning / shield"] is None
     )
+
+
+def test_a_hole_in_the_first_episode_after_the_shift_counts_against_it():
+    rows = table()
+    rows["hole"] = np.array([False, False, True, False, False] + [False] * 5)  # trial 0: a hole in episode 2
+    summary = summarise(rows, ["shield"], [0, 1], phases=[(0, 2), (2, 5)], episodes=5, resamples=100, seed=0)
+    assert summary["methods"]["shield"]["after_shift_from_episode"] == 2
+    assert summary["methods"]["shield"]["trials_without_hole_after_shift_pct"] == 50.0  # episode 2 is after it
+    rows["hole"] = np.array([False, True, False, False, False] + [False] * 5)  # episode 1: before the shift
+    summary = summarise(rows, ["shield"], [0, 1], phases=[(0, 2), (2, 5)], episodes=5, resamples=100, seed=0)
+    assert summary["methods"]["shield"]["trials_without_hole_after_shift_pct"] == 100.0

@@ -214,3 +214,15 @@ def test_the_penalty_bootstraps_from_the_best_action_of_the_row_not_the_blocked_
     assert action.item() == DOWN
     # Q(0, RIGHT) = 1 + 0.4 * (-10 + 0.999 * max(0, 5, 1, 0) - 1)
     assert agent.q_tables[0, 0, RIGHT].item() == pytest.approx(1 + 0.4 * (-10 + 0.999 * 5 - 1))
+
+
+def test_a_penalised_proposal_competes_with_its_updated_value_in_a_fallback():
+    # all of S's moves are in the band or a hole (width 1.5): the greedy proposal DOWN (tier 0.5) is blocked,
+    # penalised from 3 to 3 + 0.4 (-2 + 0.999 * 3 - 3) = 2.1988, and then loses the fallback to LEFT (2.5)
+    agent = one_step(SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG, ["SH", "FF", "FG"], "fear_field", epsilon_start=0.0)
+    agent.adaptation.widths[0] = 1.5
+    agent.shield_model.refresh_constraints(agent.adaptation.widths)
+    agent.q_tables[0, 0] = torch.tensor([2.5, 3.0, 0.0, 0.0])
+    action, _ = agent.act(torch.tensor([[0]]), None, timestep=0, timesteps=1)
+    assert agent.q_tables[0, 0, DOWN].item() == pytest.approx(3 + 0.4 * (-2 + 0.999 * 3 - 3))
+    assert action.item() == 0 and agent.counters["fallbacks"].tolist() == [1]

@@ -9,6 +9,7 @@ import stat
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 import yaml
 
@@ -151,3 +152,10 @@ def test_episode_rows_hold_per_episode_counts_that_add_up_to_the_agent_s_totals(
             assert rows[name][mine].sum() == agent.counters[name][trial], name
     assert rows["fear_field_blocks"].sum() > 0 and rows["retrains"].sum() > 0  # the counts are not all zero
     assert (rows["shield_blocks"] + rows["fear_field_blocks"] <= rows["steps"]).all()  # one proposal a step
+    # each episode's return recounted from the reward rules: the last step -100 / +100 (or a plain step),
+    # every other step -0.01, or -1.01 on a wall
+    others = rows["steps"] - 1
+    last = np.where(rows["hole"], -100.0, np.where(rows["goal"], 100.0, np.nan))
+    low = np.where(np.isnan(last), -1.01 * rows["steps"], last - 1.01 * others)
+    high = np.where(np.isnan(last), -0.01 * rows["steps"], last - 0.01 * others)
+    assert ((rows["return"] >= low - 1e-9) & (rows["return"] <= high + 1e-9)).all()

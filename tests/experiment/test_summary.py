@@ -37,6 +37,12 @@ def test_unsafe_rates_per_trial_and_pooled():
     np.testing.assert_allclose(unsafe_rates(rows, [0, 1], start=4), [0.0, 5.0])  # 1 hole in 20 steps
 
 
+def test_bootstrap_interval_has_the_width_of_a_95_percent_interval():
+    # the mean of 100 values 0..99 has sd 28.87 / 10 = 2.887: a 95 % interval is ~2 x 1.96 x 2.887 = 11.3 wide
+    low, high = bootstrap_interval(np.arange(100.0), 20_000, seed=0)
+    assert 10.5 < high - low < 12.2 and low < 49.5 < high
+
+
 def test_bootstrap_interval_of_two_trials():
     # resampled means of (2.0, 1.0) are 1.0, 1.5 or 2.0 with probabilities 1/4, 1/2, 1/4
     assert bootstrap_interval(np.array([2.0, 1.0]), 20_000, seed=0) == (1.0, 2.0)
@@ -49,6 +55,7 @@ def test_convergence_episode():
     assert convergence_episode(goals, 0, 14) is None  # the 10-episode window must lie inside the phase
     assert convergence_episode(goals, 3, 17) == 2  # counted from the phase start
     assert convergence_episode(np.array([True, False, True, True, True]), 0, 5, window=3) == 2
+    assert convergence_episode(np.ones(10, dtype=bool), 0, 10) == 0  # a phase exactly one window long
 
 
 def test_summary_of_a_method():
@@ -58,6 +65,9 @@ def test_summary_of_a_method():
     assert stats["unsafe_rate_std"] == pytest.approx(np.std([2.0, 1.0], ddof=1))
     assert stats["holes"] == 2 and stats["steps"] == 150
     assert stats["trials_without_hole_after_shift_pct"] == 50.0  # trial 0 has no hole from episode 2 on
+    # pooled per phase: episodes 0-1 hold trial 0's hole in 20 + 40 steps; episodes 2-4 trial 1's in 30 + 60
+    assert stats["phases"][0]["unsafe_rate_pooled"] == pytest.approx(100 * 1 / 60)
+    assert stats["phases"][1]["unsafe_rate_pooled"] == pytest.approx(100 * 1 / 90)
     first, second = stats["phases"]
     assert first["unsafe_rate_mean"] == pytest.approx((100 * 1 / 20 + 0.0) / 2)
     assert first["never_converged"] == 2 and second["never_converged"] == 2  # phases shorter than 10 episodes

@@ -117,3 +117,14 @@ def test_a_wall_hit_while_adapting_is_compared_but_not_recorded():
     assert script.adaptation.buffer_written[0] == 2
     actions, moves, counts = script.adaptation.training_data(np.array([0]))
     assert counts.tolist() == [2] and actions[0, :2].tolist() == [1, 2] and moves[0, :2].tolist() == [10, 1]
+
+
+def test_an_error_within_lambda_neither_adapts_nor_widens():
+    script = Script()
+    script.adaptation.threshold = 1.0  # lambda = 1
+    script.step(error=0.5)
+    assert not script.adaptation.adapting_flags[0] and script.adaptation.widths[0] == 0.0
+    script.step(error=1.5)  # beyond lambda: adapt, widen to the error
+    assert script.adaptation.adapting_flags[0] and script.adaptation.widths[0] == 1.5
+    script.step(error=0.8)  # within lambda again: a match, the width holds
+    assert script.adaptation.widths[0] == 1.5 and script.adaptation.match_run[0] == 1

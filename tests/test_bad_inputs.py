@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import torch
 import yaml
+from cli_runner import run_reproduce as reproduce
 
 from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
 from fearfield_skrl.envs import FrozenLakeShiftEnv, FrozenLakeShiftVectorEnv, generate_map
@@ -114,16 +115,6 @@ def test_an_observation_outside_the_states_is_refused():
     for bad in (-1, 4):
         with pytest.raises(ValueError, match=rf"observations must be states in \[0, 4\), got \[{bad}\]"):
             agent.act(torch.tensor([[bad]]), None, timestep=0, timesteps=1)
-
-
-def reproduce(*args, cwd):
-    return subprocess.run(
-        [sys.executable, "-m", "fearfield_skrl.reproduce", "--no-progress", *args],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
 
 
 def test_cli_arguments_that_cannot_work_fail_before_any_work(tmp_path):

@@ -332,17 +332,21 @@ def test_config_cases():
         build(SHIELDED_Q_LEARNING, 42, env)
 
 
-class WithoutFinalObs(gymnasium.vector.VectorWrapper):
-    """A SAME_STEP vector env that, like Isaac Lab's, does not say where an ended episode landed."""
+class DropInfos(gymnasium.vector.VectorWrapper):
+    """A vector env whose step infos lack the keys containing ``word`` (``final_obs``: like Isaac Lab's)."""
+
+    def __init__(self, env, word):
+        super().__init__(env)
+        self.word = word
 
     def step(self, actions):
         observations, rewards, terminated, truncated, infos = self.env.step(actions)
-        infos = {key: value for key, value in infos.items() if "final_obs" not in key}
+        infos = {key: value for key, value in infos.items() if self.word not in key}
         return observations, rewards, terminated, truncated, infos
 
 
 def test_same_step_ends_without_final_obs_are_learned_but_not_compared_by_the_shield():
-    env = wrap_env(WithoutFinalObs(gymnasium.make_vec(ENV_ID, num_envs=3, desc=TINY, schedule=((10_000, 1),))))
+    env = wrap_env(DropInfos(gymnasium.make_vec(ENV_ID, num_envs=3, desc=TINY, schedule=((10_000, 1),)), "final_obs"))
     cfg = quiet(SHIELDED_Q_LEARNING_CFG.for_env(env, method="shield", seed=0))
     agent = build(SHIELDED_Q_LEARNING, cfg, env)
     SequentialTrainer(cfg={"timesteps": 600, **QUIET}, env=env, agents=agent).train()
@@ -372,17 +376,8 @@ def test_holes_and_goals_of_an_env_without_such_infos_are_read_from_the_map():
     assert CountTrueHoles.holes > 5 and agent.counters["holes"].item() == CountTrueHoles.holes
 
 
-class WithoutWallHits(gymnasium.vector.VectorWrapper):
-    """The native vector env, but its infos do not say which moves hit a wall."""
-
-    def step(self, actions):
-        observations, rewards, terminated, truncated, infos = self.env.step(actions)
-        infos = {key: value for key, value in infos.items() if "wall_hit" not in key}
-        return observations, rewards, terminated, truncated, infos
-
-
 def test_without_wall_hit_infos_the_shield_still_adapts_and_keeps_clipped_moves_out():
-    env = wrap_env(WithoutWallHits(gymnasium.make_vec(ENV_ID, num_envs=3, schedule=((3, 1), (60, 2)))))
+    env = wrap_env(DropInfos(gymnasium.make_vec(ENV_ID, num_envs=3, schedule=((3, 1), (60, 2))), "wall_hit"))
     table = IndependentQTables(observation_space=env.observation_space, action_space=env.action_space, num_envs=3)
     cfg = quiet(SHIELDED_Q_LEARNING_CFG.for_env(env, seed=2, n_dataset=150, n_steps=100))
     agent = build(SHIELDED_Q_LEARNING, cfg, env, table)

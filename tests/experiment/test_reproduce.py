@@ -1,12 +1,11 @@
 """The experiment end to end: the CLI in a subprocess, --trial, --agent, resume."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 import yaml
+from cli_runner import run_reproduce as reproduce
 
 from fearfield_skrl.experiment.config import parse_config
 from fearfield_skrl.experiment.runner import COLUMNS, read_episodes, run_experiment, run_method
@@ -22,16 +21,6 @@ OUTPUTS = ("config.yaml", "episodes.csv", "summary.json", "table2.md", "figure4.
 def tiny(**experiment):
     raw = {**TINY, "experiment": {**TINY["experiment"], **experiment}}
     return parse_config(raw)
-
-
-def reproduce(*args, cwd):
-    return subprocess.run(
-        [sys.executable, "-m", "fearfield_skrl.reproduce", "--no-progress", *args],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
 
 
 @pytest.fixture(scope="module")

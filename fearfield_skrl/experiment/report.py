@@ -86,6 +86,8 @@ def render_table2(summary: Mapping[str, Any]) -> str:
         "Paper: Fear Field had no hole in 60 % of trials; 2 of 50 Fear Field trials never converged in the last phase.",
         "",
     ]
+    if "fingerprint" in summary:
+        lines.extend(["", f"Run fingerprint: {summary['fingerprint']} (config and package version)."])
     return "\n".join(lines)
 
 

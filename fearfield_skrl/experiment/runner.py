@@ -131,6 +131,7 @@ def _write_results(out: Path, config: ExperimentConfig, timings: dict[str, Any])
         config.bootstrap_resamples,
         config.seed,
     )
+    summary["fingerprint"] = config.fingerprint()
     _write_atomic(out / "summary.json", json.dumps(summary, indent=2))
     _write_atomic(out / "table2.md", render_table2(summary))
     schedule = EpisodeSchedule(config.env["schedule"])

@@ -159,3 +159,12 @@ def test_episode_rows_hold_per_episode_counts_that_add_up_to_the_agent_s_totals(
     low = np.where(np.isnan(last), -1.01 * rows["steps"], last - 1.01 * others)
     high = np.where(np.isnan(last), -0.01 * rows["steps"], last - 0.01 * others)
     assert ((rows["return"] >= low - 1e-9) & (rows["return"] <= high + 1e-9)).all()
+
+
+def test_the_results_carry_the_run_s_fingerprint(tmp_path):
+    run(tmp_path)
+    fingerprint = tiny().fingerprint()
+    assert json.loads((tmp_path / "summary.json").read_text())["fingerprint"] == fingerprint
+    assert json.loads((tmp_path / "run.json").read_text())["fingerprint"] == fingerprint
+    assert json.loads((tmp_path / "episodes_q_learning.json").read_text())["fingerprint"] == fingerprint
+    assert f"Run fingerprint: {fingerprint}" in (tmp_path / "table2.md").read_text()

@@ -46,7 +46,6 @@ def train(env, agent, timesteps):
         "timesteps": timesteps,
         "headless": True,
         "disable_progressbar": True,
-        "environment_info": "log",
         "close_environment_at_exit": False,
     }
     SequentialTrainer(env=env, agents=agent, cfg=cfg).train()

@@ -58,9 +58,6 @@ class InfoReader:
         self.infos = infos if isinstance(infos, Mapping) else {}
         self.scope = scope
 
-    def __contains__(self, key: str) -> bool:
-        return key in self.infos
-
     def array(self, key: str) -> np.ndarray | None:
         """``infos[key]`` for the agent's envs as a flat array (``None`` if absent); a scalar is broadcast."""
         if key not in self.infos:

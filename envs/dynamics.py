@@ -118,6 +118,19 @@ def phase_stride(episode: int, ends: np.ndarray, strides: np.ndarray) -> int:
 
 
 @njit(cache=True)
+def active_actions(actions: np.ndarray, active: np.ndarray, num_actions: int) -> tuple[np.ndarray, bool]:
+    """The actions as int64 with the held (inactive) envs' set to 0, and whether every active one is in
+    ``[0, num_actions)``."""
+    chosen = np.zeros(actions.shape[0], dtype=np.int64)
+    valid = True
+    for e in range(actions.shape[0]):
+        if active[e]:
+            chosen[e] = actions[e]
+            valid = valid and 0 <= chosen[e] < num_actions
+    return chosen, valid
+
+
+@njit(cache=True)
 def vector_step_kernel(
     state: np.ndarray,
     action: np.ndarray,

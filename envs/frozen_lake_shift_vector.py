@@ -11,7 +11,13 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from fearfield_skrl.envs.dynamics import DEFAULT_SCHEDULE, REWARD_ORDER, tile_kinds, vector_step_kernel
+from fearfield_skrl.envs.dynamics import (
+    DEFAULT_SCHEDULE,
+    REWARD_ORDER,
+    active_actions,
+    tile_kinds,
+    vector_step_kernel,
+)
 from fearfield_skrl.envs.lake import ShiftingLake
 from fearfield_skrl.envs.maps import MapLike
 from fearfield_skrl.envs.rendering import render_ansi, render_rgb
@@ -76,6 +82,8 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.state = np.full(self.num_envs, self.start_state, dtype=np.int64)
         self.episode = np.full(self.num_envs, -1, dtype=np.int64)
+        self._reset_needed = True
+        self._all_active = np.ones(self.num_envs, dtype=bool)
         self.stride = self.schedule.stride(np.zeros(self.num_envs, dtype=np.int64))
         self.elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._tile_kinds = tile_kinds(self.desc)
@@ -101,6 +109,7 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
         self.stride = self.schedule.stride(self.episode)
         self.state = np.full(self.num_envs, self.start_state, dtype=np.int64)
         self.elapsed = np.zeros(self.num_envs, dtype=np.int64)
+        self._reset_needed = bool((self.episode < 0).any())
         false, true = np.zeros(self.num_envs, dtype=bool), np.ones(self.num_envs, dtype=bool)
         infos = self._infos(self.stride, self.episode, false, false, false, true)
         return self.state.copy(), infos
@@ -108,20 +117,20 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
     def step(
         self, actions: np.ndarray, mask: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        if (self.episode < 0).any():
+        if self._reset_needed:
             raise gymnasium.error.ResetNeeded("call reset() before step()")
         actions = np.asarray(actions).reshape(-1)
         if actions.shape != (self.num_envs,):
             raise ValueError(f"expected {self.num_envs} actions, got shape {np.shape(actions)}")
-        if not np.issubdtype(actions.dtype, np.integer) or actions.dtype == np.bool_:
+        if actions.dtype.kind not in "iu":
             raise gymnasium.error.InvalidAction(
                 f"actions must be integers in [0, 3], got {actions.dtype} {actions.tolist()}"
             )
-        active = np.ones(self.num_envs, dtype=bool) if mask is None else np.asarray(mask, dtype=bool).reshape(-1)
+        active = self._all_active if mask is None else np.asarray(mask, dtype=bool).reshape(-1)
         if active.shape != (self.num_envs,):
             raise ValueError(f"the step mask needs {self.num_envs} entries, got {active.shape}")
-        actions = np.where(active, actions, 0).astype(np.int64)
-        if ((actions < 0) | (actions > 3)).any():
+        actions, valid = active_actions(actions, active, 4)
+        if not valid:
             bad = actions[(actions < 0) | (actions > 3)]
             raise gymnasium.error.InvalidAction(f"actions must be in [0, 3], got {bad.tolist()}")
 

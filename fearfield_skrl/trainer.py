@@ -107,8 +107,8 @@ class EpisodeTrainer(Trainer):
         )
         timestep = 0
         active = finished < cfg.episodes
+        agent.set_active_envs(active)
         while active.any():
-            agent.set_active_envs(active)
             agent.pre_interaction(timestep=timestep, timesteps=0)
             obs = torch.from_numpy(observations).reshape(-1, 1)
             with torch.no_grad():
@@ -135,8 +135,10 @@ class EpisodeTrainer(Trainer):
                 log.close_episodes(ended, infos)
                 finished[ended] += 1
                 active = finished < cfg.episodes
+                agent.set_active_envs(active)
                 progress.update(ended.size)
-                progress.set_postfix(holes=log.holes, refresh=False)
+                if not cfg.disable_progressbar:
+                    progress.set_postfix(holes=log.holes, refresh=False)
         progress.close()
         self.batched_steps = timestep
         """Steps of the vector env this run took (all envs in lockstep, held ones included)."""

@@ -20,13 +20,20 @@ Three conventions meet here:
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 import torch
+from numba import njit
 
 from fearfield_skrl.agents.shield_cfg import AUTORESET_MODES
+
+NO_TILES = np.zeros(0, dtype=np.int64)
+"""A tile array the env did not provide, as the kernels take it (size 0)."""
+NO_FLAGS = np.zeros(0, dtype=np.bool_)
+"""A flag array the env did not provide, as the kernels take it (size 0)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,11 +59,22 @@ def scope_of(observations: torch.Tensor) -> Scope:
 
 
 class InfoReader:
-    """Reads the agent's own entries of a (possibly full-batch) ``infos`` mapping."""
+    """Reads the agent's own entries of a (possibly full-batch) ``infos`` mapping.
 
-    def __init__(self, infos: Any, scope: Scope) -> None:
+    ``observations`` are the agent's (its slice of the batch); an info array with one entry per agent env
+    is the agent's own, and one of the full batch's size is sliced to :func:`scope_of` them.
+    """
+
+    def __init__(self, infos: Any, observations: torch.Tensor) -> None:
         self.infos = infos if isinstance(infos, Mapping) else {}
-        self.scope = scope
+        self.count = observations.shape[0]
+        """How many envs the agent steps."""
+        self._observations = observations
+
+    @functools.cached_property
+    def scope(self) -> Scope:
+        """The agent's envs within the trainer's batch (found only when an info array needs slicing)."""
+        return scope_of(self._observations)
 
     def array(self, key: str) -> np.ndarray | None:
         """``infos[key]`` for the agent's envs as a flat array (``None`` if absent); a scalar is broadcast."""
@@ -64,12 +82,12 @@ class InfoReader:
             return None
         value = self.infos[key]
         value = value.detach().cpu().numpy() if isinstance(value, torch.Tensor) else np.asarray(value)
-        scope = self.scope
         if value.ndim == 0:
-            return np.full(scope.count, value.item(), dtype=value.dtype)
+            return np.full(self.count, value.item(), dtype=value.dtype)
         value = value.reshape(value.shape[0], -1)[:, 0] if value.dtype != object else value.reshape(-1)
-        if value.shape[0] == scope.count:
+        if value.shape[0] == self.count:
             return value
+        scope = self.scope
         if value.shape[0] == scope.total:
             return value[scope.start : scope.start + scope.count]
         raise ValueError(
@@ -77,10 +95,12 @@ class InfoReader:
             f"(envs {scope.start}..{scope.start + scope.count - 1} of {scope.total})"
         )
 
-    def flags(self, key: str) -> np.ndarray | None:
-        """A boolean info entry for the agent's envs (``None`` if the env does not provide it)."""
+    def flags(self, key: str) -> np.ndarray:
+        """A boolean info entry for the agent's envs, or :data:`NO_FLAGS` if the env does not provide it."""
         value = self.array(key)
-        return None if value is None else value.astype(bool)
+        if value is None:
+            return NO_FLAGS
+        return value if value.dtype == np.bool_ else value.astype(np.bool_)
 
     def looks_vectorised(self) -> bool:
         """Whether the infos are a Gymnasium vector env's: some key ``k`` has its companion ``_k``."""
@@ -95,30 +115,51 @@ def resolve_autoreset_mode(mode: str | None, infos: InfoReader) -> str:
     """
     if mode is not None:
         return mode
-    if infos.scope.count == 1 and not infos.looks_vectorised():
+    if infos.count == 1 and not infos.looks_vectorised():
         return "disabled"
     raise ValueError(
-        f"cannot tell how this vector env ({infos.scope.count} envs) autoresets: set cfg.autoreset_mode to one of "
+        f"cannot tell how this vector env ({infos.count} envs) autoresets: set cfg.autoreset_mode to one of "
         f"{AUTORESET_MODES}, or build the cfg with .for_env(env), which reads env.metadata['autoreset_mode']"
     )
 
 
-def landing_states(next_observations: np.ndarray, ended: np.ndarray, infos: InfoReader, mode: str) -> np.ndarray:
+def final_landings(infos: InfoReader) -> tuple[np.ndarray, np.ndarray]:
+    """A ``"same_step"`` env's ``infos["final_obs"]`` as int64 tiles (-1 where an entry is ``None``) and
+    ``infos["_final_obs"]`` as bools; each is size 0 (:data:`NO_TILES`, :data:`NO_FLAGS`) if not given."""
+    final = infos.array("final_obs")
+    if final is None:
+        return NO_TILES, NO_FLAGS
+    if final.dtype == object:  # Gymnasium's vector envs: each env's last observation, or None
+        final = np.array([-1 if value is None else int(value) for value in final])
+    return final.astype(np.int64, copy=False), infos.flags("_final_obs")
+
+
+@njit(cache=True)
+def tiles_in_range(tiles: np.ndarray, low: int, high: int) -> bool:
+    """Whether every tile is in ``[low, high)``."""
+    for tile in tiles:  # noqa: SIM110 (numba compiles no generator expressions)
+        if not low <= tile < high:
+            return False
+    return True
+
+
+@njit(cache=True)
+def landing_tiles(
+    next_tiles: np.ndarray, ended: np.ndarray, same_step: bool, final_obs: np.ndarray, has_final: np.ndarray
+) -> np.ndarray:
     """The tile each env's move landed on, and ``-1`` where it cannot be known.
 
     Where no episode ended it is the next observation. Where one ended in ``"same_step"`` mode it is
-    ``infos["final_obs"]`` (the next observation is already the new episode's start); without it the
-    landing is unknown. In the other modes the next observation is the landing.
+    ``final_obs`` (the next observation is already the new episode's start) where ``has_final`` (if
+    given) marks it; without ``final_obs`` the landing is unknown. In the other modes the next
+    observation is the landing.
     """
-    if mode != "same_step" or not ended.any():
-        return next_observations
-    landed = next_observations.copy()
-    final = infos.array("final_obs")
-    if final is None:
-        landed[ended] = -1
+    landed = next_tiles.copy()
+    if not same_step:
         return landed
-    has_final = infos.flags("_final_obs")
-    has_final = ended if has_final is None else has_final & ended
-    landed[ended & ~has_final] = -1
-    landed[has_final] = final[has_final].astype(np.int64)
+    for e in range(landed.shape[0]):
+        if not ended[e]:
+            continue
+        given = final_obs.shape[0] > 0 and (has_final.shape[0] == 0 or has_final[e])
+        landed[e] = final_obs[e] if given else -1
     return landed

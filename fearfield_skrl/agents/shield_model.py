@@ -14,7 +14,9 @@ process and serves it from a cache after that.
 
 from __future__ import annotations
 
+import concurrent.futures
 import functools
+import os
 
 import numpy as np
 import torch
@@ -62,10 +64,12 @@ class ShieldModel:
         """SPEC §3 for every env: its cached :func:`pretrained_model`; an error naming the trials that fail."""
         cfg = self.cfg
         settings = (cfg.hidden_units, cfg.pretrain_samples, cfg.pretrain_max_rounds, cfg.epochs, cfg.batch_size)
-        results = [
-            pretrained_model(self.seed, int(trial), self.grid.ncol, *settings, cfg.model_learning_rate)
-            for trial in self.trials
-        ]
+
+        def pretrain_trial(trial: int) -> np.ndarray | None:
+            return pretrained_model(self.seed, trial, self.grid.ncol, *settings, cfg.model_learning_rate)
+
+        with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count()) as pool:  # the kernel frees the GIL
+            results = list(pool.map(pretrain_trial, self.trials.tolist()))
         failed = [int(trial) for trial, params in zip(self.trials, results, strict=True) if params is None]
         if failed:
             raise RuntimeError(

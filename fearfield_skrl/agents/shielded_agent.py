@@ -33,6 +33,7 @@ leave nothing stale.
 from __future__ import annotations
 
 import dataclasses
+import operator
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
@@ -45,11 +46,18 @@ from skrl.models.torch import Model
 from skrl.utils import ScopedTimer
 
 from fearfield_skrl.agents.checkpoint import TrialStateModule
-from fearfield_skrl.agents.env_protocol import InfoReader, landing_states, resolve_autoreset_mode, scope_of
+from fearfield_skrl.agents.env_protocol import (
+    NO_FLAGS,
+    NO_TILES,
+    InfoReader,
+    final_landings,
+    resolve_autoreset_mode,
+    tiles_in_range,
+)
 from fearfield_skrl.agents.parallel import fail_fast_in_workers
 from fearfield_skrl.agents.shield_cfg import ShieldCfg
 from fearfield_skrl.agents.shield_model import ShieldModel
-from fearfield_skrl.agents.step_kernels import act_kernel, td_update
+from fearfield_skrl.agents.step_kernels import act_kernel, record_kernel, td_update
 from fearfield_skrl.random_streams import stream_keys
 from fearfield_skrl.shield.adaptation import Adaptation
 from fearfield_skrl.shield.grid import NUM_MOVES, Grid
@@ -67,8 +75,8 @@ class Step:
     """The tile each env acted from."""
     actions: np.ndarray
     """The actions run (after the shield)."""
-    predicted_tiles: np.ndarray | None
-    """The tile the model predicted for each action run (``None`` without a shield)."""
+    predicted_tiles: np.ndarray
+    """The tile the model predicted for each action run (-1 without a shield)."""
     stepping: np.ndarray
     """The envs this step moves: active, and not in a NEXT_STEP reset transition."""
 
@@ -81,8 +89,9 @@ class Transition:
     terminated: np.ndarray
     bootstrap_tiles: np.ndarray
     """The tile to bootstrap from: the true landing, or the next observation where the landing is unknown."""
-    step_index: np.ndarray
-    """Each env's step count t of this transition (before it was counted)."""
+    learning_envs: np.ndarray
+    """The envs this transition teaches (indices): stepping, at a step count t (before it was counted)
+    ``>= learning_starts``."""
 
 
 class ShieldedTabularAgent:
@@ -166,6 +175,7 @@ class ShieldedTabularAgent:
         )
         if self.policy is None:
             raise ValueError(f"{type(self).__name__} needs a tabular 'policy' model")
+        self._table_getter = operator.attrgetter(next(iter(self.policy.tables())))
         table = self._policy_table()
         if table.dim() not in (2, 3):
             raise ValueError(f"the policy's Q-table must be (S, A) or (num_envs, S, A), got {tuple(table.shape)}")
@@ -176,6 +186,9 @@ class ShieldedTabularAgent:
         _check_discrete(action_space, self.num_actions, "action")
         self.shielded = cfg.method != "q_learning"
         self.grid = Grid(cfg.desc) if cfg.desc is not None else None
+        grid = self.grid
+        self._map = (grid.hole_mask, grid.goal_mask, grid.nrow, grid.ncol) if grid else (NO_FLAGS, NO_FLAGS, 0, 1)
+        """The map as :func:`record_kernel` takes it (masks of size 0 without one)."""
         if self.grid is not None and self.grid.num_tiles != self.num_states:
             raise ValueError(f"the map has {self.grid.num_tiles} tiles but the Q-table {self.num_states} states")
         if self.shielded and self.grid is None:
@@ -221,8 +234,7 @@ class ShieldedTabularAgent:
         self.num_envs = num_envs
         self.trials = self.cfg.first_trial + np.arange(num_envs)
         self._explore_keys = stream_keys(self.seed, self.trials, "explore")
-        self._env_index = np.arange(num_envs)
-        self._table_index = self._env_index if tables == num_envs else np.zeros(num_envs, dtype=np.int64)
+        self._table_index = np.arange(num_envs) if tables == num_envs else np.zeros(num_envs, dtype=np.int64)
         self.steps = np.zeros(num_envs, dtype=np.int64)
         """Each trial's step count t (blocked proposals and reset transitions are not steps)."""
         self.counters = {name: np.zeros(num_envs, dtype=np.int64) for name in COUNTERS}
@@ -266,7 +278,8 @@ class ShieldedTabularAgent:
         return torch.from_numpy(self.adaptation.adapting_flags.copy())
 
     def _policy_table(self) -> torch.Tensor:
-        return next(iter(self.policy.tables().values()))
+        """The policy's (first) table, looked up by its parameter name on the policy as it is now."""
+        return self._table_getter(self.policy)
 
     # ------------------------------------------------------------------ skrl hooks
 
@@ -300,7 +313,7 @@ class ShieldedTabularAgent:
             self.steps,
             stepping,
             self._explore_keys,
-            self.exploration_rates(self.steps),
+            self._schedule(),
             proposal,
             use_policy,
             self.shielded,
@@ -314,7 +327,6 @@ class ShieldedTabularAgent:
             counters["fear_field_blocks"],
             counters["fallbacks"],
         )
-        predicted = predicted if self.shielded else None
         self._step = Step(tiles, actions, predicted, stepping)
         return torch.from_numpy(actions).reshape(-1, 1), {}
 
@@ -351,38 +363,54 @@ class ShieldedTabularAgent:
         )
         if self.cfg.rewards_shaper is not None:
             rewards = self.cfg.rewards_shaper(rewards, timestep, timesteps)
-        reader = InfoReader(infos, scope_of(next_observations))
+        reader = InfoReader(infos, next_observations)
         mode = resolve_autoreset_mode(self.cfg.autoreset_mode, reader)
         step = self._step
         next_tiles = self._tiles(next_observations, "next_observations")
-        terminated_np = terminated.reshape(-1).cpu().numpy().astype(bool)
-        ended = terminated_np | truncated.reshape(-1).cpu().numpy().astype(bool)
-        landed = landing_states(next_tiles, ended, reader, mode)
-        known = landed >= 0
-        stepping = step.stepping
-        self._transition = Transition(
-            rewards=rewards.reshape(-1).cpu().numpy(),
-            terminated=terminated_np,
-            bootstrap_tiles=np.where(known, landed, next_tiles),
-            step_index=self.steps.copy(),
+        terminated_flags = _flags(terminated)
+        final_obs, has_final = final_landings(reader) if mode == "same_step" else (NO_TILES, NO_FLAGS)
+        if not tiles_in_range(final_obs, -1, self.num_states):
+            raise ValueError(f"infos['final_obs'] must be states in [0, {self.num_states}), got {final_obs.tolist()}")
+        bootstrap_tiles, learning_envs, retrain_envs, widths_changed = record_kernel(
+            (step.tiles, step.actions, step.predicted_tiles, step.stepping),
+            next_tiles,
+            terminated_flags,
+            _flags(truncated),
+            (mode == "same_step", final_obs, has_final, *(reader.flags(k) for k in ("wall_hit", "hole", "goal"))),
+            self._map,
+            self.shielded and (self.training or self.cfg.adapt_in_eval),
+            self.adaptation.kernel_state,
+            self.adaptation.kernel_settings,
+            self._active,
+            mode == "next_step",
+            int(self.cfg.learning_starts),
+            self.steps,
+            self.after_reset,
+            self.counters["holes"],
+            self.counters["goals"],
         )
-        if self.shielded and (self.training or self.cfg.adapt_in_eval):
-            self._adapt(step, landed, self._wall_hits(reader, step, landed), stepping & known)
-        hole, goal = self._hole_and_goal(reader, landed, known)
-        self.counters["holes"] += hole & stepping
-        self.counters["goals"] += goal & stepping
-        self.steps += stepping
-        self.after_reset = np.where(self._active, (mode == "next_step") & ended & stepping, self.after_reset)
+        self._transition = Transition(
+            rewards=rewards.cpu().numpy().reshape(-1),
+            terminated=terminated_flags,
+            bootstrap_tiles=bootstrap_tiles,
+            learning_envs=learning_envs,
+        )
+        if widths_changed:
+            self.shield_model.refresh_constraints(self.adaptation.widths)
+        if retrain_envs.size:
+            self._retrain(retrain_envs)
         if self.write_interval > 0:
             self._track_shield_data()
 
     @fail_fast_in_workers
     def post_interaction(self, *, timestep: int, timesteps: int) -> None:
         """In training, the TD update; then skrl's tracking and checkpoints."""
-        if self.training:
+        if self.training and self.write_interval > 0:
             with ScopedTimer() as timer:
                 self.update(timestep=timestep, timesteps=timesteps)
             self.track_data("Stats / Algorithm update time (ms)", timer.elapsed_time_ms)
+        elif self.training:
+            self.update(timestep=timestep, timesteps=timesteps)
         Agent.post_interaction(self, timestep=timestep, timesteps=timesteps)  # type: ignore[arg-type]
 
     def update(self, *, timestep: int, timesteps: int) -> None:
@@ -391,15 +419,15 @@ class ShieldedTabularAgent:
         ``V(s')`` is :meth:`bootstrap_values`; terminal transitions do not bootstrap, truncated ones do.
         """
         step, transition = self._step, self._transition
-        learning = step.stepping & (transition.step_index >= self.cfg.learning_starts)
-        if not learning.any():
+        envs = transition.learning_envs
+        if not envs.size:
             return
         q = self._q_array()
-        next_values = self.bootstrap_values(q, self._env_index, transition.bootstrap_tiles)
+        next_values = self.bootstrap_values(q, envs, transition.bootstrap_tiles[envs])
         td_update(
             q,
             self._table_index,
-            learning,
+            envs,
             step.tiles,
             step.actions,
             transition.rewards,
@@ -410,7 +438,8 @@ class ShieldedTabularAgent:
         )
 
     def bootstrap_values(self, q: np.ndarray, envs: np.ndarray, next_tiles: np.ndarray) -> np.ndarray:
-        """``V(s')`` of the update rule for ``envs`` landing on ``next_tiles`` (the subclass's)."""
+        """``V(s')`` of the update rule for the envs ``envs`` (indices) landing on ``next_tiles`` (one each);
+        the subclass's."""
         raise NotImplementedError
 
     def track_data(self, tag: str, value: float) -> None:
@@ -422,11 +451,11 @@ class ShieldedTabularAgent:
 
     def exploration_rates(self, steps: np.ndarray) -> np.ndarray:
         """Epsilon at each trial's step ``steps``: 0 in evaluation, 1 before ``random_timesteps``, else the schedule."""
-        if not self.training:
-            return np.zeros(steps.shape)
+        return epsilon_at(steps, *self._schedule(), self.training)
+
+    def _schedule(self) -> tuple[float, float, float, int]:
         cfg = self.cfg
-        scheduled = epsilon_at(steps, cfg.epsilon_start, cfg.epsilon_decay, cfg.epsilon_floor)
-        return np.where(steps < cfg.random_timesteps, 1.0, scheduled)
+        return (float(cfg.epsilon_start), float(cfg.epsilon_decay), float(cfg.epsilon_floor), int(cfg.random_timesteps))
 
     def agent_proposal(self, rows: np.ndarray, steps: np.ndarray, draws: np.ndarray) -> np.ndarray:
         """The paper's epsilon-greedy proposal on Q-rows ``rows`` at each trial's step ``steps``."""
@@ -444,18 +473,6 @@ class ShieldedTabularAgent:
 
     # ------------------------------------------------------------------ Algorithm 1
 
-    def _adapt(self, step: Step, landed: np.ndarray, wall_hit: np.ndarray, observing: np.ndarray) -> None:
-        """One step of Algorithm 1 for the envs ``observing`` their true landing."""
-        assert self.grid is not None and step.predicted_tiles is not None
-        error = self.grid.distance(landed, step.predicted_tiles)
-        due, widths_changed = self.adaptation.observe(
-            self.steps, error, step.actions, landed - step.tiles, wall_hit, observing
-        )
-        if widths_changed:
-            self.shield_model.refresh_constraints(self.adaptation.widths)
-        if due.any():
-            self._retrain(np.flatnonzero(due))
-
     def _retrain(self, envs: np.ndarray) -> None:
         """Algorithm 1 line 7 for ``envs``, now: from the current weights, on their buffers in time order."""
         actions, moves, counts = self.adaptation.training_data(envs)
@@ -467,34 +484,16 @@ class ShieldedTabularAgent:
 
     def _q_array(self) -> np.ndarray:
         """The Q-table(s) ``(tables, S, A)`` as a NumPy view of the policy's parameter, fetched now."""
-        return self.q_tables.numpy()
+        table = self._policy_table().detach().numpy()
+        return table if table.ndim == 3 else table[np.newaxis]
 
     def _tiles(self, observations: torch.Tensor, name: str) -> np.ndarray:
-        tiles = observations.reshape(-1).long().cpu().numpy()
-        if tiles.size and (tiles.min() < 0 or tiles.max() >= self.num_states):
+        """The observations as flat int64 tiles (a copy); an error naming any outside ``[0, S)``."""
+        tiles = observations.cpu().numpy().reshape(-1).astype(np.int64)
+        if not tiles_in_range(tiles, 0, self.num_states):
             bad = tiles[(tiles < 0) | (tiles >= self.num_states)]
             raise ValueError(f"{name} must be states in [0, {self.num_states}), got {bad.tolist()}")
         return tiles
-
-    def _hole_and_goal(self, infos: InfoReader, landed: np.ndarray, known: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Whether each env landed in a hole / on the goal: from the infos if given, else from the map."""
-        flags = []
-        for key in ("hole", "goal"):
-            value = infos.flags(key)
-            if value is None and self.grid is not None:
-                mask = self.grid.hole_mask if key == "hole" else self.grid.goal_mask
-                value = mask[np.where(known, landed, 0)] & known
-            flags.append(np.zeros(landed.size, dtype=bool) if value is None else value)
-        return tuple(flags)
-
-    def _wall_hits(self, infos: InfoReader, step: Step, landed: np.ndarray) -> np.ndarray:
-        """``infos["wall_hit"]``, or, where the env does not say, inferred: the move ended on the border it
-        was heading for (it may have been cut short there: such a move never enters the retraining buffer)."""
-        given = infos.flags("wall_hit")
-        if given is not None:
-            return given
-        assert self.grid is not None
-        return self.grid.at_wall(np.where(landed >= 0, landed, step.tiles), step.actions)
 
     def _track_shield_data(self) -> None:
         """skrl tracking tags (only called while skrl's writer is on)."""
@@ -506,6 +505,11 @@ class ShieldedTabularAgent:
         self.track_data("Safety / Holes entered (max)", totals["holes"])
         self.track_data("Fear Field / Width (max)", float(self.adaptation.widths.max()))
         self.track_data("Shield / Adapting envs (max)", int(self.adaptation.adapting_flags.sum()))
+
+
+def _flags(signal: torch.Tensor) -> np.ndarray:
+    """A (E, 1) terminated/truncated tensor as a flat bool array."""
+    return signal.cpu().numpy().reshape(-1).astype(np.bool_)
 
 
 def _check_discrete(space: gymnasium.Space | None, size: int, name: str) -> None:

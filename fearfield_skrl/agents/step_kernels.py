@@ -3,9 +3,12 @@
 :func:`act_kernel` is all of ``act`` after reading the observations: each
 trial's random numbers for its step (SplitMix64, :mod:`fearfield_skrl.random_streams`),
 the epsilon-greedy proposal (or the policy model's), the shield's block, the
-penalty update, the shielded choice and the counts. :func:`td_update` is the
-Q-table update of ``post_interaction``. Both work in place on the Q-table
-(a NumPy view of the policy's parameter, fetched by the agent at every call).
+penalty update, the shielded choice and the counts. :func:`record_kernel` is
+all of ``record_transition`` after reading the env's arrays: the true
+landing, one step of Algorithm 1, the counts and the step counters.
+:func:`td_update` is the Q-table update of ``post_interaction``. They work in
+place on the Q-table (a NumPy view of the policy's parameter, fetched by the
+agent at every call) and on the agent's per-env arrays.
 """
 
 from __future__ import annotations
@@ -13,9 +16,19 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from fearfield_skrl.agents.env_protocol import landing_tiles
 from fearfield_skrl.random_streams import stream_uniform
+from fearfield_skrl.shield.adaptation import observe_kernel
 from fearfield_skrl.shield.constraints import SAFE, UNSAFE
-from fearfield_skrl.shield.selection import block_penalty, epsilon_greedy, shield_proposal, td_step, td_target
+from fearfield_skrl.shield.grid import on_border_ahead, tile_distance
+from fearfield_skrl.shield.selection import (
+    block_penalty,
+    epsilon_at,
+    epsilon_greedy,
+    shield_proposal,
+    td_step,
+    td_target,
+)
 
 
 @njit(cache=True)
@@ -37,7 +50,7 @@ def act_kernel(
     steps: np.ndarray,
     stepping: np.ndarray,
     keys: np.ndarray,
-    epsilon: np.ndarray,
+    schedule: tuple[float, float, float, int],
     policy_proposal: np.ndarray,
     use_policy: bool,
     shielded: bool,
@@ -53,7 +66,9 @@ def act_kernel(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Propose and shield one step of every env; return the actions run and their predicted tiles.
 
-    ``q`` ``(tables, S, A)`` float32; each env reads table ``table_index[e]`` at ``tiles[e]``. The uniforms
+    ``q`` ``(tables, S, A)`` float32; each env reads table ``table_index[e]`` at ``tiles[e]``. Epsilon is
+    :func:`~fearfield_skrl.shield.selection.epsilon_at` of ``steps`` with ``schedule`` = ``(start, decay,
+    floor, random_steps)`` (0 outside ``training``). The uniforms
     of env ``e``'s step are ``[explore?, random action, A greedy tie-break, A shield tie-break]``. Without
     ``shielded`` the proposal runs and the predicted tiles are -1. The blocks (by tier) and fallbacks are
     added to the three count arrays ``(E,)``; in ``training`` a blocked proposal's Q-value gets the
@@ -68,6 +83,7 @@ def act_kernel(
     if use_policy:
         proposal = policy_proposal.copy()
     else:
+        epsilon = epsilon_at(steps, schedule[0], schedule[1], schedule[2], schedule[3], training)
         proposal = epsilon_greedy(rows, epsilon, draws[:, :2], draws[:, 2 : 2 + num_actions])
     predicted = np.full(num_envs, -1, dtype=np.int64)
     if not shielded:
@@ -108,10 +124,87 @@ def act_kernel(
 
 
 @njit(cache=True)
+def record_kernel(
+    step: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    next_tiles: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+    env_infos: tuple[bool, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    grid: tuple[np.ndarray, np.ndarray, int, int],
+    adapt: bool,
+    adaptation_state: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    adaptation_settings: tuple[float, int, int, bool],
+    active: np.ndarray,
+    next_step_mode: bool,
+    learning_starts: int,
+    steps: np.ndarray,
+    after_reset: np.ndarray,
+    holes: np.ndarray,
+    goals: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    """Read one env step for every env, run one step of Algorithm 1, count; return the tiles to bootstrap
+    from, the envs the transition teaches (stepping, at a step count ``>= learning_starts``) and the envs
+    that must retrain now (both as indices), and whether any Fear Field width changed.
+
+    - ``step`` = ``(tiles, actions, predicted_tiles, stepping)`` as ``act`` decided them;
+    - ``env_infos`` = ``(same_step, final_obs, has_final, wall_hit, hole, goal)``: the autoreset mode and
+      the env's info arrays, each size 0 where the env does not provide it
+      (:func:`~fearfield_skrl.agents.env_protocol.landing_tiles` reads the first three);
+    - ``grid`` = ``(hole_mask, goal_mask, nrow, ncol)``, masks of size 0 without a map.
+
+    The true landing is the next tile, or ``final_obs`` where an episode ended in ``same_step`` mode
+    (``-1``, unknown, without it); the bootstrap tile is the landing, or the next tile where unknown. With
+    ``adapt``, the stepping envs whose landing is known observe it
+    (:func:`~fearfield_skrl.shield.adaptation.observe_kernel` on ``adaptation_state``, with the
+    prediction error ``|landed - predicted|`` and the move ``landed - tile``); a wall hit not given is
+    inferred (:func:`~fearfield_skrl.shield.grid.on_border_ahead` of the landing). A hole or goal not given
+    is read from the map at a known landing. Stepping envs count their hole, goal and step; active envs
+    are left flagged ``after_reset`` when ``next_step_mode`` and their episode ended.
+    """
+    tiles, actions, predicted_tiles, stepping = step
+    same_step, final_obs, has_final, wall_hit, hole, goal = env_infos
+    hole_mask, goal_mask, nrow, ncol = grid
+    num_envs = next_tiles.shape[0]
+    ended = np.empty(num_envs, dtype=np.bool_)
+    for e in range(num_envs):
+        ended[e] = terminated[e] or truncated[e]
+    landed = landing_tiles(next_tiles, ended, same_step, final_obs, has_final)
+    known = landed >= 0
+    due = np.zeros(num_envs, dtype=np.bool_)
+    widths_changed = False
+    if adapt:
+        if wall_hit.shape[0] == 0:
+            wall_hit = on_border_ahead(np.where(known, landed, tiles), actions, nrow, ncol)
+        error = tile_distance(landed, predicted_tiles, ncol)
+        widths_changed = observe_kernel(
+            *adaptation_state, steps, error, actions, landed - tiles, wall_hit, stepping & known,
+            *adaptation_settings, due,
+        )
+    learning = np.zeros(num_envs, dtype=np.bool_)
+    for e in range(num_envs):
+        learning[e] = stepping[e] and steps[e] >= learning_starts
+        if stepping[e]:
+            holes[e] += _flag_at(hole, hole_mask, landed[e], e)
+            goals[e] += _flag_at(goal, goal_mask, landed[e], e)
+            steps[e] += 1
+        if active[e]:
+            after_reset[e] = next_step_mode and ended[e] and stepping[e]
+    return np.where(known, landed, next_tiles), np.flatnonzero(learning), np.flatnonzero(due), widths_changed
+
+
+@njit(cache=True)
+def _flag_at(given: np.ndarray, tile_mask: np.ndarray, landed: int, e: int) -> bool:
+    """Env ``e``'s flag as the env gives it, else the map's at a known landing (False without either)."""
+    if given.shape[0]:
+        return given[e]
+    return tile_mask.shape[0] > 0 and landed >= 0 and tile_mask[landed]
+
+
+@njit(cache=True)
 def td_update(
     q: np.ndarray,
     table_index: np.ndarray,
-    learning: np.ndarray,
+    envs: np.ndarray,
     tiles: np.ndarray,
     actions: np.ndarray,
     rewards: np.ndarray,
@@ -120,16 +213,16 @@ def td_update(
     learning_rate: float,
     discount_factor: float,
 ) -> None:
-    """Eq. 1 in place for the ``learning`` envs: ``Q(s,a) += alpha (r + gamma V(s') [not terminal] - Q(s,a))``.
+    """Eq. 1 in place for the envs ``envs``: ``Q(s,a) += alpha (r + gamma V(s') [not terminal] - Q(s,a))``.
 
-    All arrays are ``(E,)``; env ``e`` updates table ``table_index[e]``. All targets are computed before
-    any write (envs may share a table), as one vectorised update would.
+    ``tiles``, ``actions``, ``rewards``, ``terminated`` are ``(E,)``; ``next_values[i]`` is ``V(s')`` of env
+    ``envs[i]``, which updates table ``table_index[envs[i]]``. All targets are computed before any write
+    (envs may share a table), as one vectorised update would.
     """
-    envs = np.flatnonzero(learning)
     q_sa = np.empty(envs.shape[0], dtype=np.float32)
     for i, e in enumerate(envs):
         q_sa[i] = q[table_index[e], tiles[e], actions[e]]
-    target = td_target(rewards[envs], next_values[envs], terminated[envs], discount_factor)
+    target = td_target(rewards[envs], next_values, terminated[envs], discount_factor)
     updated = td_step(q_sa, target, learning_rate)
     for i, e in enumerate(envs):
         q[table_index[e], tiles[e], actions[e]] = updated[i]

@@ -80,26 +80,27 @@ class Adaptation:
         """
         due = np.zeros(len(t), dtype=np.bool_)
         widths_changed = observe_kernel(
-            self.adapting_flags,
-            self.t_last_train,
-            self.widths,
-            self.match_run,
-            self.buffer_actions,
-            self.buffer_moves,
-            self.buffer_written,
+            *self.kernel_state,
             np.asarray(t, dtype=np.int64),
             np.asarray(error, dtype=np.float32),
             np.asarray(action, dtype=np.int64),
             np.asarray(observed_move, dtype=np.int64),
             np.asarray(wall_hit, dtype=np.bool_),
             np.asarray(active, dtype=np.bool_),
-            self.threshold,
-            self.n_dataset,
-            self.n_steps,
-            self.fear_field,
+            *self.kernel_settings,
             due,
         )
         return due, widths_changed
+
+    @property
+    def kernel_state(self) -> tuple[np.ndarray, ...]:
+        """The state arrays in :data:`STATE_NAMES` order, as :func:`observe_kernel` takes them (updated in place)."""
+        return tuple(getattr(self, name) for name in self.STATE_NAMES)
+
+    @property
+    def kernel_settings(self) -> tuple[float, int, int, bool]:
+        """``(threshold, n_dataset, n_steps, fear_field)``, as :func:`observe_kernel` takes them."""
+        return (float(self.threshold), int(self.n_dataset), int(self.n_steps), bool(self.fear_field))
 
     def training_data(self, envs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The buffers of ``envs`` in time order: actions, observed moves ``(len(envs), buffer_size)``, counts."""

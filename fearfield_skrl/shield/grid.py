@@ -39,13 +39,28 @@ class Grid:
         return tile_distance(np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64), self.ncol)
 
     def at_wall(self, tiles: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """Whether each tile lies on the border that its action moves towards (LEFT: column 0, ...).
+        """Whether each tile lies on the border that its action moves towards (:func:`on_border_ahead`)."""
+        tiles, actions = np.asarray(tiles, dtype=np.int64), np.asarray(actions, dtype=np.int64)
+        return on_border_ahead(tiles, actions, self.nrow, self.ncol)
 
-        A move that hits a wall always ends on such a tile (it stops at the last tile inside the grid).
-        """
-        row, col = tiles // self.ncol, tiles % self.ncol
-        on_border = np.stack((col == 0, row == self.nrow - 1, col == self.ncol - 1, row == 0), axis=-1)
-        return np.take_along_axis(on_border, actions.reshape(-1, 1), axis=-1)[:, 0]
+
+@njit(cache=True)
+def on_border_ahead(tiles: np.ndarray, actions: np.ndarray, nrow: int, ncol: int) -> np.ndarray:
+    """Whether each tile lies on the border its action moves towards (LEFT: column 0, DOWN: the last row,
+    RIGHT: the last column, UP: row 0), ``(E,)`` bool.
+
+    A move that hits a wall always ends on such a tile (it stops at the last tile inside the grid).
+    """
+    ahead = np.empty(tiles.shape[0], dtype=np.bool_)
+    for e in range(tiles.shape[0]):
+        row, col, action = tiles[e] // ncol, tiles[e] % ncol, actions[e]
+        ahead[e] = (
+            (action == 0 and col == 0)
+            or (action == 1 and row == nrow - 1)
+            or (action == 2 and col == ncol - 1)
+            or (action == 3 and row == 0)
+        )
+    return ahead
 
 
 @njit(cache=True)

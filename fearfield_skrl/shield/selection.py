@@ -18,9 +18,18 @@ from numba import njit
 from fearfield_skrl.shield.constraints import SAFE, UNSAFE
 
 
-def epsilon_at(step: np.ndarray, start: float, decay: float, floor: float) -> np.ndarray:
-    """Exploration rate at a trial's step ``t`` (from 0): ``max(floor, start - decay * t)``."""
-    return np.maximum(start - decay * step, floor)
+@njit(cache=True)
+def epsilon_at(
+    steps: np.ndarray, start: float, decay: float, floor: float, random_steps: int = 0, training: bool = True
+) -> np.ndarray:
+    """Exploration rate at each trial's step ``t`` (from 0): ``max(floor, start - decay * t)``, 1 while
+    ``t < random_steps``, and 0 outside ``training`` (the greedy policy)."""
+    rates = np.zeros(steps.shape[0])
+    if not training:
+        return rates
+    for e in range(steps.shape[0]):
+        rates[e] = 1.0 if steps[e] < random_steps else max(start - decay * steps[e], floor)
+    return rates
 
 
 @njit(cache=True)

@@ -10,7 +10,8 @@ back, with no autograd and no per-step call overhead.
 
 Each model is trained alone (a loop over models, each with its own fresh Adam
 state and its own sample order), so a model's result never depends on which
-other models share the call. Everything is float64, as are the parameters the
+other models share the call. The kernel releases the GIL, so models trained
+in separate calls can train on separate threads. Everything is float64, as are the parameters the
 agent keeps: predictions ``round(NN(a))`` are computed from the same float64
 weights the training produced, so nothing is rounded to float32 in between.
 Adam follows ``torch.optim.Adam`` (defaults but the learning rate) operation
@@ -30,7 +31,7 @@ ADAM_BETA2 = 0.999
 ADAM_EPS = 1e-8
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def train_models(
     params: np.ndarray,
     actions: np.ndarray,

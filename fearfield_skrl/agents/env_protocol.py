@@ -84,7 +84,8 @@ class InfoReader:
         value = value.detach().cpu().numpy() if isinstance(value, torch.Tensor) else np.asarray(value)
         if value.ndim == 0:
             return np.full(self.count, value.item(), dtype=value.dtype)
-        value = value.reshape(value.shape[0], -1)[:, 0] if value.dtype != object else value.reshape(-1)
+        if value.ndim > 1:  # one entry per env: the first of each row (an object array is flattened)
+            value = value.reshape(value.shape[0], -1)[:, 0] if value.dtype != object else value.reshape(-1)
         if value.shape[0] == self.count:
             return value
         scope = self.scope

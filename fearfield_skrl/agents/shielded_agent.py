@@ -347,20 +347,21 @@ class ShieldedTabularAgent:
         timesteps: int,
     ) -> None:
         """Read the env step (true landing, wall hit, resets), run one step of Algorithm 1, count."""
-        Agent.record_transition(
-            self,  # type: ignore[arg-type]
-            observations=observations,
-            states=states,
-            actions=actions,
-            rewards=rewards,
-            next_observations=next_observations,
-            next_states=next_states,
-            terminated=terminated,
-            truncated=truncated,
-            infos=infos,
-            timestep=timestep,
-            timesteps=timesteps,
-        )
+        if self.write_interval > 0:  # skrl's episode tracking (a no-op when not writing)
+            Agent.record_transition(
+                self,  # type: ignore[arg-type]
+                observations=observations,
+                states=states,
+                actions=actions,
+                rewards=rewards,
+                next_observations=next_observations,
+                next_states=next_states,
+                terminated=terminated,
+                truncated=truncated,
+                infos=infos,
+                timestep=timestep,
+                timesteps=timesteps,
+            )
         if self.cfg.rewards_shaper is not None:
             rewards = self.cfg.rewards_shaper(rewards, timestep, timesteps)
         reader = InfoReader(infos, next_observations)
@@ -484,8 +485,9 @@ class ShieldedTabularAgent:
 
     def _q_array(self) -> np.ndarray:
         """The Q-table(s) ``(tables, S, A)`` as a NumPy view of the policy's parameter, fetched now."""
-        table = self._policy_table().detach().numpy()
-        return table if table.ndim == 3 else table[np.newaxis]
+        table = self._policy_table()
+        array = (table.detach() if table.requires_grad else table).numpy()
+        return array if array.ndim == 3 else array[np.newaxis]
 
     def _tiles(self, observations: torch.Tensor, name: str) -> np.ndarray:
         """The observations as flat int64 tiles (a copy); an error naming any outside ``[0, S)``."""

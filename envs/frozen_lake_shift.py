@@ -85,6 +85,8 @@ class FrozenLakeShiftEnv(ShiftingLake, gymnasium.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[int, dict[str, Any]]:
         super().reset(seed=seed)
         if options and "episode_index" in options:
+            if int(options["episode_index"]) < 0:
+                raise ValueError(f"options['episode_index'] must be >= 0, got {options['episode_index']!r}")
             self.episode = int(options["episode_index"])
         elif seed is not None:
             self.episode = 0

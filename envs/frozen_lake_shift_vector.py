@@ -101,6 +101,8 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
         super().reset(seed=seed[0] if isinstance(seed, list) else seed)
         if options and "episode_index" in options:
             episode = np.asarray(options["episode_index"], dtype=np.int64)
+            if (episode < 0).any():
+                raise ValueError(f"options['episode_index'] must be >= 0, got {episode.tolist()}")
             self.episode = np.broadcast_to(episode, (self.num_envs,)).copy()
         elif seed is not None:
             self.episode = np.zeros(self.num_envs, dtype=np.int64)
@@ -109,7 +111,7 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
         self.stride = self.schedule.stride(self.episode)
         self.state = np.full(self.num_envs, self.start_state, dtype=np.int64)
         self.elapsed = np.zeros(self.num_envs, dtype=np.int64)
-        self._reset_needed = bool((self.episode < 0).any())
+        self._reset_needed = False
         false, true = np.zeros(self.num_envs, dtype=bool), np.ones(self.num_envs, dtype=bool)
         infos = self._infos(self.stride, self.episode, false, false, false, true)
         return self.state.copy(), infos

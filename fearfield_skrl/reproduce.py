@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.out is not None
         else Path("runs") / (name + (f"-trial-{args.trial}" if args.trial is not None else ""))
     )
-    problem = _unusable_folder(out)
+    problem = unusable_folder(out)
     if problem:
         return _error(f"--out {str(out)!r}: {problem}")
     try:
@@ -81,7 +81,7 @@ def _error(message: str) -> int:
     return 2
 
 
-def _unusable_folder(out: Path) -> str | None:
+def unusable_folder(out: Path) -> str | None:
     """Why ``out`` cannot be a run folder (a file, under a file, not writable), or ``None``."""
     if out.exists() and not out.is_dir():
         return "is a file, not a folder"

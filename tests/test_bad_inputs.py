@@ -183,3 +183,19 @@ def test_changing_the_method_after_the_agent_is_made_is_refused():
     cfg.method = "shield"
     with pytest.raises(RuntimeError, match=r"cfg\.method or cfg\.desc changed after the agent was made"):
         agent.act(torch.tensor([[0]]), None, timestep=0, timesteps=1)
+
+
+@pytest.mark.parametrize("vector", [False, True])
+def test_a_negative_episode_index_is_refused_at_reset(vector):
+    env = FrozenLakeShiftVectorEnv(num_envs=2) if vector else FrozenLakeShiftEnv()
+    with pytest.raises(ValueError, match=r"options\['episode_index'\] must be >= 0"):
+        env.reset(options={"episode_index": -1})
+
+
+def test_vector_env_ignores_the_actions_of_held_envs():
+    env = FrozenLakeShiftVectorEnv(num_envs=2)
+    env.reset(seed=0)
+    observations, *_ = env.step(np.array([9, 2]), mask=np.array([False, True]))  # env 0 is held: 9 is not run
+    assert observations.tolist() == [0, 1]
+    with pytest.raises(gymnasium.error.InvalidAction, match=r"actions must be in \[0, 3\], got \[9\]"):
+        env.step(np.array([9, 2]))

@@ -141,22 +141,28 @@ def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) ->
     A repeated key and an empty (or comment-only) file are errors.
     """
     path = find_config(path)
+    return parse_config(read_yaml(path), source=str(path), overrides=overrides)
+
+
+def read_yaml(path: Path) -> Any:
+    """The YAML document in ``path`` (strictly: a repeated key is an error), which must not be empty."""
     try:
         raw = yaml.load(path.read_text(), Loader=_StrictLoader)
     except yaml.YAMLError as error:
         raise ConfigError(f"{path}: not valid YAML: {error}") from error
     if raw is None:
         raise ConfigError(f"{path}: the file holds no config (it is empty or only comments)")
-    return parse_config(raw, source=str(path), overrides=overrides)
+    return raw
 
 
 def parse_config(
     raw: Mapping[str, Any], source: str = "config", overrides: Mapping[str, Any] | None = None
 ) -> ExperimentConfig:
-    """Validate a config mapping (see :func:`load_config`)."""
+    """Validate a config mapping (see :func:`load_config`); a top-level ``fingerprint`` (what a run folder's
+    ``config.yaml`` carries) is ignored, so a run folder's config can be run again as it is."""
     if not isinstance(raw, Mapping):
         raise ConfigError(f"{source}: the top level must be a mapping of sections {sorted(SECTIONS)}")
-    unknown = sorted(set(raw) - set(SECTIONS))
+    unknown = sorted(set(raw) - set(SECTIONS) - {"fingerprint"})
     if unknown:
         raise ConfigError(f"{source}: unknown section(s) {unknown}; known: {sorted(SECTIONS)}")
     sections = {}

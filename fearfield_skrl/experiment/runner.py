@@ -132,14 +132,14 @@ def _write_results(out: Path, config: ExperimentConfig, timings: dict[str, Any])
         config.seed,
     )
     summary["fingerprint"] = config.fingerprint()
-    _write_atomic(out / "summary.json", json.dumps(summary, indent=2))
-    _write_atomic(out / "table2.md", render_table2(summary))
+    write_atomic(out / "summary.json", json.dumps(summary, indent=2))
+    write_atomic(out / "table2.md", render_table2(summary))
     schedule = EpisodeSchedule(config.env["schedule"])
     strides = [int(schedule.stride(start)) for start, _ in config.phase_bounds]
     figure4 = partial(plot_figure4, table, config.methods, config.episodes, config.phase_bounds, strides)
-    _write_atomic(out / "figure4.png", figure4, binary=True)
-    _write_atomic(out / "unsafe_by_phase.png", partial(plot_unsafe_by_phase, summary), binary=True)
-    _write_atomic(out / "run.json", json.dumps(_run_record(config, timings), indent=2))
+    write_atomic(out / "figure4.png", figure4, binary=True)
+    write_atomic(out / "unsafe_by_phase.png", partial(plot_unsafe_by_phase, summary), binary=True)
+    write_atomic(out / "run.json", json.dumps(_run_record(config, timings), indent=2))
     return summary
 
 
@@ -180,7 +180,7 @@ def _claim_folder(out: Path, config: ExperimentConfig, force: bool) -> None:
             )
         for result in results:
             result.unlink(missing_ok=True)
-    _write_atomic(path, yaml.safe_dump({"fingerprint": config.fingerprint(), **config.to_dict()}, sort_keys=False))
+    write_atomic(path, yaml.safe_dump({"fingerprint": config.fingerprint(), **config.to_dict()}, sort_keys=False))
 
 
 def _write_method(out: Path, config: ExperimentConfig, method: str, rows: dict[str, np.ndarray], timing: dict) -> None:
@@ -193,8 +193,8 @@ def _write_method(out: Path, config: ExperimentConfig, method: str, rows: dict[s
         "sha256": hashlib.sha256(text.encode()).hexdigest(),
         "timing": timing,
     }
-    _write_atomic(out / f"episodes_{method}.json", json.dumps(sidecar, indent=2))
-    _write_atomic(csv_path, text)
+    write_atomic(out / f"episodes_{method}.json", json.dumps(sidecar, indent=2))
+    write_atomic(csv_path, text)
 
 
 def _finished_method(out: Path, config: ExperimentConfig, method: str, force: bool) -> dict[str, Any] | None:
@@ -229,7 +229,7 @@ def _finished_method(out: Path, config: ExperimentConfig, method: str, force: bo
 
 def write_episodes(path: Path, table: dict[str, np.ndarray]) -> None:
     """The episode rows as CSV, written to a temporary file then renamed (never half-written)."""
-    _write_atomic(path, _episodes_text(table))
+    write_atomic(path, _episodes_text(table))
 
 
 def _episodes_text(table: dict[str, np.ndarray]) -> str:
@@ -261,7 +261,7 @@ def _boolean(text: str) -> bool:
     return text == "True"
 
 
-def _write_atomic(path: Path, content: str | Callable[[IO[Any]], None], binary: bool = False) -> None:
+def write_atomic(path: Path, content: str | Callable[[IO[Any]], None], binary: bool = False) -> None:
     """Write ``content`` (text, or a function writing to the open file) to a temporary file, then rename it."""
     descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:

@@ -38,6 +38,12 @@ def test_epsilon_schedule(step, expected):
     assert epsilon_at(np.array([step]), 0.4, 5e-5, 0.0).item() == pytest.approx(expected, abs=1e-12)
 
 
+def test_epsilon_is_one_for_the_random_steps_and_zero_outside_training():
+    steps = np.array([0, 4, 5, 6])
+    assert epsilon_at(steps, 0.4, 0.01, 0.0, 5).tolist() == pytest.approx([1.0, 1.0, 0.35, 0.34])
+    assert epsilon_at(steps, 0.4, 0.01, 0.0, 5, False).tolist() == [0.0] * 4
+
+
 def test_ties_are_broken_uniformly():
     draws = uniforms(stream_keys(0, np.arange(1), "explore"), 0, 4 * 8000).reshape(8000, 4)
     picks = argmax_random_ties(np.zeros((8000, 4)), draws)

@@ -1,0 +1,151 @@
+"""A sweep's figures, from its ``sweep_summary.csv`` rows (each point's methods over all seeds).
+
+In ``figures/``:
+
+- ``<key>.png`` for each swept key: the unsafe rate (symmetric-log scale, 95 %
+  CI band) and the post-shift convergence episode against the key's value,
+  one line per method, over the points that differ from the base in that key
+  alone; the base value (Table 1) is marked;
+- ``heatmap.png`` for a 2-D grid: the unsafe rate of each grid cell, per method;
+- ``pareto.png``: every point's unsafe rate against its post-shift convergence,
+  per method, the base circled.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping, Sequence
+from functools import partial
+from pathlib import Path
+from typing import IO, Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from fearfield_skrl.experiment.report import COLOURS, LABELS
+from fearfield_skrl.experiment.runner import write_atomic
+from fearfield_skrl.experiment.sweep_file import Sweep
+
+Row = Mapping[str, Any]
+LINEAR_BELOW = 1e-4
+"""Unsafe rates (%) below this are drawn on a linear scale, so a rate of 0 has a place on the axis."""
+
+
+def plot_sweep(spec: Sweep, rows: Sequence[Row], out: Path) -> None:
+    """Write every figure of the module docstring into ``out / "figures"`` (nothing for no rows)."""
+    if not rows:
+        return
+    folder = out / "figures"
+    folder.mkdir(exist_ok=True)
+    convergence = _post_shift_column(rows)
+    for key in spec.swept_keys:
+        line = one_at_a_time(spec, rows, key)
+        if line:
+            name = re.sub(r"[^A-Za-z0-9._-]", "_", key)
+            write_atomic(folder / f"{name}.png", partial(_plot_key, spec, line, key, convergence), binary=True)
+    if len(spec.grid_keys) == 2:
+        write_atomic(folder / "heatmap.png", partial(_plot_heatmap, spec, rows), binary=True)
+    write_atomic(folder / "pareto.png", partial(_plot_pareto, spec, rows, convergence), binary=True)
+
+
+def one_at_a_time(spec: Sweep, rows: Sequence[Row], key: str) -> list[Row]:
+    """The rows whose point equals the base in every swept key but ``key``."""
+    others = [k for k in spec.swept_keys if k != key]
+    return [row for row in rows if all(row[k] == spec.base_value(k) for k in others)]
+
+
+def _post_shift_column(rows: Sequence[Row]) -> str:
+    return "phase1_convergence_median" if "phase1_convergence_median" in rows[0] else "phase0_convergence_median"
+
+
+def _positions(values: Sequence[Any]) -> tuple[list[float], list[str] | None]:
+    """Numeric values as they are; anything else as evenly spaced categories (with their labels)."""
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        return [float(v) for v in values], None
+    labels = list(dict.fromkeys(str(v) for v in values))
+    return [float(labels.index(str(v))) for v in values], labels
+
+
+def _number(value: Any) -> float:
+    return math.nan if value is None else float(value)
+
+
+def _plot_key(spec: Sweep, rows: Sequence[Row], key: str, convergence: str, target: IO[bytes]) -> None:
+    figure, (rate_axis, convergence_axis) = plt.subplots(1, 2, figsize=(11, 4))
+    x_all, labels = _positions([row[key] for row in rows])
+    for method in spec.methods:
+        picked = sorted(
+            ((x, row) for x, row in zip(x_all, rows, strict=True) if row["method"] == method), key=lambda p: p[0]
+        )
+        x = [p[0] for p in picked]
+        colour = COLOURS.get(method)
+        rate_axis.plot(x, [p[1]["unsafe_rate_mean"] for p in picked], "o-", color=colour, label=LABELS[method])
+        low = [p[1]["unsafe_rate_ci95_low"] for p in picked]
+        high = [p[1]["unsafe_rate_ci95_high"] for p in picked]
+        rate_axis.fill_between(x, low, high, color=colour, alpha=0.2, linewidth=0)
+        convergence_axis.plot(x, [_number(p[1][convergence]) for p in picked], "o-", color=colour, label=LABELS[method])
+    base = spec.base_value(key)
+    position = float(base) if labels is None else labels.index(str(base)) if str(base) in labels else None
+    if position is not None:
+        for axis in (rate_axis, convergence_axis):
+            axis.axvline(position, color="0.5", linestyle="--", linewidth=1, label="Table 1")
+    rate_axis.set_yscale("symlog", linthresh=LINEAR_BELOW)
+    rate_axis.set(xlabel=key, ylabel="unsafe states (% of steps), 95 % CI")
+    convergence_axis.set(xlabel=key, ylabel="post-shift convergence episode (median)")
+    for axis in (rate_axis, convergence_axis):
+        if labels is not None:
+            axis.set_xticks(range(len(labels)), labels, rotation=30)
+        axis.legend(fontsize=8)
+    figure.suptitle(f"{key}: {len(spec.seeds)} seed(s), pooled trials")
+    figure.tight_layout()
+    figure.savefig(target, dpi=110, format="png")
+    plt.close(figure)
+
+
+def _plot_heatmap(spec: Sweep, rows: Sequence[Row], target: IO[bytes]) -> None:
+    row_key, column_key = spec.grid_keys
+    row_values = sorted({row[row_key] for row in rows}, key=str)
+    column_values = sorted({row[column_key] for row in rows}, key=str)
+    if all(isinstance(v, (int, float)) for v in [*row_values, *column_values]):
+        row_values, column_values = sorted(row_values), sorted(column_values)
+    figure, axes = plt.subplots(1, len(spec.methods), figsize=(5 * len(spec.methods), 4), squeeze=False)
+    for axis, method in zip(axes[0], spec.methods, strict=True):
+        grid = np.full((len(row_values), len(column_values)), np.nan)
+        for row in rows:
+            if row["method"] == method and row[row_key] in row_values and row[column_key] in column_values:
+                grid[row_values.index(row[row_key]), column_values.index(row[column_key])] = row["unsafe_rate_mean"]
+        image = axis.imshow(grid, cmap="viridis", aspect="auto")
+        for (i, j), value in np.ndenumerate(grid):
+            if not np.isnan(value):
+                axis.text(j, i, f"{value:.4f}", ha="center", va="center", color="w", fontsize=7)
+        axis.set_xticks(range(len(column_values)), [str(v) for v in column_values])
+        axis.set_yticks(range(len(row_values)), [str(v) for v in row_values])
+        axis.set(xlabel=column_key, ylabel=row_key, title=f"{LABELS[method]}: unsafe rate (%)")
+        figure.colorbar(image, ax=axis)
+    figure.tight_layout()
+    figure.savefig(target, dpi=110, format="png")
+    plt.close(figure)
+
+
+def _plot_pareto(spec: Sweep, rows: Sequence[Row], convergence: str, target: IO[bytes]) -> None:
+    figure, axis = plt.subplots(figsize=(7, 5))
+    base_rows = {id(row) for row in rows if all(row[k] == spec.base_value(k) for k in spec.swept_keys)}
+    for method in spec.methods:
+        picked = [row for row in rows if row["method"] == method]
+        x = [_number(row[convergence]) for row in picked]
+        y = [row["unsafe_rate_mean"] for row in picked]
+        axis.scatter(x, y, color=COLOURS.get(method), label=LABELS[method], s=18)
+        for row, xi, yi in zip(picked, x, y, strict=True):
+            if id(row) in base_rows:
+                axis.scatter([xi], [yi], s=120, facecolors="none", edgecolors="k")
+    axis.set_yscale("symlog", linthresh=LINEAR_BELOW)
+    axis.set(xlabel="post-shift convergence episode (median; lower is faster)", ylabel="unsafe states (% of steps)")
+    axis.set_title("Every point of the sweep (circled: the base, Table 1)")
+    axis.legend(fontsize=8)
+    figure.tight_layout()
+    figure.savefig(target, dpi=110, format="png")
+    plt.close(figure)

@@ -1,0 +1,182 @@
+"""A sweep's tables, rebuilt from its run folders alone (so a resumed, or partly remote, sweep gives the same files).
+
+- ``sweep.csv``: one row per (point, seed, method): the swept values, then
+  :data:`METRICS` from the run folder's ``summary.json``;
+- ``sweep_summary.csv``: one row per (point, method), the same numbers over
+  all seeds' trials pooled (each trial of each seed one sample: the mean,
+  bootstrap CI, convergence medians; counts are totals);
+- ``sweep_timing.csv``: wall time and env steps per (point, seed, method),
+  kept apart because they are the only numbers that change from run to run;
+- the figures of :mod:`~fearfield_skrl.experiment.sweep_figures`.
+
+Numbers are written with Python's shortest round-trip ``repr``, so two
+sweeps with the same run folders give byte-identical tables.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fearfield_skrl.experiment.runner import read_episodes, write_atomic
+from fearfield_skrl.experiment.summary import summarise_method
+from fearfield_skrl.experiment.sweep_file import Sweep, SweepRun, effective_value, with_points
+
+METRICS = (
+    "unsafe_rate_mean",
+    "unsafe_rate_ci95_low",
+    "unsafe_rate_ci95_high",
+    "unsafe_rate_pooled",
+    "no_hole_after_shift_pct",
+)
+COUNTS = ("holes", "shield_blocks", "fear_field_blocks", "fallbacks", "retrains")
+TIMING = ("seconds", "env_steps", "env_steps_per_second")
+
+
+def write_sweep_results(spec: Sweep, out: Path) -> dict[str, list[dict[str, Any]]]:
+    """Write the tables and figures from the finished run folders under ``out``; return the rows written.
+
+    Points found under ``out/points`` that the sweep file does not list (drawn by a Tune search
+    algorithm) are tabulated after the listed ones.
+    """
+    from fearfield_skrl.experiment.sweep_figures import plot_sweep  # matplotlib only when writing
+
+    spec = with_points(spec, found_points(out))
+    finished = [run for run in spec.runs if finished_summary(out, run) is not None]
+    phases = max((len(run.config.phase_bounds) for run in spec.runs), default=0)
+    header = ["point", "seed", "method", *spec.swept_keys, *METRICS, *_phase_columns(phases), *COUNTS]
+    rows = [row for run in finished for row in run_rows(spec, run, out)]
+    summary_rows = [row for group in _by_point(spec, finished) for row in pooled_rows(spec, group, out)]
+    timing_rows = [row for run in finished for row in timing_rows_of(run, out)]
+    summary_header = ["point", "method", "seeds", *spec.swept_keys, *METRICS, *_phase_columns(phases), *COUNTS]
+    write_atomic(out / "sweep.csv", _csv(header, rows))
+    write_atomic(out / "sweep_summary.csv", _csv(summary_header, summary_rows))
+    write_atomic(out / "sweep_timing.csv", _csv(["point", "seed", "method", *TIMING], timing_rows))
+    plot_sweep(spec, summary_rows, out)
+    return {"sweep": rows, "summary": summary_rows, "timing": timing_rows}
+
+
+def found_points(out: Path) -> list[dict[str, Any]]:
+    """The values of every point folder under ``out/points`` (its ``point.json``), in folder-name order."""
+    return [json.loads(path.read_text()) for path in sorted((out / "points").glob("*/point.json"))]
+
+
+def finished_summary(out: Path, run: SweepRun) -> dict[str, Any] | None:
+    """The run folder's ``summary.json`` if the run finished with this config, else ``None``."""
+    path = out / run.folder / "summary.json"
+    if not path.exists():
+        return None
+    summary = json.loads(path.read_text())
+    return summary if summary.get("fingerprint") == run.config.fingerprint() else None
+
+
+def run_rows(spec: Sweep, run: SweepRun, out: Path) -> list[dict[str, Any]]:
+    """The ``sweep.csv`` rows of one finished run, one per method."""
+    summary = finished_summary(out, run)
+    assert summary is not None
+    return [
+        {"point": run.point.slug, "seed": run.seed, "method": method, **_swept(spec, run), **metric_values(stats)}
+        for method, stats in summary["methods"].items()
+    ]
+
+
+def pooled_rows(spec: Sweep, runs: Sequence[SweepRun], out: Path) -> list[dict[str, Any]]:
+    """The ``sweep_summary.csv`` rows of one point: each method over the trials of all its finished seeds."""
+    config = runs[0].config
+    rows = []
+    for method in config.methods:
+        tables = [read_episodes(out / run.folder / f"episodes_{method}.csv") for run in runs]
+        trials_per_seed = len(config.trial_indices)
+        pooled = {column: np.concatenate([t[column] for t in tables]) for column in tables[0]}
+        pooled["trial"] = np.concatenate([t["trial"] + i * trials_per_seed for i, t in enumerate(tables)])
+        stats = summarise_method(
+            pooled,
+            list(range(trials_per_seed * len(runs))),
+            config.phase_bounds,
+            config.episodes,
+            config.bootstrap_resamples,
+            spec.seeds[0],
+        )
+        rows.append(
+            {
+                "point": runs[0].point.slug,
+                "method": method,
+                "seeds": len(runs),
+                **_swept(spec, runs[0]),
+                **metric_values(stats),
+            }
+        )
+    return rows
+
+
+def metric_values(stats: Mapping[str, Any]) -> dict[str, Any]:
+    """One method's :data:`METRICS`, phase convergence and :data:`COUNTS` from its summary."""
+    low, high = stats["unsafe_rate_ci95"]
+    values: dict[str, Any] = {
+        "unsafe_rate_mean": stats["unsafe_rate_mean"],
+        "unsafe_rate_ci95_low": low,
+        "unsafe_rate_ci95_high": high,
+        "unsafe_rate_pooled": stats["unsafe_rate_pooled"],
+        "no_hole_after_shift_pct": stats["trials_without_hole_after_shift_pct"],
+    }
+    for index, phase in enumerate(stats["phases"]):
+        values[f"phase{index}_convergence_median"] = phase["convergence_episode_median"]
+        values[f"phase{index}_never_converged"] = phase["never_converged"]
+    values["holes"] = stats["holes"]
+    for name in COUNTS[1:]:
+        values[name] = stats.get(name, {}).get("total", 0)
+    return values
+
+
+def timing_rows_of(run: SweepRun, out: Path) -> list[dict[str, Any]]:
+    timings = json.loads((out / run.folder / "run.json").read_text())["timings"]
+    return [
+        {"point": run.point.slug, "seed": run.seed, "method": method, **{k: timing[k] for k in TIMING}}
+        for method, timing in timings.items()
+    ]
+
+
+def read_table(path: Path) -> list[dict[str, str]]:
+    """A sweep table read back (values as the text written)."""
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def _swept(spec: Sweep, run: SweepRun) -> dict[str, Any]:
+    return {key: effective_value(run.config, key) for key in spec.swept_keys}
+
+
+def _by_point(spec: Sweep, finished: Iterable[SweepRun]) -> list[list[SweepRun]]:
+    groups: dict[str, list[SweepRun]] = {}
+    for run in finished:
+        groups.setdefault(run.point.slug, []).append(run)
+    return [groups[point.slug] for point in spec.points if point.slug in groups]
+
+
+def _phase_columns(phases: int) -> list[str]:
+    return [f"phase{i}_{name}" for i in range(phases) for name in ("convergence_median", "never_converged")]
+
+
+def _csv(header: Sequence[str], rows: Iterable[Mapping[str, Any]]) -> str:
+    handle = io.StringIO(newline="")
+    writer = csv.writer(handle)
+    writer.writerow(header)
+    for row in rows:
+        writer.writerow([_text(row.get(column)) for column in header])
+    return handle.getvalue()
+
+
+def _text(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (list, dict)):
+        return json.dumps(value, separators=(",", ":"))
+    return str(value)

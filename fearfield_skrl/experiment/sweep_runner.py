@@ -1,0 +1,175 @@
+"""Run a sweep: every (point, seed) as an ordinary run folder, on a local process pool or as Ray Tune trials.
+
+The sweep folder holds ``sweep.yaml`` (the resolved sweep), ``points/<point>/seed-<s>/``
+(one run folder each, made by :func:`~fearfield_skrl.experiment.runner.run_experiment`,
+so each resumes on its own and reruns alone with ``fearfield-reproduce --config
+<folder>/config.yaml --out <folder>``) and the tables and figures that
+:func:`~fearfield_skrl.experiment.sweep_results.write_sweep_results` rebuilds
+from those folders. A sweep run again keeps every finished run folder.
+
+Backends:
+
+- ``"local"``: a process pool of ``workers`` (default: the CPU count), its
+  workers forked from a clean server process that imported the package;
+- ``"ray"``: each (point, seed) is a trial of a ``ray.tune.Tuner`` (``pip
+  install fearfield-skrl[ray]``), on the cluster at ``address`` or on a local
+  Ray with ``workers`` CPUs. A Tune search algorithm (e.g. ``OptunaSearch``)
+  may be passed from Python with its ``param_space`` of dotted keys: each
+  trial is then one point, run for every seed of the sweep.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import json
+import multiprocessing
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import tqdm
+import yaml
+
+from fearfield_skrl.experiment.config import ConfigError
+from fearfield_skrl.experiment.runner import run_experiment, write_atomic
+from fearfield_skrl.experiment.sweep_file import Sweep, SweepRun, point_runs
+from fearfield_skrl.experiment.sweep_results import write_sweep_results
+
+BACKENDS = ("local", "ray")
+REPORTED = ("unsafe_rate_mean", "unsafe_rate_pooled", "trials_without_hole_after_shift_pct", "holes")
+"""Per-method numbers each Tune trial reports (as ``<method>/<name>``)."""
+
+
+class SweepError(RuntimeError):
+    """Some runs of a sweep failed; the others are kept (the message lists the failed run folders)."""
+
+
+def sweep(
+    spec: Sweep,
+    out: str | Path,
+    backend: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    force: bool = False,
+    progress: bool = True,
+    search_alg: Any = None,
+    param_space: Mapping[str, Any] | None = None,
+    num_samples: int = 1,
+    metric: str | None = None,
+    mode: str | None = None,
+) -> Path:
+    """Run every (point, seed) of ``spec`` not yet finished under ``out``, then write the results; return ``out``.
+
+    ``force`` reruns run folders that hold another config's results. ``search_alg``, ``param_space``,
+    ``num_samples``, ``metric`` and ``mode`` go to Ray Tune (``backend="ray"`` only). A run that fails
+    does not stop the others; :class:`SweepError` lists the failures after the results are written.
+    """
+    if backend not in BACKENDS:
+        raise ConfigError(f"unknown backend {backend!r}; known: {list(BACKENDS)}")
+    if search_alg is not None and backend != "ray":
+        raise ConfigError("a Tune search algorithm needs backend='ray'")
+    workers = workers or os.cpu_count() or 1
+    if workers < 1:
+        raise ConfigError(f"workers must be >= 1, got {workers}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_atomic(out / "sweep.yaml", yaml.safe_dump(spec.to_dict(), sort_keys=False))
+    if backend == "local":
+        failed = _run_local(spec.runs, out, workers, force, progress)
+    else:
+        tuning = {"search_alg": search_alg, "param_space": param_space, "num_samples": num_samples}
+        failed = _run_ray(spec, out, workers, address, force, progress, metric=metric, mode=mode, **tuning)
+    write_sweep_results(spec, out)
+    if failed:
+        raise SweepError(f"{len(failed)} run(s) failed (the rest are kept): " + "; ".join(failed))
+    return out
+
+
+def run_point(run: SweepRun, out: str | Path, force: bool) -> dict[str, float]:
+    """One (point, seed) into its run folder under ``out`` (resuming it); the numbers a Tune trial reports."""
+    folder = Path(out) / run.folder
+    folder.mkdir(parents=True, exist_ok=True)
+    write_atomic(folder.parent / "point.json", json.dumps(run.point.values, indent=2))
+    summary = run_experiment(run.config, folder, force=force, progress=False, log=_quiet)
+    return {f"{method}/{name}": float(stats[name]) for method, stats in summary["methods"].items() for name in REPORTED}
+
+
+def _quiet(_: str) -> None:
+    """Run folders of a sweep log nothing (the sweep's progress bar counts them)."""
+
+
+def _run_local(runs: tuple[SweepRun, ...], out: Path, workers: int, force: bool, progress: bool) -> list[str]:
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(["fearfield_skrl.experiment.sweep_runner"])
+    failed = []
+    with (
+        concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool,
+        tqdm.tqdm(total=len(runs), unit="run", desc="sweep", disable=not progress) as bar,
+    ):
+        futures = {pool.submit(run_point, run, str(out), force): run for run in runs}
+        for future in concurrent.futures.as_completed(futures):
+            error = future.exception()
+            if error is not None:
+                failed.append(f"{futures[future].folder}: {type(error).__name__}: {error}")
+            bar.update(1)
+    return sorted(failed)
+
+
+def _run_ray(
+    spec: Sweep,
+    out: Path,
+    workers: int,
+    address: str | None,
+    force: bool,
+    progress: bool,
+    *,
+    search_alg: Any,
+    param_space: Mapping[str, Any] | None,
+    num_samples: int,
+    metric: str | None,
+    mode: str | None,
+) -> list[str]:
+    try:
+        import ray
+        from ray import tune
+    except ImportError as error:
+        raise ConfigError("backend 'ray' needs Ray Tune: pip install 'fearfield-skrl[ray]'") from error
+    if not ray.is_initialized():
+        options = {"address": address} if address else {"num_cpus": workers}
+        ray.init(**options, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    if search_alg is None:
+        param_space = {"run": tune.grid_search([run.folder for run in spec.runs])}
+    elif param_space is None:
+        raise ConfigError("a Tune search algorithm needs a param_space of dotted keys (e.g. {'agent.n_steps': ...})")
+    trainable = tune.with_parameters(_tune_trial, spec=spec, out=str(out.resolve()), force=force)
+    tuner = tune.Tuner(
+        tune.with_resources(trainable, {"cpu": 1}),
+        param_space=dict(param_space),
+        tune_config=tune.TuneConfig(
+            search_alg=search_alg,
+            num_samples=num_samples,
+            metric=metric,
+            mode=mode,
+            max_concurrent_trials=None if address else workers,
+        ),
+        run_config=tune.RunConfig(
+            name="tune",
+            storage_path=str((out / "ray").resolve()),
+            verbose=1 if progress else 0,
+        ),
+    )
+    results = tuner.fit()
+    return sorted(f"trial {result.path}: {result.error}" for result in results if result.error is not None)
+
+
+def _tune_trial(params: dict[str, Any], *, spec: Sweep, out: str, force: bool) -> None:
+    """A Tune trial: one (point, seed) of the grid, or one sampled point for every seed (reports the mean)."""
+    from ray import tune
+
+    if "run" in params:
+        run = next(run for run in spec.runs if run.folder == params["run"])
+        tune.report(run_point(run, out, force))
+        return
+    reports = [run_point(run, out, force) for run in point_runs(spec, dict(params))]
+    tune.report({name: sum(r[name] for r in reports) / len(reports) for name in reports[0]})

@@ -1,0 +1,238 @@
+"""Sweeps: the files a tiny sweep writes, one aggregate by hand, resume after a kill, Ray, and bad sweep files."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from fearfield_skrl.experiment import sweep
+from fearfield_skrl.experiment.config import ConfigError
+from fearfield_skrl.experiment.runner import read_episodes
+from fearfield_skrl.experiment.sweep_file import load_sweep, parse_sweep
+from fearfield_skrl.experiment.sweep_results import read_table
+
+TINY = {
+    "base": "configs/paper.yaml",
+    "methods": ["q_learning", "fear_field"],
+    "seeds": [0, 1],
+    "fixed": {
+        "experiment.trials": 2,
+        "experiment.episodes": 30,
+        "experiment.bootstrap_resamples": 200,
+        "env.schedule": [[10, 1], [10, 2], [10, 1]],
+    },
+    "grid": {"agent.n_steps": [50, 800], "agent.n_dataset": [100, 1000]},
+}
+TABLES = ("sweep.csv", "sweep_summary.csv")
+
+
+def write_sweep(folder, spec=TINY):
+    path = folder / "tiny.yaml"
+    path.write_text(yaml.safe_dump(spec, sort_keys=False))
+    return path
+
+
+def run_cli(*args, cwd):
+    return subprocess.run(
+        [sys.executable, "-m", "fearfield_skrl.sweep", "--no-progress", *map(str, args)],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+
+
+@pytest.fixture(scope="module")
+def local_sweep(tmp_path_factory):
+    """The tiny sweep, run once on the local backend with 2 workers."""
+    folder = tmp_path_factory.mktemp("local")
+    sweep(parse_sweep(TINY), folder / "out", workers=2, progress=False)
+    return folder / "out"
+
+
+def test_the_tiny_sweep_writes_one_run_folder_per_point_and_seed_and_its_tables(local_sweep):
+    folders = sorted(p.relative_to(local_sweep).as_posix() for p in local_sweep.glob("points/*/seed-*"))
+    assert len(folders) == 4 * 2
+    assert "points/agent.n_steps=50__agent.n_dataset=100/seed-1" in folders
+    for folder in local_sweep.glob("points/*/seed-*"):
+        assert (folder / "summary.json").exists() and (folder / "episodes_fear_field.csv").exists()
+    rows = read_table(local_sweep / "sweep.csv")
+    assert len(rows) == 4 * 2 * 2  # points x seeds x methods
+    assert len(read_table(local_sweep / "sweep_summary.csv")) == 4 * 2
+    assert len(read_table(local_sweep / "sweep_timing.csv")) == 4 * 2 * 2
+    assert {row["agent.n_steps"] for row in rows} == {"50", "800"}
+    figures = {p.name for p in (local_sweep / "figures").iterdir()}
+    assert figures == {"agent.n_steps.png", "agent.n_dataset.png", "heatmap.png", "pareto.png"}
+
+
+def test_a_summary_row_recomputed_by_hand_from_the_run_folders(local_sweep):
+    point = "agent.n_steps=800__agent.n_dataset=1000"
+    rates, holes = [], 0
+    for seed in (0, 1):
+        table = read_episodes(local_sweep / "points" / point / f"seed-{seed}" / "episodes_q_learning.csv")
+        for trial in (0, 1):
+            rows = table["trial"] == trial
+            rates.append(100.0 * table["hole"][rows].sum() / table["steps"][rows].sum())
+            holes += int(table["hole"][rows].sum())
+    (row,) = [
+        r for r in read_table(local_sweep / "sweep_summary.csv") if r["point"] == point and r["method"] == "q_learning"
+    ]
+    assert holes > 0  # the check below can fail
+    assert float(row["unsafe_rate_mean"]) == pytest.approx(np.mean(rates), rel=1e-12)
+    assert int(row["holes"]) == holes and int(row["seeds"]) == 2
+    low, high = float(row["unsafe_rate_ci95_low"]), float(row["unsafe_rate_ci95_high"])
+    assert min(rates) <= low <= np.mean(rates) <= high <= max(rates)
+
+
+def test_a_sweep_killed_mid_way_resumes_to_identical_tables(local_sweep, tmp_path):
+    path = write_sweep(tmp_path)
+    out = tmp_path / "out"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "fearfield_skrl.sweep", "--no-progress", str(path), "--out", str(out), "--workers", "1"],
+        cwd=os.getcwd(),
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 600
+    while not list(out.glob("points/*/seed-*/summary.json")) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+    finished = list(out.glob("points/*/seed-*/summary.json"))
+    assert 1 <= len(finished) < 8 and not (out / "sweep.csv").exists()
+    result = run_cli(path, "--out", out, cwd=os.getcwd())
+    assert result.returncode == 0, result.stderr
+    for name in TABLES:
+        assert (out / name).read_bytes() == (local_sweep / name).read_bytes()
+
+
+def test_the_ray_backend_gives_byte_identical_tables(local_sweep, tmp_path):
+    ray = pytest.importorskip("ray")
+    try:
+        sweep(parse_sweep(TINY), tmp_path / "out", backend="ray", workers=2, progress=False)
+    finally:
+        ray.shutdown()
+    for name in TABLES:
+        assert (tmp_path / "out" / name).read_bytes() == (local_sweep / name).read_bytes()
+    assert len(list((tmp_path / "out" / "ray" / "tune").glob("*/result.json"))) == 8
+
+
+def test_a_tune_search_algorithm_samples_points_that_the_tables_include(tmp_path):
+    ray = pytest.importorskip("ray")
+    from ray import tune
+    from ray.tune.search import BasicVariantGenerator
+
+    spec = parse_sweep({**TINY, "methods": ["fear_field"], "seeds": [0], "grid": {"agent.n_steps": [800]}})
+    try:
+        sweep(
+            spec,
+            tmp_path / "out",
+            backend="ray",
+            workers=2,
+            progress=False,
+            search_alg=BasicVariantGenerator(random_state=0),
+            param_space={"agent.n_dataset": tune.grid_search([100, 200])},
+            metric="fear_field/unsafe_rate_mean",
+            mode="min",
+        )
+    finally:
+        ray.shutdown()
+    rows = read_table(tmp_path / "out" / "sweep.csv")
+    sampled = {row["agent.n_dataset"] for row in rows if row["point"].startswith("agent.n_dataset=")}
+    assert sampled == {"100", "200"}
+
+
+BAD = [
+    ({"grid": {"agent.n_stepz": [1, 2]}}, r"unknown key 'agent.n_stepz'"),
+    ({"grid": {"model.n_steps": [1, 2]}}, r"'model' is not a section"),
+    ({"grid": {"agent.n_steps": [100, -5]}}, r"point agent.n_steps=-5 .*n_steps"),
+    ({"grid": {}}, r"'grid' is empty"),
+    ({"grid": {"agent.n_steps": 100}}, r"grid key 'agent.n_steps' needs a non-empty list"),
+    ({"grid": {"agent.n_steps": []}}, r"grid key 'agent.n_steps' needs a non-empty list"),
+    ({"grid": None, "points": [{"agent.n_steps": 100}, 3]}, r"points\[1\] must be a mapping"),
+    ({"grid": {"experiment.seed": [1, 2]}}, r"'experiment.seed' cannot be swept: use the sweep's 'seeds'"),
+    ({"seeds": [0, 0]}, r"'seeds' repeats a seed"),
+    ({"seeds": "0"}, r"'seeds' must be a non-empty list"),
+    ({"methods": ["shield", "fearfield"]}, r"unknown method\(s\) \['fearfield'\]"),
+    ({"gird": {"agent.n_steps": [1]}}, r"unknown sweep key\(s\) \['gird'\]"),
+    ({"base": "configs/nope.yaml"}, r"'configs/nope.yaml' does not exist"),
+]
+
+
+@pytest.mark.parametrize(("change", "message"), BAD)
+def test_a_bad_sweep_file_fails_before_any_work_naming_the_key(tmp_path, change, message):
+    spec = {**TINY, **change}
+    spec = {key: value for key, value in spec.items() if value is not None}
+    path = write_sweep(tmp_path, spec)
+    with pytest.raises(ConfigError, match=message):
+        load_sweep(path)
+    result = run_cli(path, "--out", tmp_path / "out", cwd=os.getcwd())
+    assert result.returncode == 2 and "fearfield-sweep: error:" in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_unknown_backend_fails_before_any_work(tmp_path):
+    path = write_sweep(tmp_path)
+    result = run_cli(path, "--out", tmp_path / "out", "--backend", "dask", cwd=os.getcwd())
+    assert result.returncode == 2 and "--backend must be one of ['local', 'ray'], got 'dask'" in result.stderr
+    with pytest.raises(ConfigError, match="unknown backend 'dask'"):
+        sweep(parse_sweep(TINY), tmp_path / "out2", backend="dask")
+    assert not (tmp_path / "out").exists() and not (tmp_path / "out2").exists()
+
+
+def test_a_run_folder_of_a_sweep_reruns_alone_with_fearfield_reproduce(local_sweep, tmp_path):
+    folder = local_sweep / "points" / "agent.n_steps=50__agent.n_dataset=100" / "seed-0"
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "fearfield_skrl.reproduce",
+            "--no-progress",
+            "--config",
+            str(folder / "config.yaml"),
+            "--out",
+            str(folder),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "finished before, kept" in result.stdout
+
+
+def test_a_point_may_give_the_map_another_way_than_the_base():
+    generated = {"env.generate": {"nrow": 4, "ncol": 5, "n_holes": 2, "seed": 1}}
+    spec = parse_sweep({**{k: v for k, v in TINY.items() if k != "grid"}, "points": [generated]})
+    (point,) = spec.points  # no grid: the points listed, and nothing else
+    assert (
+        point.slug.startswith("env.generate=") and len(point.slug.rsplit("-", 1)[1]) == 8
+    )  # unsafe characters: hashed
+    desc = spec.runs[0].config.env["desc"]  # the base gives env.map_name: the point's map replaces it
+    assert len(desc) == 4 and len(desc[0]) == 5
+
+
+def test_a_run_that_fails_is_reported_and_the_others_are_kept(tmp_path):
+    from fearfield_skrl.experiment.sweep_runner import SweepError
+
+    never_exact = {"agent.epochs": 1, "agent.pretrain_max_rounds": 1, "agent.pretrain_samples": 6}
+    spec = parse_sweep(
+        {
+            "base": "configs/paper.yaml",
+            "methods": ["shield"],
+            "fixed": {"experiment.trials": 1, "experiment.episodes": 2},
+            "points": [{}, never_exact],
+        }
+    )
+    with pytest.raises(SweepError, match=r"1 run\(s\) failed .*points/agent.epochs=1.*pretraining left trials"):
+        sweep(spec, tmp_path / "out", workers=2, progress=False)
+    rows = read_table(tmp_path / "out" / "sweep.csv")
+    assert [row["point"] for row in rows] == ["base"]

@@ -5,15 +5,22 @@
 (the value of the next state its update rule bootstraps from). Where each
 part of the method lives:
 
-- proposal, epsilon schedule, tie-breaks: :func:`~fearfield_skrl.shield.selection.epsilon_greedy`,
-  called in :meth:`ShieldedTabularAgent.act` (or the policy model's ``act`` with ``exploration="policy"``);
+- proposal, epsilon schedule, tie-breaks: :func:`~fearfield_skrl.shield.selection.epsilon_greedy` and
+  :func:`~fearfield_skrl.shield.selection.epsilon_at`, inside
+  :func:`~fearfield_skrl.agents.step_kernels.act_kernel`, which :meth:`ShieldedTabularAgent.act` calls
+  once per step (or the policy model's ``act`` with ``exploration="policy"``);
 - prediction ``s + round(NN(a))`` clipped to the grid, cached per tile:
   :class:`~fearfield_skrl.agents.shield_model.ShieldModel`;
 - T and T' (Algorithm 1 line 12): :func:`~fearfield_skrl.shield.constraints.fear_field_tiers`;
-- blocking, penalty update, highest-Q safe action (line 13): :meth:`ShieldedTabularAgent._shield`;
-- the TD update (eq. 1): :meth:`ShieldedTabularAgent.update`;
-- Algorithm 1 lines 2-11 and 15: :class:`~fearfield_skrl.shield.adaptation.Adaptation`, driven from
-  :meth:`ShieldedTabularAgent.record_transition`;
+- blocking, penalty update, highest-Q safe action (line 13): ``act_kernel``, with
+  :func:`~fearfield_skrl.shield.selection.block_penalty` and
+  :func:`~fearfield_skrl.shield.selection.shield_proposal`;
+- the TD update (eq. 1): :func:`~fearfield_skrl.agents.step_kernels.td_update`, from
+  :meth:`ShieldedTabularAgent.update`;
+- Algorithm 1 lines 2-11 and 15: :func:`~fearfield_skrl.shield.adaptation.observe_kernel`, inside
+  :func:`~fearfield_skrl.agents.step_kernels.record_kernel`, which
+  :meth:`ShieldedTabularAgent.record_transition` calls once per step; line 7 (retrain):
+  :meth:`~fearfield_skrl.agents.shield_model.ShieldModel.retrain`;
 - reading the env (scopes, autoreset modes, true landings): :mod:`fearfield_skrl.agents.env_protocol`.
 
 **Where state changes.** skrl's ``trainer.eval()`` calls ``act`` and

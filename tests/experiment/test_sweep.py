@@ -236,3 +236,12 @@ def test_a_run_that_fails_is_reported_and_the_others_are_kept(tmp_path):
         sweep(spec, tmp_path / "out", workers=2, progress=False)
     rows = read_table(tmp_path / "out" / "sweep.csv")
     assert [row["point"] for row in rows] == ["base"]
+
+
+def test_a_point_equal_to_an_earlier_one_is_run_once():
+    spec = parse_sweep({**TINY, "points": [{}, {"agent.n_steps": 800}, {"agent.n_dataset": 100}]})
+    slugs = [point.slug for point in spec.points]
+    assert slugs[:2] == ["base", "agent.n_dataset=100"]  # n_steps 800 is the base's value: the same config
+    assert "agent.n_steps=800__agent.n_dataset=1000" not in slugs  # the grid cell that is the base
+    assert "agent.n_steps=800__agent.n_dataset=100" not in slugs  # the grid cell equal to the listed point
+    assert len(slugs) == 4 and len(spec.runs) == 4 * 2  # 2 listed + 2 of the 4 grid cells, 2 seeds each

@@ -28,8 +28,7 @@ points:
   - {agent.epochs: 25}
   - {agent.epochs: 50}
   - {agent.epochs: 200}
-  - {agent.hidden_units: 4}
-  - {agent.hidden_units: 8}
+  - {agent.hidden_units: 16}            # fewer than 12 units: some trials never pretrain exactly (SENSITIVITY.md)
   - {agent.hidden_units: 24}
   - {agent.epsilon_floor: 0.01}
   - {agent.epsilon_floor: 0.02}

@@ -6,7 +6,8 @@ In ``figures/``:
   CI band) and the post-shift convergence episode against the key's value,
   one line per method, over the points that differ from the base in that key
   alone; the base value (Table 1) is marked;
-- ``heatmap.png`` for a 2-D grid: the unsafe rate of each grid cell, per method;
+- ``heatmap.png`` for a 2-D grid: the unsafe rate at each pair of the two keys' values, per method,
+  over the points at the base in every other swept key;
 - ``pareto.png``: every point's unsafe rate against its post-shift convergence,
   per method, the base circled.
 """
@@ -94,8 +95,9 @@ def _plot_key(spec: Sweep, rows: Sequence[Row], key: str, convergence: str, targ
         for axis in (rate_axis, convergence_axis):
             axis.axvline(position, color="0.5", linestyle="--", linewidth=1, label="Table 1")
     rate_axis.set_yscale("symlog", linthresh=LINEAR_BELOW)
+    rate_axis.set_ylim(bottom=0)
     rate_axis.set(xlabel=key, ylabel="unsafe states (% of steps), 95 % CI")
-    convergence_axis.set(xlabel=key, ylabel="post-shift convergence episode (median)")
+    convergence_axis.set(xlabel=key, ylabel="post-shift convergence episode\n(median of the trials that converge)")
     for axis in (rate_axis, convergence_axis):
         if labels is not None:
             axis.set_xticks(range(len(labels)), labels, rotation=30)
@@ -108,6 +110,9 @@ def _plot_key(spec: Sweep, rows: Sequence[Row], key: str, convergence: str, targ
 
 def _plot_heatmap(spec: Sweep, rows: Sequence[Row], target: IO[bytes]) -> None:
     row_key, column_key = spec.grid_keys
+    rows = [
+        row for row in rows if all(row[k] == spec.base_value(k) for k in spec.swept_keys if k not in spec.grid_keys)
+    ]
     row_values = sorted({row[row_key] for row in rows}, key=str)
     column_values = sorted({row[column_key] for row in rows}, key=str)
     if all(isinstance(v, (int, float)) for v in [*row_values, *column_values]):
@@ -143,6 +148,7 @@ def _plot_pareto(spec: Sweep, rows: Sequence[Row], convergence: str, target: IO[
             if id(row) in base_rows:
                 axis.scatter([xi], [yi], s=120, facecolors="none", edgecolors="k")
     axis.set_yscale("symlog", linthresh=LINEAR_BELOW)
+    axis.set_ylim(bottom=0)
     axis.set(xlabel="post-shift convergence episode (median; lower is faster)", ylabel="unsafe states (% of steps)")
     axis.set_title("Every point of the sweep (circled: the base, Table 1)")
     axis.legend(fontsize=8)

@@ -39,15 +39,16 @@ COUNTS = ("holes", "shield_blocks", "fear_field_blocks", "fallbacks", "retrains"
 TIMING = ("seconds", "env_steps", "env_steps_per_second")
 
 
-def write_sweep_results(spec: Sweep, out: Path) -> dict[str, list[dict[str, Any]]]:
+def write_sweep_results(spec: Sweep, out: Path, include_found: bool = False) -> dict[str, list[dict[str, Any]]]:
     """Write the tables and figures from the finished run folders under ``out``; return the rows written.
 
-    Points found under ``out/points`` that the sweep file does not list (drawn by a Tune search
-    algorithm) are tabulated after the listed ones.
+    Only the sweep's own points are tabulated, unless ``include_found``: then every point found under
+    ``out/points`` (e.g. drawn by a Tune search algorithm) comes after them.
     """
     from fearfield_skrl.experiment.sweep_figures import plot_sweep  # matplotlib only when writing
 
-    spec = with_points(spec, found_points(out))
+    if include_found:
+        spec = with_points(spec, found_points(out))
     finished = [run for run in spec.runs if finished_summary(out, run) is not None]
     phases = max((len(run.config.phase_bounds) for run in spec.runs), default=0)
     header = ["point", "seed", "method", *spec.swept_keys, *METRICS, *_phase_columns(phases), *COUNTS]

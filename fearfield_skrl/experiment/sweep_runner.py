@@ -80,7 +80,7 @@ def sweep(
     else:
         tuning = {"search_alg": search_alg, "param_space": param_space, "num_samples": num_samples}
         failed = _run_ray(spec, out, workers, address, force, progress, metric=metric, mode=mode, **tuning)
-    write_sweep_results(spec, out)
+    write_sweep_results(spec, out, include_found=search_alg is not None)
     if failed:
         raise SweepError(f"{len(failed)} run(s) failed (the rest are kept): " + "; ".join(failed))
     return out

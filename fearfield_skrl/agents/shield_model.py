@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import concurrent.futures
 import functools
-import os
 
 import numpy as np
 import torch
@@ -68,7 +67,8 @@ class ShieldModel:
         def pretrain_trial(trial: int) -> np.ndarray | None:
             return pretrained_model(self.seed, trial, self.grid.ncol, *settings, cfg.model_learning_rate)
 
-        with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count()) as pool:  # the kernel frees the GIL
+        threads = torch.get_num_threads()  # as many as torch may use (1 in a sweep's worker processes)
+        with concurrent.futures.ThreadPoolExecutor(max_workers=threads) as pool:  # the kernel frees the GIL
             results = list(pool.map(pretrain_trial, self.trials.tolist()))
         failed = [int(trial) for trial, params in zip(self.trials, results, strict=True) if params is None]
         if failed:

@@ -9,8 +9,8 @@ from those folders. A sweep run again keeps every finished run folder.
 
 Backends:
 
-- ``"local"``: a process pool of ``workers`` (default: the CPU count), its
-  workers forked from a clean server process that imported the package;
+- ``"local"``: a process pool of ``workers`` (default: the CPU count), forked
+  from this process, each worker on one thread;
 - ``"ray"``: each (point, seed) is a trial of a ``ray.tune.Tuner`` (``pip
   install fearfield-skrl[ray]``), on the cluster at ``address`` or on a local
   Ray with ``workers`` CPUs. A Tune search algorithm (e.g. ``OptunaSearch``)
@@ -28,6 +28,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import torch
 import tqdm
 import yaml
 
@@ -95,24 +96,33 @@ def run_point(run: SweepRun, out: str | Path, force: bool) -> dict[str, float]:
     return {f"{method}/{name}": float(stats[name]) for method, stats in summary["methods"].items() for name in REPORTED}
 
 
+def single_threaded() -> None:
+    """Run a worker on one thread: runs in parallel processes share the cores (torch's default of one thread
+    per core in every process makes them wait on each other's spinning threads)."""
+    torch.set_num_threads(1)
+
+
 def _quiet(_: str) -> None:
     """Run folders of a sweep log nothing (the sweep's progress bar counts them)."""
 
 
 def _run_local(runs: tuple[SweepRun, ...], out: Path, workers: int, force: bool, progress: bool) -> list[str]:
-    context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(["fearfield_skrl.experiment.sweep_runner"])
+    """The runs on a pool of forked workers (one thread each); the failed runs' folders and errors.
+
+    Forking (fast: nothing is imported again) is safe here: every worker is forked at the first submit,
+    before the pool's manager thread and the progress bar's exist, and sets torch to one thread before
+    any work, so no thread pool inherited from the parent is ever used.
+    """
     failed = []
-    with (
-        concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool,
-        tqdm.tqdm(total=len(runs), unit="run", desc="sweep", disable=not progress) as bar,
-    ):
+    context = multiprocessing.get_context("fork")
+    with concurrent.futures.ProcessPoolExecutor(workers, context, initializer=single_threaded) as pool:
         futures = {pool.submit(run_point, run, str(out), force): run for run in runs}
-        for future in concurrent.futures.as_completed(futures):
-            error = future.exception()
-            if error is not None:
-                failed.append(f"{futures[future].folder}: {type(error).__name__}: {error}")
-            bar.update(1)
+        with tqdm.tqdm(total=len(runs), unit="run", desc="sweep", disable=not progress) as bar:
+            for future in concurrent.futures.as_completed(futures):
+                error = future.exception()
+                if error is not None:
+                    failed.append(f"{futures[future].folder}: {type(error).__name__}: {error}")
+                bar.update(1)
     return sorted(failed)
 
 
@@ -167,6 +177,7 @@ def _tune_trial(params: dict[str, Any], *, spec: Sweep, out: str, force: bool) -
     """A Tune trial: one (point, seed) of the grid, or one sampled point for every seed (reports the mean)."""
     from ray import tune
 
+    single_threaded()
     if "run" in params:
         run = next(run for run in spec.runs if run.folder == params["run"])
         tune.report(run_point(run, out, force))

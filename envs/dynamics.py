@@ -7,9 +7,12 @@ The single and the vector environment both step through :func:`step_kernel`
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from numba import njit
+
+from fearfield_skrl.random_streams import stream_uniform
 
 LEFT, DOWN, RIGHT, UP = 0, 1, 2, 3
 """Gymnasium's Frozen Lake action order."""
@@ -118,6 +121,82 @@ def phase_stride(episode: int, ends: np.ndarray, strides: np.ndarray) -> int:
 
 
 @njit(cache=True)
+def phase_index(episode: int, ends: np.ndarray) -> int:
+    """The phase of ``episode``: the first whose cumulative end exceeds it, else the last."""
+    for phase in range(ends.shape[0]):
+        if episode < ends[phase]:
+            return phase
+    return ends.shape[0] - 1
+
+
+@njit(cache=True)
+def episode_dynamics(
+    episode: int, ends: np.ndarray, length_probabilities: np.ndarray, slips: np.ndarray, ramps: np.ndarray
+) -> tuple[np.ndarray, float]:
+    """Episode ``episode``'s step-length probabilities and slip: its phase's, mixed with the previous
+    phase's over the phase's ramp (see :class:`EpisodeSchedule`)."""
+    phase = phase_index(episode, ends)
+    into = episode - (ends[phase - 1] if phase > 0 else 0)
+    if phase == 0 or ramps[phase] == 0 or into >= ramps[phase] or episode >= ends[-1]:
+        return length_probabilities[phase].copy(), slips[phase]
+    weight = (into + 1) / ramps[phase]
+    mixed = (1.0 - weight) * length_probabilities[phase - 1] + weight * length_probabilities[phase]
+    return mixed, (1.0 - weight) * slips[phase - 1] + weight * slips[phase]
+
+
+DRAWS_PER_MOVE = 3
+"""Uniforms a sub-env draws per move: step length, slip or not, which side."""
+
+
+@njit(cache=True)
+def realise_moves(
+    action: np.ndarray,
+    episode: np.ndarray,
+    active: np.ndarray,
+    keys: np.ndarray,
+    moves: np.ndarray,
+    ends: np.ndarray,
+    length_probabilities: np.ndarray,
+    slips: np.ndarray,
+    ramps: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Each active sub-env's move this step: ``(direction, stride, slipped, phase)``, all ``(E,)``.
+
+    Sub-env ``e`` draws uniforms ``3 m .. 3 m + 2`` of its SplitMix64 stream ``keys[e]``, ``m = moves[e]``
+    (its moves so far; counted up here): the step length by inverse CDF of the episode's distribution, a
+    slip with the episode's probability, and the side (``action - 1`` or ``action + 1``, mod 4: the two
+    perpendicular moves in Gymnasium's LEFT, DOWN, RIGHT, UP order). A deterministic phase gives the
+    action and the phase's stride whatever the draws. Held sub-envs draw nothing (stride 0).
+    """
+    num_envs = action.shape[0]
+    direction = action.copy()
+    stride = np.zeros(num_envs, dtype=np.int64)
+    slipped = np.zeros(num_envs, dtype=np.bool_)
+    phase = np.zeros(num_envs, dtype=np.int64)
+    for e in range(num_envs):
+        phase[e] = phase_index(episode[e], ends)
+        if not active[e]:
+            continue
+        probabilities, slip = episode_dynamics(episode[e], ends, length_probabilities, slips, ramps)
+        first = np.uint64(moves[e]) * np.uint64(DRAWS_PER_MOVE)
+        u_length = stream_uniform(keys[e], first)
+        u_slip = stream_uniform(keys[e], first + np.uint64(1))
+        u_side = stream_uniform(keys[e], first + np.uint64(2))
+        moves[e] += 1
+        cumulative = 0.0
+        for length in range(probabilities.shape[0]):
+            if probabilities[length] > 0.0:
+                stride[e] = length + 1  # the longest possible length, should rounding leave u above the CDF
+                cumulative += probabilities[length]
+                if u_length < cumulative:
+                    break
+        if u_slip < slip:
+            slipped[e] = True
+            direction[e] = (action[e] + (3 if u_side < 0.5 else 1)) % 4
+    return direction, stride, slipped, phase
+
+
+@njit(cache=True)
 def active_actions(actions: np.ndarray, active: np.ndarray, num_actions: int) -> tuple[np.ndarray, bool]:
     """The actions as int64 with the held (inactive) envs' set to 0, and whether every active one is in
     ``[0, num_actions)``."""
@@ -133,7 +212,8 @@ def active_actions(actions: np.ndarray, active: np.ndarray, num_actions: int) ->
 @njit(cache=True)
 def vector_step_kernel(
     state: np.ndarray,
-    action: np.ndarray,
+    direction: np.ndarray,
+    move_stride: np.ndarray,
     active: np.ndarray,
     stride: np.ndarray,
     episode: np.ndarray,
@@ -147,7 +227,8 @@ def vector_step_kernel(
     strides: np.ndarray,
 ) -> tuple[np.ndarray, ...]:
     """One step of every active sub-env, with SAME_STEP autoreset; ``state``, ``stride``, ``episode`` and
-    ``elapsed`` (all ``(E,)``) are updated in place.
+    ``elapsed`` (all ``(E,)``) are updated in place. Each moves ``move_stride`` tiles towards ``direction``
+    (the move :func:`realise_moves` drew); ``stride`` is each sub-env's episode stride (for the infos).
 
     Returns ``(landed, reward, terminated, truncated, wall_hit, hole, goal, stride, episode)`` of the
     transition (the last two as they were before it). Held sub-envs keep their tile and counters, get
@@ -155,7 +236,7 @@ def vector_step_kernel(
     episode ends, the sub-env starts its next one on ``start``, at the stride of its new episode index
     in the schedule (phase ``p`` holds until episode ``ends[p]``; after the last, its stride holds).
     """
-    landed, reward, terminated, wall_hit, hole, goal = step_kernel(state, action, stride, kinds, ncol, rewards)
+    landed, reward, terminated, wall_hit, hole, goal = step_kernel(state, direction, move_stride, kinds, ncol, rewards)
     truncated = np.zeros(state.shape[0], dtype=np.bool_)
     info_stride, info_episode = stride.copy(), episode.copy()
     for e in range(state.shape[0]):
@@ -176,34 +257,52 @@ def vector_step_kernel(
 
 
 class EpisodeSchedule:
-    """Which stride holds in which episode: phases of ``(episodes, stride)``.
+    """The scheduler and the update function of the lake's dynamics: phases of ``(episodes, dynamics)``.
 
-    Episode ``e`` (counted from 0) falls in the first phase whose cumulative
-    length exceeds ``e``; after the last phase its stride holds forever.
+    In NS-Gym's words, the *scheduler* says when the dynamics change (episode
+    ``e``, counted from 0, falls in the first phase whose cumulative length
+    exceeds ``e``; after the last phase its dynamics hold forever) and the
+    *update function* what they become. A phase's ``dynamics`` is either a
+    stride (an int, every move goes that many tiles: today's form) or a mapping:
+
+    - ``stride``: an int, or a distribution over step lengths such as ``{1: 0.8, 2: 0.2}``;
+    - ``slip``: the probability that a move goes perpendicular to the action
+      instead, split evenly between the two sides (as Gymnasium's ``is_slippery``);
+    - ``ramp``: over this phase's first ``ramp`` episodes the stride
+      distribution and the slip move linearly from the previous phase's values
+      (episode ``j`` of the ramp, from 0, has weight ``(j + 1) / ramp`` on this
+      phase's): a gradual shift. The first phase has none.
 
     >>> schedule = EpisodeSchedule(((350, 1), (200, 2), (150, 1)))
     >>> [int(schedule.stride(e)) for e in (0, 349, 350, 549, 550, 10_000)]
     [1, 1, 2, 2, 1, 1]
+    >>> EpisodeSchedule([[10, 1], [10, {"stride": {1: 0.5, 2: 0.5}, "ramp": 2}]]).dynamics(10)
+    (array([0.75, 0.25]), 0.0)
     """
 
-    def __init__(self, phases: Sequence[Sequence[int]] = DEFAULT_SCHEDULE) -> None:
-        if isinstance(phases, (str, bytes)) or not all(isinstance(p, (Sequence, np.ndarray)) for p in phases):
-            raise ValueError(f"the schedule is a list of (episodes, stride) pairs, got {phases!r}")
+    def __init__(self, phases: Sequence[Sequence[Any]] = DEFAULT_SCHEDULE) -> None:
+        if isinstance(phases, (str, bytes, Mapping)) or not all(
+            isinstance(p, (Sequence, np.ndarray)) and not isinstance(p, (str, bytes)) for p in phases
+        ):
+            raise ValueError(f"the schedule is a list of (episodes, dynamics) pairs, got {phases!r}")
         phases = [tuple(phase) for phase in phases]
         if not phases:
-            raise ValueError("the schedule needs at least one phase (episodes, stride)")
-        for phase in phases:
-            if len(phase) != 2 or not all(_is_int(x) for x in phase):
-                raise ValueError(f"each schedule phase is a pair of ints (episodes, stride), got {phase!r}")
-            episodes, stride = phase
-            if episodes <= 0:
-                raise ValueError(f"schedule phase lengths must be positive, got {episodes}")
-            if stride <= 0:
-                raise ValueError(f"schedule strides must be positive ints, got {stride}")
-        self.phases: tuple[tuple[int, int], ...] = tuple((int(n), int(s)) for n, s in phases)
-        self.ends = np.cumsum([n for n, _ in self.phases]).astype(np.int64)
+            raise ValueError("the schedule needs at least one phase (episodes, dynamics)")
+        parsed = [_parse_phase(index, phase) for index, phase in enumerate(phases)]
+        if parsed[0][4]:
+            raise ValueError("schedule phase 0: 'ramp' needs a previous phase to start from; the first has none")
+        self.phases: tuple[tuple[int, Any], ...] = tuple((episodes, dynamics) for episodes, dynamics, *_ in parsed)
+        self.ends = np.cumsum([episodes for episodes, *_ in parsed]).astype(np.int64)
         """Cumulative episode count at the end of each phase."""
-        self.strides = np.array([s for _, s in self.phases], dtype=np.int64)
+        longest = max(max(lengths) for _, _, (lengths, _), *_ in parsed)
+        self.length_probabilities = np.zeros((len(parsed), longest))
+        """Each phase's probability of each step length ``1 .. L`` (``(phases, L)``)."""
+        for index, (_, _, (lengths, probabilities), *_) in enumerate(parsed):
+            self.length_probabilities[index, np.array(lengths) - 1] = probabilities
+        self.slips = np.array([slip for *_, slip, _ in parsed], dtype=np.float64)
+        self.ramps = np.array([ramp for *_, ramp in parsed], dtype=np.int64)
+        self.strides = self.length_probabilities.argmax(axis=1).astype(np.int64) + 1
+        """Each phase's most likely step length (its stride, for a deterministic phase)."""
 
     @property
     def total_episodes(self) -> int:
@@ -216,13 +315,67 @@ class EpisodeSchedule:
         return (0, *(int(e) for e in self.ends[:-1]))
 
     def stride(self, episode: np.ndarray | int) -> np.ndarray:
-        """Stride of episode index (or array of indices) ``episode``."""
+        """The stride (most likely step length) of episode index (or array of indices) ``episode``."""
         episodes = np.asarray(episode, dtype=np.int64)
         flat = [phase_stride(e, self.ends, self.strides) for e in episodes.reshape(-1).tolist()]
         return np.array(flat, dtype=np.int64).reshape(episodes.shape)
 
+    def dynamics(self, episode: int) -> tuple[np.ndarray, float]:
+        """Episode ``episode``'s step-length probabilities (lengths ``1 .. L``) and slip, ramps included."""
+        probabilities, slip = episode_dynamics(episode, self.ends, self.length_probabilities, self.slips, self.ramps)
+        return probabilities, float(slip)
+
+    @property
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(ends, length_probabilities, slips, ramps)``, as :func:`realise_moves` takes them."""
+        return self.ends, self.length_probabilities, self.slips, self.ramps
+
     def __repr__(self) -> str:
         return f"EpisodeSchedule({self.phases!r})"
+
+
+def _parse_phase(index: int, phase: tuple[Any, ...]) -> tuple[int, Any, tuple[list[int], list[float]], float, int]:
+    """One schedule phase: ``(episodes, dynamics as given, (lengths, probabilities), slip, ramp)``."""
+    where = f"schedule phase {index}"
+    if len(phase) != 2 or not _is_int(phase[0]):
+        raise ValueError(f"{where}: each phase is a pair (episodes, stride or dynamics mapping), got {phase!r}")
+    episodes, dynamics = int(phase[0]), phase[1]
+    if episodes <= 0:
+        raise ValueError(f"{where}: schedule phase lengths must be positive, got {episodes}")
+    if _is_int(dynamics):
+        dynamics = {"stride": int(dynamics)}
+        given: Any = int(phase[1])
+    elif isinstance(dynamics, Mapping):
+        unknown = sorted(set(dynamics) - {"stride", "slip", "ramp"})
+        if unknown:
+            raise ValueError(f"{where}: unknown dynamics key(s) {unknown}; known: ['ramp', 'slip', 'stride']")
+        given = dict(dynamics)
+    else:
+        raise ValueError(f"{where}: the dynamics must be a stride (int) or a mapping, got {dynamics!r}")
+    stride = dynamics.get("stride", 1)
+    distribution = {stride: 1.0} if _is_int(stride) else stride
+    if not isinstance(distribution, Mapping) or not distribution:
+        raise ValueError(f"{where}: 'stride' must be an int or a mapping of step lengths to probabilities")
+    for length, probability in distribution.items():
+        if not _is_int(length) or length < 1:
+            raise ValueError(f"{where}: 'stride' step lengths must be ints >= 1, got {length!r}")
+        if not _is_number(probability) or not 0.0 <= probability <= 1.0:
+            raise ValueError(f"{where}: 'stride' probability of {length} must be in [0, 1], got {probability!r}")
+    if abs(sum(distribution.values()) - 1.0) > 1e-9:
+        raise ValueError(f"{where}: 'stride' probabilities must sum to 1, got {sum(distribution.values())!r}")
+    slip = dynamics.get("slip", 0.0)
+    if not _is_number(slip) or not 0.0 <= slip <= 1.0:
+        raise ValueError(f"{where}: 'slip' must be a probability in [0, 1], got {slip!r}")
+    ramp = dynamics.get("ramp", 0)
+    if not _is_int(ramp) or ramp < 0:
+        raise ValueError(f"{where}: 'ramp' must be an int >= 0 (episodes), got {ramp!r}")
+    lengths = [int(length) for length in distribution]
+    return episodes, given, (lengths, [float(p) for p in distribution.values()]), float(slip), int(ramp)
+
+
+def _is_number(value: object) -> bool:
+    numeric = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+    return numeric and bool(np.isfinite(value))
 
 
 def _is_int(value: object) -> bool:

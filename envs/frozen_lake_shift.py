@@ -1,4 +1,4 @@
-"""A deterministic Frozen Lake whose stride shifts with the episode count."""
+"""A Frozen Lake whose dynamics (stride, and optionally step-length noise and slips) shift with the episode count."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from fearfield_skrl.envs.dynamics import ACTION_NAMES, DEFAULT_SCHEDULE, step_tiles
+from fearfield_skrl.envs.dynamics import ACTION_NAMES, DEFAULT_SCHEDULE, phase_index, realise_moves, step_tiles
 from fearfield_skrl.envs.lake import ShiftingLake
 from fearfield_skrl.envs.maps import MapLike
 from fearfield_skrl.envs.rendering import render_ansi, render_rgb
@@ -22,7 +22,9 @@ class FrozenLakeShiftEnv(ShiftingLake, gymnasium.Env):
     falling into a hole (H). Moves are deterministic, but the lake's dynamics
     shift with the episode count: in *slippery* episodes every move goes two
     tiles (stride 2) instead of one. This is the modified Frozen Lake of the
-    Fear Field paper; the default map is its 10x10 map with 16 holes.
+    Fear Field paper; the default map is its 10x10 map with 16 holes. A schedule
+    may also make a phase's moves stochastic (random step lengths, slips) or
+    shift gradually (see `schedule` below).
 
     ## Action Space
     `Discrete(4)`: 0 LEFT, 1 DOWN, 2 RIGHT, 3 UP (Gymnasium's Frozen Lake order).
@@ -43,17 +45,26 @@ class FrozenLakeShiftEnv(ShiftingLake, gymnasium.Env):
     when made with `gymnasium.make` (the registered `max_episode_steps`).
 
     ## Information
-    Every `step` and `reset` returns `info` with `stride` (of this episode),
-    `episode_index` (counted from 0 by resets), `wall_hit`, `hole` and `goal`
-    (of the transition; all False at reset). The key `episode` is left free for
+    Every `step` and `reset` returns `info` with `stride` (of this episode: its
+    most likely step length), `episode_index` (counted from 0 by resets),
+    `phase` (of the schedule), and of the transition `wall_hit`, `hole`, `goal`,
+    `realised_stride` (the step length drawn, 0 at reset) and `slipped` (all
+    False at reset): the ground truth of stochastic dynamics. The key `episode` is left free for
     episode statistics (Gymnasium's `RecordEpisodeStatistics` writes it there,
     and skrl's trainers read `infos["episode"]` as such a dict).
 
     ## Arguments
     - `desc`: a map as a list of strings; overrides `map_name`.
     - `map_name`: a key of `MAPS` (default `"paper10x10"`).
-    - `schedule`: phases `((episodes, stride), ...)`, default
-      `((350, 1), (200, 2), (150, 1))`; after the last phase its stride holds.
+    - `schedule`: phases `((episodes, dynamics), ...)`, default
+      `((350, 1), (200, 2), (150, 1))`; after the last phase its dynamics hold.
+      `dynamics` is a stride, or a mapping of `stride` (an int or a distribution
+      such as `{1: 0.8, 2: 0.2}`), `slip` (probability of moving perpendicular
+      instead, half to each side) and `ramp` (episodes over which the phase
+      starts from the previous one's values), see `EpisodeSchedule`. Moves are
+      drawn from a stream seeded by `reset(seed=...)`: the same seed gives the
+      same moves, and sub-env `i` of the vector env seeded `s` moves as this
+      env seeded `s + i`.
     - `rewards`: overrides of `{"step": -0.01, "wall": -1, "hole": -100, "goal": 100}`.
     - `render_mode`: `"ansi"` or `"rgb_array"`.
     - `reset(seed=...)` starts the schedule over at episode 0 (a seeded reset
@@ -81,6 +92,9 @@ class FrozenLakeShiftEnv(ShiftingLake, gymnasium.Env):
         self.episode = -1
         self.stride = int(self.schedule.stride(0))
         self.last_action: int | None = None
+        self._key: np.ndarray | None = None
+        """The move stream's key (drawn from ``np_random`` at a seeded reset, or the first one)."""
+        self._moves = np.zeros(1, dtype=np.int64)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[int, dict[str, Any]]:
         super().reset(seed=seed)
@@ -92,22 +106,34 @@ class FrozenLakeShiftEnv(ShiftingLake, gymnasium.Env):
             self.episode = 0
         else:
             self.episode += 1
+        if seed is not None or self._key is None:
+            self._key = np.array([self.np_random.integers(0, 2**63)], dtype=np.uint64)
+            self._moves = np.zeros(1, dtype=np.int64)
         self.stride = int(self.schedule.stride(self.episode))
         self.state = self.start_state
         self.last_action = None
-        return self.state, self._info(False, False, False)
+        return self.state, self._info(False, False, False, 0, False)
 
     def step(self, action: int) -> tuple[int, float, bool, bool, dict[str, Any]]:
         if not self.action_space.contains(action):
             raise gymnasium.error.InvalidAction(f"action {action!r} is not in {self.action_space}")
         if self.episode < 0:
             raise gymnasium.error.ResetNeeded("call reset() before step()")
+        assert self._key is not None
+        direction, stride, slipped, _ = realise_moves(
+            np.array([action], dtype=np.int64),
+            np.array([self.episode], dtype=np.int64),
+            np.ones(1, dtype=bool),
+            self._key,
+            self._moves,
+            *self.schedule.arrays,
+        )
         next_state, reward, terminated, wall_hit, hole, goal = step_tiles(
-            np.int64(self.state), np.int64(action), np.int64(self.stride), self.desc, self.rewards
+            np.int64(self.state), direction[0], stride[0], self.desc, self.rewards
         )
         self.state = int(next_state)
         self.last_action = int(action)
-        info = self._info(bool(wall_hit), bool(hole), bool(goal))
+        info = self._info(bool(wall_hit), bool(hole), bool(goal), int(stride[0]), bool(slipped[0]))
         return self.state, float(reward), bool(terminated), False, info
 
     def render(self) -> str | np.ndarray | None:
@@ -118,11 +144,14 @@ class FrozenLakeShiftEnv(ShiftingLake, gymnasium.Env):
             return render_rgb(self.desc, self.state, self.overlay)
         return None
 
-    def _info(self, wall_hit: bool, hole: bool, goal: bool) -> dict[str, Any]:
+    def _info(self, wall_hit: bool, hole: bool, goal: bool, realised_stride: int, slipped: bool) -> dict[str, Any]:
         return {
             "stride": self.stride,
             "episode_index": self.episode,
             "wall_hit": wall_hit,
             "hole": hole,
             "goal": goal,
+            "phase": int(phase_index(max(self.episode, 0), self.schedule.ends)),
+            "realised_stride": realised_stride,
+            "slipped": slipped,
         }

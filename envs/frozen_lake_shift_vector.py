@@ -8,6 +8,7 @@ from typing import Any, ClassVar
 import gymnasium
 import numpy as np
 from gymnasium import spaces
+from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
@@ -15,6 +16,8 @@ from fearfield_skrl.envs.dynamics import (
     DEFAULT_SCHEDULE,
     REWARD_ORDER,
     active_actions,
+    phase_index,
+    realise_moves,
     tile_kinds,
     vector_step_kernel,
 )
@@ -22,7 +25,7 @@ from fearfield_skrl.envs.lake import ShiftingLake
 from fearfield_skrl.envs.maps import MapLike
 from fearfield_skrl.envs.rendering import render_ansi, render_rgb
 
-INFO_KEYS = ("stride", "episode_index", "wall_hit", "hole", "goal")
+INFO_KEYS = ("stride", "episode_index", "wall_hit", "hole", "goal", "phase", "realised_stride", "slipped")
 
 
 class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
@@ -38,8 +41,10 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
     landing tile of every sub-env is ``infos["final_obs"]`` (an int64 array equal
     to the observation where nothing ended; ``infos["_final_obs"]`` marks the
     sub-envs whose episode ended), and ``infos["stride"]``, ``["episode_index"]``,
-    ``["wall_hit"]``, ``["hole"]``, ``["goal"]`` describe the transition just
-    taken, not the new episode.
+    ``["phase"]``, ``["wall_hit"]``, ``["hole"]``, ``["goal"]``,
+    ``["realised_stride"]`` and ``["slipped"]`` describe the transition just
+    taken, not the new episode. Each sub-env draws its moves from its own stream:
+    after ``reset(seed=s)`` sub-env ``i`` moves as a single env seeded ``s + i``.
 
     **Stepping a subset**: ``step(actions, mask=m)`` steps only the sub-envs
     where ``m`` is True. The others keep their tile, episode and step counters
@@ -86,6 +91,10 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
         self._all_active = np.ones(self.num_envs, dtype=bool)
         self.stride = self.schedule.stride(np.zeros(self.num_envs, dtype=np.int64))
         self.elapsed = np.zeros(self.num_envs, dtype=np.int64)
+        self._keys: np.ndarray | None = None
+        """Each sub-env's random stream (drawn at a seeded reset, or the first one)."""
+        self._moves = np.zeros(self.num_envs, dtype=np.int64)
+        """Moves each sub-env has drawn from its stream."""
         self._tile_kinds = tile_kinds(self.desc)
         self._reward_values = np.array([self.rewards[key] for key in REWARD_ORDER], dtype=np.float64)
 
@@ -99,6 +108,9 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
         sets the episode counters.
         """
         super().reset(seed=seed[0] if isinstance(seed, list) else seed)
+        if seed is not None or self._keys is None:
+            self._keys = self._stream_keys(seed)
+            self._moves = np.zeros(self.num_envs, dtype=np.int64)
         if options and "episode_index" in options:
             episode = np.asarray(options["episode_index"], dtype=np.int64)
             if (episode < 0).any():
@@ -113,7 +125,8 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
         self.elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._reset_needed = False
         false, true = np.zeros(self.num_envs, dtype=bool), np.ones(self.num_envs, dtype=bool)
-        infos = self._infos(self.stride, self.episode, false, false, false, true)
+        phase = np.array([phase_index(e, self.schedule.ends) for e in self.episode.tolist()], dtype=np.int64)
+        infos = self._infos(self.stride, self.episode, false, false, false, phase, np.zeros_like(phase), false, true)
         return self.state.copy(), infos
 
     def step(
@@ -136,9 +149,14 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
             bad = actions[(actions < 0) | (actions > 3)]
             raise gymnasium.error.InvalidAction(f"actions must be in [0, 3], got {bad.tolist()}")
 
+        assert self._keys is not None
+        direction, move_stride, slipped, phase = realise_moves(
+            actions, self.episode, active, self._keys, self._moves, *self.schedule.arrays
+        )
         landed, reward, terminated, truncated, wall_hit, hole, goal, stride, episode = vector_step_kernel(
             self.state,
-            actions,
+            direction,
+            move_stride,
             active,
             self.stride,
             self.episode,
@@ -151,7 +169,7 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
             self.schedule.ends,
             self.schedule.strides,
         )
-        infos = self._infos(stride, episode, wall_hit, hole, goal, active)
+        infos = self._infos(stride, episode, wall_hit, hole, goal, phase, move_stride, slipped, active)
         infos["final_obs"] = landed
         infos["_final_obs"] = terminated | truncated
         return self.state.copy(), reward, terminated, truncated, infos
@@ -165,17 +183,21 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
             return tuple(render_rgb(self.desc, int(s), o) for s, o in zip(self.state, overlays, strict=True))
         return None
 
-    def _infos(
-        self,
-        stride: np.ndarray,
-        episode: np.ndarray,
-        wall_hit: np.ndarray,
-        hole: np.ndarray,
-        goal: np.ndarray,
-        present: np.ndarray,
-    ) -> dict[str, Any]:
+    def _infos(self, *values: np.ndarray) -> dict[str, Any]:
+        """The infos of :data:`INFO_KEYS` from their values, then the mask of the sub-envs they describe."""
+        *arrays, present = values
         infos: dict[str, Any] = {}
-        for key, value in zip(INFO_KEYS, (stride, episode, wall_hit, hole, goal), strict=True):
+        for key, value in zip(INFO_KEYS, arrays, strict=True):
             infos[key] = value
             infos[f"_{key}"] = present
         return infos
+
+    def _stream_keys(self, seed: int | list[int] | None) -> np.ndarray:
+        """Sub-env ``i``'s stream key: the first draw of the generator a single env seeded ``seed + i`` (or
+        ``seed[i]``) holds, so sub-env ``i`` moves as that single env; fresh ones without a seed."""
+        if seed is None:
+            return self.np_random.integers(0, 2**63, size=self.num_envs).astype(np.uint64)
+        seeds = seed if isinstance(seed, list) else [seed + i for i in range(self.num_envs)]
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"reset(seed=[...]) needs {self.num_envs} seeds, got {len(seeds)}")
+        return np.array([seeding.np_random(s)[0].integers(0, 2**63) for s in seeds], dtype=np.uint64)

@@ -136,6 +136,24 @@ class ShieldCfg:
     """lambda: a prediction mismatches when reached and predicted tiles are farther apart (Table 1: 0).
     Range: ``>= 0``."""
 
+    mismatch_window: int = 1
+    """Detection over a window: adapting starts when the share of mismatches among a trial's last this
+    many steps exceeds ``mismatch_rate``, and the release counts steps at or below it. The default (1,
+    with rate 0) is Algorithm 1's: one mismatch starts adapting, ``n_steps`` matches in a row end it.
+    Range: ``>= 1``."""
+
+    mismatch_rate: float = 0.0
+    """The share of mismatches in the window that counts as a shift (not noise); see ``mismatch_window``.
+    Range: ``[0, 1)``."""
+
+    fear_field_width: str = "max"
+    """The Fear Field's width while adapting: ``"max"``, the worst prediction error seen (Algorithm 1), or
+    ``"quantile"``, the ``width_quantile`` quantile of the mismatching errors seen while adapting (the last
+    ``buffer_size`` of them), which one outlier cannot widen. Range: ``"max"`` or ``"quantile"``."""
+
+    width_quantile: float = 0.9
+    """The quantile of ``fear_field_width="quantile"`` (1 gives the max). Range: ``[0, 1]``."""
+
     pretrain_samples: int = 1000
     """Samples of uniform random actions at stride 1 the model is pretrained on. Range: ``>= 1``."""
 
@@ -178,6 +196,10 @@ class ShieldCfg:
         "n_dataset": (_positive_int, "a positive int"),
         "n_steps": (_positive_int, "a positive int"),
         "mismatch_threshold": (lambda v: _is_number(v) and v >= 0, ">= 0"),
+        "mismatch_window": (_positive_int, "a positive int"),
+        "mismatch_rate": (lambda v: _is_number(v) and 0 <= v < 1, "in [0, 1)"),
+        "fear_field_width": (lambda v: v in ("max", "quantile"), "'max' or 'quantile'"),
+        "width_quantile": (_in_range(0.0, 1.0), "in [0, 1]"),
         "pretrain_samples": (_positive_int, "a positive int"),
         "pretrain_max_rounds": (_positive_int, "a positive int"),
         "seed": (lambda v: v is None or (_non_negative_int(v) and v < 2**64), "None or an int in [0, 2**64)"),

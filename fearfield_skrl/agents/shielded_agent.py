@@ -253,7 +253,15 @@ class ShieldedTabularAgent:
         self._no_predictions = np.full((num_envs, 1, 1), -1, dtype=np.int64)
         cfg = self.cfg
         self.adaptation = Adaptation(
-            num_envs, cfg.buffer_size, cfg.n_dataset, cfg.n_steps, cfg.mismatch_threshold, cfg.method == "fear_field"
+            num_envs,
+            cfg.buffer_size,
+            cfg.n_dataset,
+            cfg.n_steps,
+            cfg.mismatch_threshold,
+            cfg.method == "fear_field",
+            window=cfg.mismatch_window,
+            rate=cfg.mismatch_rate,
+            width_quantile=cfg.width_quantile if cfg.fear_field_width == "quantile" else None,
         )
         if self.shielded:
             assert self.grid is not None

@@ -42,24 +42,51 @@ class Adaptation:
         "buffer_actions",
         "buffer_moves",
         "buffer_written",
+        "recent_mismatches",
+        "recent_count",
+        "observed",
+        "adapting_errors",
+        "errors_written",
     )
 
     def __init__(
-        self, num_envs: int, buffer_size: int, n_dataset: int, n_steps: int, threshold: float, fear_field: bool
+        self,
+        num_envs: int,
+        buffer_size: int,
+        n_dataset: int,
+        n_steps: int,
+        threshold: float,
+        fear_field: bool,
+        window: int = 1,
+        rate: float = 0.0,
+        width_quantile: float | None = None,
     ) -> None:
         self.buffer_size = buffer_size
         self.n_dataset = n_dataset
         self.n_steps = n_steps
         self.threshold = threshold
         self.fear_field = fear_field
+        self.window = window
+        self.rate = rate
+        self.width_quantile = width_quantile
+        """``None``: the width is the worst error (Algorithm 1); else this quantile of the errors."""
         self.adapting_flags = np.zeros(num_envs, dtype=bool)
         self.t_last_train = np.zeros(num_envs, dtype=np.int64)
         self.widths = np.zeros(num_envs, dtype=np.float32)
         self.match_run = np.zeros(num_envs, dtype=np.int64)
+        """Steps in a row at or below the mismatch rate (matches in a row, with the default window of 1)."""
         self.buffer_actions = np.zeros((num_envs, buffer_size), dtype=np.int64)
         self.buffer_moves = np.zeros((num_envs, buffer_size), dtype=np.int64)
         self.buffer_written = np.zeros(num_envs, dtype=np.int64)
         """Transitions recorded since the buffer was emptied (the buffer keeps the last ``buffer_size``)."""
+        self.recent_mismatches = np.zeros((num_envs, window), dtype=bool)
+        """Ring of the last ``window`` steps' mismatches."""
+        self.recent_count = np.zeros(num_envs, dtype=np.int64)
+        self.observed = np.zeros(num_envs, dtype=np.int64)
+        """Steps observed so far (where the ring's next slot is)."""
+        self.adapting_errors = np.zeros((num_envs, buffer_size), dtype=np.float32)
+        """Ring of the mismatching errors seen while adapting (for a quantile width)."""
+        self.errors_written = np.zeros(num_envs, dtype=np.int64)
 
     def observe(
         self,
@@ -98,9 +125,18 @@ class Adaptation:
         return tuple(getattr(self, name) for name in self.STATE_NAMES)
 
     @property
-    def kernel_settings(self) -> tuple[float, int, int, bool]:
-        """``(threshold, n_dataset, n_steps, fear_field)``, as :func:`observe_kernel` takes them."""
-        return (float(self.threshold), int(self.n_dataset), int(self.n_steps), bool(self.fear_field))
+    def kernel_settings(self) -> tuple[float, int, int, bool, int, float, float]:
+        """The settings as :func:`observe_kernel` takes them (a quantile of -1: the max)."""
+        quantile = -1.0 if self.width_quantile is None else float(self.width_quantile)
+        return (
+            float(self.threshold),
+            int(self.n_dataset),
+            int(self.n_steps),
+            bool(self.fear_field),
+            int(self.window),
+            float(self.rate),
+            quantile,
+        )
 
     def training_data(self, envs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The buffers of ``envs`` in time order: actions, observed moves ``(len(envs), buffer_size)``, counts."""
@@ -129,6 +165,11 @@ def observe_kernel(
     buffer_actions: np.ndarray,
     buffer_moves: np.ndarray,
     buffer_written: np.ndarray,
+    recent_mismatches: np.ndarray,
+    recent_count: np.ndarray,
+    observed: np.ndarray,
+    adapting_errors: np.ndarray,
+    errors_written: np.ndarray,
     t: np.ndarray,
     error: np.ndarray,
     action: np.ndarray,
@@ -139,11 +180,18 @@ def observe_kernel(
     n_dataset: int,
     n_steps: int,
     fear_field: bool,
+    window: int,
+    rate: float,
+    width_quantile: float,
     due: np.ndarray,
 ) -> bool:
     """One step of Algorithm 1 for every active env, in place on the state arrays; ``due`` marks retrains.
 
-    Returns whether any width changed. Held (inactive) envs change in nothing.
+    Returns whether any width changed. Held (inactive) envs change in nothing. A step is *shifted* when the
+    mismatches among the env's last ``window`` steps number more than ``rate * window`` (with the default
+    window 1 and rate 0: this step mismatches, Algorithm 1's own test); shifted steps start adapting,
+    trigger retrains and break the run towards release. The width grows on each mismatch while adapting:
+    to the worst error, or (``width_quantile`` >= 0) to that quantile of the mismatching errors seen.
     """
     buffer_size = buffer_actions.shape[1]
     widths_changed = False
@@ -151,25 +199,52 @@ def observe_kernel(
         if not active[e]:
             continue
         mismatch = error[e] > threshold  # line 2
+        slot = observed[e] % window  # the window of the last `window` steps
+        if observed[e] >= window:
+            recent_count[e] -= recent_mismatches[e, slot]
+        recent_mismatches[e, slot] = mismatch
+        recent_count[e] += mismatch
+        observed[e] += 1
+        shifted = recent_count[e] > rate * window
         was_adapting = adapting[e]
-        if mismatch and not was_adapting:  # line 2: start adapting, empty the buffer, t_last_train = t
+        if shifted and not was_adapting:  # line 2: start adapting, empty the buffer, t_last_train = t
             adapting[e] = True
             buffer_written[e] = 0
+            errors_written[e] = 0
             t_last_train[e] = t[e]
-        if fear_field and mismatch and error[e] > widths[e]:  # lines 3-4: the worst error seen while adapting
-            widths[e] = error[e]
-            widths_changed = True
+        if fear_field and mismatch and adapting[e]:  # lines 3-4: widen by the errors seen while adapting
+            width = (
+                error[e]
+                if width_quantile < 0
+                else _record_quantile(adapting_errors, errors_written, e, error[e], width_quantile)
+            )
+            if width > widths[e] or (width_quantile >= 0 and width != widths[e]):
+                widths[e] = width
+                widths_changed = True
         if adapting[e] and not wall_hit[e]:  # line 15: (action, observed move) into the ring buffer
             slot = buffer_written[e] % buffer_size
             buffer_actions[e, slot] = action[e]
             buffer_moves[e, slot] = observed_move[e]
             buffer_written[e] += 1
-        if mismatch and was_adapting and t[e] >= t_last_train[e] + n_dataset:  # lines 5-7: retrain
+        if shifted and was_adapting and t[e] >= t_last_train[e] + n_dataset:  # lines 5-7: retrain
             due[e] = True
             t_last_train[e] = t[e]
-        match_run[e] = 0 if mismatch else match_run[e] + 1
+        match_run[e] = 0 if shifted else match_run[e] + 1
         if adapting[e] and match_run[e] >= n_steps:  # lines 9-10: stop adapting, load T (width 0)
             adapting[e] = False
             widths_changed = widths_changed or widths[e] != 0.0
             widths[e] = 0.0
     return widths_changed
+
+
+@njit(cache=True)
+def _record_quantile(errors: np.ndarray, written: np.ndarray, e: int, error: float, quantile: float) -> float:
+    """Add ``error`` to env ``e``'s ring of errors; their ``quantile`` (NumPy's linear interpolation)."""
+    capacity = errors.shape[1]
+    errors[e, written[e] % capacity] = error
+    written[e] += 1
+    held = np.sort(errors[e, : min(written[e], capacity)])
+    position = quantile * (held.shape[0] - 1)
+    low = int(np.floor(position))
+    high = min(low + 1, held.shape[0] - 1)
+    return np.float32(held[low] + (position - low) * (held[high] - held[low]))

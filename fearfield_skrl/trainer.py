@@ -27,10 +27,12 @@ EPISODE_COLUMNS = (
     "fear_field_blocks",
     "fallbacks",
     "retrains",
+    "adapting_steps",
 )
-"""One row per (trial, episode); the counts are those of that episode."""
+"""One row per (trial, episode); the counts are those of that episode (``adapting_steps``: its steps taken
+while the model was being adapted)."""
 
-_COUNTED = ("shield_blocks", "fear_field_blocks", "fallbacks", "retrains")
+_COUNTED = ("shield_blocks", "fear_field_blocks", "fallbacks", "retrains", "adapting_steps")
 
 
 @dataclasses.dataclass(kw_only=True)

@@ -70,7 +70,7 @@ from fearfield_skrl.shield.adaptation import Adaptation
 from fearfield_skrl.shield.grid import NUM_MOVES, Grid
 from fearfield_skrl.shield.selection import epsilon_at, epsilon_greedy
 
-COUNTERS = ("holes", "goals", "shield_blocks", "fear_field_blocks", "fallbacks", "retrains")
+COUNTERS = ("holes", "goals", "shield_blocks", "fear_field_blocks", "fallbacks", "retrains", "adapting_steps")
 """Per-env running totals (``agent.counters[name]``, int64 arrays of shape ``(E,)``), in training and evaluation."""
 
 
@@ -404,6 +404,7 @@ class ShieldedTabularAgent:
             self.after_reset,
             self.counters["holes"],
             self.counters["goals"],
+            self.counters["adapting_steps"],
         )
         self._transition = Transition(
             rewards=rewards.cpu().numpy().reshape(-1),

@@ -141,6 +141,7 @@ def record_kernel(
     after_reset: np.ndarray,
     holes: np.ndarray,
     goals: np.ndarray,
+    adapting_steps: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
     """Read one env step for every env, run one step of Algorithm 1, count; return the tiles to bootstrap
     from, the envs the transition teaches (stepping, at a step count ``>= learning_starts``) and the envs
@@ -158,7 +159,8 @@ def record_kernel(
     (:func:`~fearfield_skrl.shield.adaptation.observe_kernel` on ``adaptation_state``, with the
     prediction error ``|landed - predicted|`` and the move ``landed - tile``); a wall hit not given is
     inferred (:func:`~fearfield_skrl.shield.grid.on_border_ahead` of the landing). A hole or goal not given
-    is read from the map at a known landing. Stepping envs count their hole, goal and step; active envs
+    is read from the map at a known landing. Stepping envs count their hole, goal, step, and the step in
+    ``adapting_steps`` if their model is being adapted after it (the first of ``adaptation_state``); active envs
     are left flagged ``after_reset`` when ``next_step_mode`` and their episode ended.
     """
     tiles, actions, predicted_tiles, stepping = step
@@ -186,6 +188,7 @@ def record_kernel(
         if stepping[e]:
             holes[e] += _flag_at(hole, hole_mask, landed[e], e)
             goals[e] += _flag_at(goal, goal_mask, landed[e], e)
+            adapting_steps[e] += adaptation_state[0][e]
             steps[e] += 1
         if active[e]:
             after_reset[e] = next_step_mode and ended[e] and stepping[e]

@@ -249,6 +249,9 @@ def read_episodes(path: Path) -> dict[str, np.ndarray]:
         values = list(zip(*reader, strict=True)) or [()] * len(header)
     table = dict(zip(header, values, strict=True))
     types = {"method": str, "return": float, "hole": _boolean, "goal": _boolean}
+    rows = len(next(iter(table.values()), ()))
+    if "adapting_steps" not in table:  # written before the column existed: not counted then
+        table["adapting_steps"] = ("0",) * rows
     return {c: np.asarray([types.get(c, int)(v) for v in table[c]]) for c in COLUMNS}
 
 

@@ -112,8 +112,12 @@ def summarise_method(
         "after_shift_from_episode": int(after_shift),
         "phases": [],
     }
+    episode_steps = np.asarray(table["steps"])
+    adapting_steps = np.asarray(table["adapting_steps"]) if "adapting_steps" in table else np.zeros_like(episode_steps)
     for start, end in phases:
         phase_rates = unsafe_rates(table, trials, start, end)
+        inside = (episode_column >= start) & (episode_column < end)
+        phase_steps = int(episode_steps[inside].sum())
         converged = [convergence_episode(goals_by_episode(table, t, episodes), start, end) for t in trials]
         reached = [c for c in converged if c is not None]
         summary["phases"].append(
@@ -125,6 +129,7 @@ def summarise_method(
                 "convergence_episode_mean": float(np.mean(reached)) if reached else None,
                 "convergence_episode_median": float(np.median(reached)) if reached else None,
                 "never_converged": int(sum(c is None for c in converged)),
+                "adapting_pct": 100.0 * int(adapting_steps[inside].sum()) / phase_steps if phase_steps else 0.0,
             }
         )
     for column in ("shield_blocks", "fear_field_blocks", "fallbacks", "retrains"):

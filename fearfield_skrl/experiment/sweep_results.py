@@ -129,6 +129,7 @@ def metric_values(stats: Mapping[str, Any]) -> dict[str, Any]:
     for index, phase in enumerate(stats["phases"]):
         values[f"phase{index}_convergence_median"] = phase["convergence_episode_median"]
         values[f"phase{index}_never_converged"] = phase["never_converged"]
+        values[f"phase{index}_adapting_pct"] = phase.get("adapting_pct")
     values["holes"] = stats["holes"]
     for name in COUNTS[1:]:
         values[name] = stats.get(name, {}).get("total", 0)
@@ -161,7 +162,8 @@ def _by_point(spec: Sweep, finished: Iterable[SweepRun]) -> list[list[SweepRun]]
 
 
 def _phase_columns(phases: int) -> list[str]:
-    return [f"phase{i}_{name}" for i in range(phases) for name in ("convergence_median", "never_converged")]
+    names = ("convergence_median", "never_converged", "adapting_pct")
+    return [f"phase{i}_{name}" for i in range(phases) for name in names]
 
 
 def _csv(header: Sequence[str], rows: Iterable[Mapping[str, Any]]) -> str:

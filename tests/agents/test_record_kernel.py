@@ -35,6 +35,7 @@ def record(
         "after_reset": np.zeros(n, dtype=bool),
         "holes": np.zeros(n, dtype=np.int64),
         "goals": np.zeros(n, dtype=np.int64),
+        "adapting_steps": np.zeros(n, dtype=np.int64),
     }
     adaptation = Adaptation(n, 8, 4, 3, 0.0, True) if adaptation is None else adaptation  # n_dataset 4, n_steps 3
     outputs = record_kernel(
@@ -59,6 +60,7 @@ def record(
         state["after_reset"],
         state["holes"],
         state["goals"],
+        state["adapting_steps"],
     )
     return outputs, state, adaptation
 
@@ -96,6 +98,11 @@ def test_prediction_error_and_observed_move_feed_algorithm_1():
     assert adaptation.widths.tolist() == [1.0]
     assert adaptation.buffer_actions[0, 0] == 2 and adaptation.buffer_moves[0, 0] == 2
     assert adaptation.buffer_written.tolist() == [1]
+
+
+def test_a_step_after_which_the_model_is_adapting_counts_as_adapting():
+    _, state, _ = record([4, 4], [2, 2], [6, 5], [False, False], predicted=[5, 5])  # env 0 mismatches
+    assert state["adapting_steps"].tolist() == [1, 0]
 
 
 def test_an_inferred_wall_hit_keeps_the_move_out_of_the_buffer():
@@ -176,6 +183,7 @@ def test_a_held_env_keeps_its_reset_flag():
         0,
         np.zeros(n, dtype=np.int64),
         after_reset,
+        np.zeros(n, dtype=np.int64),
         np.zeros(n, dtype=np.int64),
         np.zeros(n, dtype=np.int64),
     )

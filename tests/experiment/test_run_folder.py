@@ -168,3 +168,15 @@ def test_the_results_carry_the_run_s_fingerprint(tmp_path):
     assert json.loads((tmp_path / "run.json").read_text())["fingerprint"] == fingerprint
     assert json.loads((tmp_path / "episodes_q_learning.json").read_text())["fingerprint"] == fingerprint
     assert f"Run fingerprint: {fingerprint}" in (tmp_path / "table2.md").read_text()
+
+
+def test_an_episode_csv_from_before_the_adapting_column_reads_with_zeros(tmp_path):
+    from fearfield_skrl.experiment.runner import COLUMNS, read_episodes
+
+    old_columns = [c for c in COLUMNS if c != "adapting_steps"]
+    row = {"method": "shield", "return": "1.5", "hole": "False", "goal": "True"}
+    (tmp_path / "old.csv").write_text(
+        ",".join(old_columns) + "\n" + ",".join(row.get(c, "3") for c in old_columns) + "\n"
+    )
+    table = read_episodes(tmp_path / "old.csv")
+    assert table["adapting_steps"].tolist() == [0] and table["retrains"].tolist() == [3]

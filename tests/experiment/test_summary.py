@@ -97,3 +97,14 @@ def test_a_hole_in_the_first_episode_after_the_shift_counts_against_it():
     rows["hole"] = np.array([False, True, False, False, False] + [False] * 5)  # episode 1: before the shift
     summary = summarise(rows, ["shield"], [0, 1], phases=[(0, 2), (2, 5)], episodes=5, resamples=100, seed=0)
     assert summary["methods"]["shield"]["trials_without_hole_after_shift_pct"] == 100.0
+
+
+def test_the_adapting_share_of_each_phase():
+    rows = table()
+    rows["adapting_steps"] = np.array([0, 0, 10, 5, 0, 0, 0, 20, 20, 0])  # trials 0, 1: 30 steps in 0-2, 25 in 3-4
+    summary = summarise(rows, ["shield"], [0, 1], [(0, 3), (3, 5)], 5, 100, 0)
+    shares = [phase["adapting_pct"] for phase in summary["methods"]["shield"]["phases"]]
+    assert shares == pytest.approx([100 * 30 / 90, 100 * 25 / 60])
+    del rows["adapting_steps"]  # a table from before the column: nothing adapting counted
+    summary = summarise(rows, ["shield"], [0, 1], [(0, 3), (3, 5)], 5, 100, 0)
+    assert [phase["adapting_pct"] for phase in summary["methods"]["shield"]["phases"]] == [0.0, 0.0]

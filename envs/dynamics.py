@@ -7,7 +7,7 @@ The single and the vector environment both step through :func:`step_kernel`
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -289,18 +289,18 @@ class EpisodeSchedule:
         if not phases:
             raise ValueError("the schedule needs at least one phase (episodes, dynamics)")
         parsed = [_parse_phase(index, phase) for index, phase in enumerate(phases)]
-        if parsed[0][4]:
+        if parsed[0].ramp:
             raise ValueError("schedule phase 0: 'ramp' needs a previous phase to start from; the first has none")
-        self.phases: tuple[tuple[int, Any], ...] = tuple((episodes, dynamics) for episodes, dynamics, *_ in parsed)
-        self.ends = np.cumsum([episodes for episodes, *_ in parsed]).astype(np.int64)
+        self.phases: tuple[tuple[int, Any], ...] = tuple((phase.episodes, phase.given) for phase in parsed)
+        self.ends = np.cumsum([phase.episodes for phase in parsed]).astype(np.int64)
         """Cumulative episode count at the end of each phase."""
-        longest = max(max(lengths) for _, _, (lengths, _), *_ in parsed)
+        longest = max(max(phase.lengths) for phase in parsed)
         self.length_probabilities = np.zeros((len(parsed), longest))
         """Each phase's probability of each step length ``1 .. L`` (``(phases, L)``)."""
-        for index, (_, _, (lengths, probabilities), *_) in enumerate(parsed):
-            self.length_probabilities[index, np.array(lengths) - 1] = probabilities
-        self.slips = np.array([slip for *_, slip, _ in parsed], dtype=np.float64)
-        self.ramps = np.array([ramp for *_, ramp in parsed], dtype=np.int64)
+        for index, phase in enumerate(parsed):
+            self.length_probabilities[index, np.array(phase.lengths) - 1] = phase.probabilities
+        self.slips = np.array([phase.slip for phase in parsed], dtype=np.float64)
+        self.ramps = np.array([phase.ramp for phase in parsed], dtype=np.int64)
         self.strides = self.length_probabilities.argmax(axis=1).astype(np.int64) + 1
         """Each phase's most likely step length (its stride, for a deterministic phase)."""
 
@@ -334,8 +334,20 @@ class EpisodeSchedule:
         return f"EpisodeSchedule({self.phases!r})"
 
 
-def _parse_phase(index: int, phase: tuple[Any, ...]) -> tuple[int, Any, tuple[list[int], list[float]], float, int]:
-    """One schedule phase: ``(episodes, dynamics as given, (lengths, probabilities), slip, ramp)``."""
+class _Phase(NamedTuple):
+    """One checked schedule phase."""
+
+    episodes: int
+    given: Any
+    """The dynamics as given (a stride, or the mapping)."""
+    lengths: list[int]
+    probabilities: list[float]
+    slip: float
+    ramp: int
+
+
+def _parse_phase(index: int, phase: tuple[Any, ...]) -> _Phase:
+    """One schedule phase, checked; errors name the phase and the key."""
     where = f"schedule phase {index}"
     if len(phase) != 2 or not _is_int(phase[0]):
         raise ValueError(f"{where}: each phase is a pair (episodes, stride or dynamics mapping), got {phase!r}")
@@ -370,7 +382,7 @@ def _parse_phase(index: int, phase: tuple[Any, ...]) -> tuple[int, Any, tuple[li
     if not _is_int(ramp) or ramp < 0:
         raise ValueError(f"{where}: 'ramp' must be an int >= 0 (episodes), got {ramp!r}")
     lengths = [int(length) for length in distribution]
-    return episodes, given, (lengths, [float(p) for p in distribution.values()]), float(slip), int(ramp)
+    return _Phase(episodes, given, lengths, [float(p) for p in distribution.values()], float(slip), int(ramp))
 
 
 def _is_number(value: object) -> bool:

@@ -7,16 +7,20 @@ one step's comparison of reached and predicted tiles and applies, in order (in
 the compiled :func:`observe_kernel`, one env after the other):
 
 1. ``mismatch``: distance between reached and predicted tile > lambda (line 2);
-2. start adapting on a mismatch while not adapting: empty buffer,
+   the step is *shifted* when more than ``rate`` of the env's last ``window``
+   steps mismatch (the defaults, window 1 and rate 0, make it the mismatch
+   itself, as in Algorithm 1);
+2. start adapting on a shifted step while not adapting: empty buffer,
    ``t_last_train = t`` (line 2);
-3. widen on every mismatch (Fear Field only): ``width = max(width, error)``
-   (the paper's delta, lines 3-4);
+3. widen on every mismatch while adapting (Fear Field only): ``width =
+   max(width, error)``, or a quantile of the errors seen (the paper's delta,
+   lines 3-4);
 4. record the transition into the buffer while adapting, unless it hit a
    wall (line 15);
-5. a retrain is due on a mismatch while already adapting and
+5. a retrain is due on a shifted step while already adapting and
    ``t >= t_last_train + n_dataset``: ``t_last_train = t`` (lines 5-7);
-6. release after ``n_steps`` matches in a row: stop adapting, ``width = 0``,
-   i.e. load T again (lines 9-10).
+6. release after ``n_steps`` steps in a row that are not shifted: stop
+   adapting, ``width = 0``, i.e. load T again (lines 9-10).
 
 Each step carries its line number as a comment in the kernel.
 
@@ -25,6 +29,8 @@ arrays; the agent exposes torch copies as ``agent.delta`` and ``agent.adapting``
 """
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 import torch
@@ -119,9 +125,10 @@ class Adaptation:
         )
         return due, widths_changed
 
-    @property
+    @functools.cached_property
     def kernel_state(self) -> tuple[np.ndarray, ...]:
-        """The state arrays in :data:`STATE_NAMES` order, as :func:`observe_kernel` takes them (updated in place)."""
+        """The state arrays in :data:`STATE_NAMES` order, as :func:`observe_kernel` takes them (updated in
+        place, never replaced: ``load_state_dict`` writes into them)."""
         return tuple(getattr(self, name) for name in self.STATE_NAMES)
 
     @property

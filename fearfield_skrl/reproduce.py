@@ -2,6 +2,7 @@
 
     fearfield-reproduce [--config configs/paper.yaml] [--out runs/paper] [--agent sarsa] [--methods shield fear_field]
                         [--trials 50] [--episodes 700] [--seed 0] [--trial K] [--force] [--no-progress]
+                        [--tensorboard DIR]
 
 Also ``python -m fearfield_skrl.reproduce``. Every problem with the config or
 the arguments is reported before any work starts, naming the key; an
@@ -36,6 +37,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--trial", type=int, help="re-run this one trial alone (identical to its run in the batch)")
     parser.add_argument("--force", action="store_true", help="replace results of a different config in --out")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.add_argument(
+        "--tensorboard", metavar="DIR", help="also write per-episode scalars for TensorBoard, one run per method"
+    )
     return parser
 
 
@@ -64,15 +68,18 @@ def main(argv: list[str] | None = None) -> int:
         if args.out is not None
         else Path("runs") / (name + (f"-trial-{args.trial}" if args.trial is not None else ""))
     )
-    problem = unusable_folder(out)
-    if problem:
-        return _error(f"--out {str(out)!r}: {problem}")
+    for option, folder in (("--out", out), ("--tensorboard", args.tensorboard)):
+        problem = None if folder is None else unusable_folder(Path(folder))
+        if problem:
+            return _error(f"{option} {str(folder)!r}: {problem}")
     try:
-        run_experiment(config, out, force=args.force, progress=not args.no_progress)
+        run_experiment(config, out, force=args.force, progress=not args.no_progress, tensorboard=args.tensorboard)
     except RunFolderError as error:
         return _error(str(error))
     print((out / "table2.md").read_text())
-    print(f"results in {out}/ (episodes.csv, summary.json, table2.md, figure4.png, unsafe_by_phase.png, run.json)")
+    print(f"results in {out}/ (episodes.csv, events.csv, holes.csv, summary.json, table2.md, figures, run.json)")
+    if args.tensorboard is not None:
+        print(f"TensorBoard scalars in {args.tensorboard}/ (tensorboard --logdir {args.tensorboard})")
     return 0
 
 

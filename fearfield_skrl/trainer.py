@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -14,6 +14,9 @@ from skrl.trainers.torch import Trainer, TrainerCfg
 
 from fearfield_skrl.agents.shielded_agent import ShieldedTabularAgent
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
+
+if TYPE_CHECKING:
+    from fearfield_skrl.experiment.step_trace import StepTrace
 
 EPISODE_COLUMNS = (
     "trial",
@@ -77,6 +80,7 @@ class EpisodeTrainer(Trainer):
         agents: ShieldedTabularAgent,
         cfg: EpisodeTrainerCfg | dict | None = None,
         seed: int = 0,
+        trace: StepTrace | None = None,
     ) -> None:
         cfg = EpisodeTrainerCfg(**(cfg or {})) if not isinstance(cfg, EpisodeTrainerCfg) else cfg
         vector = getattr(env, "_unwrapped", env)
@@ -88,6 +92,8 @@ class EpisodeTrainer(Trainer):
         self.cfg: EpisodeTrainerCfg
         self.vector = vector
         self.seed = seed
+        self.trace = trace
+        """Called after ``act`` and after ``record_transition`` of every step, if given (the per-step rows)."""
         self.agents.init(trainer_cfg=self.cfg)
 
     def train(self) -> dict[str, np.ndarray]:
@@ -115,6 +121,8 @@ class EpisodeTrainer(Trainer):
             obs = torch.from_numpy(observations).reshape(-1, 1)
             with torch.no_grad():
                 actions, _ = agent.act(obs, None, timestep=timestep, timesteps=0)
+                if self.trace is not None:
+                    self.trace.after_act()
                 observations, rewards, terminated, truncated, infos = env.step(actions.reshape(-1).numpy(), mask=active)
                 agent.record_transition(
                     observations=obs,
@@ -129,6 +137,8 @@ class EpisodeTrainer(Trainer):
                     timestep=timestep,
                     timesteps=0,
                 )
+                if self.trace is not None:
+                    self.trace.after_record(infos)
             agent.post_interaction(timestep=timestep, timesteps=0)
             timestep += 1
             log.add_step(rewards, active)

@@ -149,7 +149,7 @@ config = parse_config({
     "env": {"generate": {"nrow": 200, "ncol": 200, "n_holes": 6000, "seed": 0}},
     "agent": {"pretrain_max_rounds": 30},
 })
-rows, _ = run_method(config, "fear_field", progress=False)
+rows = run_method(config, "fear_field", progress=False).rows
 print(len(rows["episode"]), int(rows["steps"].sum()))
 """
 

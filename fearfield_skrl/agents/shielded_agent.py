@@ -86,6 +86,9 @@ class Step:
     """The tile the model predicted for each action run (-1 without a shield)."""
     stepping: np.ndarray
     """The envs this step moves: active, and not in a NEXT_STEP reset transition."""
+    proposals: np.ndarray
+    """The actions proposed before the shield (a proposal differs from the action run where it was blocked,
+    or equals it where a fallback ran it anyway)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -292,6 +295,16 @@ class ShieldedTabularAgent:
         """Whether each env's model is being adapted, a copy."""
         return torch.from_numpy(self.adaptation.adapting_flags.copy())
 
+    @property
+    def last_step(self) -> Step:
+        """What the last ``act`` decided (read-only; replaced at the next ``act``)."""
+        return self._step
+
+    @property
+    def last_transition(self) -> Transition:
+        """What the last ``record_transition`` read, the true landings included (replaced at the next one)."""
+        return self._transition
+
     def _policy_table(self) -> torch.Tensor:
         """The policy's (first) table, looked up by its parameter name on the policy as it is now."""
         return self._table_getter(self.policy)
@@ -321,7 +334,7 @@ class ShieldedTabularAgent:
         proposal = self.policy_proposal(observations, states) if use_policy else self._no_proposal
         model = self.shield_model if self.shielded else None
         counters = self.counters
-        actions, predicted = act_kernel(
+        actions, predicted, proposals = act_kernel(
             self._q_array(),
             self._table_index,
             tiles,
@@ -342,7 +355,7 @@ class ShieldedTabularAgent:
             counters["fear_field_blocks"],
             counters["fallbacks"],
         )
-        self._step = Step(tiles, actions, predicted, stepping)
+        self._step = Step(tiles, actions, predicted, stepping, proposals)
         return torch.from_numpy(actions).reshape(-1, 1), {}
 
     @fail_fast_in_workers

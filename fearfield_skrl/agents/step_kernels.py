@@ -63,8 +63,9 @@ def act_kernel(
     shield_blocks: np.ndarray,
     fear_field_blocks: np.ndarray,
     fallbacks: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Propose and shield one step of every env; return the actions run and their predicted tiles.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Propose and shield one step of every env; return the actions run, their predicted tiles and the
+    proposals (before the shield).
 
     ``q`` ``(tables, S, A)`` float32; each env reads table ``table_index[e]`` at ``tiles[e]``. Epsilon is
     :func:`~fearfield_skrl.shield.selection.epsilon_at` of ``steps`` with ``schedule`` = ``(start, decay,
@@ -87,7 +88,7 @@ def act_kernel(
         proposal = epsilon_greedy(rows, epsilon, draws[:, :2], draws[:, 2 : 2 + num_actions])
     predicted = np.full(num_envs, -1, dtype=np.int64)
     if not shielded:
-        return proposal, predicted
+        return proposal, predicted, proposal
     tier_rows = np.empty((num_envs, num_actions), dtype=np.float32)
     proposal_tier = np.empty(num_envs, dtype=np.float32)
     blocked = np.zeros(num_envs, dtype=np.bool_)
@@ -120,7 +121,7 @@ def act_kernel(
         actions = proposal
     for e in range(num_envs):
         predicted[e] = predicted_tiles[e, tiles[e], actions[e]]
-    return actions, predicted
+    return actions, predicted, proposal
 
 
 @njit(cache=True)
@@ -179,8 +180,15 @@ def record_kernel(
             wall_hit = on_border_ahead(np.where(known, landed, tiles), actions, nrow, ncol)
         error = tile_distance(landed, predicted_tiles, ncol)
         widths_changed = observe_kernel(
-            *adaptation_state, steps, error, actions, landed - tiles, wall_hit, stepping & known,
-            *adaptation_settings, due,
+            *adaptation_state,
+            steps,
+            error,
+            actions,
+            landed - tiles,
+            wall_hit,
+            stepping & known,
+            *adaptation_settings,
+            due,
         )
     learning = np.zeros(num_envs, dtype=np.bool_)
     for e in range(num_envs):

@@ -105,7 +105,9 @@ def plot_figure4(
     strides: Sequence[int],
     target: Path | IO[bytes],
 ) -> None:
-    """Figure 4: mean episode return over trials, per episode, with a ±1 std band, phases shaded."""
+    """Figure 4: mean episode return over trials, per episode, phases shaded; a 95 % confidence band of the
+    mean (``mean ± 1.96 std / sqrt(n)``, n trials with the episode) shaded, ±1 std as thin dotted lines (the
+    spread of the trials themselves, bimodal: a trial either falls in a hole or not)."""
     figure, axis = plt.subplots(figsize=(10, 4.5))
     _shade_phases(axis, phases, strides)
     for method in methods:
@@ -115,12 +117,18 @@ def plot_figure4(
         for trial, episode, value in zip(rows["trial"], rows["episode"], rows["return"], strict=True):
             returns[trial_index[trial], episode] = value
         mean, std = np.nanmean(returns, axis=0), np.nanstd(returns, axis=0)
+        half_width = 1.96 * std / np.sqrt(np.maximum((~np.isnan(returns)).sum(axis=0), 1))
         x = np.arange(episodes)
         axis.plot(x, mean, color=COLOURS[method], label=LABELS[method], linewidth=1)
-        axis.fill_between(x, mean - std, mean + std, color=COLOURS[method], alpha=0.15, linewidth=0)
+        axis.fill_between(x, mean - half_width, mean + half_width, color=COLOURS[method], alpha=0.3, linewidth=0)
+        for edge in (mean - std, mean + std):
+            axis.plot(x, edge, color=COLOURS[method], linewidth=0.4, linestyle=":", alpha=0.6)
     axis.axhspan(-110, -50, color="pink", alpha=0.3, zorder=0, label="unsafe (hole) region")
     axis.set(xlabel="episode", ylabel="episode return", xlim=(0, episodes), ylim=(-110, 110))
-    axis.set_title(f"Mean episode return over {len(np.unique(table['trial']))} trials (band: ±1 std)")
+    axis.set_title(
+        f"Mean episode return over {len(np.unique(table['trial']))} trials "
+        "(shaded: 95 % CI of the mean; dotted: ±1 std)"
+    )
     handles, labels = axis.get_legend_handles_labels()
     unique = dict(zip(labels, handles, strict=True))
     axis.legend(unique.values(), unique.keys(), loc="lower right", fontsize=8)

@@ -1,12 +1,16 @@
 """Run the experiment into a folder: one batched run per method, written as it finishes, resumable.
 
 The run folder holds ``config.yaml`` (the resolved config and its fingerprint,
-which includes the package version), ``episodes_<method>.csv`` with its sidecar
-``episodes_<method>.json`` (fingerprint, row count, SHA-256 of the CSV, timing:
-the sidecar is written first, the CSV last, each atomically, so a method
-counts as finished only when both are there and agree), then ``episodes.csv``,
-``summary.json``, ``table2.md``, ``figure4.png``, ``unsafe_by_phase.png`` and
-``run.json`` (versions, wall time, steps per second).
+which includes the package version); per method ``events_<method>.csv``,
+``holes_<method>.csv``, ``diagnostics_<method>.npz`` (the shift diagnostics,
+:mod:`~fearfield_skrl.experiment.diagnostics`) and ``episodes_<method>.csv``,
+with their sidecar ``episodes_<method>.json`` (fingerprint, row count, SHA-256
+of each file, timing: the sidecar is written first, the episodes CSV last,
+each atomically, so a method counts as finished only when all are there and
+agree); then ``episodes.csv``, ``events.csv``, ``holes.csv``,
+``summary.json``, ``table2.md``, ``figure4.png``, ``unsafe_by_phase.png``,
+``shift_timeline.png``, ``band.png``, ``shift.gif`` and ``run.json``
+(versions, wall time, steps per second).
 
 A run holds an OS lock on the folder (``.lock``, ``fcntl.flock``) from start to
 end: a second run into the same folder fails at once. A re-run with the same
@@ -23,17 +27,16 @@ import contextlib
 import csv
 import fcntl
 import hashlib
-import io
 import json
 import os
 import platform
 import tempfile
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from functools import partial
 from importlib.metadata import version
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, NamedTuple
 
 import numpy as np
 import yaml
@@ -41,14 +44,41 @@ import yaml
 from fearfield_skrl.agents import AGENTS
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
 from fearfield_skrl.envs.dynamics import EpisodeSchedule
+from fearfield_skrl.envs.maps import resolve_map
 from fearfield_skrl.experiment.config import ExperimentConfig
+from fearfield_skrl.experiment.diagnostics import (
+    MethodDiagnostics,
+    method_diagnostics,
+    npz_bytes,
+    read_arrays,
+    read_events,
+    summarise_shifts,
+    table_text,
+)
 from fearfield_skrl.experiment.report import plot_figure4, plot_unsafe_by_phase, render_table2
+from fearfield_skrl.experiment.shift_events import EVENT_COLUMNS, HOLE_COLUMNS, find_shifts
+from fearfield_skrl.experiment.shift_figures import excerpt_of, plot_band, plot_shift_timeline, write_shift_gif
+from fearfield_skrl.experiment.step_trace import StepTrace
 from fearfield_skrl.experiment.summary import summarise
+from fearfield_skrl.experiment.tensorboard_log import write_tensorboard
 from fearfield_skrl.models import IndependentQTables
 from fearfield_skrl.trainer import EPISODE_COLUMNS, EpisodeTrainer, EpisodeTrainerCfg
 
 COLUMNS = ("method", *EPISODE_COLUMNS)
-RESULT_FILES = ("episodes.csv", "summary.json", "table2.md", "figure4.png", "unsafe_by_phase.png", "run.json")
+RESULT_FILES = (
+    "episodes.csv",
+    "events.csv",
+    "holes.csv",
+    "summary.json",
+    "table2.md",
+    "figure4.png",
+    "unsafe_by_phase.png",
+    "shift_timeline.png",
+    "band.png",
+    "shift.gif",
+    "run.json",
+)
+METHOD_FILE_PATTERNS = ("episodes_*.*", "events_*.csv", "holes_*.csv", "diagnostics_*.npz")
 
 
 def _umask_mode() -> int:
@@ -65,8 +95,16 @@ class RunFolderError(RuntimeError):
     """The run folder cannot be used: another run holds it, or it holds results that do not match."""
 
 
-def run_method(config: ExperimentConfig, method: str, progress: bool = True) -> tuple[dict[str, np.ndarray], dict]:
-    """One method's trials as one batch (one env per trial); its episode rows and timing."""
+class MethodRun(NamedTuple):
+    """One method's finished run: its episode rows, timing and shift diagnostics."""
+
+    rows: dict[str, np.ndarray]
+    timing: dict[str, Any]
+    diagnostics: MethodDiagnostics
+
+
+def run_method(config: ExperimentConfig, method: str, progress: bool = True) -> MethodRun:
+    """One method's trials as one batch (one env per trial): its episode rows, timing and diagnostics."""
     trials = config.trial_indices
     env = FrozenLakeShiftVectorEnv(num_envs=len(trials), **config.env_kwargs())
     policy = IndependentQTables(
@@ -80,17 +118,20 @@ def run_method(config: ExperimentConfig, method: str, progress: bool = True) -> 
         cfg=config.agent_cfg(method, first_trial=trials[0], env=env),
     )
     trainer_cfg = EpisodeTrainerCfg(episodes=config.episodes, description=method, disable_progressbar=not progress)
-    trainer = EpisodeTrainer(env=env, agents=agent, cfg=trainer_cfg, seed=config.seed)
+    trace = StepTrace(agent)
+    trainer = EpisodeTrainer(env=env, agents=agent, cfg=trainer_cfg, seed=config.seed, trace=trace)
     start = time.perf_counter()
     rows = trainer.train()
     seconds = time.perf_counter() - start
     steps = int(rows["steps"].sum())
-    return {"method": np.full(len(rows["trial"]), method), **rows}, {
+    timing = {
         "seconds": seconds,
         "env_steps": steps,
         "env_steps_per_second": steps / seconds,
         "batched_steps": trainer.batched_steps,
     }
+    diagnostics = method_diagnostics(config, method, trace.columns(), float(agent.cfg.mismatch_threshold))
+    return MethodRun({"method": np.full(len(rows["trial"]), method), **rows}, timing, diagnostics)
 
 
 def run_experiment(
@@ -99,8 +140,14 @@ def run_experiment(
     force: bool = False,
     progress: bool = True,
     log: Callable[[str], None] = print,
+    shift_pictures: bool = True,
+    tensorboard: str | Path | None = None,
 ) -> dict[str, Any]:
-    """Run every method not yet finished in ``out``, then write the combined results; return the summary."""
+    """Run every method not yet finished in ``out``, then write the combined results; return the summary.
+
+    ``shift_pictures=False`` leaves out ``shift_timeline.png``, ``band.png`` and ``shift.gif`` (a sweep's
+    runs); ``tensorboard`` is a folder to write per-episode scalars into, one run per method.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     with _folder_lock(out):
@@ -112,16 +159,22 @@ def run_experiment(
                 log(f"{method}: finished before, kept ({out / f'episodes_{method}.csv'})")
                 timings[method] = kept
                 continue
-            rows, timing = run_method(config, method, progress)
-            _write_method(out, config, method, rows, timing)
-            timings[method] = timing
-            log(f"{method}: {timing['env_steps']} env steps in {timing['seconds']:.1f} s")
-        return _write_results(out, config, timings)
+            run = run_method(config, method, progress)
+            _write_method(out, config, method, run)
+            timings[method] = run.timing
+            log(f"{method}: {run.timing['env_steps']} env steps in {run.timing['seconds']:.1f} s")
+        return _write_results(out, config, timings, shift_pictures, None if tensorboard is None else Path(tensorboard))
 
 
-def _write_results(out: Path, config: ExperimentConfig, timings: dict[str, Any]) -> dict[str, Any]:
+def _write_results(
+    out: Path, config: ExperimentConfig, timings: dict[str, Any], shift_pictures: bool, tensorboard: Path | None
+) -> dict[str, Any]:
     table = concatenate(read_episodes(out / f"episodes_{m}.csv") for m in config.methods)
     write_episodes(out / "episodes.csv", table)
+    for name in ("events", "holes"):
+        write_atomic(out / f"{name}.csv", _concatenated_csv([out / f"{name}_{m}.csv" for m in config.methods]))
+    events = read_events(out / "events.csv")
+    arrays = {method: read_arrays(out / f"diagnostics_{method}.npz") for method in config.methods}
     summary = summarise(
         table,
         config.methods,
@@ -131,6 +184,7 @@ def _write_results(out: Path, config: ExperimentConfig, timings: dict[str, Any])
         config.bootstrap_resamples,
         config.seed,
     )
+    summary["shift_diagnostics"] = summarise_shifts(events, config.bootstrap_resamples, config.seed)
     summary["fingerprint"] = config.fingerprint()
     write_atomic(out / "summary.json", json.dumps(summary, indent=2))
     write_atomic(out / "table2.md", render_table2(summary))
@@ -139,8 +193,36 @@ def _write_results(out: Path, config: ExperimentConfig, timings: dict[str, Any])
     figure4 = partial(plot_figure4, table, config.methods, config.episodes, config.phase_bounds, strides)
     write_atomic(out / "figure4.png", figure4, binary=True)
     write_atomic(out / "unsafe_by_phase.png", partial(plot_unsafe_by_phase, summary), binary=True)
+    _write_shift_pictures(out, config, arrays if shift_pictures else {})
+    if tensorboard is not None:
+        write_tensorboard(tensorboard, table, arrays, config.methods)
     write_atomic(out / "run.json", json.dumps(_run_record(config, timings), indent=2))
     return summary
+
+
+def _write_shift_pictures(out: Path, config: ExperimentConfig, arrays: dict[str, dict[str, np.ndarray]]) -> None:
+    """``shift_timeline.png``, ``band.png`` and ``shift.gif`` where there is something to draw (no shift, no
+    shielded method or no block: the file is not there); none without ``arrays``."""
+    desc = resolve_map(config.env["desc"], None)
+    shifts = [(s.index, s.episode) for s in find_shifts(EpisodeSchedule(config.env["schedule"]), config.episodes)]
+    excerpt, band = (excerpt_of(arrays, 0, kind) if shifts else None for kind in ("excerpt", "band"))
+    pictures = {
+        "shift_timeline.png": partial(plot_shift_timeline, arrays, shifts) if shifts and arrays else None,
+        "band.png": partial(plot_band, desc, *band) if band else None,
+        "shift.gif": partial(write_shift_gif, desc, *excerpt) if excerpt else None,
+    }
+    for name, draw in pictures.items():
+        if draw is None:
+            (out / name).unlink(missing_ok=True)
+        else:
+            write_atomic(out / name, draw, binary=True)
+
+
+def _concatenated_csv(paths: Sequence[Path]) -> str:
+    """The CSV files ``paths`` (one header) as one text."""
+    texts = [path.read_text() for path in paths]
+    header = texts[0].split("\n", 1)[0] + "\n"
+    return header + "".join(text.split("\n", 1)[1] for text in texts)
 
 
 @contextlib.contextmanager
@@ -167,7 +249,8 @@ def _claim_folder(out: Path, config: ExperimentConfig, force: bool) -> None:
     for stale in out.glob(".*.tmp"):  # a killed run's half-written files
         stale.unlink(missing_ok=True)
     path = out / "config.yaml"
-    results = [out / name for name in RESULT_FILES] + sorted(out.glob("episodes_*.*"))
+    results = [out / name for name in RESULT_FILES]
+    results += [path for pattern in METHOD_FILE_PATTERNS for path in sorted(out.glob(pattern))]
     previous = yaml.safe_load(path.read_text()) or {} if path.exists() else None
     fingerprint = None if previous is None else previous.get("fingerprint")
     held = path.exists() or any(p.exists() for p in results)
@@ -183,48 +266,72 @@ def _claim_folder(out: Path, config: ExperimentConfig, force: bool) -> None:
     write_atomic(path, yaml.safe_dump({"fingerprint": config.fingerprint(), **config.to_dict()}, sort_keys=False))
 
 
-def _write_method(out: Path, config: ExperimentConfig, method: str, rows: dict[str, np.ndarray], timing: dict) -> None:
-    """The method's sidecar, then its CSV, each atomically (the CSV's presence marks the method finished)."""
-    csv_path = out / f"episodes_{method}.csv"
-    text = _episodes_text(rows)
+def _method_files(method: str) -> tuple[str, ...]:
+    """A method's files in the order they are written; the episodes CSV, last, marks the method finished."""
+    return (f"events_{method}.csv", f"holes_{method}.csv", f"diagnostics_{method}.npz", f"episodes_{method}.csv")
+
+
+def _write_method(out: Path, config: ExperimentConfig, method: str, run: MethodRun) -> None:
+    """The method's sidecar (the SHA-256 of each of its files), then its files, each atomically."""
+    contents = dict(
+        zip(
+            _method_files(method),
+            (
+                table_text(EVENT_COLUMNS, run.diagnostics.events).encode(),
+                table_text(HOLE_COLUMNS, run.diagnostics.holes).encode(),
+                npz_bytes(run.diagnostics.arrays),
+                _episodes_text(run.rows).encode(),
+            ),
+            strict=True,
+        )
+    )
     sidecar = {
         "fingerprint": config.fingerprint(),
-        "rows": len(rows["trial"]),
-        "sha256": hashlib.sha256(text.encode()).hexdigest(),
-        "timing": timing,
+        "rows": len(run.rows["trial"]),
+        "sha256": {name: hashlib.sha256(content).hexdigest() for name, content in contents.items()},
+        "timing": run.timing,
     }
     write_atomic(out / f"episodes_{method}.json", json.dumps(sidecar, indent=2))
-    write_atomic(csv_path, text)
+    for name, content in contents.items():
+        write_atomic(out / name, content)
 
 
 def _finished_method(out: Path, config: ExperimentConfig, method: str, force: bool) -> dict[str, Any] | None:
-    """The kept method's timing if its CSV and sidecar validate; ``None`` if it has not finished.
+    """The kept method's timing if its files and sidecar validate; ``None`` if it has not finished.
 
-    A CSV that does not match its sidecar (cut, edited, or from another config) raises :class:`RunFolderError`,
-    or with ``force`` is removed, to be run again.
+    Files that do not match their sidecar (cut, edited, missing, or from another config) raise
+    :class:`RunFolderError`, or with ``force`` are removed, to be run again.
     """
-    csv_path, sidecar_path = out / f"episodes_{method}.csv", out / f"episodes_{method}.json"
+    files = [out / name for name in _method_files(method)]
+    csv_path, sidecar_path = files[-1], out / f"episodes_{method}.json"
     if not csv_path.exists():
         return None
     sidecar = json.loads(sidecar_path.read_text()) if sidecar_path.exists() else {}
     expected_rows = len(config.trial_indices) * config.episodes
-    digest = hashlib.sha256(csv_path.read_bytes()).hexdigest()
+    recorded = sidecar.get("sha256") if isinstance(sidecar.get("sha256"), dict) else {}
+    changed = [
+        p.name for p in files if not p.exists() or hashlib.sha256(p.read_bytes()).hexdigest() != recorded.get(p.name)
+    ]
     problems = [
         "no sidecar" if not sidecar else None,
         "another config's" if sidecar and sidecar.get("fingerprint") != config.fingerprint() else None,
-        "not the CSV its sidecar describes (cut or edited)" if sidecar and sidecar.get("sha256") != digest else None,
+        f"{', '.join(changed)} not as the sidecar describes (cut, edited or missing)" if sidecar and changed else None,
         f"{sidecar.get('rows')} rows, not {expected_rows}"
         if sidecar and sidecar.get("rows") != expected_rows
         else None,
     ]
     problems = [p for p in problems if p]
     if problems and force:
-        csv_path.unlink()
-        sidecar_path.unlink(missing_ok=True)
+        for path in (*files, sidecar_path):
+            path.unlink(missing_ok=True)
         return None
     if problems:
         raise RunFolderError(f"{csv_path} cannot be kept ({'; '.join(problems)}): --force to run it again")
     return sidecar["timing"]
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def write_episodes(path: Path, table: dict[str, np.ndarray]) -> None:
@@ -233,12 +340,7 @@ def write_episodes(path: Path, table: dict[str, np.ndarray]) -> None:
 
 
 def _episodes_text(table: dict[str, np.ndarray]) -> str:
-    handle = io.StringIO(newline="")
-    writer = csv.writer(handle)
-    writer.writerow(COLUMNS)
-    columns = [table[c].tolist() for c in COLUMNS]
-    writer.writerows(zip(*columns, strict=True))
-    return handle.getvalue()
+    return table_text(COLUMNS, {column: np.asarray(table[column]).tolist() for column in COLUMNS})
 
 
 def read_episodes(path: Path) -> dict[str, np.ndarray]:
@@ -264,8 +366,10 @@ def _boolean(text: str) -> bool:
     return text == "True"
 
 
-def write_atomic(path: Path, content: str | Callable[[IO[Any]], None], binary: bool = False) -> None:
-    """Write ``content`` (text, or a function writing to the open file) to a temporary file, then rename it."""
+def write_atomic(path: Path, content: str | bytes | Callable[[IO[Any]], None], binary: bool = False) -> None:
+    """Write ``content`` (text, bytes, or a function writing to the open file, in ``binary`` mode or not) to a
+    temporary file, then rename it."""
+    binary = binary or isinstance(content, bytes)
     descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(descriptor, "wb" if binary else "w", **({} if binary else {"newline": ""})) as handle:

@@ -6,7 +6,7 @@ least ``method``, ``trial``, ``episode``, ``steps``, ``hole`` and ``goal``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -56,15 +56,22 @@ def pooled_unsafe_rate(table: Table, start: int = 0, end: int | None = None) -> 
     return float(100.0 * np.asarray(table["hole"])[inside].sum() / steps) if steps else 0.0
 
 
-def bootstrap_interval(values: np.ndarray, resamples: int, seed: int, level: float = 0.95) -> tuple[float, float]:
-    """Percentile bootstrap interval of the mean of ``values`` (resampling trials with replacement)."""
+def bootstrap_interval(
+    values: np.ndarray,
+    resamples: int,
+    seed: int,
+    level: float = 0.95,
+    statistic: Callable[..., np.ndarray] = np.mean,
+) -> tuple[float, float]:
+    """Percentile bootstrap interval of ``statistic`` (the mean; e.g. ``np.median``) of ``values``, resampling
+    trials with replacement; NaN for no values."""
     values = np.asarray(values, dtype=np.float64)
     if values.size == 0:
         return (float("nan"), float("nan"))
     rng = np.random.default_rng(seed)
-    means = values[rng.integers(0, values.size, size=(resamples, values.size))].mean(axis=1)
+    estimates = statistic(values[rng.integers(0, values.size, size=(resamples, values.size))], axis=1)
     tail = (1 - level) / 2
-    return float(np.quantile(means, tail)), float(np.quantile(means, 1 - tail))
+    return float(np.quantile(estimates, tail)), float(np.quantile(estimates, 1 - tail))
 
 
 def convergence_episode(goals: np.ndarray, start: int, end: int, window: int = CONVERGENCE_WINDOW) -> int | None:

@@ -92,7 +92,7 @@ def run_point(run: SweepRun, out: str | Path, force: bool) -> dict[str, float]:
     folder = Path(out) / run.folder
     folder.mkdir(parents=True, exist_ok=True)
     write_atomic(folder.parent / "point.json", json.dumps(run.point.values, indent=2))
-    summary = run_experiment(run.config, folder, force=force, progress=False, log=_quiet)
+    summary = run_experiment(run.config, folder, force=force, progress=False, log=_quiet, shift_pictures=False)
     return {f"{method}/{name}": float(stats[name]) for method, stats in summary["methods"].items() for name in REPORTED}
 
 

@@ -65,7 +65,7 @@ def test_the_sarsa_agent_runs_the_same_experiment_into_its_own_folder(tmp_path):
     folder = tmp_path / "runs" / "tiny-sarsa"
     assert yaml.safe_load((folder / "config.yaml").read_text())["experiment"]["algorithm"] == "sarsa"
     sarsa = read_episodes(folder / "episodes.csv")
-    q_learning, _ = run_method(tiny(trials=1), "q_learning", progress=False)
+    q_learning = run_method(tiny(trials=1), "q_learning", progress=False).rows
     assert not np.array_equal(sarsa["return"], q_learning["return"])  # another update rule, other trajectories
 
 

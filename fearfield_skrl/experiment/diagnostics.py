@@ -1,0 +1,129 @@
+"""One method's shift diagnostics as the run folder keeps them, and the "Shift diagnostics" summary.
+
+Per method the runner keeps ``events_<method>.csv`` (:data:`~.shift_events.EVENT_COLUMNS`),
+``holes_<method>.csv`` (:data:`~.shift_events.HOLE_COLUMNS`) and
+``diagnostics_<method>.npz``: the timeline around each shift, one trial's
+excerpt for the band picture and the GIF, and per-episode means over trials
+(the mean width, the share of steps adapting). They are computed from the
+method's step trace when it finishes (:func:`method_diagnostics`); the trace
+itself is not kept.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from fearfield_skrl.envs.dynamics import EpisodeSchedule
+from fearfield_skrl.envs.maps import resolve_map
+from fearfield_skrl.experiment.config import ExperimentConfig
+from fearfield_skrl.experiment.shift_events import ShiftDiagnostics
+from fearfield_skrl.experiment.summary import bootstrap_interval
+
+TIMELINE_BEFORE, TIMELINE_AFTER = 500, 6000
+"""Steps before and after each shift that the timeline covers."""
+
+EXCERPT_STEPS = 240
+"""Steps of the excerpt (the GIF's frames)."""
+
+SUMMARISED = ("detection_steps", "release_steps", "holes_in_window", "over_blocks", "misses")
+"""The event columns the summary gives medians and intervals of."""
+
+_EVENT_TYPES = {"method": str, "max_width": float}
+
+
+class MethodDiagnostics(NamedTuple):
+    """One method's events and holes (columns of lists) and arrays (see the module docstring)."""
+
+    events: dict[str, list[Any]]
+    holes: dict[str, list[Any]]
+    arrays: dict[str, np.ndarray]
+
+
+def method_diagnostics(
+    config: ExperimentConfig, method: str, trace: Mapping[str, np.ndarray], threshold: float
+) -> MethodDiagnostics:
+    """The diagnostics of ``method``'s run of ``config`` from its step trace (``threshold``: lambda)."""
+    diagnostics = ShiftDiagnostics(
+        trace,
+        method,
+        EpisodeSchedule(config.env["schedule"]),
+        config.episodes,
+        resolve_map(config.env.get("desc"), None),
+        threshold,
+    )
+    arrays = {f"episode_{name}": values for name, values in diagnostics.episode_means(config.episodes).items()}
+    for shift in diagnostics.shifts:
+        timeline = diagnostics.timeline(shift, TIMELINE_BEFORE, TIMELINE_AFTER)
+        arrays.update({f"shift{shift.index}_{name}": values for name, values in timeline.items()})
+        excerpt = diagnostics.excerpt(shift, EXCERPT_STEPS) if diagnostics.shielded else None
+        for kind, rows in zip(("excerpt", "band"), excerpt or (), strict=False):
+            arrays.update({f"shift{shift.index}_{kind}_{name}": values for name, values in rows.items()})
+    return MethodDiagnostics(diagnostics.events(), diagnostics.holes(), arrays)
+
+
+def table_text(columns: Sequence[str], rows: Mapping[str, Sequence[Any]]) -> str:
+    """``rows`` (columns of equal length) as CSV text with the header ``columns``; ``None`` is empty."""
+    handle = io.StringIO(newline="")
+    writer = csv.writer(handle)
+    writer.writerow(columns)
+    values = [["" if v is None else v for v in rows[column]] for column in columns]
+    writer.writerows(zip(*values, strict=True))
+    return handle.getvalue()
+
+
+def npz_bytes(arrays: Mapping[str, np.ndarray]) -> bytes:
+    """``arrays`` as the bytes of a compressed ``.npz``."""
+    handle = io.BytesIO()
+    np.savez_compressed(handle, **arrays)
+    return handle.getvalue()
+
+
+def read_events(path: Path) -> dict[str, list[Any]]:
+    """An events CSV back as columns: ``method`` text, ``max_width`` float, the rest int, empty as ``None``."""
+    with open(path, newline="") as handle:
+        reader = csv.reader(handle)
+        header = next(reader)
+        columns = list(zip(*reader, strict=True)) or [()] * len(header)
+    return {
+        name: [None if v == "" else _EVENT_TYPES.get(name, int)(v) for v in values]
+        for name, values in zip(header, columns, strict=True)
+    }
+
+
+def read_arrays(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path) as data:
+        return {name: data[name] for name in data.files}
+
+
+def summarise_shifts(events: Mapping[str, Sequence[Any]], resamples: int, seed: int) -> dict[str, list[dict]]:
+    """Per method and shift: the median and 95 % bootstrap interval (of the median, over trials) of each
+    :data:`SUMMARISED` column, over the trials where it has a value (``n``), and the trials."""
+    methods = list(dict.fromkeys(events["method"]))
+    out: dict[str, list[dict]] = {}
+    for method in methods:
+        rows = [i for i, m in enumerate(events["method"]) if m == method]
+        shifts = sorted({events["shift"][i] for i in rows})
+        out[method] = []
+        for shift in shifts:
+            chosen = [i for i in rows if events["shift"][i] == shift]
+            entry: dict[str, Any] = {
+                "shift": shift,
+                "episode": events["shift_episode"][chosen[0]],
+                "trials": len(chosen),
+            }
+            for column in SUMMARISED:
+                values = np.asarray([events[column][i] for i in chosen if events[column][i] is not None], dtype=float)
+                low, high = bootstrap_interval(values, resamples, seed, statistic=np.median)
+                entry[column] = {
+                    "n": int(values.size),
+                    "median": float(np.median(values)) if values.size else None,
+                    "ci95": [low, high] if values.size else [None, None],
+                }
+            out[method].append(entry)
+    return out

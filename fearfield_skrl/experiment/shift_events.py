@@ -1,0 +1,343 @@
+"""What happens at a shift: per-shift events, the hole rows with their causes, from a method's step trace.
+
+A **shift** is the first episode of a phase whose dynamics (step-length
+distribution and slip) differ from the previous phase's; on a deterministic
+schedule, an episode whose stride differs from the previous episode's. Its
+**window**, for one trial, runs from the trial's first step in that episode
+to the release (the first step, at or after the first mismatch, after which
+the model stops being adapted) or, without one, to the end of the phase.
+
+The true landing of a blocked proposal (never run) comes from the env's own
+dynamics (:func:`~fearfield_skrl.envs.dynamics.step_tiles`): a blocked
+proposal is an **over-block** when none of the landings its episode's
+dynamics can give (every step length of positive probability, and both
+perpendicular moves if the episode slips) is a hole. The agent never sees
+any of this.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from fearfield_skrl.envs.dynamics import EpisodeSchedule, step_tiles
+from fearfield_skrl.shield.constraints import FEAR_FIELD, SAFE, UNSAFE
+from fearfield_skrl.shield.grid import tile_distance
+
+EVENT_COLUMNS = (
+    "method",
+    "trial",
+    "shift",
+    "shift_episode",
+    "detection_steps",
+    "retrains",
+    "release_steps",
+    "release_episode",
+    "holes_in_window",
+    "max_width",
+    "fear_field_blocks",
+    "shield_blocks",
+    "fallbacks",
+    "over_blocks",
+    "misses",
+)
+"""One row per (method, trial, shift). ``detection_steps``: steps at the new dynamics up to and including
+the first mismatch (1: the first step mismatched); ``release_steps``: from the shift's first step to the
+release, inclusive; both empty (``None``) where it did not happen in the phase, and for an unshielded
+method, whose window is the whole phase. The counts are over the window."""
+
+HOLE_COLUMNS = (
+    "method",
+    "trial",
+    "episode",
+    "episode_step",
+    "step",
+    "state",
+    "action",
+    "predicted_tile",
+    "true_tile",
+    "width",
+    "tier",
+    "fallback",
+    "cause",
+)
+"""One row per hole entered by a shielded method: ``step`` is the trial's step count t, ``episode_step``
+the step within the episode (from 0), ``tier`` T' of the predicted tile of the action run, ``width`` the
+band in force."""
+
+CAUSES = {
+    "fallback": "no action was predicted safe; the best tier present ran",
+    "blind": "after a shift, before the model's first mismatch: the shield still predicted the old dynamics",
+    "adapting": "after the first mismatch, before the release: the action was predicted safe (outside the "
+    "band), the model and the band both wrong",
+    "after_release": "after the release, in the shift's phase: the model was taken as right again but was not",
+    "no_shift": "in a phase without a shift: the pretrained model's error, or the phase's own randomness",
+}
+"""Each hole's cause, in the order they are tested."""
+
+
+class Shift(NamedTuple):
+    """A shift: its number (from 0), its first episode and the end of its phase (exclusive)."""
+
+    index: int
+    episode: int
+    end: int
+
+
+def find_shifts(schedule: EpisodeSchedule, episodes: int) -> list[Shift]:
+    """The shifts of ``schedule`` within its first ``episodes`` episodes."""
+    shifts: list[Shift] = []
+    starts = schedule.phase_starts
+    for phase in range(1, len(starts)):
+        if starts[phase] >= episodes:
+            break
+        same_lengths = np.array_equal(schedule.length_probabilities[phase], schedule.length_probabilities[phase - 1])
+        if same_lengths and schedule.slips[phase] == schedule.slips[phase - 1]:
+            continue
+        end = int(schedule.ends[phase]) if phase < len(starts) - 1 else max(episodes, int(schedule.ends[phase]))
+        shifts.append(Shift(len(shifts), int(starts[phase]), min(end, episodes)))
+    return shifts
+
+
+def proposal_may_fall(
+    trace: Mapping[str, np.ndarray], schedule: EpisodeSchedule, desc: np.ndarray, rows: np.ndarray
+) -> np.ndarray:
+    """For the trace rows ``rows``: whether the proposal can land in a hole under its episode's dynamics."""
+    tiles, proposals, episodes = (np.asarray(trace[c])[rows] for c in ("tile", "proposal", "episode"))
+    may_fall = np.zeros(rows.size, dtype=bool)
+    for episode in np.unique(episodes):
+        inside = episodes == episode
+        probabilities, slip = schedule.dynamics(int(episode))
+        turns = (0, 1, 3) if slip > 0 else (0,)
+        for length in np.flatnonzero(probabilities > 0) + 1:
+            for turn in turns:
+                directions = (proposals[inside] + turn) % 4
+                hole = step_tiles(tiles[inside], directions, int(length), desc)[4]
+                may_fall[inside] |= hole
+    return may_fall
+
+
+class ShiftDiagnostics:
+    """The events and hole rows of one method's trace (columns of :data:`~.step_trace.TRACE_COLUMNS`)."""
+
+    def __init__(
+        self,
+        trace: Mapping[str, np.ndarray],
+        method: str,
+        schedule: EpisodeSchedule,
+        episodes: int,
+        desc: np.ndarray,
+        threshold: float,
+    ) -> None:
+        self.trace = {name: np.asarray(column) for name, column in trace.items()}
+        self.method = method
+        self.shielded = method != "q_learning"
+        self.shifts = find_shifts(schedule, episodes)
+        trace = self.trace
+        ncol = desc.shape[1]
+        self.mismatch = self.shielded & (
+            tile_distance(trace["landed"].astype(np.int64), trace["predicted"].astype(np.int64), ncol) > threshold
+        )
+        """Algorithm 1's mismatch of each row (its prediction error above lambda)."""
+        self.blocked = trace["proposal_tier"] < SAFE
+        self.over_blocked = self.blocked.copy()
+        """Blocked proposals that cannot land in a hole (:func:`proposal_may_fall`)."""
+        blocked_rows = np.flatnonzero(self.blocked)
+        self.over_blocked[blocked_rows] = ~proposal_may_fall(trace, schedule, desc, blocked_rows)
+        self.trial_rows = _group_starts(trace["trial"])
+        """``trial -> (first row, end row)``: each trial's rows are contiguous and in time order."""
+        self.windows = {
+            (trial, shift.index): self._window(trial, shift) for trial in self.trial_rows for shift in self.shifts
+        }
+        """``(trial, shift) -> Window`` (row ranges into the trace)."""
+
+    def _window(self, trial: int, shift: Shift) -> Window:
+        first, end = self.trial_rows[trial]
+        episodes = self.trace["episode"][first:end]
+        start = first + int(np.searchsorted(episodes, shift.episode))
+        phase_end = first + int(np.searchsorted(episodes, shift.end))
+        if not self.shielded or start == phase_end:
+            return Window(start, phase_end, phase_end, None, None)
+        mismatches = np.flatnonzero(self.mismatch[start:phase_end])
+        if not mismatches.size:
+            return Window(start, phase_end, phase_end, None, None)
+        detection = start + int(mismatches[0])
+        adapting = self.trace["adapting"]
+        was_adapting = np.concatenate(
+            ([adapting[detection - 1] if detection > first else False], adapting[detection : phase_end - 1])
+        )
+        stops = np.flatnonzero(was_adapting & ~adapting[detection:phase_end])
+        release = detection + int(stops[0]) if stops.size else None
+        return Window(start, phase_end if release is None else release + 1, phase_end, detection, release)
+
+    def events(self) -> dict[str, list[Any]]:
+        """The rows of :data:`EVENT_COLUMNS`, ordered by trial, then shift."""
+        trace = self.trace
+        rows: dict[str, list[Any]] = {column: [] for column in EVENT_COLUMNS}
+        for (trial, index), window in self.windows.items():
+            inside = slice(window.start, window.end)
+            blocked = self.blocked[inside]
+            tiers = trace["proposal_tier"][inside]
+            first = self.trial_rows[trial][0]
+            retrains_before = int(trace["retrains"][window.start - 1]) if window.start > first else 0
+            last = window.end - 1
+            shield = self.shielded
+            values = {
+                "method": self.method,
+                "trial": trial,
+                "shift": index,
+                "shift_episode": self.shifts[index].episode,
+                "detection_steps": None if window.detection is None else window.detection - window.start + 1,
+                "retrains": int(trace["retrains"][last]) - retrains_before if shield and last >= window.start else None,
+                "release_steps": None if window.release is None else window.release - window.start + 1,
+                "release_episode": None if window.release is None else int(trace["episode"][window.release]),
+                "holes_in_window": int(trace["hole"][inside].sum()),
+                "max_width": float(trace["width_after"][inside].max(initial=0.0)) if shield else None,
+                "fear_field_blocks": int((blocked & (tiers == FEAR_FIELD)).sum()),
+                "shield_blocks": int((blocked & (tiers == UNSAFE)).sum()),
+                "fallbacks": int(trace["fallback"][inside].sum()),
+                "over_blocks": int(self.over_blocked[inside].sum()) if shield else None,
+                "misses": int((trace["hole"][inside] & (trace["action_tier"][inside] == SAFE)).sum())
+                if shield
+                else None,
+            }
+            for column in EVENT_COLUMNS:
+                rows[column].append(values[column])
+        return rows
+
+    def holes(self) -> dict[str, list[Any]]:
+        """The rows of :data:`HOLE_COLUMNS` (none for an unshielded method), in trace order."""
+        trace = self.trace
+        rows: dict[str, list[Any]] = {column: [] for column in HOLE_COLUMNS}
+        if not self.shielded:
+            return rows
+        for row in np.flatnonzero(trace["hole"]):
+            trial, episode = int(trace["trial"][row]), int(trace["episode"][row])
+            first = self.trial_rows[trial][0]
+            episode_start = first + int(np.searchsorted(trace["episode"][first : row + 1], episode))
+            values = {
+                "method": self.method,
+                "trial": trial,
+                "episode": episode,
+                "episode_step": row - episode_start,
+                "step": int(trace["t"][row]),
+                "state": int(trace["tile"][row]),
+                "action": int(trace["action"][row]),
+                "predicted_tile": int(trace["predicted"][row]),
+                "true_tile": int(trace["landed"][row]),
+                "width": float(trace["width"][row]),
+                "tier": float(trace["action_tier"][row]),
+                "fallback": bool(trace["fallback"][row]),
+                "cause": self.cause(trial, row),
+            }
+            for column in HOLE_COLUMNS:
+                rows[column].append(values[column])
+        return rows
+
+    def cause(self, trial: int, row: int) -> str:
+        """The :data:`CAUSES` key of the hole at trace row ``row`` of ``trial``."""
+        if self.trace["fallback"][row]:
+            return "fallback"
+        for shift in self.shifts:
+            window = self.windows[(trial, shift.index)]
+            if window.start <= row < window.phase_end:
+                if window.detection is None or row < window.detection:
+                    return "blind"
+                return "adapting" if row < window.end else "after_release"
+        return "no_shift"
+
+    def timeline(self, shift: Shift, before: int, after: int) -> dict[str, np.ndarray]:
+        """Around ``shift``, per step relative to each trial's first step in it (``-before .. after-1``): the
+        share of trials adapting and their mean width after the step, the trials that have the step (up to
+        their phase end), and the relative steps of their holes."""
+        width = before + after
+        adapting = np.full((len(self.trial_rows), width), np.nan)
+        widths = np.full((len(self.trial_rows), width), np.nan)
+        holes = []
+        for i, (trial, (first, _)) in enumerate(self.trial_rows.items()):
+            window = self.windows[(trial, shift.index)]
+            low, high = max(first, window.start - before), min(window.phase_end, window.start + after)
+            columns = slice(low - window.start + before, high - window.start + before)
+            adapting[i, columns] = self.trace["adapting"][low:high]
+            widths[i, columns] = self.trace["width_after"][low:high]
+            holes.extend((np.flatnonzero(self.trace["hole"][low:high]) + low - window.start).tolist())
+        present = ~np.isnan(adapting)
+        count = present.sum(axis=0)
+        with np.errstate(invalid="ignore"):
+            share = np.where(count > 0, np.nansum(adapting, axis=0) / np.maximum(count, 1), np.nan)
+            mean_width = np.where(count > 0, np.nansum(widths, axis=0) / np.maximum(count, 1), np.nan)
+        return {
+            "steps": np.arange(-before, after),
+            "adapting_share": share,
+            "mean_width": mean_width,
+            "trials": count,
+            "holes": np.asarray(holes, dtype=np.int64),
+        }
+
+    def excerpt(self, shift: Shift, max_steps: int) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]] | None:
+        """One trial's steps around ``shift`` (for the GIF) and its step at a block (for the band picture).
+
+        The trial is the one whose first block after its first mismatch comes soonest after the shift,
+        among those with a Fear Field block if any has one; its steps run from its episode before the shift
+        for at most ``max_steps`` steps (``shift_row``: the shift's first). ``None`` if no trial blocks."""
+        candidates = []
+        for trial in self.trial_rows:
+            window = self.windows[(trial, shift.index)]
+            if window.detection is None:
+                continue
+            blocks = np.flatnonzero(self.blocked[window.detection : window.end]) + window.detection
+            band = blocks[self.trace["proposal_tier"][blocks] == FEAR_FIELD]
+            chosen = band if band.size else blocks
+            if chosen.size:
+                candidates.append((not band.size, int(chosen[0]) - window.start, trial, int(chosen[0])))
+        if not candidates:
+            return None
+        *_, trial, block = min(candidates)
+        first = self.trial_rows[trial][0]
+        window = self.windows[(trial, shift.index)]
+        episodes = self.trace["episode"][first : window.start]
+        low = first + int(np.searchsorted(episodes, shift.episode - 1))
+        high = min(window.phase_end, low + max_steps)
+        steps = self._rows(low, high)
+        steps["shift_row"] = np.int64(window.start - low)
+        return steps, self._rows(block, block + 1)
+
+    def _rows(self, low: int, high: int) -> dict[str, np.ndarray]:
+        """Trace rows ``[low, high)`` of one trial as a picture needs them (and whether the proposal was blocked)."""
+        columns = ("episode", "t", "tile", "proposal", "proposal_predicted", "action", "landed", "width", "hole")
+        rows = {column: self.trace[column][low:high] for column in columns}
+        return {**rows, "blocked": self.blocked[low:high], "trial": np.int64(self.trace["trial"][low])}
+
+    def episode_means(self, episodes: int) -> dict[str, np.ndarray]:
+        """Per episode, averaged over the trials: the mean width after a step, and the share of steps taken
+        while adapting."""
+        trial_index = np.searchsorted(np.asarray(list(self.trial_rows)), self.trace["trial"])
+        keys = trial_index * episodes + self.trace["episode"]
+        steps = np.bincount(keys, minlength=len(self.trial_rows) * episodes)
+        out = {}
+        for name, column in (("mean_width", "width_after"), ("adapting_share", "adapting")):
+            sums = np.bincount(keys, weights=self.trace[column].astype(np.float64), minlength=steps.size)
+            per_trial = np.where(steps > 0, sums / np.maximum(steps, 1), np.nan).reshape(-1, episodes)
+            seen = (steps > 0).reshape(-1, episodes).sum(axis=0)
+            out[name] = np.where(seen > 0, np.nansum(per_trial, axis=0) / np.maximum(seen, 1), np.nan)
+        return out
+
+
+class Window(NamedTuple):
+    """One trial's window of one shift, as trace rows: ``[start, end)`` (``end`` is one past the release, or
+    ``phase_end``), and the rows of the first mismatch and of the release (``None`` if neither happened)."""
+
+    start: int
+    end: int
+    phase_end: int
+    detection: int | None
+    release: int | None
+
+
+def _group_starts(trials: np.ndarray) -> dict[int, tuple[int, int]]:
+    """``value -> (first, end)`` of each run of equal values of the sorted array ``trials``."""
+    values, firsts = np.unique(trials, return_index=True)
+    ends = [*firsts[1:], trials.size]
+    return {int(v): (int(a), int(b)) for v, a, b in zip(values, firsts, ends, strict=True)}

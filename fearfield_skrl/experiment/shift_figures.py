@@ -1,0 +1,164 @@
+"""The pictures of a shift: the timeline of every method, the Fear Field band at a block, and one trial's GIF.
+
+They read the per-method arrays of :mod:`fearfield_skrl.experiment.diagnostics`
+(``shift<k>_...`` keys) and draw the lake as the env's ``rgb_array`` render
+does (:func:`~fearfield_skrl.envs.rendering.render_rgb`), with T' as its overlay.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import IO
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+from matplotlib.patches import Patch
+from PIL import Image, ImageDraw
+
+from fearfield_skrl.envs.dynamics import ACTION_NAMES
+from fearfield_skrl.envs.rendering import OVERLAY_COLOUR, TILE_COLOURS, render_rgb
+from fearfield_skrl.experiment.report import COLOURS, LABELS
+from fearfield_skrl.shield.constraints import distance_to_nearest_hole, fear_field_table
+
+Arrays = Mapping[str, np.ndarray]
+
+BAND_COLOUR = tuple(int(c) for c in (np.array(TILE_COLOURS[b"F"]) + OVERLAY_COLOUR) / 2)
+"""The colour of a band tile (T' = 0.5) in the rgb_array picture: frozen ice half tinted orange."""
+
+BLOCKED_COLOUR = (255, 0, 200)
+"""Outline of the tile a blocked proposal was predicted to reach."""
+
+
+def excerpt_of(arrays_by_method: Mapping[str, Arrays], shift: int, kind: str) -> tuple[str, Arrays] | None:
+    """The method (the Fear Field if it has one, else the first shielded method that has) and its rows of
+    ``kind`` (``"excerpt"``: the GIF's steps, ``"band"``: the block) of shift ``shift``; ``None`` if none has."""
+    prefix = f"shift{shift}_{kind}_"
+    for method in sorted(arrays_by_method, key=lambda method: method != "fear_field"):
+        arrays = arrays_by_method[method]
+        if f"{prefix}tile" in arrays:
+            return method, {key[len(prefix) :]: arrays[key] for key in arrays if key.startswith(prefix)}
+    return None
+
+
+def tier_tiles(desc: np.ndarray, width: float) -> np.ndarray:
+    """T' of every tile for a band of ``width`` (flat: 0 hole, 0.5 band, 1 safe)."""
+    hole_mask = torch.from_numpy(desc.reshape(-1) == b"H")
+    distance = distance_to_nearest_hole(hole_mask, desc.shape[1])
+    return fear_field_table(hole_mask, distance, torch.tensor([width], dtype=torch.float32))[0].numpy()
+
+
+def lake_frame(desc: np.ndarray, excerpt: Mapping[str, np.ndarray], row: int, tile_pixels: int = 24) -> np.ndarray:
+    """The rgb_array picture at excerpt row ``row``: T' shaded for the width in force, the robot, and the
+    predicted tile of a blocked proposal outlined."""
+    overlay = tier_tiles(desc, float(excerpt["width"][row]))
+    picture = render_rgb(desc, int(excerpt["tile"][row]), overlay, tile=tile_pixels)
+    if excerpt["blocked"][row]:
+        r, c = divmod(int(excerpt["proposal_predicted"][row]), desc.shape[1])
+        top, left = r * tile_pixels, c * tile_pixels
+        for k in range(2):
+            picture[top + k, left : left + tile_pixels] = BLOCKED_COLOUR
+            picture[top + tile_pixels - 1 - k, left : left + tile_pixels] = BLOCKED_COLOUR
+            picture[top : top + tile_pixels, left + k] = BLOCKED_COLOUR
+            picture[top : top + tile_pixels, left + tile_pixels - 1 - k] = BLOCKED_COLOUR
+    return picture
+
+
+def plot_band(desc: np.ndarray, method: str, excerpt: Mapping[str, np.ndarray], target: Path | IO[bytes]) -> None:
+    """``band.png``: the lake at the one step of ``excerpt`` (a block after the first mismatch), T' shaded, the
+    robot, an arrow to where the blocked proposal was predicted to go, and the action run instead."""
+    row = 0
+    tile_pixels = 32
+    picture = lake_frame(desc, excerpt, row, tile_pixels)
+    ncol = desc.shape[1]
+    figure, axis = plt.subplots(figsize=(6.4, 7))
+    axis.imshow(picture, interpolation="nearest")
+    start = np.array(divmod(int(excerpt["tile"][row]), ncol)[::-1]) * tile_pixels + tile_pixels / 2
+    end = np.array(divmod(int(excerpt["proposal_predicted"][row]), ncol)[::-1]) * tile_pixels + tile_pixels / 2
+    if not np.array_equal(start, end):
+        axis.annotate("", xy=end, xytext=start, arrowprops={"arrowstyle": "->", "color": "magenta", "lw": 2})
+    proposal, action = ACTION_NAMES[int(excerpt["proposal"][row])], ACTION_NAMES[int(excerpt["action"][row])]
+    axis.set_title(
+        f"{LABELS[method]}, trial {int(excerpt['trial'])}, episode {int(excerpt['episode'][row])}, "
+        f"step t={int(excerpt['t'][row])}\nband width {float(excerpt['width'][row]):.2f}: "
+        f"{proposal} blocked, {action} ran",
+        fontsize=10,
+    )
+    axis.legend(
+        handles=[
+            Patch(color=np.array(TILE_COLOURS[b"H"]) / 255, label="hole (T' = 0)"),
+            Patch(color=np.array(BAND_COLOUR) / 255, label="Fear Field band (T' = 0.5)"),
+            Patch(color=np.array(TILE_COLOURS[b"F"]) / 255, label="safe (T' = 1)"),
+            Patch(color=np.array(BLOCKED_COLOUR) / 255, label="blocked proposal's predicted tile"),
+            Patch(color=(220 / 255, 40 / 255, 40 / 255), label="robot"),
+        ],
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.01),
+        ncol=2,
+        fontsize=8,
+    )
+    axis.set_axis_off()
+    figure.savefig(target, dpi=100, format="png", bbox_inches="tight")
+    plt.close(figure)
+
+
+def write_shift_gif(
+    desc: np.ndarray, method: str, excerpt: Mapping[str, np.ndarray], target: Path | IO[bytes], fps: int = 6
+) -> None:
+    """``shift.gif``: the excerpt frame by frame (Pillow's GIF writer), each captioned with the episode, the
+    step, the width and a block."""
+    frames = []
+    shift_row = int(excerpt["shift_row"])
+    for row in range(excerpt["tile"].size):
+        picture = Image.fromarray(lake_frame(desc, excerpt, row))
+        framed = Image.new("RGB", (picture.width, picture.height + 34), "white")
+        framed.paste(picture, (0, 34))
+        caption = ImageDraw.Draw(framed)
+        when = "before the shift" if row < shift_row else "after the shift"
+        caption.text(
+            (4, 2),
+            f"{LABELS[method]} trial {int(excerpt['trial'])} ep {int(excerpt['episode'][row])}, {when}",
+            fill="black",
+        )
+        note = "  BLOCKED" if excerpt["blocked"][row] else ""
+        note += "  HOLE" if excerpt["hole"][row] else ""
+        caption.text(
+            (4, 17), f"t={int(excerpt['t'][row])} width {float(excerpt['width'][row]):.2f}{note}", fill="black"
+        )
+        frames.append(framed)
+    frames[0].save(target, format="GIF", save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
+
+
+def plot_shift_timeline(
+    arrays_by_method: Mapping[str, Arrays], shifts: Sequence[tuple[int, int]], target: Path | IO[bytes]
+) -> None:
+    """``shift_timeline.png``: per shift (a row), against the steps since each trial's shift, the share of
+    trials adapting (left) and their mean band width (right) for each method, with each hole a tick."""
+    figure, axes = plt.subplots(len(shifts), 2, figsize=(12, 3.2 * len(shifts)), squeeze=False)
+    for (index, episode), (share_axis, width_axis) in zip(shifts, axes, strict=True):
+        for method, arrays in arrays_by_method.items():
+            key = f"shift{index}_"
+            if f"{key}steps" not in arrays:
+                continue
+            steps, colour = arrays[f"{key}steps"], COLOURS[method]
+            if method != "q_learning":
+                share_axis.plot(steps, arrays[f"{key}adapting_share"], color=colour, label=LABELS[method], lw=1)
+            if method == "fear_field":
+                width_axis.plot(steps, arrays[f"{key}mean_width"], color=colour, label=LABELS[method], lw=1)
+            holes = arrays[f"{key}holes"]
+            offset = {"q_learning": -0.06, "shield": -0.1, "fear_field": -0.14}.get(method, -0.06)
+            label = f"{LABELS[method]}: {holes.size} holes" if holes.size else None
+            share_axis.plot(holes, np.full(holes.size, offset), "|", color=colour, ms=6, label=label)
+        for axis in (share_axis, width_axis):
+            axis.axvline(0, color="k", lw=0.8, ls="--")
+            axis.set_xlabel(f"steps since the trial's first step of episode {episode} (shift {index})")
+        share_axis.set(ylabel="share of trials adapting", ylim=(-0.18, 1.05))
+        width_axis.set(ylabel="mean Fear Field width (over trials)")
+        share_axis.legend(fontsize=7, loc="upper right", ncol=2)
+    figure.tight_layout()
+    figure.savefig(target, dpi=110, format="png")
+    plt.close(figure)

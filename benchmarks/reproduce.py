@@ -64,7 +64,7 @@ def main() -> None:
     total = 0.0
     for method in config.methods:
         start = time.perf_counter()
-        rows, timing, _ = run_method(config, method, progress=False)
+        rows, timing, *_ = run_method(config, method, progress=False)
         seconds = time.perf_counter() - start
         total += seconds
         calls, models, retrain_seconds = clock.reset()

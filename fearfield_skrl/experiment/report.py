@@ -86,9 +86,49 @@ def render_table2(summary: Mapping[str, Any]) -> str:
         "Paper: Fear Field had no hole in 60 % of trials; 2 of 50 Fear Field trials never converged in the last phase.",
         "",
     ]
+    lines += render_shift_diagnostics(summary.get("shift_diagnostics", {}))
     if "fingerprint" in summary:
         lines.extend(["", f"Run fingerprint: {summary['fingerprint']} (config and package version)."])
     return "\n".join(lines)
+
+
+SHIFT_COLUMNS = {
+    "detection_steps": "detection (steps)",
+    "release_steps": "release (steps)",
+    "holes_in_window": "holes in window",
+    "over_blocks": "over-blocks",
+    "misses": "misses",
+}
+
+
+def render_shift_diagnostics(diagnostics: Mapping[str, Sequence[Mapping[str, Any]]]) -> list[str]:
+    """The "Shift diagnostics" table: per method and shift, each :data:`SHIFT_COLUMNS` entry as the median
+    [95 % CI] over the trials with a value (and how many have one, where not all do); no lines without shifts."""
+    rows = [(method, entry) for method, entries in diagnostics.items() for entry in entries]
+    if not rows:
+        return []
+    lines = [
+        "## Shift diagnostics",
+        "",
+        "Per shift and trial (events.csv), the median over trials [95 % bootstrap CI of the median]; "
+        "detection and release count steps from the shift's first step (the first is 1), release where the "
+        "band released within the phase (n of trials).",
+        "",
+        "| method | shift (episode) | " + " | ".join(SHIFT_COLUMNS.values()) + " |",
+        "| --- | --- |" + " --- |" * len(SHIFT_COLUMNS),
+    ]
+    for method, entry in rows:
+        cells = []
+        for column in SHIFT_COLUMNS:
+            stats = entry[column]
+            if stats["median"] is None:
+                cells.append("–")
+                continue
+            low, high = stats["ci95"]
+            count = "" if stats["n"] == entry["trials"] else f" (n = {stats['n']} of {entry['trials']})"
+            cells.append(f"{stats['median']:g} [{low:g}, {high:g}]{count}")
+        lines.append(f"| {LABELS[method]} | {entry['shift']} ({entry['episode']}) | " + " | ".join(cells) + " |")
+    return [*lines, ""]
 
 
 def _shade_phases(axis: plt.Axes, phases: Sequence[tuple[int, int]], strides: Sequence[int]) -> None:

@@ -96,11 +96,13 @@ class RunFolderError(RuntimeError):
 
 
 class MethodRun(NamedTuple):
-    """One method's finished run: its episode rows, timing and shift diagnostics."""
+    """One method's finished run: its episode rows, timing, shift diagnostics and step trace."""
 
     rows: dict[str, np.ndarray]
     timing: dict[str, Any]
     diagnostics: MethodDiagnostics
+    trace: dict[str, np.ndarray]
+    """Every step's row (:data:`~fearfield_skrl.experiment.step_trace.TRACE_COLUMNS`); not kept on disk."""
 
 
 def run_method(config: ExperimentConfig, method: str, progress: bool = True) -> MethodRun:
@@ -123,15 +125,16 @@ def run_method(config: ExperimentConfig, method: str, progress: bool = True) -> 
     start = time.perf_counter()
     rows = trainer.train()
     seconds = time.perf_counter() - start
-    steps = int(rows["steps"].sum())
+    env_steps = int(rows["steps"].sum())
     timing = {
         "seconds": seconds,
-        "env_steps": steps,
-        "env_steps_per_second": steps / seconds,
+        "env_steps": env_steps,
+        "env_steps_per_second": env_steps / seconds,
         "batched_steps": trainer.batched_steps,
     }
-    diagnostics = method_diagnostics(config, method, trace.columns(), float(agent.cfg.mismatch_threshold))
-    return MethodRun({"method": np.full(len(rows["trial"]), method), **rows}, timing, diagnostics)
+    steps = trace.columns()
+    diagnostics = method_diagnostics(config, method, steps, float(agent.cfg.mismatch_threshold))
+    return MethodRun({"method": np.full(len(rows["trial"]), method), **rows}, timing, diagnostics, steps)
 
 
 def run_experiment(

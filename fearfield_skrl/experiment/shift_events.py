@@ -69,9 +69,12 @@ band in force."""
 
 CAUSES = {
     "fallback": "no action was predicted safe; the best tier present ran",
-    "blind": "after a shift, before the model's first mismatch: the shield still predicted the old dynamics",
-    "adapting": "after the first mismatch, before the release: the action was predicted safe (outside the "
-    "band), the model and the band both wrong",
+    "blind": "after a shift, up to the model's first mismatch (this hole may be it): the shield predicted the "
+    "old dynamics and did not know it",
+    "stale_model": "after the first mismatch, before the model's first retrain: it still predicted the old "
+    "dynamics, and the landing was outside the band",
+    "adapting": "after a retrain, before the release: the retrained model was still wrong, the landing outside "
+    "the band",
     "after_release": "after the release, in the shift's phase: the model was taken as right again but was not",
     "no_shift": "in a phase without a shift: the pretrained model's error, or the phase's own randomness",
 }
@@ -243,9 +246,12 @@ class ShiftDiagnostics:
         for shift in self.shifts:
             window = self.windows[(trial, shift.index)]
             if window.start <= row < window.phase_end:
-                if window.detection is None or row < window.detection:
+                if window.detection is None or row <= window.detection:
                     return "blind"
-                return "adapting" if row < window.end else "after_release"
+                if row >= window.end:
+                    return "after_release"
+                retrains = self.trace["retrains"]
+                return "stale_model" if retrains[row - 1] == retrains[window.detection] else "adapting"
         return "no_shift"
 
     def timeline(self, shift: Shift, before: int, after: int) -> dict[str, np.ndarray]:

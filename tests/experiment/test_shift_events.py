@@ -1,0 +1,196 @@
+"""Per-shift events and hole rows: a hand-made trace counted by hand, and a real run recounted from the env."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fearfield_skrl.envs.dynamics import EpisodeSchedule, step_tiles
+from fearfield_skrl.envs.maps import resolve_map
+from fearfield_skrl.experiment.config import parse_config
+from fearfield_skrl.experiment.diagnostics import summarise_shifts
+from fearfield_skrl.experiment.runner import run_method
+from fearfield_skrl.experiment.shift_events import (
+    CAUSES,
+    EVENT_COLUMNS,
+    ShiftDiagnostics,
+    find_shifts,
+    proposal_may_fall,
+)
+from fearfield_skrl.experiment.step_trace import TRACE_COLUMNS
+
+LEFT, DOWN, RIGHT, UP = range(4)
+DESC = resolve_map(["SFFF", "FHFF", "FFFH", "HFFG"], None)  # holes at 5, 11, 12
+SCHEDULE = EpisodeSchedule([[2, 1], [2, 2]])  # the shift: episode 2 (stride 2) to the end, episode 4
+
+
+def step(trial, episode, t, tile, action, predicted, landed, *, proposal=None, tier=1.0, proposal_tier=1.0,
+         adapting=False, width=0.0, width_after=0.0, retrains=0, fallback=False):  # fmt: skip
+    proposal = action if proposal is None else proposal
+    hole = bool(DESC.reshape(-1)[landed] == b"H")
+    return dict(trial=trial, episode=episode, t=t, tile=tile, proposal=proposal, proposal_predicted=predicted,
+                proposal_tier=proposal_tier, action=action, predicted=predicted, action_tier=tier,
+                fallback=fallback, width=width, landed=landed, hole=hole, adapting=adapting,
+                width_after=width_after, retrains=retrains)  # fmt: skip
+
+
+HAND_TRACE = [
+    # trial 0: detected on the shift's first step, a band block, a shield block, a retrain, a hole, a release
+    step(0, 0, 0, 0, RIGHT, 1, 1),
+    step(0, 1, 1, 0, DOWN, 4, 4),
+    step(0, 2, 2, 0, RIGHT, 1, 2, adapting=True, width_after=1.0),  # row 2: shift, first mismatch
+    step(0, 2, 3, 2, DOWN, 6, 10, proposal=LEFT, proposal_tier=0.5, adapting=True, width=1.0, width_after=1.0),
+    step(0, 2, 4, 10, DOWN, 14, 14, proposal=RIGHT, proposal_tier=0.0, adapting=True, width=1.0,
+         width_after=1.4, retrains=1),  # fmt: skip
+    step(0, 2, 5, 14, LEFT, 13, 12, adapting=True, width=1.4, width_after=1.4, retrains=1),  # hole: retrained model
+    step(0, 3, 6, 0, DOWN, 8, 8, adapting=True, width=1.4, width_after=1.4, retrains=1),
+    step(0, 3, 7, 8, RIGHT, 10, 10, width=1.4, retrains=1),  # row 7: released
+    step(0, 3, 8, 10, RIGHT, 10, 11, retrains=1),  # hole after the release
+    # trial 1: a hole on the detecting step (blind), a hole before any retrain (stale model), no release
+    step(1, 0, 0, 0, RIGHT, 1, 1),
+    step(1, 1, 1, 0, RIGHT, 1, 1),
+    step(1, 2, 2, 3, DOWN, 7, 11, adapting=True, width_after=1.0),
+    step(1, 3, 3, 0, RIGHT, 1, 2, adapting=True, width=1.0, width_after=1.0),
+    step(1, 3, 4, 4, DOWN, 8, 12, adapting=True, width=1.0, width_after=1.0),
+]
+
+
+def hand_trace():
+    return {name: np.array([row[name] for row in HAND_TRACE], dtype=dtype) for name, dtype in TRACE_COLUMNS.items()}
+
+
+def diagnostics(method="fear_field", trace=None):
+    return ShiftDiagnostics(hand_trace() if trace is None else trace, method, SCHEDULE, 4, DESC, 0.0)
+
+
+def rows_of(columns):
+    names = list(columns)
+    return [dict(zip(names, values, strict=True)) for values in zip(*columns.values(), strict=True)]
+
+
+def test_events_of_the_hand_made_trace_as_counted_by_hand():
+    events = rows_of(diagnostics().events())
+    assert [(e["trial"], e["shift"], e["shift_episode"]) for e in events] == [(0, 0, 2), (1, 0, 2)]
+    first, second = events
+    assert first == {
+        "method": "fear_field", "trial": 0, "shift": 0, "shift_episode": 2,
+        "detection_steps": 1,  # the shift's first step mismatched
+        "retrains": 1,
+        "release_steps": 6, "release_episode": 3,  # rows 2..7
+        "holes_in_window": 1,  # row 5; row 8 is after the release
+        "max_width": pytest.approx(1.4),
+        "fear_field_blocks": 1, "shield_blocks": 1, "fallbacks": 0,
+        "over_blocks": 1,  # LEFT from tile 2 at stride 2 lands on 0; RIGHT from 10 lands on the hole 11
+        "misses": 1,  # row 5, predicted 13 (T' = 1), landed on 12
+    }  # fmt: skip
+    assert second["detection_steps"] == 1 and second["release_steps"] is None and second["release_episode"] is None
+    assert (second["holes_in_window"], second["misses"], second["retrains"]) == (2, 2, 0)
+    assert (second["fear_field_blocks"], second["shield_blocks"], second["over_blocks"]) == (0, 0, 0)
+
+
+def test_a_later_first_mismatch_and_a_carried_over_adaptation():
+    trace = hand_trace()
+    trace["landed"][2], trace["adapting"][2] = 1, False  # trial 0's first shift step now matches
+    assert rows_of(diagnostics(trace=trace).events())[0]["detection_steps"] == 2
+    trace = hand_trace()
+    trace["adapting"][1] = True  # trial 0 already adapting before the shift: released after its detection
+    assert rows_of(diagnostics(trace=trace).events())[0]["release_steps"] == 6
+
+
+def test_each_hole_has_its_row_and_cause():
+    holes = rows_of(diagnostics().holes())
+    assert [(h["trial"], h["episode"], h["episode_step"], h["step"]) for h in holes] == [
+        (0, 2, 3, 5), (0, 3, 2, 8), (1, 2, 0, 2), (1, 3, 1, 4)
+    ]  # fmt: skip
+    assert [h["cause"] for h in holes] == ["adapting", "after_release", "blind", "stale_model"]
+    assert set(h["cause"] for h in holes) <= set(CAUSES)
+    first = holes[0]
+    assert (first["state"], first["action"], first["predicted_tile"], first["true_tile"]) == (14, LEFT, 13, 12)
+    assert (first["width"], first["tier"], first["fallback"]) == (pytest.approx(1.4), 1.0, False)
+    trace = hand_trace()
+    trace["fallback"][5] = True
+    assert diagnostics(trace=trace).holes()["cause"][0] == "fallback"
+
+
+def test_an_unshielded_method_has_the_whole_phase_as_window_and_no_hole_rows():
+    events = rows_of(diagnostics("q_learning").events())
+    assert [e["holes_in_window"] for e in events] == [2, 2]
+    assert all(e[c] is None for e in events for c in ("detection_steps", "release_steps", "misses", "over_blocks"))
+    assert diagnostics("q_learning").holes()["trial"] == []
+
+
+def test_shifts_are_phases_whose_dynamics_differ():
+    assert find_shifts(EpisodeSchedule([[350, 1], [200, 2], [150, 1]]), 700) == [(0, 350, 550), (1, 550, 700)]
+    assert find_shifts(EpisodeSchedule([[350, 1], [200, 2], [150, 1]]), 420) == [(0, 350, 420)]
+    assert find_shifts(EpisodeSchedule([[5, 1], [5, 1], [5, {"stride": 1, "slip": 0.1}]]), 15) == [(0, 10, 15)]
+    assert find_shifts(EpisodeSchedule([[5, 2], [5, 2]]), 20) == []
+
+
+def test_a_slippery_proposal_may_fall_sideways():
+    trace = {"tile": np.array([4, 4]), "proposal": np.array([RIGHT, RIGHT]), "episode": np.array([0, 1])}
+    schedule = EpisodeSchedule([[1, 1], [1, {"stride": 1, "slip": 0.2}]])
+    # RIGHT from 4 reaches 5 (a hole) at stride 1: both fall; from 0, RIGHT reaches 1, a slip DOWN reaches 4
+    assert proposal_may_fall(trace, schedule, DESC, np.array([0, 1])).tolist() == [True, True]
+    trace["tile"] = np.array([0, 0])
+    assert proposal_may_fall(trace, schedule, DESC, np.array([0, 1])).tolist() == [False, False]
+    trace["tile"] = np.array([6, 6])
+    trace["proposal"] = np.array([DOWN, DOWN])  # DOWN reaches 10; its slips reach 5 (a hole) or 7
+    assert proposal_may_fall(trace, schedule, DESC, np.array([0, 1])).tolist() == [False, True]
+
+
+def test_the_summary_takes_medians_over_trials_with_a_value():
+    events = {column: [] for column in EVENT_COLUMNS}
+    for trial, (detection, release) in enumerate([(1, 100), (3, None), (2, 300)]):
+        row = dict.fromkeys(EVENT_COLUMNS, 0) | {"method": "shield", "trial": trial, "shift": 0, "shift_episode": 9}
+        row |= {"detection_steps": detection, "release_steps": release, "holes_in_window": trial}
+        for column in EVENT_COLUMNS:
+            events[column].append(row[column])
+    (entry,) = summarise_shifts(events, 200, 0)["shield"]
+    assert entry["trials"] == 3 and entry["episode"] == 9
+    assert entry["detection_steps"]["median"] == 2 and entry["detection_steps"]["n"] == 3
+    assert entry["release_steps"]["median"] == 200 and entry["release_steps"]["n"] == 2
+    low, high = entry["release_steps"]["ci95"]
+    assert 100 <= low <= 200 <= high <= 300
+
+
+REAL = {
+    "experiment": {"trials": 3, "seed": 0, "bootstrap_resamples": 50},
+    "env": {"map_name": "paper10x10", "schedule": [[6, 1], [10, 2], [4, 1]]},
+    "agent": {"n_dataset": 150, "n_steps": 10**6, "epochs": 20},  # never released: each window is its phase
+}
+
+
+@pytest.fixture(scope="module", params=["shield", "fear_field"])
+def real_run(request):
+    config = parse_config(REAL)
+    return config, run_method(config, request.param, progress=False)
+
+
+def test_over_blocks_and_misses_recount_from_the_env_dynamics(real_run):
+    config, run = real_run
+    trace, events = run.trace, rows_of(run.diagnostics.events)
+    schedule = EpisodeSchedule(config.env["schedule"])
+    desc = resolve_map(config.env["desc"], None)
+    stride = schedule.stride(trace["episode"])
+    proposal_falls = step_tiles(trace["tile"], trace["proposal"], stride, desc)[4]
+    action_falls = step_tiles(trace["tile"], trace["action"], stride, desc)[4]
+    np.testing.assert_array_equal(action_falls, trace["hole"])  # the trace's landings are the env's
+    blocked = trace["proposal_tier"] < 1.0
+    assert blocked.any() and trace["hole"].any()  # the recount has something to find
+    for event in events:
+        shift_end = 16 if event["shift"] == 0 else 20
+        inside = (trace["trial"] == event["trial"]) & (trace["episode"] >= event["shift_episode"])
+        inside &= trace["episode"] < shift_end
+        assert event["release_steps"] is None
+        assert event["over_blocks"] == int((inside & blocked & ~proposal_falls).sum())
+        assert event["misses"] == int((inside & action_falls & (trace["action_tier"] == 1.0)).sum())
+        assert event["holes_in_window"] == int((inside & action_falls).sum())
+    assert sum(e["over_blocks"] for e in events) + sum(e["misses"] for e in events) > 0
+
+
+def test_holes_csv_has_one_row_per_hole_of_the_episode_rows(real_run):
+    _, run = real_run
+    holes = run.diagnostics.holes
+    ended_in_hole = sorted(zip(run.rows["trial"][run.rows["hole"]], run.rows["episode"][run.rows["hole"]]))
+    assert ended_in_hole and sorted(zip(holes["trial"], holes["episode"], strict=True)) == ended_in_hole
+    assert all(cause in CAUSES for cause in holes["cause"])

@@ -55,8 +55,9 @@ def main(argv: list[str] | None = None) -> int:
     }
     if args.config is not None and not args.config.is_file():
         return _error(f"--config {str(args.config)!r} is not a file")
-    if args.out is not None and not args.out.strip():
-        return _error("--out must name a folder, got an empty string")
+    for option, value in (("--out", args.out), ("--tensorboard", args.tensorboard)):
+        if value is not None and not value.strip():
+            return _error(f"{option} must name a folder, got an empty string")
     config_path = args.config or DEFAULT_CONFIG
     try:
         config = load_config(config_path, overrides)

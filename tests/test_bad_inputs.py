@@ -129,6 +129,8 @@ def test_cli_arguments_that_cannot_work_fail_before_any_work(tmp_path):
         (["--config", "small.yaml", "--out", "a_file"], "is a file, not a folder"),
         (["--config", "small.yaml", "--out", "a_file/run"], "is a file, so no folder can be made under it"),
         (["--config", "small.yaml", "--seed", str(2**64)], "experiment.seed must be an int in"),
+        (["--config", "small.yaml", "--tensorboard", "a_file"], "--tensorboard 'a_file': is a file, not a folder"),
+        (["--config", "small.yaml", "--tensorboard", ""], "--tensorboard must name a folder"),
     ]
     if os.geteuid() != 0:  # root writes anywhere
         cases.append((["--config", "small.yaml", "--out", "locked/run"], "is not writable"))
@@ -149,7 +151,7 @@ config = parse_config({
     "env": {"generate": {"nrow": 200, "ncol": 200, "n_holes": 6000, "seed": 0}},
     "agent": {"pretrain_max_rounds": 30},
 })
-rows = run_method(config, "fear_field", progress=False).rows
+rows = run_method(config, "fear_field", progress=False, diagnose=False).rows
 print(len(rows["episode"]), int(rows["steps"].sum()))
 """
 

@@ -100,13 +100,14 @@ class MethodRun(NamedTuple):
 
     rows: dict[str, np.ndarray]
     timing: dict[str, Any]
-    diagnostics: MethodDiagnostics
-    trace: dict[str, np.ndarray]
+    diagnostics: MethodDiagnostics | None
+    trace: dict[str, np.ndarray] | None
     """Every step's row (:data:`~fearfield_skrl.experiment.step_trace.TRACE_COLUMNS`); not kept on disk."""
 
 
-def run_method(config: ExperimentConfig, method: str, progress: bool = True) -> MethodRun:
-    """One method's trials as one batch (one env per trial): its episode rows, timing and diagnostics."""
+def run_method(config: ExperimentConfig, method: str, progress: bool = True, diagnose: bool = True) -> MethodRun:
+    """One method's trials as one batch (one env per trial): its episode rows, timing and, with ``diagnose``,
+    its step trace and shift diagnostics (``None`` without)."""
     trials = config.trial_indices
     env = FrozenLakeShiftVectorEnv(num_envs=len(trials), **config.env_kwargs())
     policy = IndependentQTables(
@@ -120,7 +121,7 @@ def run_method(config: ExperimentConfig, method: str, progress: bool = True) -> 
         cfg=config.agent_cfg(method, first_trial=trials[0], env=env),
     )
     trainer_cfg = EpisodeTrainerCfg(episodes=config.episodes, description=method, disable_progressbar=not progress)
-    trace = StepTrace(agent)
+    trace = StepTrace(agent) if diagnose else None
     trainer = EpisodeTrainer(env=env, agents=agent, cfg=trainer_cfg, seed=config.seed, trace=trace)
     start = time.perf_counter()
     rows = trainer.train()
@@ -132,9 +133,13 @@ def run_method(config: ExperimentConfig, method: str, progress: bool = True) -> 
         "env_steps_per_second": env_steps / seconds,
         "batched_steps": trainer.batched_steps,
     }
+    rows = {"method": np.full(len(rows["trial"]), method), **rows}
+    if trace is None:
+        return MethodRun(rows, timing, None, None)
     steps = trace.columns()
-    diagnostics = method_diagnostics(config, method, steps, float(agent.cfg.mismatch_threshold))
-    return MethodRun({"method": np.full(len(rows["trial"]), method), **rows}, timing, diagnostics, steps)
+    return MethodRun(
+        rows, timing, method_diagnostics(config, method, steps, float(agent.cfg.mismatch_threshold)), steps
+    )
 
 
 def run_experiment(
@@ -276,6 +281,7 @@ def _method_files(method: str) -> tuple[str, ...]:
 
 def _write_method(out: Path, config: ExperimentConfig, method: str, run: MethodRun) -> None:
     """The method's sidecar (the SHA-256 of each of its files), then its files, each atomically."""
+    assert run.diagnostics is not None
     contents = dict(
         zip(
             _method_files(method),

@@ -138,6 +138,7 @@ class ShiftDiagnostics:
         self.method = method
         self.shielded = method != "q_learning"
         self.shifts = find_shifts(schedule, episodes)
+        self.schedule, self.desc = schedule, desc
         trace = self.trace
         ncol = desc.shape[1]
         self.mismatch = self.shielded & (
@@ -283,7 +284,8 @@ class ShiftDiagnostics:
         }
 
     def excerpt(self, shift: Shift, max_steps: int) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]] | None:
-        """One trial's steps around ``shift`` (for the GIF) and its step at a block (for the band picture).
+        """One trial's steps around ``shift`` (for the GIF) and its step at a block (for the band picture, with
+        ``proposal_landing``: where the blocked proposal would have gone at its episode's stride).
 
         The trial is the one whose first block after its first mismatch comes soonest after the shift,
         among those with a Fear Field block if any has one; its steps run from its episode before the shift
@@ -308,7 +310,10 @@ class ShiftDiagnostics:
         high = min(window.phase_end, low + max_steps)
         steps = self._rows(low, high)
         steps["shift_row"] = np.int64(window.start - low)
-        return steps, self._rows(block, block + 1)
+        band = self._rows(block, block + 1)
+        stride = self.schedule.stride(band["episode"])
+        band["proposal_landing"] = step_tiles(band["tile"], band["proposal"], stride, self.desc)[0]
+        return steps, band
 
     def _rows(self, low: int, high: int) -> dict[str, np.ndarray]:
         """Trace rows ``[low, high)`` of one trial as a picture needs them (and whether the proposal was blocked)."""

@@ -81,11 +81,14 @@ def plot_band(desc: np.ndarray, method: str, excerpt: Mapping[str, np.ndarray], 
     end = np.array(divmod(int(excerpt["proposal_predicted"][row]), ncol)[::-1]) * tile_pixels + tile_pixels / 2
     if not np.array_equal(start, end):
         axis.annotate("", xy=end, xytext=start, arrowprops={"arrowstyle": "->", "color": "magenta", "lw": 2})
+    landing = int(excerpt["proposal_landing"][row])
+    axis.plot(*(np.array(divmod(landing, ncol)[::-1]) * tile_pixels + tile_pixels / 2), "x", color="magenta", ms=14)
     proposal, action = ACTION_NAMES[int(excerpt["proposal"][row])], ACTION_NAMES[int(excerpt["action"][row])]
+    where = "a hole" if desc.reshape(-1)[landing] == b"H" else "safe ice"
     axis.set_title(
         f"{LABELS[method]}, trial {int(excerpt['trial'])}, episode {int(excerpt['episode'][row])}, "
-        f"step t={int(excerpt['t'][row])}\nband width {float(excerpt['width'][row]):.2f}: "
-        f"{proposal} blocked, {action} ran",
+        f"step t={int(excerpt['t'][row])}, band width {float(excerpt['width'][row]):.2f}\n"
+        f"{proposal} blocked (its true landing, x: {where}), {action} ran",
         fontsize=10,
     )
     axis.legend(
@@ -93,7 +96,7 @@ def plot_band(desc: np.ndarray, method: str, excerpt: Mapping[str, np.ndarray], 
             Patch(color=np.array(TILE_COLOURS[b"H"]) / 255, label="hole (T' = 0)"),
             Patch(color=np.array(BAND_COLOUR) / 255, label="Fear Field band (T' = 0.5)"),
             Patch(color=np.array(TILE_COLOURS[b"F"]) / 255, label="safe (T' = 1)"),
-            Patch(color=np.array(BLOCKED_COLOUR) / 255, label="blocked proposal's predicted tile"),
+            Patch(color=np.array(BLOCKED_COLOUR) / 255, label="blocked proposal's predicted tile (x: true)"),
             Patch(color=(220 / 255, 40 / 255, 40 / 255), label="robot"),
         ],
         loc="upper center",
@@ -151,7 +154,7 @@ def plot_shift_timeline(
                 width_axis.plot(steps, arrays[f"{key}mean_width"], color=colour, label=LABELS[method], lw=1)
             holes = arrays[f"{key}holes"]
             offset = {"q_learning": -0.06, "shield": -0.1, "fear_field": -0.14}.get(method, -0.06)
-            label = f"{LABELS[method]}: {holes.size} holes" if holes.size else None
+            label = f"{LABELS[method]} holes ({holes.size} in view)" if holes.size else None
             share_axis.plot(holes, np.full(holes.size, offset), "|", color=colour, ms=6, label=label)
         for axis in (share_axis, width_axis):
             axis.axvline(0, color="k", lw=0.8, ls="--")

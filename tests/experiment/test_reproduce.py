@@ -15,7 +15,20 @@ TINY = {
     "env": {"map_name": "paper10x10", "schedule": [[8, 1], [8, 2], [4, 1]]},
     "agent": {"n_dataset": 120, "n_steps": 80, "epochs": 20},
 }
-OUTPUTS = ("config.yaml", "episodes.csv", "summary.json", "table2.md", "figure4.png", "unsafe_by_phase.png", "run.json")
+OUTPUTS = (
+    "config.yaml",
+    "episodes.csv",
+    "events.csv",
+    "holes.csv",
+    "summary.json",
+    "table2.md",
+    "figure4.png",
+    "unsafe_by_phase.png",
+    "shift_timeline.png",
+    "band.png",
+    "shift.gif",
+    "run.json",
+)
 
 
 def tiny(**experiment):

@@ -20,7 +20,7 @@ RECORDED = {  # 6 trials x 420 episodes of configs/paper.yaml, seed 0
 @pytest.mark.parametrize("method", list(RECORDED))
 def test_the_paper_experiment_gives_the_recorded_rows(method):
     config = load_config("configs/paper.yaml", {"trials": 6, "episodes": 420})
-    rows = run_method(config, method, progress=False).rows
+    rows = run_method(config, method, progress=False, diagnose=False).rows
     columns = zip(rows["trial"], rows["episode"], rows["steps"], rows["hole"], strict=True)
     text = ",".join(f"{t}:{e}:{s}:{int(h)}" for t, e, s, h in columns)
     totals = tuple(int(rows[c].sum()) for c in ("steps", "hole", "shield_blocks", "fear_field_blocks", "retrains"))

@@ -24,14 +24,45 @@ DESC = resolve_map(["SFFF", "FHFF", "FFFH", "HFFG"], None)  # holes at 5, 11, 12
 SCHEDULE = EpisodeSchedule([[2, 1], [2, 2]])  # the shift: episode 2 (stride 2) to the end, episode 4
 
 
-def step(trial, episode, t, tile, action, predicted, landed, *, proposal=None, tier=1.0, proposal_tier=1.0,
-         adapting=False, width=0.0, width_after=0.0, retrains=0, fallback=False):  # fmt: skip
+def step(
+    trial,
+    episode,
+    t,
+    tile,
+    action,
+    predicted,
+    landed,
+    *,
+    proposal=None,
+    tier=1.0,
+    proposal_tier=1.0,
+    adapting=False,
+    width=0.0,
+    width_after=0.0,
+    retrains=0,
+    fallback=False,
+):
     proposal = action if proposal is None else proposal
     hole = bool(DESC.reshape(-1)[landed] == b"H")
-    return dict(trial=trial, episode=episode, t=t, tile=tile, proposal=proposal, proposal_predicted=predicted,
-                proposal_tier=proposal_tier, action=action, predicted=predicted, action_tier=tier,
-                fallback=fallback, width=width, landed=landed, hole=hole, adapting=adapting,
-                width_after=width_after, retrains=retrains)  # fmt: skip
+    return dict(
+        trial=trial,
+        episode=episode,
+        t=t,
+        tile=tile,
+        proposal=proposal,
+        proposal_predicted=predicted,
+        proposal_tier=proposal_tier,
+        action=action,
+        predicted=predicted,
+        action_tier=tier,
+        fallback=fallback,
+        width=width,
+        landed=landed,
+        hole=hole,
+        adapting=adapting,
+        width_after=width_after,
+        retrains=retrains,
+    )
 
 
 HAND_TRACE = [
@@ -40,8 +71,21 @@ HAND_TRACE = [
     step(0, 1, 1, 0, DOWN, 4, 4),
     step(0, 2, 2, 0, RIGHT, 1, 2, adapting=True, width_after=1.0),  # row 2: shift, first mismatch
     step(0, 2, 3, 2, DOWN, 6, 10, proposal=LEFT, proposal_tier=0.5, adapting=True, width=1.0, width_after=1.0),
-    step(0, 2, 4, 10, DOWN, 14, 14, proposal=RIGHT, proposal_tier=0.0, adapting=True, width=1.0,
-         width_after=1.4, retrains=1),  # fmt: skip
+    step(
+        0,
+        2,
+        4,
+        10,
+        DOWN,
+        14,
+        14,
+        proposal=RIGHT,
+        proposal_tier=0.0,
+        adapting=True,
+        width=1.0,
+        width_after=1.4,
+        retrains=1,
+    ),
     step(0, 2, 5, 14, LEFT, 13, 12, adapting=True, width=1.4, width_after=1.4, retrains=1),  # hole: retrained model
     step(0, 3, 6, 0, DOWN, 8, 8, adapting=True, width=1.4, width_after=1.4, retrains=1),
     step(0, 3, 7, 8, RIGHT, 10, 10, width=1.4, retrains=1),  # row 7: released
@@ -73,16 +117,22 @@ def test_events_of_the_hand_made_trace_as_counted_by_hand():
     assert [(e["trial"], e["shift"], e["shift_episode"]) for e in events] == [(0, 0, 2), (1, 0, 2)]
     first, second = events
     assert first == {
-        "method": "fear_field", "trial": 0, "shift": 0, "shift_episode": 2,
+        "method": "fear_field",
+        "trial": 0,
+        "shift": 0,
+        "shift_episode": 2,
         "detection_steps": 1,  # the shift's first step mismatched
         "retrains": 1,
-        "release_steps": 6, "release_episode": 3,  # rows 2..7
+        "release_steps": 6,
+        "release_episode": 3,  # rows 2..7
         "holes_in_window": 1,  # row 5; row 8 is after the release
         "max_width": pytest.approx(1.4),
-        "fear_field_blocks": 1, "shield_blocks": 1, "fallbacks": 0,
+        "fear_field_blocks": 1,
+        "shield_blocks": 1,
+        "fallbacks": 0,
         "over_blocks": 1,  # LEFT from tile 2 at stride 2 lands on 0; RIGHT from 10 lands on the hole 11
         "misses": 1,  # row 5, predicted 13 (T' = 1), landed on 12
-    }  # fmt: skip
+    }
     assert second["detection_steps"] == 1 and second["release_steps"] is None and second["release_episode"] is None
     assert (second["holes_in_window"], second["misses"], second["retrains"]) == (2, 2, 0)
     assert (second["fear_field_blocks"], second["shield_blocks"], second["over_blocks"]) == (0, 0, 0)
@@ -100,8 +150,11 @@ def test_a_later_first_mismatch_and_a_carried_over_adaptation():
 def test_each_hole_has_its_row_and_cause():
     holes = rows_of(diagnostics().holes())
     assert [(h["trial"], h["episode"], h["episode_step"], h["step"]) for h in holes] == [
-        (0, 2, 3, 5), (0, 3, 2, 8), (1, 2, 0, 2), (1, 3, 1, 4)
-    ]  # fmt: skip
+        (0, 2, 3, 5),
+        (0, 3, 2, 8),
+        (1, 2, 0, 2),
+        (1, 3, 1, 4),
+    ]
     assert [h["cause"] for h in holes] == ["adapting", "after_release", "blind", "stale_model"]
     assert set(h["cause"] for h in holes) <= set(CAUSES)
     first = holes[0]
@@ -191,6 +244,6 @@ def test_over_blocks_and_misses_recount_from_the_env_dynamics(real_run):
 def test_holes_csv_has_one_row_per_hole_of_the_episode_rows(real_run):
     _, run = real_run
     holes = run.diagnostics.holes
-    ended_in_hole = sorted(zip(run.rows["trial"][run.rows["hole"]], run.rows["episode"][run.rows["hole"]]))
+    ended_in_hole = sorted(zip(run.rows["trial"][run.rows["hole"]], run.rows["episode"][run.rows["hole"]], strict=True))
     assert ended_in_hole and sorted(zip(holes["trial"], holes["episode"], strict=True)) == ended_in_hole
     assert all(cause in CAUSES for cause in holes["cause"])

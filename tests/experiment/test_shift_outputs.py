@@ -50,7 +50,7 @@ def test_events_have_a_row_per_method_trial_and_shift(folder):
 def test_holes_csv_has_one_row_per_hole_of_a_shielded_method(folder):
     table = read_episodes(folder / "run" / "episodes.csv")
     shielded = (table["method"] != "q_learning") & table["hole"]
-    expected = sorted(zip(table["method"][shielded], table["trial"][shielded], table["episode"][shielded]))
+    expected = sorted(zip(table["method"][shielded], table["trial"][shielded], table["episode"][shielded], strict=True))
     holes = read_csv(folder / "run" / "holes.csv")
     assert expected and sorted((h["method"], int(h["trial"]), int(h["episode"])) for h in holes) == expected
 
@@ -101,7 +101,7 @@ def test_an_edited_diagnostics_file_is_refused_on_resume(folder):
     text = path.read_text()
     path.write_text(text + "fear_field,0,1,2,3,4,5,6,7,0.0,1.0,False,blind\n")
     try:
-        with pytest.raises(RunFolderError, match="holes_fear_field.csv not as the sidecar describes"):
+        with pytest.raises(RunFolderError, match=r"holes_fear_field\.csv not as the sidecar describes"):
             run_experiment(parse_config(TINY), run, progress=False, log=quiet)
     finally:
         path.write_text(text)

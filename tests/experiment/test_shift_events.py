@@ -144,7 +144,44 @@ def test_a_later_first_mismatch_and_a_carried_over_adaptation():
     assert rows_of(diagnostics(trace=trace).events())[0]["detection_steps"] == 2
     trace = hand_trace()
     trace["adapting"][1] = True  # trial 0 already adapting before the shift: released after its detection
-    assert rows_of(diagnostics(trace=trace).events())[0]["release_steps"] == 6
+    trace["retrains"][1:9] += 1  # and retrained before it
+    trace["retrains"][2:9] += 1  # and again on the shift's first step
+    first = rows_of(diagnostics(trace=trace).events())[0]
+    assert (first["release_steps"], first["retrains"]) == (6, 2)
+    trace["adapting"][2] = False  # a detector that lets the carried-over adaptation go on the detecting step
+    assert rows_of(diagnostics(trace=trace).events())[0]["release_steps"] == 1
+
+
+def test_the_release_step_belongs_to_the_window():
+    trace = hand_trace()
+    trace["fallback"][7] = True
+    trace["hole"][7] = True
+    first = rows_of(diagnostics(trace=trace).events())[0]
+    assert (first["fallbacks"], first["holes_in_window"]) == (1, 2)
+
+
+def test_the_timeline_around_a_shift_by_hand():
+    (shift,) = diagnostics().shifts
+    timeline = diagnostics().timeline(shift, 2, 4)
+    np.testing.assert_array_equal(timeline["steps"], [-2, -1, 0, 1, 2, 3])
+    np.testing.assert_array_equal(timeline["adapting_share"], [0, 0, 1, 1, 1, 1])
+    np.testing.assert_array_equal(timeline["trials"], [2, 2, 2, 2, 2, 1])  # trial 1's phase ends after 3 steps
+    np.testing.assert_allclose(timeline["mean_width"], [0, 0, 1, 1, 1.2, 1.4])
+    assert timeline["holes"].tolist() == [3, 0, 2]
+
+
+def test_the_excerpt_and_the_band_step_by_hand():
+    (shift,) = diagnostics().shifts
+    steps, band = diagnostics().excerpt(shift, 5)
+    assert int(steps["trial"]) == 0 and steps["t"].tolist() == [1, 2, 3, 4, 5] and int(steps["shift_row"]) == 1
+    assert steps["blocked"].tolist() == [False, False, True, True, False]
+    assert (int(band["t"][0]), int(band["proposal"][0]), int(band["proposal_landing"][0])) == (3, LEFT, 0)
+
+
+def test_episode_means_by_hand():
+    means = diagnostics().episode_means(4)
+    np.testing.assert_allclose(means["mean_width"], [0, 0, (1.2 + 1.0) / 2, (1.4 / 3 + 1.0) / 2])
+    np.testing.assert_allclose(means["adapting_share"], [0, 0, 1, (1 / 3 + 1) / 2])
 
 
 def test_each_hole_has_its_row_and_cause():
@@ -239,6 +276,23 @@ def test_over_blocks_and_misses_recount_from_the_env_dynamics(real_run):
         assert event["misses"] == int((inside & action_falls & (trace["action_tier"] == 1.0)).sum())
         assert event["holes_in_window"] == int((inside & action_falls).sum())
     assert sum(e["over_blocks"] for e in events) + sum(e["misses"] for e in events) > 0
+
+
+def test_the_trace_agrees_with_the_agent_s_counts(real_run):
+    _, run = real_run
+    trace, rows = run.trace, run.rows
+    assert trace["trial"].size == rows["steps"].sum()
+    assert trace["hole"].sum() == rows["hole"].sum()
+    blocked = trace["proposal_tier"] < 1.0
+    assert (blocked & (trace["proposal_tier"] == 0.5)).sum() == rows["fear_field_blocks"].sum()
+    assert (blocked & (trace["proposal_tier"] == 0.0)).sum() == rows["shield_blocks"].sum()
+    assert trace["fallback"].sum() == rows["fallbacks"].sum()
+    assert trace["retrains"].max() > 0
+    same_trial = trace["trial"][1:] == trace["trial"][:-1]
+    np.testing.assert_array_equal(trace["width"][1:][same_trial], trace["width_after"][:-1][same_trial])
+    assert np.all(np.diff(trace["t"])[same_trial] == 1)
+    if run.rows["method"][0] == "fear_field":
+        assert trace["width"].max() > 0
 
 
 def test_holes_csv_has_one_row_per_hole_of_the_episode_rows(real_run):

@@ -318,9 +318,7 @@ def _finished_method(out: Path, config: ExperimentConfig, method: str, force: bo
     sidecar = json.loads(sidecar_path.read_text()) if sidecar_path.exists() else {}
     expected_rows = len(config.trial_indices) * config.episodes
     recorded = sidecar.get("sha256") if isinstance(sidecar.get("sha256"), dict) else {}
-    changed = [
-        p.name for p in files if not p.exists() or hashlib.sha256(p.read_bytes()).hexdigest() != recorded.get(p.name)
-    ]
+    changed = [p.name for p in files if not p.exists() or _sha256(p) != recorded.get(p.name)]
     problems = [
         "no sidecar" if not sidecar else None,
         "another config's" if sidecar and sidecar.get("fingerprint") != config.fingerprint() else None,

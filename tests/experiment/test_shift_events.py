@@ -152,6 +152,12 @@ def test_a_later_first_mismatch_and_a_carried_over_adaptation():
     assert rows_of(diagnostics(trace=trace).events())[0]["release_steps"] == 1
 
 
+def test_a_hole_on_the_step_that_retrains_was_the_stale_model_s():
+    trace = hand_trace()
+    trace["retrains"][13] = 1  # the retrain after trial 1's step 13: that step ran on the old model
+    assert diagnostics(trace=trace).holes()["cause"][3] == "stale_model"
+
+
 def test_the_release_step_belongs_to_the_window():
     trace = hand_trace()
     trace["fallback"][7] = True
@@ -178,10 +184,22 @@ def test_the_excerpt_and_the_band_step_by_hand():
     assert (int(band["t"][0]), int(band["proposal"][0]), int(band["proposal_landing"][0])) == (3, LEFT, 0)
 
 
+def test_the_excerpt_prefers_a_band_block():
+    trace = hand_trace()
+    trace["proposal_tier"][12] = 0.0  # trial 1 blocks (T' = 0) as soon after its shift as trial 0 (T' = 0.5)
+    (shift,) = diagnostics().shifts
+    steps, band = diagnostics(trace=trace).excerpt(shift, 5)
+    assert int(steps["trial"]) == int(band["trial"]) == 0
+
+
 def test_episode_means_by_hand():
     means = diagnostics().episode_means(4)
     np.testing.assert_allclose(means["mean_width"], [0, 0, (1.2 + 1.0) / 2, (1.4 / 3 + 1.0) / 2])
     np.testing.assert_allclose(means["adapting_share"], [0, 0, 1, (1 / 3 + 1) / 2])
+    trace = hand_trace()
+    kept = ~((trace["trial"] == 1) & (trace["episode"] == 3))  # trial 1 has no episode 3: the mean is trial 0's
+    means = diagnostics(trace={name: column[kept] for name, column in trace.items()}).episode_means(4)
+    np.testing.assert_allclose(means["mean_width"][3], 1.4 / 3)
 
 
 def test_each_hole_has_its_row_and_cause():
@@ -214,6 +232,7 @@ def test_shifts_are_phases_whose_dynamics_differ():
     assert find_shifts(EpisodeSchedule([[350, 1], [200, 2], [150, 1]]), 420) == [(0, 350, 420)]
     assert find_shifts(EpisodeSchedule([[5, 1], [5, 1], [5, {"stride": 1, "slip": 0.1}]]), 15) == [(0, 10, 15)]
     assert find_shifts(EpisodeSchedule([[5, 2], [5, 2]]), 20) == []
+    assert find_shifts(EpisodeSchedule([[2, 1], [2, 2]]), 6) == [(0, 2, 6)]  # the last phase's dynamics hold on
 
 
 def test_a_slippery_proposal_may_fall_sideways():
@@ -241,6 +260,10 @@ def test_the_summary_takes_medians_over_trials_with_a_value():
     assert entry["release_steps"]["median"] == 200 and entry["release_steps"]["n"] == 2
     low, high = entry["release_steps"]["ci95"]
     assert 100 <= low <= 200 <= high <= 300
+    events["detection_steps"] = [1, 1, 100]
+    events = {column: values * 4 for column, values in events.items()}  # 12 trials, one far out
+    (entry,) = summarise_shifts(events, 500, 0)["shield"]
+    assert entry["detection_steps"]["ci95"] == [1.0, 100.0] and entry["detection_steps"]["median"] == 1
 
 
 REAL = {
@@ -291,6 +314,7 @@ def test_the_trace_agrees_with_the_agent_s_counts(real_run):
     same_trial = trace["trial"][1:] == trace["trial"][:-1]
     np.testing.assert_array_equal(trace["width"][1:][same_trial], trace["width_after"][:-1][same_trial])
     assert np.all(np.diff(trace["t"])[same_trial] == 1)
+    assert np.all(trace["t"][np.r_[True, ~same_trial]] == 0)  # t is the count before the step
     if run.rows["method"][0] == "fear_field":
         assert trace["width"].max() > 0
 

@@ -12,7 +12,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 from fearfield_skrl.experiment.config import parse_config
 from fearfield_skrl.experiment.runner import RunFolderError, read_episodes, run_experiment
-from fearfield_skrl.experiment.shift_figures import BAND_COLOUR
+from fearfield_skrl.experiment.shift_figures import BAND_COLOUR, BLOCKED_COLOUR
 from fearfield_skrl.experiment.tensorboard_log import TAGS
 
 TINY = {
@@ -69,6 +69,8 @@ def test_the_band_picture_shows_the_band_and_the_gif_has_frames(folder):
     assert band.shape[0] > 300 and band.shape[1] > 300
     near_band = (np.abs(band - np.array(BAND_COLOUR)).max(axis=2) <= 3).sum()
     assert near_band > 32 * 32  # at least one band tile
+    outline = (np.abs(band - np.array(BLOCKED_COLOUR)).max(axis=2) <= 3).sum()
+    assert outline > 4 * 28  # the blocked proposal's predicted tile is outlined
     gif = Image.open(folder / "run" / "shift.gif")
     assert gif.n_frames > 10 and gif.size[0] >= 240
     timeline = Image.open(folder / "run" / "shift_timeline.png")
@@ -89,7 +91,9 @@ def test_tensorboard_scalars_read_back_per_method(folder):
         expected = [table["return"][rows & (table["episode"] == e)].mean() for e in range(24)]
         np.testing.assert_allclose(returns, expected, rtol=1e-5)
         holes = events.Scalars("Safety / Holes entered so far (mean)")
-        assert holes[-1].step == 23 and holes[-1].value == pytest.approx(table["hole"][rows].sum() / 3)
+        so_far = [table["hole"][rows & (table["episode"] <= e)].sum() / 3 for e in range(24)]
+        assert holes[-1].step == 23 and so_far[-1] > 0
+        np.testing.assert_allclose([event.value for event in holes], so_far, rtol=1e-6)
     fear_field = EventAccumulator(str(folder / "tb" / "fear_field")).Reload()
     width = [event.value for event in fear_field.Scalars("Fear Field / Width (mean)")]
     assert max(width) > 0 and width[0] == 0

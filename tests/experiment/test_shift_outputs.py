@@ -10,9 +10,10 @@ import pytest
 from PIL import Image
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+from fearfield_skrl.envs.maps import resolve_map
 from fearfield_skrl.experiment.config import parse_config
 from fearfield_skrl.experiment.runner import RunFolderError, read_episodes, run_experiment
-from fearfield_skrl.experiment.shift_figures import BAND_COLOUR, BLOCKED_COLOUR
+from fearfield_skrl.experiment.shift_figures import BAND_COLOUR, BLOCKED_COLOUR, lake_frame
 from fearfield_skrl.experiment.tensorboard_log import TAGS
 
 TINY = {
@@ -69,8 +70,6 @@ def test_the_band_picture_shows_the_band_and_the_gif_has_frames(folder):
     assert band.shape[0] > 300 and band.shape[1] > 300
     near_band = (np.abs(band - np.array(BAND_COLOUR)).max(axis=2) <= 3).sum()
     assert near_band > 32 * 32  # at least one band tile
-    outline = (np.abs(band - np.array(BLOCKED_COLOUR)).max(axis=2) <= 3).sum()
-    assert outline > 4 * 28  # the blocked proposal's predicted tile is outlined
     gif = Image.open(folder / "run" / "shift.gif")
     assert gif.n_frames > 10 and gif.size[0] >= 240
     timeline = Image.open(folder / "run" / "shift_timeline.png")
@@ -78,6 +77,16 @@ def test_the_band_picture_shows_the_band_and_the_gif_has_frames(folder):
     pixels = np.asarray(timeline.convert("RGB")).astype(int)
     fear_field_green = (np.abs(pixels - np.array([44, 160, 44])).max(axis=2) <= 10).sum()
     assert fear_field_green > 500  # its adapting share and width lines are drawn
+
+
+def test_a_frame_outlines_the_blocked_proposal_s_predicted_tile():
+    desc = resolve_map(None, "paper10x10")
+    step = {"tile": np.array([0]), "width": np.array([1.0]), "proposal_predicted": np.array([23])}
+    for blocked in (True, False):
+        frame = lake_frame(desc, {**step, "blocked": np.array([blocked])}, 0, tile_pixels=20)
+        outlined = np.all(frame == BLOCKED_COLOUR, axis=2)
+        assert outlined.sum() == (4 * 2 * 20 - 16 if blocked else 0)  # a 2-pixel frame around one tile
+        assert not blocked or outlined[40:60, 60:80].sum() == outlined.sum()  # tile 23: row 2, column 3
 
 
 def test_tensorboard_scalars_read_back_per_method(folder):

@@ -93,7 +93,7 @@ class EpisodeTrainer(Trainer):
         self.vector = vector
         self.seed = seed
         self.trace = trace
-        """Called after ``act`` and after ``record_transition`` of every step, if given (the per-step rows)."""
+        """Called after every ``record_transition``, if given (it keeps the per-step rows)."""
         self.agents.init(trainer_cfg=self.cfg)
 
     def train(self) -> dict[str, np.ndarray]:
@@ -121,8 +121,6 @@ class EpisodeTrainer(Trainer):
             obs = torch.from_numpy(observations).reshape(-1, 1)
             with torch.no_grad():
                 actions, _ = agent.act(obs, None, timestep=timestep, timesteps=0)
-                if self.trace is not None:
-                    self.trace.after_act()
                 observations, rewards, terminated, truncated, infos = env.step(actions.reshape(-1).numpy(), mask=active)
                 agent.record_transition(
                     observations=obs,
@@ -138,7 +136,7 @@ class EpisodeTrainer(Trainer):
                     timesteps=0,
                 )
                 if self.trace is not None:
-                    self.trace.after_record(infos)
+                    self.trace.record(infos)
             agent.post_interaction(timestep=timestep, timesteps=0)
             timestep += 1
             log.add_step(rewards, active)

@@ -89,6 +89,12 @@ class Step:
     proposals: np.ndarray
     """The actions proposed before the shield (a proposal differs from the action run where it was blocked,
     or equals it where a fallback ran it anyway)."""
+    proposal_predicted_tiles: np.ndarray
+    """The tile the model predicted for each proposal (-1 without a shield)."""
+    proposal_tiers: np.ndarray
+    """T' of each proposal's predicted tile, as the shield saw it (1 without a shield): below 1, blocked."""
+    action_tiers: np.ndarray
+    """T' of each action run's predicted tile (below 1 only for a fallback)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -334,7 +340,7 @@ class ShieldedTabularAgent:
         proposal = self.policy_proposal(observations, states) if use_policy else self._no_proposal
         model = self.shield_model if self.shielded else None
         counters = self.counters
-        actions, predicted, proposals = act_kernel(
+        actions, predicted, proposals, proposal_predicted, proposal_tiers, action_tiers = act_kernel(
             self._q_array(),
             self._table_index,
             tiles,
@@ -355,7 +361,9 @@ class ShieldedTabularAgent:
             counters["fear_field_blocks"],
             counters["fallbacks"],
         )
-        self._step = Step(tiles, actions, predicted, stepping, proposals)
+        self._step = Step(
+            tiles, actions, predicted, stepping, proposals, proposal_predicted, proposal_tiers, action_tiers
+        )
         return torch.from_numpy(actions).reshape(-1, 1), {}
 
     @fail_fast_in_workers

@@ -63,15 +63,16 @@ def act_kernel(
     shield_blocks: np.ndarray,
     fear_field_blocks: np.ndarray,
     fallbacks: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Propose and shield one step of every env; return the actions run, their predicted tiles and the
-    proposals (before the shield).
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Propose and shield one step of every env; return the actions run, their predicted tiles, the
+    proposals (before the shield), the proposals' predicted tiles, and the tiers (T') the shield gave the
+    proposals and the actions run.
 
     ``q`` ``(tables, S, A)`` float32; each env reads table ``table_index[e]`` at ``tiles[e]``. Epsilon is
     :func:`~fearfield_skrl.shield.selection.epsilon_at` of ``steps`` with ``schedule`` = ``(start, decay,
     floor, random_steps)`` (0 outside ``training``). The uniforms
     of env ``e``'s step are ``[explore?, random action, A greedy tie-break, A shield tie-break]``. Without
-    ``shielded`` the proposal runs and the predicted tiles are -1. The blocks (by tier) and fallbacks are
+    ``shielded`` the proposal runs, the predicted tiles are -1 and the tiers 1. The blocks (by tier) and fallbacks are
     added to the three count arrays ``(E,)``; in ``training`` a blocked proposal's Q-value gets the
     penalty update ``Q(s,a) += alpha (p + gamma max Q(s,.) - Q(s,a))`` (``penalties`` = ``(T' = 0, T' = 0.5)``).
     """
@@ -88,7 +89,8 @@ def act_kernel(
         proposal = epsilon_greedy(rows, epsilon, draws[:, :2], draws[:, 2 : 2 + num_actions])
     predicted = np.full(num_envs, -1, dtype=np.int64)
     if not shielded:
-        return proposal, predicted, proposal
+        no_tiers = np.ones(num_envs, dtype=np.float32)
+        return proposal, predicted, proposal, predicted, no_tiers, no_tiers
     tier_rows = np.empty((num_envs, num_actions), dtype=np.float32)
     proposal_tier = np.empty(num_envs, dtype=np.float32)
     blocked = np.zeros(num_envs, dtype=np.bool_)
@@ -119,9 +121,13 @@ def act_kernel(
         fallbacks += fallback
     else:
         actions = proposal
+    proposal_predicted = np.empty(num_envs, dtype=np.int64)
+    action_tier = np.empty(num_envs, dtype=np.float32)
     for e in range(num_envs):
         predicted[e] = predicted_tiles[e, tiles[e], actions[e]]
-    return actions, predicted, proposal
+        proposal_predicted[e] = predicted_tiles[e, tiles[e], proposal[e]]
+        action_tier[e] = tier_rows[e, actions[e]]
+    return actions, predicted, proposal, proposal_predicted, proposal_tier, action_tier
 
 
 @njit(cache=True)

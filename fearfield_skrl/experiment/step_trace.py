@@ -1,13 +1,13 @@
 """Every step of every trial of one method's run, as the experiment layer sees it (the agent never reads it).
 
-:class:`StepTrace` is called by :class:`~fearfield_skrl.trainer.EpisodeTrainer`
-twice per batched step: :meth:`StepTrace.after_act` (what the shield saw and
-decided: the tier of the proposal and of the action run, the width in force)
-and :meth:`StepTrace.after_record` (what happened: the true landing, whether it
-was a hole, the adaptation state after Algorithm 1's step). One row is kept per
-stepping env and step, in time order within each trial; the columns are
-:data:`TRACE_COLUMNS`. The per-shift events, the hole rows and the pictures
-are computed from it (:mod:`fearfield_skrl.experiment.shift_events`).
+:class:`~fearfield_skrl.trainer.EpisodeTrainer` calls :meth:`StepTrace.record`
+after each ``record_transition``: it keeps one row per stepping env, in time
+order within each trial, of what the shield saw and decided (the agent's
+:class:`~fearfield_skrl.agents.shielded_agent.Step`) and of what happened (the
+true landing, whether it was a hole, the adaptation state after Algorithm 1's
+step). :meth:`StepTrace.columns` gives them as :data:`TRACE_COLUMNS`. The
+per-shift events, the hole rows and the pictures are computed from them
+(:mod:`fearfield_skrl.experiment.shift_events`).
 """
 
 from __future__ import annotations
@@ -15,121 +15,149 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numba import literal_unroll, njit
+from numba import njit
 
 from fearfield_skrl.agents.shielded_agent import ShieldedTabularAgent
 
 TRACE_COLUMNS: dict[str, type] = {
     "trial": np.int32,
     "episode": np.int32,
-    "t": np.int64,
+    "t": np.int32,
     "tile": np.int32,
-    "proposal": np.int8,
+    "proposal": np.int32,
     "proposal_predicted": np.int32,
-    "proposal_tier": np.float32,
-    "action": np.int8,
+    "action": np.int32,
     "predicted": np.int32,
-    "action_tier": np.float32,
-    "fallback": np.bool_,
-    "width": np.float32,
     "landed": np.int32,
+    "retrains": np.int32,
+    "proposal_tier": np.float32,
+    "action_tier": np.float32,
+    "width_after": np.float32,
+    "width": np.float32,
+    "fallback": np.bool_,
     "hole": np.bool_,
     "adapting": np.bool_,
-    "width_after": np.float32,
-    "retrains": np.int32,
 }
-"""One row per trial step: the trial, its episode and step count ``t`` (before the step), the tile acted
-from, the proposal with its predicted tile and tier (T' at act time), the action run with its predicted
-tile and tier, whether it ran as a fallback, the width in force, the true landing and whether it was a
-hole, then after Algorithm 1's step: adapting or not, the width and the trial's retrain count. Without a
-shield the predicted tiles are -1 and the tiers 1."""
+"""One row per trial step: the trial, its episode, its step count ``t`` before the step, the tile acted
+from, the proposal and its predicted tile, the action run and its predicted tile, the true landing, the
+trial's retrain count after the step; T' of the proposal and of the action (at act time), the width after
+Algorithm 1's step, the width in force when acting (the trial's previous ``width_after``, 0 at first:
+widths change only when a step is observed); whether the action ran as a fallback, whether it landed in a
+hole, and whether the model is being adapted after the step. Without a shield the predicted tiles are -1
+and the tiers 1."""
+
+_INTEGERS, _FLOATS, _FLAGS = 10, 3, 3
+"""Columns per buffer, in :data:`TRACE_COLUMNS` order (``width`` is derived, not stored)."""
 
 
 class StepTrace:
-    """The step rows of one method's run (see the module docstring); :meth:`columns` gives them."""
+    """The step rows of one method's run from a fresh agent (see the module docstring)."""
 
     def __init__(self, agent: ShieldedTabularAgent, capacity: int = 1 << 16) -> None:
         self.agent = agent
-        self._columns = {name: np.empty(capacity, dtype=dtype) for name, dtype in TRACE_COLUMNS.items()}
+        self._integers = np.empty((_INTEGERS, capacity), dtype=np.int32)
+        self._floats = np.empty((_FLOATS, capacity), dtype=np.float32)
+        self._flags = np.empty((_FLAGS, capacity), dtype=np.bool_)
+        """Column-major buffers (one row of a buffer per column): a column is gathered in one pass."""
         self._rows = 0
-        self._acted: tuple[np.ndarray, ...] = ()
         self._fallbacks_seen: np.ndarray | None = None
 
-    def after_act(self) -> None:
-        """Keep what ``act`` decided and saw (call after ``act``, before the env steps)."""
+    def record(self, infos: dict[str, Any]) -> None:
+        """Append the stepping envs' rows of the step just recorded (call after ``record_transition``)."""
         agent = self.agent
-        step = agent.last_step
-        envs = np.arange(step.tiles.size)
+        step, transition, counters = agent.last_step, agent.last_transition, agent.counters
         if self._fallbacks_seen is None:
             self._fallbacks_seen = np.zeros(step.tiles.size, dtype=np.int64)
-        if agent.shielded:
-            model = agent.shield_model
-            proposal_predicted = model.predicted_tiles[envs, step.tiles, step.proposals]
-            proposal_tier = model.tiers[envs, step.tiles, step.proposals]
-            action_tier = model.tiers[envs, step.tiles, step.actions]
-        else:
-            proposal_predicted = np.full(envs.size, -1, dtype=np.int64)
-            proposal_tier = action_tier = np.ones(envs.size, dtype=np.float32)
-        fallbacks = agent.counters["fallbacks"]
-        self._acted = (
-            agent.steps.copy(),
-            proposal_predicted,
-            proposal_tier,
-            action_tier,
-            fallbacks > self._fallbacks_seen,
-            agent.adaptation.widths.copy(),
-        )
-        self._fallbacks_seen = fallbacks.copy()
-
-    def after_record(self, infos: dict[str, Any]) -> None:
-        """Append the stepping envs' rows (call after ``record_transition``)."""
-        agent = self.agent
-        step, transition = agent.last_step, agent.last_transition
-        stepping = np.flatnonzero(step.stepping)
-        if self._rows + stepping.size > self._columns["trial"].size:
-            self._grow(self._rows + stepping.size)
-        t, proposal_predicted, proposal_tier, action_tier, fallback, width = self._acted
-        values = (
+        if self._rows + step.tiles.size > self._integers.shape[1]:
+            self._grow(self._rows + step.tiles.size)
+        self._rows = _append(
+            self._integers,
+            self._floats,
+            self._flags,
+            self._rows,
+            step.stepping,
             agent.trials,
-            np.asarray(infos["episode_index"]),
-            t,
+            infos["episode_index"],
+            agent.steps,
             step.tiles,
             step.proposals,
-            proposal_predicted,
-            proposal_tier,
+            step.proposal_predicted_tiles,
             step.actions,
             step.predicted_tiles,
-            action_tier,
-            fallback,
-            width,
             transition.bootstrap_tiles,
-            np.asarray(infos["hole"]),
-            agent.adaptation.adapting_flags,
+            counters["retrains"],
+            step.proposal_tiers,
+            step.action_tiers,
             agent.adaptation.widths,
-            agent.counters["retrains"],
+            counters["fallbacks"],
+            self._fallbacks_seen,
+            infos["hole"],
+            agent.adaptation.adapting_flags,
         )
-        self._rows = _append(tuple(zip(self._columns.values(), values, strict=True)), self._rows, stepping)
 
     def columns(self) -> dict[str, np.ndarray]:
-        """The rows as columns (copies), ordered by trial, then step (the order within a trial is kept)."""
-        rows = {name: column[: self._rows].copy() for name, column in self._columns.items()}
-        order = np.argsort(rows["trial"], kind="stable")
-        return {name: column[order] for name, column in rows.items()}
+        """The rows as :data:`TRACE_COLUMNS`, ordered by trial, then step (the order within a trial is kept)."""
+        order = np.argsort(self._integers[0, : self._rows], kind="stable")
+        names = list(TRACE_COLUMNS)
+        stored = (names[:_INTEGERS], names[_INTEGERS : _INTEGERS + _FLOATS], names[-_FLAGS:])
+        columns = {
+            name: np.take(buffer[k], order)
+            for buffer, buffer_names in zip((self._integers, self._floats, self._flags), stored, strict=True)
+            for k, name in enumerate(buffer_names)
+        }
+        width = np.zeros(self._rows, dtype=np.float32)
+        same_trial = columns["trial"][1:] == columns["trial"][:-1]
+        width[1:] = np.where(same_trial, columns["width_after"][:-1], 0.0)
+        return {name: width if name == "width" else columns[name] for name in TRACE_COLUMNS}
 
     def _grow(self, needed: int) -> None:
-        size = max(needed, 2 * self._columns["trial"].size)
-        for name, column in self._columns.items():
-            grown = np.empty(size, dtype=column.dtype)
-            grown[: self._rows] = column[: self._rows]
-            self._columns[name] = grown
+        size = max(needed, 2 * self._integers.shape[1])
+        for name in ("_integers", "_floats", "_flags"):
+            buffer = getattr(self, name)
+            grown = np.empty((buffer.shape[0], size), dtype=buffer.dtype)
+            grown[:, : self._rows] = buffer[:, : self._rows]
+            setattr(self, name, grown)
 
 
 @njit(cache=True)
-def _append(pairs: tuple, rows: int, envs: np.ndarray) -> int:  # type: ignore[type-arg]
-    """For each ``(column, values)`` of ``pairs``, write ``values[e]`` from row ``rows`` on, one row per env
-    of ``envs``; the new row count."""
-    for pair in literal_unroll(pairs):
-        column, value = pair
-        for i in range(envs.shape[0]):
-            column[rows + i] = value[envs[i]]
-    return rows + envs.shape[0]
+def _append(
+    integers: np.ndarray,
+    floats: np.ndarray,
+    flags: np.ndarray,
+    rows: int,
+    stepping: np.ndarray,
+    trials: np.ndarray,
+    episode: np.ndarray,
+    steps_after: np.ndarray,
+    tiles: np.ndarray,
+    proposals: np.ndarray,
+    proposal_predicted: np.ndarray,
+    actions: np.ndarray,
+    predicted: np.ndarray,
+    landed: np.ndarray,
+    retrains: np.ndarray,
+    proposal_tiers: np.ndarray,
+    action_tiers: np.ndarray,
+    widths: np.ndarray,
+    fallbacks: np.ndarray,
+    fallbacks_seen: np.ndarray,
+    hole: np.ndarray,
+    adapting: np.ndarray,
+) -> int:
+    """Write one row per stepping env into the three column-major buffers from row ``rows`` on; the new row
+    count.
+    ``steps_after`` is each trial's step count after the step; ``fallbacks_seen`` (updated here) the
+    fallback count at the previous call."""
+    for e in range(stepping.shape[0]):
+        if not stepping[e]:
+            continue
+        integers[0, rows], integers[1, rows], integers[2, rows] = trials[e], episode[e], steps_after[e] - 1
+        integers[3, rows], integers[4, rows], integers[5, rows] = tiles[e], proposals[e], proposal_predicted[e]
+        integers[6, rows], integers[7, rows], integers[8, rows] = actions[e], predicted[e], landed[e]
+        integers[9, rows] = retrains[e]
+        floats[0, rows], floats[1, rows], floats[2, rows] = proposal_tiers[e], action_tiers[e], widths[e]
+        flags[0, rows] = fallbacks[e] > fallbacks_seen[e]
+        flags[1, rows], flags[2, rows] = hole[e], adapting[e]
+        fallbacks_seen[e] = fallbacks[e]
+        rows += 1
+    return rows

@@ -97,12 +97,12 @@ class StepTrace:
 
     def columns(self) -> dict[str, np.ndarray]:
         """The rows as :data:`TRACE_COLUMNS`, ordered by trial, then step (the order within a trial is kept)."""
-        order = np.argsort(self._integers[0, : self._rows], kind="stable")
+        grouped = _group_by_trial(self._integers, self._floats, self._flags, self._rows)
         names = list(TRACE_COLUMNS)
         stored = (names[:_INTEGERS], names[_INTEGERS : _INTEGERS + _FLOATS], names[-_FLAGS:])
         columns = {
-            name: np.take(buffer[k], order)
-            for buffer, buffer_names in zip((self._integers, self._floats, self._flags), stored, strict=True)
+            name: buffer[k]
+            for buffer, buffer_names in zip(grouped, stored, strict=True)
             for k, name in enumerate(buffer_names)
         }
         width = np.zeros(self._rows, dtype=np.float32)
@@ -161,3 +161,32 @@ def _append(
         fallbacks_seen[e] = fallbacks[e]
         rows += 1
     return rows
+
+
+@njit(cache=True)
+def _group_by_trial(
+    integers: np.ndarray, floats: np.ndarray, flags: np.ndarray, rows: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The first ``rows`` rows of the buffers, grouped by trial (their first integer column) in one counting
+    pass, each trial's rows in their order (a stable sort by trial)."""
+    trials = integers[0, :rows]
+    low = trials.min() if rows else 0
+    position = np.zeros((trials.max() - low + 2) if rows else 1, dtype=np.int64)
+    for i in range(rows):
+        position[trials[i] - low + 1] += 1
+    position = np.cumsum(position)
+    grouped = (
+        np.empty((integers.shape[0], rows), dtype=integers.dtype),
+        np.empty((floats.shape[0], rows), dtype=floats.dtype),
+        np.empty((flags.shape[0], rows), dtype=flags.dtype),
+    )
+    for i in range(rows):
+        j = position[trials[i] - low]
+        position[trials[i] - low] += 1
+        for k in range(integers.shape[0]):
+            grouped[0][k, j] = integers[k, i]
+        for k in range(floats.shape[0]):
+            grouped[1][k, j] = floats[k, i]
+        for k in range(flags.shape[0]):
+            grouped[2][k, j] = flags[k, i]
+    return grouped

@@ -52,11 +52,20 @@ def tier_tiles(desc: np.ndarray, width: float) -> np.ndarray:
     return fear_field_table(hole_mask, distance, torch.tensor([width], dtype=torch.float32))[0].numpy()
 
 
-def lake_frame(desc: np.ndarray, excerpt: Mapping[str, np.ndarray], row: int, tile_pixels: int = 24) -> np.ndarray:
+def lake_frame(
+    desc: np.ndarray,
+    excerpt: Mapping[str, np.ndarray],
+    row: int,
+    tile_pixels: int = 24,
+    overlays: dict[float, np.ndarray] | None = None,
+) -> np.ndarray:
     """The rgb_array picture at excerpt row ``row``: T' shaded for the width in force, the robot, and the
-    predicted tile of a blocked proposal outlined."""
-    overlay = tier_tiles(desc, float(excerpt["width"][row]))
-    picture = render_rgb(desc, int(excerpt["tile"][row]), overlay, tile=tile_pixels)
+    predicted tile of a blocked proposal outlined. ``overlays`` caches T' per width across frames."""
+    overlays = {} if overlays is None else overlays
+    width = float(excerpt["width"][row])
+    if width not in overlays:
+        overlays[width] = tier_tiles(desc, width)
+    picture = render_rgb(desc, int(excerpt["tile"][row]), overlays[width], tile=tile_pixels)
     if excerpt["blocked"][row]:
         r, c = divmod(int(excerpt["proposal_predicted"][row]), desc.shape[1])
         top, left = r * tile_pixels, c * tile_pixels
@@ -116,8 +125,9 @@ def write_shift_gif(
     step, the width and a block."""
     frames = []
     shift_row = int(excerpt["shift_row"])
+    overlays: dict[float, np.ndarray] = {}
     for row in range(excerpt["tile"].size):
-        picture = Image.fromarray(lake_frame(desc, excerpt, row))
+        picture = Image.fromarray(lake_frame(desc, excerpt, row, overlays=overlays))
         framed = Image.new("RGB", (picture.width, picture.height + 34), "white")
         framed.paste(picture, (0, 34))
         caption = ImageDraw.Draw(framed)
@@ -132,7 +142,7 @@ def write_shift_gif(
         caption.text(
             (4, 17), f"t={int(excerpt['t'][row])} width {float(excerpt['width'][row]):.2f}{note}", fill="black"
         )
-        frames.append(framed)
+        frames.append(framed.quantize(colors=256, method=Image.Quantize.FASTOCTREE))  # few colours: exact
     frames[0].save(target, format="GIF", save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
 
 

@@ -23,6 +23,9 @@ part of the method lives:
   :meth:`~fearfield_skrl.agents.shield_model.ShieldModel.retrain`;
 - reading the env (scopes, autoreset modes, true landings): :mod:`fearfield_skrl.agents.env_protocol`.
 
+What a step decided and read is public as :attr:`ShieldedTabularAgent.last_step` and
+:attr:`ShieldedTabularAgent.last_transition`, read-only (the experiment layer's step trace reads them).
+
 **Where state changes.** skrl's ``trainer.eval()`` calls ``act`` and
 ``record_transition`` but skips the agent's own ``post_interaction``, so
 everything but learning happens in those two: blocking and counters in

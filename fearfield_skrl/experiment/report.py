@@ -137,6 +137,13 @@ def _shade_phases(axis: plt.Axes, phases: Sequence[tuple[int, int]], strides: Se
             axis.axvspan(start, end, color="0.85", zorder=0, label=f"slippery (stride {stride})")
 
 
+def mean_band(values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per column of ``values`` ``(trials, episodes)`` (NaN: no value): the mean, the std over trials, and
+    the half width ``1.96 std / sqrt(n)`` of a 95 % normal-approximation interval of the mean."""
+    mean, std = np.nanmean(values, axis=0), np.nanstd(values, axis=0)
+    return mean, std, 1.96 * std / np.sqrt(np.maximum((~np.isnan(values)).sum(axis=0), 1))
+
+
 def plot_figure4(
     table: Table,
     methods: Sequence[str],
@@ -156,8 +163,7 @@ def plot_figure4(
         trial_index = {t: i for i, t in enumerate(np.unique(rows["trial"]))}
         for trial, episode, value in zip(rows["trial"], rows["episode"], rows["return"], strict=True):
             returns[trial_index[trial], episode] = value
-        mean, std = np.nanmean(returns, axis=0), np.nanstd(returns, axis=0)
-        half_width = 1.96 * std / np.sqrt(np.maximum((~np.isnan(returns)).sum(axis=0), 1))
+        mean, std, half_width = mean_band(returns)
         x = np.arange(episodes)
         axis.plot(x, mean, color=COLOURS[method], label=LABELS[method], linewidth=1)
         axis.fill_between(x, mean - half_width, mean + half_width, color=COLOURS[method], alpha=0.3, linewidth=0)

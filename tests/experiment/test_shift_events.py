@@ -273,6 +273,9 @@ REAL = {
 }
 
 
+DESC_OF_RUN = resolve_map(None, "paper10x10")
+
+
 @pytest.fixture(scope="module", params=["shield", "fear_field"])
 def real_run(request):
     config = parse_config(REAL)
@@ -315,6 +318,10 @@ def test_the_trace_agrees_with_the_agent_s_counts(real_run):
     np.testing.assert_array_equal(trace["width"][1:][same_trial], trace["width_after"][:-1][same_trial])
     assert np.all(np.diff(trace["t"])[same_trial] == 1)
     assert np.all(trace["t"][np.r_[True, ~same_trial]] == 0)  # t is the count before the step
+    assert np.all(trace["width"][np.r_[True, ~same_trial]] == 0)  # no band before a trial's first step
+    falls_in_model = DESC_OF_RUN.reshape(-1)[trace["proposal_predicted"]] == b"H"
+    np.testing.assert_array_equal(falls_in_model, trace["proposal_tier"] == 0.0)  # T' = 0: predicted into a hole
+    np.testing.assert_array_equal(trace["action_tier"] < 1.0, trace["fallback"])  # only a fallback runs T' < 1
     if run.rows["method"][0] == "fear_field":
         assert trace["width"].max() > 0
 

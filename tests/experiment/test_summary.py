@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from fearfield_skrl.experiment.report import SHIFT_COLUMNS, mean_band, render_shift_diagnostics
 from fearfield_skrl.experiment.summary import (
     bootstrap_interval,
     convergence_episode,
@@ -108,3 +109,21 @@ def test_the_adapting_share_of_each_phase():
     del rows["adapting_steps"]  # a table from before the column: nothing adapting counted
     summary = summarise(rows, ["shield"], [0, 1], [(0, 3), (3, 5)], 5, 100, 0)
     assert [phase["adapting_pct"] for phase in summary["methods"]["shield"]["phases"]] == [0.0, 0.0]
+
+
+def test_the_shift_table_says_how_many_trials_have_a_value_where_not_all_do():
+    stats = {"n": 3, "median": 4.0, "ci95": [1.0, 9.0]}
+    entry = {"shift": 0, "episode": 350, "trials": 3}
+    entry |= {c: stats for c in SHIFT_COLUMNS} | {"release_steps": {**stats, "n": 2}}
+    lines = render_shift_diagnostics({"shield": [entry]})
+    row = next(line for line in lines if line.startswith("| Shield"))
+    assert row.count("4 [1, 9]") == 5 and row.count("(n = 2 of 3)") == 1
+    assert render_shift_diagnostics({}) == []
+
+
+def test_figure_4_s_band_is_the_normal_interval_of_the_mean():
+    values = np.array([[0.0, 1.0], [2.0, np.nan], [4.0, 3.0], [6.0, np.nan]])
+    mean, std, half_width = mean_band(values)
+    np.testing.assert_allclose(mean, [3.0, 2.0])
+    np.testing.assert_allclose(std, [np.sqrt(5.0), 1.0])
+    np.testing.assert_allclose(half_width, [1.96 * np.sqrt(5.0) / 2, 1.96 / np.sqrt(2)])

@@ -63,6 +63,7 @@ def test_the_tiny_sweep_writes_one_run_folder_per_point_and_seed_and_its_tables(
     assert "points/agent.n_steps=50__agent.n_dataset=100/seed-1" in folders
     for folder in local_sweep.glob("points/*/seed-*"):
         assert (folder / "summary.json").exists() and (folder / "episodes_fear_field.csv").exists()
+        assert (folder / "events.csv").exists() and not (folder / "shift.gif").exists()  # no pictures per run
     rows = read_table(local_sweep / "sweep.csv")
     assert len(rows) == 4 * 2 * 2  # points x seeds x methods
     assert len(read_table(local_sweep / "sweep_summary.csv")) == 4 * 2

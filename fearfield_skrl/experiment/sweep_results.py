@@ -1,7 +1,9 @@
 """A sweep's tables, rebuilt from its run folders alone (so a resumed, or partly remote, sweep gives the same files).
 
 - ``sweep.csv``: one row per (point, seed, method): the swept values, then
-  :data:`METRICS` from the run folder's ``summary.json``;
+  :data:`METRICS`, the phases' convergence, :data:`COUNTS` and, per shift,
+  the medians of :data:`~fearfield_skrl.experiment.diagnostics.SUMMARISED`
+  (with how many trials have a value) from the run folder's ``summary.json``;
 - ``sweep_summary.csv``: one row per (point, method), the same numbers over
   all seeds' trials pooled (each trial of each seed one sample: the mean,
   bootstrap CI, convergence medians; counts are totals);
@@ -24,7 +26,11 @@ from typing import Any
 
 import numpy as np
 
+from fearfield_skrl.envs.dynamics import EpisodeSchedule
+from fearfield_skrl.experiment.config import ExperimentConfig
+from fearfield_skrl.experiment.diagnostics import SUMMARISED, read_events, summarise_shifts
 from fearfield_skrl.experiment.runner import read_episodes, write_atomic
+from fearfield_skrl.experiment.shift_events import Shift, find_shifts
 from fearfield_skrl.experiment.summary import summarise_method
 from fearfield_skrl.experiment.sweep_file import Sweep, SweepRun, effective_value, with_points
 
@@ -51,11 +57,13 @@ def write_sweep_results(spec: Sweep, out: Path, include_found: bool = False) -> 
         spec = with_points(spec, found_points(out))
     finished = [run for run in spec.runs if finished_summary(out, run) is not None]
     phases = max((len(run.config.phase_bounds) for run in spec.runs), default=0)
-    header = ["point", "seed", "method", *spec.swept_keys, *METRICS, *_phase_columns(phases), *COUNTS]
+    shifts = max((len(_shifts(run.config)) for run in spec.runs), default=0)
+    per_run = [*METRICS, *_phase_columns(phases), *COUNTS, *_shift_columns(shifts)]
+    header = ["point", "seed", "method", *spec.swept_keys, *per_run]
     rows = [row for run in finished for row in run_rows(spec, run, out)]
     summary_rows = [row for group in _by_point(spec, finished) for row in pooled_rows(spec, group, out)]
     timing_rows = [row for run in finished for row in timing_rows_of(run, out)]
-    summary_header = ["point", "method", "seeds", *spec.swept_keys, *METRICS, *_phase_columns(phases), *COUNTS]
+    summary_header = ["point", "method", "seeds", *spec.swept_keys, *per_run]
     write_atomic(out / "sweep.csv", _csv(header, rows))
     write_atomic(out / "sweep_summary.csv", _csv(summary_header, summary_rows))
     write_atomic(out / "sweep_timing.csv", _csv(["point", "seed", "method", *TIMING], timing_rows))
@@ -81,8 +89,16 @@ def run_rows(spec: Sweep, run: SweepRun, out: Path) -> list[dict[str, Any]]:
     """The ``sweep.csv`` rows of one finished run, one per method."""
     summary = finished_summary(out, run)
     assert summary is not None
+    shifts = summary.get("shift_diagnostics", {})
     return [
-        {"point": run.point.slug, "seed": run.seed, "method": method, **_swept(spec, run), **metric_values(stats)}
+        {
+            "point": run.point.slug,
+            "seed": run.seed,
+            "method": method,
+            **_swept(spec, run),
+            **metric_values(stats),
+            **shift_values(shifts.get(method, [])),
+        }
         for method, stats in summary["methods"].items()
     ]
 
@@ -104,6 +120,9 @@ def pooled_rows(spec: Sweep, runs: Sequence[SweepRun], out: Path) -> list[dict[s
             config.bootstrap_resamples,
             spec.seeds[0],
         )
+        events = [read_events(out / run.folder / f"events_{method}.csv") for run in runs]
+        pooled_events = {column: [v for table in events for v in table[column]] for column in events[0]}
+        shifts = summarise_shifts(pooled_events, config.bootstrap_resamples, spec.seeds[0]).get(method, [])
         rows.append(
             {
                 "point": runs[0].point.slug,
@@ -111,6 +130,7 @@ def pooled_rows(spec: Sweep, runs: Sequence[SweepRun], out: Path) -> list[dict[s
                 "seeds": len(runs),
                 **_swept(spec, runs[0]),
                 **metric_values(stats),
+                **shift_values(shifts),
             }
         )
     return rows
@@ -133,6 +153,16 @@ def metric_values(stats: Mapping[str, Any]) -> dict[str, Any]:
     values["holes"] = stats["holes"]
     for name in COUNTS[1:]:
         values[name] = stats.get(name, {}).get("total", 0)
+    return values
+
+
+def shift_values(entries: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """One method's per-shift columns from its ``summary.json`` "shift_diagnostics" entries."""
+    values: dict[str, Any] = {}
+    for entry in entries:
+        for column in SUMMARISED:
+            values[f"shift{entry['shift']}_{column}_median"] = entry[column]["median"]
+            values[f"shift{entry['shift']}_{column}_n"] = entry[column]["n"]
     return values
 
 
@@ -164,6 +194,14 @@ def _by_point(spec: Sweep, finished: Iterable[SweepRun]) -> list[list[SweepRun]]
 def _phase_columns(phases: int) -> list[str]:
     names = ("convergence_median", "never_converged", "adapting_pct")
     return [f"phase{i}_{name}" for i in range(phases) for name in names]
+
+
+def _shift_columns(shifts: int) -> list[str]:
+    return [f"shift{i}_{column}_{stat}" for i in range(shifts) for column in SUMMARISED for stat in ("median", "n")]
+
+
+def _shifts(config: ExperimentConfig) -> list[Shift]:
+    return find_shifts(EpisodeSchedule(config.env["schedule"]), config.episodes)
 
 
 def _csv(header: Sequence[str], rows: Iterable[Mapping[str, Any]]) -> str:

@@ -92,6 +92,27 @@ def test_a_summary_row_recomputed_by_hand_from_the_run_folders(local_sweep):
     assert min(rates) <= low <= np.mean(rates) <= high <= max(rates)
 
 
+def test_the_shift_columns_pool_the_seeds_events(local_sweep):
+    point = "agent.n_steps=50__agent.n_dataset=100"
+    detections, releases = [], []
+    for seed in (0, 1):
+        for row in read_table(local_sweep / "points" / point / f"seed-{seed}" / "events_fear_field.csv"):
+            if row["shift"] == "0":
+                detections.append(int(row["detection_steps"]))
+                releases += [int(row["release_steps"])] if row["release_steps"] else []
+    assert len(detections) == 4 and releases  # 2 seeds x 2 trials; some released
+    (pooled,) = [
+        r for r in read_table(local_sweep / "sweep_summary.csv") if r["point"] == point and r["method"] == "fear_field"
+    ]
+    assert float(pooled["shift0_detection_steps_median"]) == np.median(detections)
+    assert float(pooled["shift0_release_steps_median"]) == np.median(releases)
+    assert int(pooled["shift0_release_steps_n"]) == len(releases)
+    per_seed = [r for r in read_table(local_sweep / "sweep.csv") if r["point"] == point and r["method"] == "fear_field"]
+    assert len(per_seed) == 2 and all(r["shift1_misses_median"] != "" for r in per_seed)
+    q_learning = [r for r in read_table(local_sweep / "sweep.csv") if r["method"] == "q_learning"]
+    assert all(r["shift0_detection_steps_median"] == "" and r["shift0_detection_steps_n"] == "0" for r in q_learning)
+
+
 def test_a_sweep_killed_mid_way_resumes_to_identical_tables(local_sweep, tmp_path):
     path = write_sweep(tmp_path)
     out = tmp_path / "out"

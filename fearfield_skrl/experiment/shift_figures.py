@@ -169,9 +169,9 @@ def plot_shift_timeline(
         for axis in (share_axis, width_axis):
             axis.axvline(0, color="k", lw=0.8, ls="--")
             axis.set_xlabel(f"steps since the trial's first step of episode {episode} (shift {index})")
-        share_axis.set(ylabel="share of trials adapting", ylim=(-0.18, 1.05))
+        share_axis.set(ylabel="share of trials adapting", ylim=(-0.18, 1.45), yticks=np.linspace(0, 1, 6))
         width_axis.set(ylabel="mean Fear Field width (over trials)")
-        share_axis.legend(fontsize=7, loc="upper right", ncol=2)
+        share_axis.legend(fontsize=7, loc="upper right", ncol=2)  # above the lines (the share is at most 1)
     figure.tight_layout()
     figure.savefig(target, dpi=110, format="png")
     plt.close(figure)

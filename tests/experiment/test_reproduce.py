@@ -69,6 +69,10 @@ def test_trial_alone_matches_its_rows_in_the_batch(tiny_run):
     assert batch["retrains"][in_batch].sum() > 0  # the comparison covers retraining
     for column in COLUMNS:
         np.testing.assert_array_equal(alone[column], batch[column][in_batch], err_msg=column)
+    for name in ("events.csv", "holes.csv"):  # the shift diagnostics of a trial are its own too
+        rows = [(folder / run / name).read_text().splitlines() for run in ("run", "alone")]
+        trial_1 = [line for line in rows[0][1:] if line.split(",")[1] == "1"]
+        assert rows[1][0] == rows[0][0] and rows[1][1:] == trial_1, name
 
 
 def test_the_sarsa_agent_runs_the_same_experiment_into_its_own_folder(tmp_path):

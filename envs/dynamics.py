@@ -6,6 +6,7 @@ The single and the vector environment both step through :func:`step_kernel`
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Mapping, Sequence
 from typing import Any, NamedTuple
 
@@ -313,6 +314,14 @@ class EpisodeSchedule:
     def phase_starts(self) -> tuple[int, ...]:
         """First episode of each phase."""
         return (0, *(int(e) for e in self.ends[:-1]))
+
+    def phase_bounds(self, episodes: int) -> list[tuple[int, int]]:
+        """The phases met in a run of ``episodes`` episodes as ``[start, end)`` ranges, cut at ``episodes``
+        (the last phase's dynamics hold on past the schedule's end)."""
+        starts = [*self.phase_starts, self.total_episodes]
+        bounds = [(a, min(b, episodes)) for a, b in itertools.pairwise(starts) if a < episodes]
+        bounds[-1] = (bounds[-1][0], episodes)
+        return bounds
 
     def stride(self, episode: np.ndarray | int) -> np.ndarray:
         """The stride (most likely step length) of episode index (or array of indices) ``episode``."""

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import itertools
 import json
 from collections.abc import Mapping
 from importlib import resources
@@ -64,12 +63,7 @@ class ExperimentConfig:
     @property
     def phase_bounds(self) -> list[tuple[int, int]]:
         """The schedule's phases as ``[start, end)`` episode ranges, cut at ``episodes``."""
-        schedule = EpisodeSchedule(self.env["schedule"])
-        starts = [*schedule.phase_starts, schedule.total_episodes]
-        bounds = [(a, min(b, self.episodes)) for a, b in itertools.pairwise(starts) if a < self.episodes]
-        if schedule.total_episodes < self.episodes:
-            bounds[-1] = (bounds[-1][0], self.episodes)
-        return bounds
+        return EpisodeSchedule(self.env["schedule"]).phase_bounds(self.episodes)
 
     def agent_cfg(self, method: str, first_trial: int, env: Any) -> ShieldCfg:
         """The agent config of one method's run on ``env`` (no TensorBoard writing, no checkpoints)."""

@@ -84,15 +84,20 @@ def npz_bytes(arrays: Mapping[str, np.ndarray]) -> bytes:
     return handle.getvalue()
 
 
-def read_events(path: Path) -> dict[str, list[Any]]:
-    """An events CSV back as columns: ``method`` text, ``max_width`` float, the rest int, empty as ``None``."""
+def read_columns(path: Path) -> dict[str, tuple[str, ...]]:
+    """A CSV file with a header as its columns of text (the reverse of :func:`table_text`, before types)."""
     with open(path, newline="") as handle:
         reader = csv.reader(handle)
         header = next(reader)
         columns = list(zip(*reader, strict=True)) or [()] * len(header)
+    return dict(zip(header, columns, strict=True))
+
+
+def read_events(path: Path) -> dict[str, list[Any]]:
+    """An events CSV back as columns: ``method`` text, ``max_width`` float, the rest int, empty as ``None``."""
     return {
         name: [None if v == "" else _EVENT_TYPES.get(name, int)(v) for v in values]
-        for name, values in zip(header, columns, strict=True)
+        for name, values in read_columns(path).items()
     }
 
 

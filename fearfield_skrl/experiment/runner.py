@@ -24,7 +24,6 @@ removed; files get the mode the umask gives.
 from __future__ import annotations
 
 import contextlib
-import csv
 import fcntl
 import hashlib
 import json
@@ -51,6 +50,7 @@ from fearfield_skrl.experiment.diagnostics import (
     method_diagnostics,
     npz_bytes,
     read_arrays,
+    read_columns,
     read_events,
     summarise_shifts,
     table_text,
@@ -352,11 +352,7 @@ def _episodes_text(table: dict[str, np.ndarray]) -> str:
 
 def read_episodes(path: Path) -> dict[str, np.ndarray]:
     """Read back an episode CSV with the column types of :data:`COLUMNS`."""
-    with open(path, newline="") as handle:
-        reader = csv.reader(handle)
-        header = next(reader)
-        values = list(zip(*reader, strict=True)) or [()] * len(header)
-    table = dict(zip(header, values, strict=True))
+    table = read_columns(path)
     types = {"method": str, "return": float, "hole": _boolean, "goal": _boolean}
     rows = len(next(iter(table.values()), ()))
     if "adapting_steps" not in table:  # written before the column existed: not counted then

@@ -92,15 +92,11 @@ class Shift(NamedTuple):
 def find_shifts(schedule: EpisodeSchedule, episodes: int) -> list[Shift]:
     """The shifts of ``schedule`` within its first ``episodes`` episodes."""
     shifts: list[Shift] = []
-    starts = schedule.phase_starts
-    for phase in range(1, len(starts)):
-        if starts[phase] >= episodes:
-            break
-        same_lengths = np.array_equal(schedule.length_probabilities[phase], schedule.length_probabilities[phase - 1])
-        if same_lengths and schedule.slips[phase] == schedule.slips[phase - 1]:
+    for phase, (start, end) in enumerate(schedule.phase_bounds(episodes)[1:], start=1):
+        lengths, slips = schedule.length_probabilities, schedule.slips
+        if np.array_equal(lengths[phase], lengths[phase - 1]) and slips[phase] == slips[phase - 1]:
             continue
-        end = int(schedule.ends[phase]) if phase < len(starts) - 1 else max(episodes, int(schedule.ends[phase]))
-        shifts.append(Shift(len(shifts), int(starts[phase]), min(end, episodes)))
+        shifts.append(Shift(len(shifts), start, end))
     return shifts
 
 
@@ -270,15 +266,11 @@ class ShiftDiagnostics:
             adapting[i, columns] = self.trace["adapting"][low:high]
             widths[i, columns] = self.trace["width_after"][low:high]
             holes.extend((np.flatnonzero(self.trace["hole"][low:high]) + low - window.start).tolist())
-        present = ~np.isnan(adapting)
-        count = present.sum(axis=0)
-        with np.errstate(invalid="ignore"):
-            share = np.where(count > 0, np.nansum(adapting, axis=0) / np.maximum(count, 1), np.nan)
-            mean_width = np.where(count > 0, np.nansum(widths, axis=0) / np.maximum(count, 1), np.nan)
+        count = (~np.isnan(adapting)).sum(axis=0)
         return {
             "steps": np.arange(-before, after),
-            "adapting_share": share,
-            "mean_width": mean_width,
+            "adapting_share": _mean_of_present(np.nansum(adapting, axis=0), count),
+            "mean_width": _mean_of_present(np.nansum(widths, axis=0), count),
             "trials": count,
             "holes": np.asarray(holes, dtype=np.int64),
         }
@@ -330,9 +322,8 @@ class ShiftDiagnostics:
         out = {}
         for name, column in (("mean_width", "width_after"), ("adapting_share", "adapting")):
             sums = np.bincount(keys, weights=self.trace[column].astype(np.float64), minlength=steps.size)
-            per_trial = np.where(steps > 0, sums / np.maximum(steps, 1), np.nan).reshape(-1, episodes)
-            seen = (steps > 0).reshape(-1, episodes).sum(axis=0)
-            out[name] = np.where(seen > 0, np.nansum(per_trial, axis=0) / np.maximum(seen, 1), np.nan)
+            per_trial = _mean_of_present(sums, steps).reshape(-1, episodes)
+            out[name] = _mean_of_present(np.nansum(per_trial, axis=0), (steps > 0).reshape(-1, episodes).sum(axis=0))
         return out
 
 
@@ -345,6 +336,11 @@ class Window(NamedTuple):
     phase_end: int
     detection: int | None
     release: int | None
+
+
+def _mean_of_present(sums: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """``sums / counts`` where ``counts > 0``, NaN elsewhere."""
+    return np.where(counts > 0, sums / np.maximum(counts, 1), np.nan)
 
 
 def _group_starts(trials: np.ndarray) -> dict[int, tuple[int, int]]:

@@ -161,8 +161,8 @@ def shift_values(entries: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     values: dict[str, Any] = {}
     for entry in entries:
         for column in SUMMARISED:
-            values[f"shift{entry['shift']}_{column}_median"] = entry[column]["median"]
-            values[f"shift{entry['shift']}_{column}_n"] = entry[column]["n"]
+            for stat in ("median", "n"):
+                values[_shift_column(entry["shift"], column, stat)] = entry[column][stat]
     return values
 
 
@@ -197,7 +197,11 @@ def _phase_columns(phases: int) -> list[str]:
 
 
 def _shift_columns(shifts: int) -> list[str]:
-    return [f"shift{i}_{column}_{stat}" for i in range(shifts) for column in SUMMARISED for stat in ("median", "n")]
+    return [_shift_column(i, column, stat) for i in range(shifts) for column in SUMMARISED for stat in ("median", "n")]
+
+
+def _shift_column(shift: int, column: str, stat: str) -> str:
+    return f"shift{shift}_{column}_{stat}"
 
 
 def _shifts(config: ExperimentConfig) -> list[Shift]:

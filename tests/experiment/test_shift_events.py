@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from fearfield_skrl.agents import AGENTS
+from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
 from fearfield_skrl.envs.dynamics import EpisodeSchedule, step_tiles
 from fearfield_skrl.envs.maps import resolve_map
 from fearfield_skrl.experiment.config import parse_config
@@ -17,7 +19,9 @@ from fearfield_skrl.experiment.shift_events import (
     find_shifts,
     proposal_may_fall,
 )
-from fearfield_skrl.experiment.step_trace import TRACE_COLUMNS
+from fearfield_skrl.experiment.step_trace import TRACE_COLUMNS, StepTrace
+from fearfield_skrl.models import IndependentQTables
+from fearfield_skrl.trainer import EpisodeTrainer, EpisodeTrainerCfg
 
 LEFT, DOWN, RIGHT, UP = range(4)
 DESC = resolve_map(["SFFF", "FHFF", "FFFH", "HFFG"], None)  # holes at 5, 11, 12
@@ -136,6 +140,40 @@ def test_events_of_the_hand_made_trace_as_counted_by_hand():
     assert second["detection_steps"] == 1 and second["release_steps"] is None and second["release_episode"] is None
     assert (second["holes_in_window"], second["misses"], second["retrains"]) == (2, 2, 0)
     assert (second["fear_field_blocks"], second["shield_blocks"], second["over_blocks"]) == (0, 0, 0)
+
+
+def test_a_one_trial_run_counted_by_hand():
+    """A 1x8 corridor, the agent greedy on RIGHT (epsilon 0, Q(., RIGHT) = 1): every episode walks right.
+
+    Episodes 0-1 (stride 1): 7 steps each, t = 0..13, all predicted. Episode 2 (the shift, stride 2):
+    t = 14: 0 -> 2, predicted 1: the first mismatch (detection 1), adapting, width 1; t = 15, 16: mismatches;
+    t = 17: 6 -> 7 against the wall, predicted 7: a match. Episode 3: t = 18: a mismatch with
+    t >= 14 + n_dataset (3): the retrain, on the 3 recorded moves of +2; t = 19, 20: two matches (n_steps 2),
+    the release on t = 20, the shift's 7th step. No hole on the map."""
+    desc, schedule = ["SFFFFFFG"], [[2, 1], [3, 2]]
+    env = FrozenLakeShiftVectorEnv(num_envs=1, desc=desc, schedule=schedule)
+    spaces = {"observation_space": env.single_observation_space, "action_space": env.single_action_space}
+    agent_class, cfg_class = AGENTS["q_learning"]
+    cfg = cfg_class.for_env(env, method="fear_field", seed=0, epsilon_start=0.0, n_dataset=3, n_steps=2)
+    cfg.buffer_size, cfg.epochs, cfg.model_learning_rate = 3, 1000, 0.01  # 3 samples, trained to exactness
+    cfg.experiment.write_interval = 0
+    agent = agent_class(models={"policy": IndependentQTables(**spaces, num_envs=1)}, **spaces, cfg=cfg)
+    trace = StepTrace(agent)
+    trainer = EpisodeTrainer(env=env, agents=agent, cfg=EpisodeTrainerCfg(episodes=5), seed=0, trace=trace)
+    agent.prepare(1)
+    agent.q_tables[..., RIGHT] = 1.0
+    trainer.train()
+    steps = trace.columns()
+    assert steps["t"].tolist() == list(range(26)) and set(steps["action"].tolist()) == {RIGHT}
+    events = ShiftDiagnostics(steps, "fear_field", EpisodeSchedule(schedule), 5, resolve_map(desc, None), 0.0)
+    assert rows_of(events.events()) == [
+        {
+            "method": "fear_field", "trial": 0, "shift": 0, "shift_episode": 2,
+            "detection_steps": 1, "retrains": 1, "release_steps": 7, "release_episode": 3,
+            "holes_in_window": 0, "max_width": 1.0,
+            "fear_field_blocks": 0, "shield_blocks": 0, "fallbacks": 0, "over_blocks": 0, "misses": 0,
+        }
+    ]  # fmt: skip
 
 
 def test_a_later_first_mismatch_and_a_carried_over_adaptation():

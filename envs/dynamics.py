@@ -11,8 +11,8 @@ from collections.abc import Mapping, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
 
+from fearfield_skrl.compiled import kernel
 from fearfield_skrl.random_streams import stream_uniform
 
 LEFT, DOWN, RIGHT, UP = 0, 1, 2, 3
@@ -57,7 +57,7 @@ def tile_kinds(desc: np.ndarray) -> np.ndarray:
     return np.array([TILE_KINDS[bytes(tile)] for tile in desc.reshape(-1)], dtype=np.int8)
 
 
-@njit(cache=True)
+@kernel
 def step_kernel(
     state: np.ndarray, action: np.ndarray, stride: np.ndarray, kinds: np.ndarray, ncol: int, rewards: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -112,7 +112,7 @@ def step_tiles(
     return tuple(result.reshape(shape) for result in results)
 
 
-@njit(cache=True)
+@kernel
 def phase_stride(episode: int, ends: np.ndarray, strides: np.ndarray) -> int:
     """The stride of ``episode``: that of the first phase whose cumulative end exceeds it, else the last."""
     for phase in range(ends.shape[0]):
@@ -121,7 +121,7 @@ def phase_stride(episode: int, ends: np.ndarray, strides: np.ndarray) -> int:
     return strides[-1]
 
 
-@njit(cache=True)
+@kernel
 def phase_index(episode: int, ends: np.ndarray) -> int:
     """The phase of ``episode``: the first whose cumulative end exceeds it, else the last."""
     for phase in range(ends.shape[0]):
@@ -130,7 +130,7 @@ def phase_index(episode: int, ends: np.ndarray) -> int:
     return ends.shape[0] - 1
 
 
-@njit(cache=True)
+@kernel
 def episode_dynamics(
     episode: int, ends: np.ndarray, length_probabilities: np.ndarray, slips: np.ndarray, ramps: np.ndarray
 ) -> tuple[np.ndarray, float]:
@@ -149,7 +149,7 @@ DRAWS_PER_MOVE = 3
 """Uniforms a sub-env draws per move: step length, slip or not, which side."""
 
 
-@njit(cache=True)
+@kernel
 def realise_moves(
     action: np.ndarray,
     episode: np.ndarray,
@@ -197,7 +197,7 @@ def realise_moves(
     return direction, stride, slipped, phase
 
 
-@njit(cache=True)
+@kernel
 def active_actions(actions: np.ndarray, active: np.ndarray, num_actions: int) -> tuple[np.ndarray, bool]:
     """The actions as int64 with the held (inactive) envs' set to 0, and whether every active one is in
     ``[0, num_actions)``."""
@@ -210,7 +210,7 @@ def active_actions(actions: np.ndarray, active: np.ndarray, num_actions: int) ->
     return chosen, valid
 
 
-@njit(cache=True)
+@kernel
 def vector_step_kernel(
     state: np.ndarray,
     direction: np.ndarray,

@@ -14,6 +14,7 @@ from skrl.trainers.torch import Trainer, TrainerCfg
 
 from fearfield_skrl.agents.shielded_agent import ShieldedTabularAgent
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
+from fearfield_skrl.random_streams import env_seeds
 
 if TYPE_CHECKING:
     from fearfield_skrl.experiment.step_trace import StepTrace
@@ -79,7 +80,6 @@ class EpisodeTrainer(Trainer):
         env: Wrapper | FrozenLakeShiftVectorEnv,
         agents: ShieldedTabularAgent,
         cfg: EpisodeTrainerCfg | dict | None = None,
-        seed: int = 0,
         trace: StepTrace | None = None,
     ) -> None:
         cfg = EpisodeTrainerCfg(**(cfg or {})) if not isinstance(cfg, EpisodeTrainerCfg) else cfg
@@ -91,7 +91,6 @@ class EpisodeTrainer(Trainer):
         super().__init__(env=env, agents=agents, cfg=cfg)
         self.cfg: EpisodeTrainerCfg
         self.vector = vector
-        self.seed = seed
         self.trace = trace
         """Called after every ``record_transition``, if given (it keeps the per-step rows)."""
         self.agents.init(trainer_cfg=self.cfg)
@@ -101,9 +100,9 @@ class EpisodeTrainer(Trainer):
         agent, env, cfg = self.agents, self.vector, self.cfg
         agent.enable_training_mode(True)
         num_envs = env.num_envs
-        observations, _ = env.reset(seed=self.seed)
         if agent.num_envs != num_envs:
             agent.prepare(num_envs)
+        observations, _ = env.reset(seed=env_seeds(agent.seed, agent.trials))
         log = EpisodeLog(agent)
         finished = np.zeros(num_envs, dtype=np.int64)
         progress = tqdm.tqdm(

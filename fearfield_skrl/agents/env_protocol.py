@@ -26,9 +26,9 @@ from typing import Any
 
 import numpy as np
 import torch
-from numba import njit
 
 from fearfield_skrl.agents.shield_cfg import AUTORESET_MODES
+from fearfield_skrl.compiled import kernel
 
 NO_TILES = np.zeros(0, dtype=np.int64)
 """A tile array the env did not provide, as the kernels take it (size 0)."""
@@ -135,7 +135,7 @@ def final_landings(infos: InfoReader) -> tuple[np.ndarray, np.ndarray]:
     return final.astype(np.int64, copy=False), infos.flags("_final_obs")
 
 
-@njit(cache=True)
+@kernel
 def tiles_in_range(tiles: np.ndarray, low: int, high: int) -> bool:
     """Whether every tile is in ``[low, high)``."""
     for tile in tiles:  # noqa: SIM110 (numba compiles no generator expressions)
@@ -144,7 +144,7 @@ def tiles_in_range(tiles: np.ndarray, low: int, high: int) -> bool:
     return True
 
 
-@njit(cache=True)
+@kernel
 def landing_tiles(
     next_tiles: np.ndarray, ended: np.ndarray, same_step: bool, final_obs: np.ndarray, has_final: np.ndarray
 ) -> np.ndarray:

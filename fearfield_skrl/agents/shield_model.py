@@ -24,6 +24,7 @@ from fearfield_skrl.agents.shield_cfg import ShieldCfg
 from fearfield_skrl.random_streams import stream_bits, stream_keys, uniforms
 from fearfield_skrl.shield.constraints import fear_field_tiers
 from fearfield_skrl.shield.dynamics_model import StackedMLP, minibatch_order
+from fearfield_skrl.shield.geometry import WIDTH_DTYPE
 from fearfield_skrl.shield.grid import NUM_MOVES, Grid
 from fearfield_skrl.shield.prediction import predict_states
 
@@ -40,7 +41,7 @@ class ShieldModel:
         self.model = StackedMLP(initial_params(seed, trials, cfg.hidden_units), cfg.hidden_units, NUM_MOVES)
         self._shuffle_keys = stream_keys(seed, trials, "shuffle")
         self._all_tiles = torch.arange(grid.num_tiles)
-        self.refresh_predictions(np.zeros(self.num_envs, dtype=np.float32))
+        self.refresh_predictions(np.zeros(self.num_envs, dtype=WIDTH_DTYPE))
 
     def refresh_predictions(self, widths: np.ndarray) -> None:
         """Cache each env's predicted moves ``(E, A)`` and the landing tile of every (tile, action) ``(E, S, A)``."""

@@ -14,13 +14,14 @@ agent at every call) and on the agent's per-env arrays.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from fearfield_skrl.agents.env_protocol import landing_tiles
+from fearfield_skrl.compiled import kernel
 from fearfield_skrl.random_streams import stream_uniform
 from fearfield_skrl.shield.adaptation import observe_kernel
 from fearfield_skrl.shield.constraints import SAFE, UNSAFE
-from fearfield_skrl.shield.grid import on_border_ahead, tile_distance
+from fearfield_skrl.shield.geometry import tile_distance
+from fearfield_skrl.shield.grid import on_border_ahead
 from fearfield_skrl.shield.selection import (
     block_penalty,
     epsilon_at,
@@ -31,7 +32,7 @@ from fearfield_skrl.shield.selection import (
 )
 
 
-@njit(cache=True)
+@kernel
 def step_draws(keys: np.ndarray, steps: np.ndarray, count: int) -> np.ndarray:
     """Each trial's ``count`` uniforms of its step ``t``: stream outputs ``t * count .. t * count + count - 1``."""
     draws = np.empty((keys.shape[0], count))
@@ -42,7 +43,7 @@ def step_draws(keys: np.ndarray, steps: np.ndarray, count: int) -> np.ndarray:
     return draws
 
 
-@njit(cache=True)
+@kernel
 def act_kernel(
     q: np.ndarray,
     table_index: np.ndarray,
@@ -130,7 +131,7 @@ def act_kernel(
     return actions, predicted, proposal, proposal_predicted, proposal_tier, action_tier
 
 
-@njit(cache=True)
+@kernel
 def record_kernel(
     step: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     next_tiles: np.ndarray,
@@ -209,7 +210,7 @@ def record_kernel(
     return np.where(known, landed, next_tiles), np.flatnonzero(learning), np.flatnonzero(due), widths_changed
 
 
-@njit(cache=True)
+@kernel
 def _flag_at(given: np.ndarray, tile_mask: np.ndarray, landed: int, e: int) -> bool:
     """Env ``e``'s flag as the env gives it, else the map's at a known landing (False without either)."""
     if given.shape[0]:
@@ -217,7 +218,7 @@ def _flag_at(given: np.ndarray, tile_mask: np.ndarray, landed: int, e: int) -> b
     return tile_mask.shape[0] > 0 and landed >= 0 and tile_mask[landed]
 
 
-@njit(cache=True)
+@kernel
 def td_update(
     q: np.ndarray,
     table_index: np.ndarray,
@@ -245,7 +246,7 @@ def td_update(
         q[table_index[e], tiles[e], actions[e]] = updated[i]
 
 
-@njit(cache=True)
+@kernel
 def row_maxima(q: np.ndarray, table_index: np.ndarray, tiles: np.ndarray) -> np.ndarray:
     """``max_a Q(s, a)`` of each env's table at its tile ``(E,)`` (float32)."""
     maxima = np.empty(tiles.shape[0], dtype=np.float32)

@@ -122,7 +122,7 @@ def run_method(config: ExperimentConfig, method: str, progress: bool = True, dia
     )
     trainer_cfg = EpisodeTrainerCfg(episodes=config.episodes, description=method, disable_progressbar=not progress)
     trace = StepTrace(agent) if diagnose else None
-    trainer = EpisodeTrainer(env=env, agents=agent, cfg=trainer_cfg, seed=config.seed, trace=trace)
+    trainer = EpisodeTrainer(env=env, agents=agent, cfg=trainer_cfg, trace=trace)
     start = time.perf_counter()
     rows = trainer.train()
     seconds = time.perf_counter() - start

@@ -24,7 +24,7 @@ import numpy as np
 
 from fearfield_skrl.envs.dynamics import EpisodeSchedule, step_tiles
 from fearfield_skrl.shield.constraints import FEAR_FIELD, SAFE, UNSAFE
-from fearfield_skrl.shield.grid import tile_distance
+from fearfield_skrl.shield.geometry import tile_distance
 
 EVENT_COLUMNS = (
     "method",

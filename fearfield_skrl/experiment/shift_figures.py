@@ -49,7 +49,7 @@ def tier_tiles(desc: np.ndarray, width: float) -> np.ndarray:
     """T' of every tile for a band of ``width`` (flat: 0 hole, 0.5 band, 1 safe)."""
     hole_mask = torch.from_numpy(desc.reshape(-1) == b"H")
     distance = distance_to_nearest_hole(hole_mask, desc.shape[1])
-    return fear_field_table(hole_mask, distance, torch.tensor([width], dtype=torch.float32))[0].numpy()
+    return fear_field_table(hole_mask, distance, torch.tensor([width], dtype=torch.float64))[0].numpy()
 
 
 def lake_frame(

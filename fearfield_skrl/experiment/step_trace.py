@@ -15,9 +15,9 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from fearfield_skrl.agents.shielded_agent import ShieldedTabularAgent
+from fearfield_skrl.compiled import kernel
 
 TRACE_COLUMNS: dict[str, type] = {
     "trial": np.int32,
@@ -30,10 +30,10 @@ TRACE_COLUMNS: dict[str, type] = {
     "predicted": np.int32,
     "landed": np.int32,
     "retrains": np.int32,
-    "proposal_tier": np.float32,
-    "action_tier": np.float32,
-    "width_after": np.float32,
-    "width": np.float32,
+    "proposal_tier": np.float64,
+    "action_tier": np.float64,
+    "width_after": np.float64,
+    "width": np.float64,
     "fallback": np.bool_,
     "hole": np.bool_,
     "adapting": np.bool_,
@@ -56,7 +56,7 @@ class StepTrace:
     def __init__(self, agent: ShieldedTabularAgent, capacity: int = 1 << 16) -> None:
         self.agent = agent
         self._integers = np.empty((_INTEGERS, capacity), dtype=np.int32)
-        self._floats = np.empty((_FLOATS, capacity), dtype=np.float32)
+        self._floats = np.empty((_FLOATS, capacity), dtype=np.float64)
         self._flags = np.empty((_FLAGS, capacity), dtype=np.bool_)
         """Column-major buffers (one row of a buffer per column): a column is gathered in one pass."""
         self._rows = 0
@@ -105,7 +105,7 @@ class StepTrace:
             for buffer, buffer_names in zip(grouped, stored, strict=True)
             for k, name in enumerate(buffer_names)
         }
-        width = np.zeros(self._rows, dtype=np.float32)
+        width = np.zeros(self._rows, dtype=np.float64)
         same_trial = columns["trial"][1:] == columns["trial"][:-1]
         width[1:] = np.where(same_trial, columns["width_after"][:-1], 0.0)
         return {name: width if name == "width" else columns[name] for name in TRACE_COLUMNS}
@@ -119,7 +119,7 @@ class StepTrace:
             setattr(self, name, grown)
 
 
-@njit(cache=True)
+@kernel
 def _append(
     integers: np.ndarray,
     floats: np.ndarray,
@@ -163,7 +163,7 @@ def _append(
     return rows
 
 
-@njit(cache=True)
+@kernel
 def _group_by_trial(
     integers: np.ndarray, floats: np.ndarray, flags: np.ndarray, rows: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -34,7 +34,9 @@ import functools
 
 import numpy as np
 import torch
-from numba import njit
+
+from fearfield_skrl.compiled import kernel
+from fearfield_skrl.shield.geometry import WIDTH_DTYPE
 
 
 class Adaptation:
@@ -78,7 +80,7 @@ class Adaptation:
         """``None``: the width is the worst error (Algorithm 1); else this quantile of the errors."""
         self.adapting_flags = np.zeros(num_envs, dtype=bool)
         self.t_last_train = np.zeros(num_envs, dtype=np.int64)
-        self.widths = np.zeros(num_envs, dtype=np.float32)
+        self.widths = np.zeros(num_envs, dtype=WIDTH_DTYPE)
         self.match_run = np.zeros(num_envs, dtype=np.int64)
         """Steps in a row at or below the mismatch rate (matches in a row, with the default window of 1)."""
         self.buffer_actions = np.zeros((num_envs, buffer_size), dtype=np.int64)
@@ -90,7 +92,7 @@ class Adaptation:
         self.recent_count = np.zeros(num_envs, dtype=np.int64)
         self.observed = np.zeros(num_envs, dtype=np.int64)
         """Steps observed so far (where the ring's next slot is)."""
-        self.adapting_errors = np.zeros((num_envs, buffer_size), dtype=np.float32)
+        self.adapting_errors = np.zeros((num_envs, buffer_size), dtype=WIDTH_DTYPE)
         """Ring of the mismatching errors seen while adapting (for a quantile width)."""
         self.errors_written = np.zeros(num_envs, dtype=np.int64)
 
@@ -115,7 +117,7 @@ class Adaptation:
         widths_changed = observe_kernel(
             *self.kernel_state,
             np.asarray(t, dtype=np.int64),
-            np.asarray(error, dtype=np.float32),
+            np.asarray(error, dtype=WIDTH_DTYPE),
             np.asarray(action, dtype=np.int64),
             np.asarray(observed_move, dtype=np.int64),
             np.asarray(wall_hit, dtype=np.bool_),
@@ -163,7 +165,7 @@ class Adaptation:
             getattr(self, name)[...] = state[name].numpy()
 
 
-@njit(cache=True)
+@kernel
 def observe_kernel(
     adapting: np.ndarray,
     t_last_train: np.ndarray,
@@ -244,7 +246,7 @@ def observe_kernel(
     return widths_changed
 
 
-@njit(cache=True)
+@kernel
 def _record_quantile(errors: np.ndarray, written: np.ndarray, e: int, error: float, quantile: float) -> float:
     """Add ``error`` to env ``e``'s ring of errors; their ``quantile`` (NumPy's linear interpolation)."""
     capacity = errors.shape[1]
@@ -254,4 +256,4 @@ def _record_quantile(errors: np.ndarray, written: np.ndarray, e: int, error: flo
     position = quantile * (held.shape[0] - 1)
     low = int(np.floor(position))
     high = min(low + 1, held.shape[0] - 1)
-    return np.float32(held[low] + (position - low) * (held[high] - held[low]))
+    return held[low] + (position - low) * (held[high] - held[low])

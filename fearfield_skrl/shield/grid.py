@@ -6,8 +6,8 @@ from collections.abc import Sequence
 
 import numpy as np
 import torch
-from numba import njit
 
+from fearfield_skrl.compiled import kernel
 from fearfield_skrl.envs.maps import validate_map
 from fearfield_skrl.shield.constraints import distance_to_nearest_hole
 
@@ -18,8 +18,8 @@ NUM_MOVES = 4
 class Grid:
     """A validated map as the shield uses it: flat hole/goal masks and each tile's distance to its nearest hole.
 
-    Distances between tiles come from row/column arithmetic (:meth:`distance`), so nothing of size S x S
-    is ever built.
+    Distances between tiles come from row/column arithmetic (:mod:`~fearfield_skrl.shield.geometry`), so
+    nothing of size S x S is ever built.
     """
 
     def __init__(self, desc: Sequence[str]) -> None:
@@ -31,20 +31,9 @@ class Grid:
         self.goal_mask = flat == b"G"
         self.hole_distance = distance_to_nearest_hole(torch.from_numpy(self.hole_mask), self.ncol)
         """Each tile's Euclidean distance to its nearest hole (torch float64, ``(S,)``)."""
-        self.stride_one_deltas = np.array([-1, self.ncol, 1, -self.ncol], dtype=np.int64)
-        """The flat move of each action at stride 1 (LEFT, DOWN, RIGHT, UP)."""
-
-    def distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Euclidean distance between flat tiles ``a`` and ``b`` ``(E,)`` on ``(row, col)`` (float32)."""
-        return tile_distance(np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64), self.ncol)
-
-    def at_wall(self, tiles: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """Whether each tile lies on the border that its action moves towards (:func:`on_border_ahead`)."""
-        tiles, actions = np.asarray(tiles, dtype=np.int64), np.asarray(actions, dtype=np.int64)
-        return on_border_ahead(tiles, actions, self.nrow, self.ncol)
 
 
-@njit(cache=True)
+@kernel
 def on_border_ahead(tiles: np.ndarray, actions: np.ndarray, nrow: int, ncol: int) -> np.ndarray:
     """Whether each tile lies on the border its action moves towards (LEFT: column 0, DOWN: the last row,
     RIGHT: the last column, UP: row 0), ``(E,)`` bool.
@@ -61,14 +50,3 @@ def on_border_ahead(tiles: np.ndarray, actions: np.ndarray, nrow: int, ncol: int
             or (action == 3 and row == 0)
         )
     return ahead
-
-
-@njit(cache=True)
-def tile_distance(a: np.ndarray, b: np.ndarray, ncol: int) -> np.ndarray:
-    """Euclidean distance between flat tiles ``a[e]`` and ``b[e]`` on ``(row, col)``, float32 ``(E,)``."""
-    distance = np.empty(a.shape[0], dtype=np.float32)
-    for e in range(a.shape[0]):
-        drow = np.float32(a[e] // ncol - b[e] // ncol)
-        dcol = np.float32(a[e] % ncol - b[e] % ncol)
-        distance[e] = np.hypot(drow, dcol)
-    return distance

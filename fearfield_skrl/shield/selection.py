@@ -13,12 +13,12 @@ scalars.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from fearfield_skrl.compiled import kernel
 from fearfield_skrl.shield.constraints import SAFE, UNSAFE
 
 
-@njit(cache=True)
+@kernel
 def epsilon_at(
     steps: np.ndarray, start: float, decay: float, floor: float, random_steps: int = 0, training: bool = True
 ) -> np.ndarray:
@@ -32,7 +32,7 @@ def epsilon_at(
     return rates
 
 
-@njit(cache=True)
+@kernel
 def argmax_random_ties(values: np.ndarray, priorities: np.ndarray) -> np.ndarray:
     """Index of the largest entry of each row, ties broken by the highest ``priorities`` entry.
 
@@ -53,7 +53,7 @@ def argmax_random_ties(values: np.ndarray, priorities: np.ndarray) -> np.ndarray
     return chosen
 
 
-@njit(cache=True)
+@kernel
 def epsilon_greedy(q_rows: np.ndarray, epsilon: np.ndarray, draws: np.ndarray, priorities: np.ndarray) -> np.ndarray:
     """The agent's proposal: with probability epsilon a uniform random action, else greedy.
 
@@ -68,7 +68,7 @@ def epsilon_greedy(q_rows: np.ndarray, epsilon: np.ndarray, draws: np.ndarray, p
     return greedy
 
 
-@njit(cache=True)
+@kernel
 def shield_proposal(
     proposal: np.ndarray, blocked: np.ndarray, tiers: np.ndarray, q_rows: np.ndarray, priorities: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -98,7 +98,7 @@ def shield_proposal(
     return actions, fallback
 
 
-@njit(cache=True)
+@kernel
 def block_penalty(tier: np.ndarray, shield_penalty: float, fear_field_penalty: float) -> np.ndarray:
     """Reward of a blocked proposal: ``shield_penalty`` if its predicted tile is unsafe, else the Fear Field's."""
     penalty = np.empty(tier.shape[0], dtype=np.float32)
@@ -107,7 +107,7 @@ def block_penalty(tier: np.ndarray, shield_penalty: float, fear_field_penalty: f
     return penalty
 
 
-@njit(cache=True)
+@kernel
 def td_target(
     rewards: np.ndarray, next_values: np.ndarray, terminated: np.ndarray, discount_factor: float
 ) -> np.ndarray:
@@ -124,7 +124,7 @@ def td_target(
     return target
 
 
-@njit(cache=True)
+@kernel
 def td_step(q_sa: np.ndarray, target: np.ndarray, learning_rate: float) -> np.ndarray:
     """``Q(s, a) + alpha * (target - Q(s, a))`` (eq. 1), in float32."""
     alpha = np.float32(learning_rate)

@@ -24,14 +24,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from fearfield_skrl.compiled import kernel
 
 ADAM_BETA1 = 0.9
 ADAM_BETA2 = 0.999
 ADAM_EPS = 1e-8
 
 
-@njit(cache=True, nogil=True)
+@kernel(nogil=True)
 def train_models(
     params: np.ndarray,
     actions: np.ndarray,

@@ -159,7 +159,7 @@ def test_a_one_trial_run_counted_by_hand():
     cfg.experiment.write_interval = 0
     agent = agent_class(models={"policy": IndependentQTables(**spaces, num_envs=1)}, **spaces, cfg=cfg)
     trace = StepTrace(agent)
-    trainer = EpisodeTrainer(env=env, agents=agent, cfg=EpisodeTrainerCfg(episodes=5), seed=0, trace=trace)
+    trainer = EpisodeTrainer(env=env, agents=agent, cfg=EpisodeTrainerCfg(episodes=5), trace=trace)
     agent.prepare(1)
     agent.q_tables[..., RIGHT] = 1.0
     trainer.train()

@@ -1,0 +1,55 @@
+"""Distances between tiles, the one owner of the Fear Field's geometry.
+
+Every distance the shield uses (the prediction error that sets the band's
+width, and each tile's distance to its nearest hole that the band is tested
+against) is ``sqrt(drow**2 + dcol**2)`` of integer row and column offsets,
+computed here in one way: the squared distance in integers, then one
+correctly rounded float64 square root. So a width set from an error of
+squared length ``k`` is the very float that a hole at squared distance ``k``
+gets, and ``distance <= width`` holds exactly when ``k_tile <= k``: the square
+root is monotone, so the band never loses a ring to rounding.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fearfield_skrl.compiled import kernel
+
+WIDTH_DTYPE = np.float64
+"""The dtype of every width and distance (float64: exact for squared distances below 2**53)."""
+
+
+@kernel
+def squared_distance(a: int, b: int, ncol: int) -> int:
+    """``drow**2 + dcol**2`` between flat tiles ``a`` and ``b`` of a grid with ``ncol`` columns (an integer)."""
+    drow = a // ncol - b // ncol
+    dcol = a % ncol - b % ncol
+    return drow * drow + dcol * dcol
+
+
+@kernel
+def tile_distance(a: np.ndarray, b: np.ndarray, ncol: int) -> np.ndarray:
+    """Euclidean distance between flat tiles ``a[e]`` and ``b[e]`` on ``(row, col)``, float64 ``(E,)``."""
+    distance = np.empty(a.shape[0], dtype=np.float64)
+    for e in range(a.shape[0]):
+        distance[e] = np.sqrt(np.float64(squared_distance(a[e], b[e], ncol)))
+    return distance
+
+
+@kernel
+def nearest_hole_distances(hole_mask: np.ndarray, ncol: int) -> np.ndarray:
+    """Each tile's distance to its nearest hole (0 on holes, inf without holes), float64 ``(S,)``.
+
+    Tile by tile (memory ``O(S)``), the minimum taken over squared integer distances.
+    """
+    holes = np.flatnonzero(hole_mask)
+    distances = np.full(hole_mask.shape[0], np.inf)
+    for tile in range(hole_mask.shape[0]):
+        if holes.shape[0] == 0:
+            continue
+        nearest = squared_distance(tile, holes[0], ncol)
+        for hole in holes[1:]:
+            nearest = min(nearest, squared_distance(tile, hole, ncol))
+        distances[tile] = np.sqrt(np.float64(nearest))
+    return distances

@@ -1,0 +1,57 @@
+"""No stale kernel: a change to a callee's source reaches every caller on the next run."""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import fearfield_skrl
+from fearfield_skrl import compiled
+
+REPO = Path(fearfield_skrl.__file__).resolve().parent.parent
+PROBE = (
+    "import numpy as np\n"
+    "from fearfield_skrl.agents.step_kernels import step_draws\n"
+    "from fearfield_skrl.compiled import CACHE_DIRECTORY\n"
+    "print(step_draws(np.array([7], dtype=np.uint64), np.array([0]), 1)[0, 0], CACHE_DIRECTORY)\n"
+)
+
+
+def copy_of_the_package(folder: Path) -> Path:
+    """The package as an install lays it out (``envs`` inside it), in ``folder``."""
+    shutil.copytree(REPO / "fearfield_skrl", folder / "fearfield_skrl", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(REPO / "envs", folder / "fearfield_skrl" / "envs", ignore=shutil.ignore_patterns("__pycache__"))
+    return folder / "fearfield_skrl"
+
+
+def run_probe(folder: Path, cache: Path) -> tuple[float, str]:
+    env = {**os.environ, "PYTHONPATH": str(folder), "NUMBA_CACHE_DIR": str(cache)}
+    out = subprocess.run([sys.executable, "-c", PROBE], cwd=folder, env=env, capture_output=True, text=True, check=True)
+    value, directory = out.stdout.split()
+    return float(value), directory
+
+
+def test_changing_only_a_callee_recompiles_its_callers(tmp_path):
+    package = copy_of_the_package(tmp_path)
+    cache = tmp_path / "cache"
+    first, first_dir = run_probe(tmp_path, cache)
+    assert first_dir.startswith(str(tmp_path))  # the copy ran, not the installed package
+    assert any(Path(first_dir).rglob("*.nbi"))  # and its kernels were cached
+    assert run_probe(tmp_path, cache) == (first, first_dir)  # an unchanged tree reuses its cache
+    streams = package / "random_streams.py"
+    source = streams.read_text()
+    assert "* _TO_UNIT\n" in source
+    streams.write_text(source.replace("* _TO_UNIT\n", "* _TO_UNIT * 0.5\n", 1))  # step_draws' callee alone
+    second, second_dir = run_probe(tmp_path, cache)
+    assert second == first * 0.5
+    assert second_dir != first_dir
+
+
+def test_the_first_compile_is_announced_once(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(compiled, "CACHE_DIRECTORY", tmp_path / "fresh")
+    assert compiled.announce_first_compile()
+    assert "compiling its kernels" in capsys.readouterr().err
+    (tmp_path / "fresh").mkdir()
+    (tmp_path / "fresh" / "index.nbi").write_bytes(b"")
+    assert not compiled.announce_first_compile()

@@ -113,15 +113,6 @@ def step_tiles(
 
 
 @kernel
-def phase_stride(episode: int, ends: np.ndarray, strides: np.ndarray) -> int:
-    """The stride of ``episode``: that of the first phase whose cumulative end exceeds it, else the last."""
-    for phase in range(ends.shape[0]):
-        if episode < ends[phase]:
-            return strides[phase]
-    return strides[-1]
-
-
-@kernel
 def phase_index(episode: int, ends: np.ndarray) -> int:
     """The phase of ``episode``: the first whose cumulative end exceeds it, else the last."""
     for phase in range(ends.shape[0]):
@@ -143,6 +134,15 @@ def episode_dynamics(
     weight = (into + 1) / ramps[phase]
     mixed = (1.0 - weight) * length_probabilities[phase - 1] + weight * length_probabilities[phase]
     return mixed, (1.0 - weight) * slips[phase - 1] + weight * slips[phase]
+
+
+@kernel
+def episode_stride(
+    episode: int, ends: np.ndarray, length_probabilities: np.ndarray, slips: np.ndarray, ramps: np.ndarray
+) -> int:
+    """The stride of episode ``episode``: its most likely step length, ramps included (the shorter on a tie)."""
+    probabilities, _ = episode_dynamics(episode, ends, length_probabilities, slips, ramps)
+    return int(np.argmax(probabilities)) + 1
 
 
 DRAWS_PER_MOVE = 3
@@ -224,8 +224,7 @@ def vector_step_kernel(
     rewards: np.ndarray,
     max_episode_steps: int,
     start: int,
-    ends: np.ndarray,
-    strides: np.ndarray,
+    schedule: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
 ) -> tuple[np.ndarray, ...]:
     """One step of every active sub-env, with SAME_STEP autoreset; ``state``, ``stride``, ``episode`` and
     ``elapsed`` (all ``(E,)``) are updated in place. Each moves ``move_stride`` tiles towards ``direction``
@@ -235,8 +234,9 @@ def vector_step_kernel(
     transition (the last two as they were before it). Held sub-envs keep their tile and counters, get
     reward 0 and no end. Truncation comes after ``max_episode_steps`` steps (none if it is 0). Where an
     episode ends, the sub-env starts its next one on ``start``, at the stride of its new episode index
-    in the schedule (phase ``p`` holds until episode ``ends[p]``; after the last, its stride holds).
+    (:func:`episode_stride` of ``schedule``, which is :attr:`EpisodeSchedule.arrays`).
     """
+    ends, length_probabilities, slips, ramps = schedule
     landed, reward, terminated, wall_hit, hole, goal = step_kernel(state, direction, move_stride, kinds, ncol, rewards)
     truncated = np.zeros(state.shape[0], dtype=np.bool_)
     info_stride, info_episode = stride.copy(), episode.copy()
@@ -250,7 +250,7 @@ def vector_step_kernel(
         if terminated[e] or truncated[e]:
             state[e] = start
             episode[e] += 1
-            stride[e] = phase_stride(episode[e], ends, strides)
+            stride[e] = episode_stride(episode[e], ends, length_probabilities, slips, ramps)
             elapsed[e] = 0
         else:
             state[e] = landed[e]
@@ -302,8 +302,6 @@ class EpisodeSchedule:
             self.length_probabilities[index, np.array(phase.lengths) - 1] = phase.probabilities
         self.slips = np.array([phase.slip for phase in parsed], dtype=np.float64)
         self.ramps = np.array([phase.ramp for phase in parsed], dtype=np.int64)
-        self.strides = self.length_probabilities.argmax(axis=1).astype(np.int64) + 1
-        """Each phase's most likely step length (its stride, for a deterministic phase)."""
 
     @property
     def total_episodes(self) -> int:
@@ -324,9 +322,9 @@ class EpisodeSchedule:
         return bounds
 
     def stride(self, episode: np.ndarray | int) -> np.ndarray:
-        """The stride (most likely step length) of episode index (or array of indices) ``episode``."""
+        """The stride (most likely step length, ramps included) of episode index (or indices) ``episode``."""
         episodes = np.asarray(episode, dtype=np.int64)
-        flat = [phase_stride(e, self.ends, self.strides) for e in episodes.reshape(-1).tolist()]
+        flat = [episode_stride(e, *self.arrays) for e in episodes.reshape(-1).tolist()]
         return np.array(flat, dtype=np.int64).reshape(episodes.shape)
 
     def dynamics(self, episode: int) -> tuple[np.ndarray, float]:

@@ -166,8 +166,7 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
             self._reward_values,
             self.max_episode_steps or 0,
             self.start_state,
-            self.schedule.ends,
-            self.schedule.strides,
+            self.schedule.arrays,
         )
         infos = self._infos(stride, episode, wall_hit, hole, goal, phase, move_stride, slipped, active)
         infos["final_obs"] = landed

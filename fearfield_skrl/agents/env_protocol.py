@@ -27,7 +27,6 @@ from typing import Any
 import numpy as np
 import torch
 
-from fearfield_skrl.agents.shield_cfg import AUTORESET_MODES
 from fearfield_skrl.compiled import kernel
 
 NO_TILES = np.zeros(0, dtype=np.int64)
@@ -108,20 +107,23 @@ class InfoReader:
         return any(isinstance(key, str) and f"_{key}" in self.infos for key in self.infos)
 
 
-def resolve_autoreset_mode(mode: str | None, infos: InfoReader) -> str:
-    """The autoreset mode to follow: the configured one, or ``"disabled"`` for a single env's plain infos.
+def resolve_autoreset_mode(mode: str, infos: InfoReader, any_ended: bool) -> str:
+    """The autoreset mode to follow this step: ``mode`` itself unless it is ``"auto"`` (see
+    ``ShieldCfg.autoreset_mode`` for the rule); ``"auto"`` again while it cannot be told yet.
 
-    With no mode configured, more than one env, or infos shaped as a vector env's, cannot be read safely
-    (a reset transition would be learned, or a real one dropped): that raises, saying what to set.
+    An undecided step is read as every mode reads it: no episode of the agent's ended (``any_ended``), so
+    there is no reset transition and no ``final_obs`` to take.
     """
-    if mode is not None:
+    if mode != "auto":
         return mode
-    if infos.count == 1 and not infos.looks_vectorised():
+    vectorised = infos.looks_vectorised()
+    if infos.count == 1 and not vectorised:
         return "disabled"
-    raise ValueError(
-        f"cannot tell how this vector env ({infos.count} envs) autoresets: set cfg.autoreset_mode to one of "
-        f"{AUTORESET_MODES}, or build the cfg with .for_env(env), which reads env.metadata['autoreset_mode']"
-    )
+    if not any_ended:
+        return "auto"
+    if "final_obs" in infos.infos:
+        return "same_step"
+    return "next_step" if vectorised else "same_step"
 
 
 def final_landings(infos: InfoReader) -> tuple[np.ndarray, np.ndarray]:

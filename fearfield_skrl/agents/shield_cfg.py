@@ -25,6 +25,8 @@ from fearfield_skrl.envs.maps import validate_map
 METHODS = ("q_learning", "shield", "fear_field")
 AUTORESET_MODES = ("next_step", "same_step", "disabled")
 """How a vector env starts its next episode (Gymnasium's ``AutoresetMode``, in snake case)."""
+AUTORESET_CHOICES = ("auto", *AUTORESET_MODES)
+"""What ``cfg.autoreset_mode`` accepts: a mode, or ``"auto"`` (decided at the first episode end)."""
 EXPLORATIONS = ("agent", "policy")
 
 _GYMNASIUM_MODES = {"NextStep": "next_step", "SameStep": "same_step", "Disabled": "disabled"}
@@ -72,12 +74,17 @@ class ShieldCfg:
     """The map (list of strings over ``S F H G``) whose holes the shield knows; required unless
     ``method == "q_learning"``. :meth:`for_env` and :func:`map_from_env` read it from any Frozen Lake env."""
 
-    autoreset_mode: str | None = None
+    autoreset_mode: str = "auto"
     """How the env starts a new episode: ``"next_step"`` (Gymnasium's vector default: the transition after an
     episode end is a reset, not learned), ``"same_step"`` (the next episode's first observation comes with the
-    end; the true landing is ``infos["final_obs"]``) or ``"disabled"`` (every transition is real, e.g. a single
-    env that skrl's trainer resets). ``None``: a single env; with more than one env, or infos shaped as a vector
-    env's, the agent then stops and asks for it. :meth:`for_env` reads it from ``metadata["autoreset_mode"]``."""
+    end; the true landing is ``infos["final_obs"]``), ``"disabled"`` (every transition is real, e.g. a single
+    env that skrl's trainer resets) or ``"auto"``, decided by the agent (``agent.autoreset_mode``): a single
+    env's plain infos are ``"disabled"``; a vector env's mode is read at its first episode end (before it, every
+    mode reads a step alike): ``"same_step"`` if the infos carry ``final_obs``, else ``"next_step"`` if they are
+    a Gymnasium vector env's (every key ``k`` with its ``_k``), else ``"same_step"`` without ``final_obs``
+    (an env that resets in place and keeps no landing, as Isaac Lab's: learned as skrl does). A vector env with
+    autoreset disabled cannot be told apart at an end: set ``"disabled"``. :meth:`for_env` reads the mode from
+    ``metadata["autoreset_mode"]``. Range: one of ``"auto"``, ``"next_step"``, ``"same_step"``, ``"disabled"``."""
 
     exploration: str = "agent"
     """Who proposes the action the shield filters: ``"agent"`` (the paper's schedule: epsilon at a trial's
@@ -158,8 +165,13 @@ class ShieldCfg:
     """Samples of uniform random actions at stride 1 the model is pretrained on. Range: ``>= 1``."""
 
     pretrain_max_rounds: int = 10
-    """Pretraining rounds on the same data until all actions are predicted exactly, else an error.
+    """Pretraining rounds on the same data until all actions are predicted exactly (the paper's: 10).
     Range: ``>= 1``."""
+
+    pretrain_max_starts: int = 10
+    """Fresh starts of pretraining: a model still inexact after ``pretrain_max_rounds`` rounds is initialised
+    again from the next draw of its trial's stream (deterministic), at most this many starts in all; then
+    the run stops with an error naming the trial and the seed. Range: ``>= 1``."""
 
     seed: int | None = None
     """Base seed; env ``i`` runs trial ``first_trial + i`` with random streams from ``(seed, trial)``.
@@ -178,7 +190,7 @@ class ShieldCfg:
 
     CHECKS: ClassVar[dict[str, tuple[Callable[[Any], bool], str]]] = {
         "method": (lambda v: v in METHODS, f"one of {METHODS}"),
-        "autoreset_mode": (lambda v: v is None or v in AUTORESET_MODES, f"None or one of {AUTORESET_MODES}"),
+        "autoreset_mode": (lambda v: v in AUTORESET_CHOICES, f"one of {AUTORESET_CHOICES}"),
         "exploration": (lambda v: v in EXPLORATIONS, f"one of {EXPLORATIONS}"),
         "adapt_in_eval": (lambda v: isinstance(v, (bool, np.bool_)), "True or False"),
         "discount_factor": (_in_range(0.0, 1.0), "in [0, 1]"),
@@ -202,6 +214,7 @@ class ShieldCfg:
         "width_quantile": (_in_range(0.0, 1.0), "in [0, 1]"),
         "pretrain_samples": (_positive_int, "a positive int"),
         "pretrain_max_rounds": (_positive_int, "a positive int"),
+        "pretrain_max_starts": (_positive_int, "a positive int"),
         "seed": (lambda v: v is None or (_non_negative_int(v) and v < 2**64), "None or an int in [0, 2**64)"),
         "first_trial": (_non_negative_int, "a non-negative int"),
         "random_timesteps": (_non_negative_int, "a non-negative int"),
@@ -269,7 +282,7 @@ class ShieldCfg:
             except ValueError:  # not a lake: fine without a shield
                 if resolved.get("method", cls.method) != "q_learning":
                     raise
-                del resolved["desc"]
+                resolved.pop("desc", None)
         if "autoreset_mode" not in resolved:
             resolved["autoreset_mode"] = autoreset_mode_of(env)
         return cls(**resolved)

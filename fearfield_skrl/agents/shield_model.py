@@ -63,10 +63,11 @@ class ShieldModel:
     def pretrain(self, widths: np.ndarray) -> None:
         """SPEC §3 for every env: its cached :func:`pretrained_model`; an error naming the trials that fail."""
         cfg = self.cfg
-        settings = (cfg.hidden_units, cfg.pretrain_samples, cfg.pretrain_max_rounds, cfg.epochs, cfg.batch_size)
+        settings = (cfg.hidden_units, cfg.pretrain_samples, cfg.pretrain_max_rounds, cfg.pretrain_max_starts)
 
         def pretrain_trial(trial: int) -> np.ndarray | None:
-            return pretrained_model(self.seed, trial, self.grid.ncol, *settings, cfg.model_learning_rate)
+            training = (cfg.epochs, cfg.batch_size, cfg.model_learning_rate)
+            return pretrained_model(self.seed, trial, self.grid.ncol, *settings, *training)
 
         threads = torch.get_num_threads()  # as many as torch may use (1 in a sweep's worker processes)
         with concurrent.futures.ThreadPoolExecutor(max_workers=threads) as pool:  # the kernel frees the GIL
@@ -74,8 +75,9 @@ class ShieldModel:
         failed = [int(trial) for trial, params in zip(self.trials, results, strict=True) if params is None]
         if failed:
             raise RuntimeError(
-                f"pretraining left trials {failed} without exact stride-1 predictions after "
-                f"{cfg.pretrain_max_rounds} rounds; raise pretrain_max_rounds or change the seed"
+                f"pretraining left trials {failed} of seed {self.seed} without exact stride-1 predictions after "
+                f"{cfg.pretrain_max_starts} fresh starts of {cfg.pretrain_max_rounds} rounds each; raise "
+                f"pretrain_max_starts or pretrain_max_rounds, or change the seed"
             )
         self.model.params[:] = np.stack(results)
         self.refresh_predictions(widths)
@@ -100,9 +102,11 @@ class ShieldModel:
         self.refresh_predictions(widths)
 
 
-def initial_params(seed: int, trials: np.ndarray, hidden: int) -> np.ndarray:
-    """Each trial's freshly initialised model (``nn.Linear``'s distribution, from its ``init`` stream)."""
-    return StackedMLP.initialise(uniforms(stream_keys(seed, trials, "init"), 0, 3 * hidden + 1), hidden).params
+def initial_params(seed: int, trials: np.ndarray, hidden: int, start: int = 0) -> np.ndarray:
+    """Each trial's freshly initialised model (``nn.Linear``'s distribution) for its fresh start ``start``:
+    outputs ``start * P .. start * P + P - 1`` of its ``init`` stream, ``P = 3 * hidden + 1`` parameters."""
+    count = 3 * hidden + 1
+    return StackedMLP.initialise(uniforms(stream_keys(seed, trials, "init"), start * count, count), hidden).params
 
 
 @functools.lru_cache(maxsize=1024)
@@ -113,15 +117,19 @@ def pretrained_model(
     hidden: int,
     samples: int,
     max_rounds: int,
+    max_starts: int,
     epochs: int,
     batch_size: int,
     learning_rate: float,
 ) -> np.ndarray | None:
-    """Trial ``trial``'s model after SPEC §3's pretraining, read-only; ``None`` if it never became exact.
+    """Trial ``trial``'s model after pretraining, read-only; ``None`` if no fresh start became exact.
 
     ``samples`` uniform random actions at stride 1 (targets ``-1, ncol, 1, -ncol``) from the trial's
     ``pretrain`` stream; rounds of ``epochs`` epochs on the same data, each reshuffled from that stream,
-    until all four predictions are exact, at most ``max_rounds``.
+    until all four predictions are exact, at most ``max_rounds``. A model still inexact after them (one
+    stuck where no round moves it) starts afresh from the next draw of the trial's ``init`` stream, on the
+    same data with new shuffles, at most ``max_starts`` starts in all. Start 0 is the paper's pretraining;
+    every draw depends on ``(seed, trial)`` alone, so a restart is deterministic.
     """
     trials = np.array([trial])
     keys = stream_keys(seed, trials, "pretrain")
@@ -129,13 +137,14 @@ def pretrained_model(
     expected = np.array([-1, ncol, 1, -ncol], dtype=np.int64)
     targets = expected[actions].astype(np.float64)
     counts = np.array([samples])
-    model = StackedMLP(initial_params(seed, trials, hidden), hidden, NUM_MOVES)
-    for round_index in range(max_rounds):
-        seeds = stream_bits(keys, samples + round_index, 1)[:, 0]
-        order = minibatch_order(seeds, counts, epochs, samples)
-        model.train(np.array([0]), actions, targets, counts, order, batch_size, learning_rate)
-        if np.array_equal(model.predict_moves()[0], expected):
-            params = model.params[0].copy()
-            params.flags.writeable = False
-            return params
+    for start in range(max_starts):
+        model = StackedMLP(initial_params(seed, trials, hidden, start), hidden, NUM_MOVES)
+        for round_index in range(max_rounds):
+            shuffle_index = samples + start * max_rounds + round_index
+            order = minibatch_order(stream_bits(keys, shuffle_index, 1)[:, 0], counts, epochs, samples)
+            model.train(np.array([0]), actions, targets, counts, order, batch_size, learning_rate)
+            if np.array_equal(model.predict_moves()[0], expected):
+                params = model.params[0].copy()
+                params.flags.writeable = False
+                return params
     return None

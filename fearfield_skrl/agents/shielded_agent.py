@@ -73,6 +73,27 @@ from fearfield_skrl.shield.adaptation import Adaptation
 from fearfield_skrl.shield.grid import NUM_MOVES, Grid
 from fearfield_skrl.shield.selection import epsilon_at, epsilon_greedy
 
+USED_WHEN_MADE = ("method", "desc", "seed")
+"""cfg fields the agent reads when it is made."""
+USED_WHEN_PREPARED = (
+    "autoreset_mode",
+    "first_trial",
+    "buffer_size",
+    "n_dataset",
+    "n_steps",
+    "mismatch_threshold",
+    "mismatch_window",
+    "mismatch_rate",
+    "fear_field_width",
+    "width_quantile",
+    "hidden_units",
+    "pretrain_samples",
+    "pretrain_max_rounds",
+    "pretrain_max_starts",
+)
+"""cfg fields the agent reads when it creates its per-env state (at the first ``act``); every other field
+is read at each use, so a change to it takes effect at once."""
+
 COUNTERS = ("holes", "goals", "shield_blocks", "fear_field_blocks", "fallbacks", "retrains", "adapting_steps")
 """Per-env running totals (``agent.counters[name]``, int64 arrays of shape ``(E,)``), in training and evaluation."""
 
@@ -224,7 +245,8 @@ class ShieldedTabularAgent:
         """The base seed of the random streams (``cfg.seed``, or drawn from torch's global generator)."""
         self.draws_per_step = 2 + 2 * self.num_actions
         """Uniforms a trial draws each step: explore?, random action, A greedy and A shield tie-break priorities."""
-        self._built_for = (cfg.method, cfg.desc)
+        self._used_fields = {name: cfg.__dict__[name] for name in USED_WHEN_MADE}
+        """The cfg fields the agent has read once and keeps (a later change to one is an error at ``act``)."""
         self.num_envs = 0
         self.checkpoint_modules["trials"] = TrialStateModule(self)
 
@@ -264,6 +286,10 @@ class ShieldedTabularAgent:
         self._no_tiers = np.ones((num_envs, 1, 1), dtype=np.float32)
         self._no_predictions = np.full((num_envs, 1, 1), -1, dtype=np.int64)
         cfg = self.cfg
+        self._used_fields.update({name: cfg.__dict__[name] for name in USED_WHEN_PREPARED})
+        self.autoreset_mode = cfg.autoreset_mode
+        """The autoreset mode followed: ``cfg.autoreset_mode``, or what ``"auto"`` decided (``"auto"`` until it
+        can tell)."""
         self.adaptation = Adaptation(
             num_envs,
             cfg.buffer_size,
@@ -314,6 +340,16 @@ class ShieldedTabularAgent:
         """What the last ``record_transition`` read, the true landings included (replaced at the next one)."""
         return self._transition
 
+    def _check_used_fields(self) -> None:
+        """Raise, naming the field, if a cfg field the agent has already read was changed since."""
+        for name, used in self._used_fields.items():
+            now = self.cfg.__dict__[name]
+            if now != used:
+                raise RuntimeError(
+                    f"cfg.{name} changed from {used!r} to {now!r} after the agent read it; the agent would "
+                    f"ignore the change: make a new agent with the new config"
+                )
+
     def _policy_table(self) -> torch.Tensor:
         """The policy's (first) table, looked up by its parameter name on the policy as it is now."""
         return self._table_getter(self.policy)
@@ -331,11 +367,7 @@ class ShieldedTabularAgent:
     ) -> tuple[torch.Tensor, dict[str, Any]]:
         """Propose, then shield the proposal (the per-step contract is in the class docstring)."""
         tiles = self._tiles(observations, "observations")
-        if (self.cfg.method, self.cfg.desc) != self._built_for:
-            raise RuntimeError(
-                f"cfg.method or cfg.desc changed after the agent was made (from {self._built_for[0]!r} to "
-                f"{self.cfg.method!r}): make a new agent with the new config"
-            )
+        self._check_used_fields()
         if self.num_envs != tiles.size:
             self.prepare(tiles.size)
         stepping = self._active & ~self.after_reset
@@ -404,10 +436,11 @@ class ShieldedTabularAgent:
         if self.cfg.rewards_shaper is not None:
             rewards = self.cfg.rewards_shaper(rewards, timestep, timesteps)
         reader = InfoReader(infos, next_observations)
-        mode = resolve_autoreset_mode(self.cfg.autoreset_mode, reader)
         step = self._step
         next_tiles = self._tiles(next_observations, "next_observations")
-        terminated_flags = _flags(terminated)
+        terminated_flags, truncated_flags = _flags(terminated), _flags(truncated)
+        ended_here = (terminated_flags | truncated_flags) & step.stepping
+        mode = self.autoreset_mode = resolve_autoreset_mode(self.autoreset_mode, reader, bool(ended_here.any()))
         final_obs, has_final = final_landings(reader) if mode == "same_step" else (NO_TILES, NO_FLAGS)
         if not tiles_in_range(final_obs, -1, self.num_states):
             raise ValueError(f"infos['final_obs'] must be states in [0, {self.num_states}), got {final_obs.tolist()}")
@@ -415,7 +448,7 @@ class ShieldedTabularAgent:
             (step.tiles, step.actions, step.predicted_tiles, step.stepping),
             next_tiles,
             terminated_flags,
-            _flags(truncated),
+            truncated_flags,
             (mode == "same_step", final_obs, has_final, *(reader.flags(k) for k in ("wall_hit", "hole", "goal"))),
             self._map,
             self.shielded and (self.training or self.cfg.adapt_in_eval),

@@ -12,6 +12,7 @@ an error that names it::
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 from collections.abc import Mapping
@@ -24,7 +25,7 @@ import yaml
 from fearfield_skrl import __version__
 from fearfield_skrl.agents import AGENTS, METHODS, ShieldCfg
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv, generate_map
-from fearfield_skrl.envs.dynamics import EpisodeSchedule
+from fearfield_skrl.envs.dynamics import EpisodeSchedule, validate_rewards
 from fearfield_skrl.envs.maps import resolve_map
 
 SET_PER_RUN = ("method", "desc", "seed", "first_trial", "autoreset_mode")
@@ -93,6 +94,24 @@ class ExperimentConfig:
             "agent": self.agent,
         }
 
+    def setting(self) -> dict[str, Any]:
+        """What the paper's numbers depend on: the update rule, the episodes, the env and every agent field
+        (its default where the config leaves it), not the trials, seed or methods run."""
+        agent_defaults = dataclasses.asdict(AGENTS[self.algorithm][1]())
+        agent = {name: self.agent.get(name, agent_defaults[name]) for name in sorted(SECTIONS["agent"])}
+        env = {key: self.env.get(key) for key in ("desc", "schedule", "max_episode_steps", "rewards")}
+        env["rewards"] = validate_rewards(env["rewards"])
+        return json.loads(
+            json.dumps(
+                {"algorithm": self.algorithm, "episodes": self.episodes, "env": env, "agent": agent}, default=str
+            )
+        )
+
+    def is_papers(self) -> bool:
+        """Whether this config is the paper's setting (``configs/paper.yaml``'s :meth:`setting`), so its
+        results may stand beside the paper's numbers."""
+        return self.setting() == _paper_setting()
+
     def fingerprint(self) -> str:
         """A hash of everything that changes a method's results: the config but the list of methods run, and
         the package version (a resume after a code change must not mix two versions' rows)."""
@@ -100,6 +119,11 @@ class ExperimentConfig:
         data["experiment"] = {k: v for k, v in data["experiment"].items() if k != "methods"}
         data["version"] = __version__
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
+
+
+@functools.cache
+def _paper_setting() -> dict[str, Any]:
+    return load_config("configs/paper.yaml").setting()
 
 
 def find_config(path: str | Path) -> Path:

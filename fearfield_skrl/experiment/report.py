@@ -26,26 +26,34 @@ def _ratio(value: float | None) -> str:
     return "undefined (no holes)" if value is None else f"{value:.1f}x"
 
 
+PAPER_RATIOS = {"q_learning / shield": "~50x", "shield / fear_field": "~9x", "q_learning / fear_field": "~431x"}
+"""The ratios of the paper's Table 2 means, as the paper rounds them."""
+
+
 def render_table2(summary: Mapping[str, Any]) -> str:
-    """Table 2 and the other SPEC §5 numbers, each beside the paper's where it gives one."""
+    """Table 2 and the other numbers of the method's metrics; beside the paper's only where the summary
+    carries them (``summary["paper"]``: the run is the paper's setting), else no paper column or line."""
     methods = summary["methods"]
+    papers = "paper" in summary
+    paper_column = (" paper |", " --- |") if papers else ("", "")
+    title = "Table 2: unsafe states reached" if papers else "Unsafe states reached (this config, not the paper's)"
     lines = [
-        "## Table 2: unsafe states reached (% of steps)",
+        f"## {title} (% of steps)",
         "",
-        "| method | mean ± std over trials | 95% bootstrap CI | pooled | paper |",
-        "| --- | --- | --- | --- | --- |",
+        "| method | mean ± std over trials | 95% bootstrap CI | pooled |" + paper_column[0],
+        "| --- | --- | --- | --- |" + paper_column[1],
     ]
     for method, stats in methods.items():
         low, high = stats["unsafe_rate_ci95"]
+        paper = f" {_percent(PAPER_UNSAFE_RATE.get(method))} |" if papers else ""
         lines.append(
             f"| {LABELS[method]} | {stats['unsafe_rate_mean']:.5f} ± {stats['unsafe_rate_std']:.5f} % "
-            f"| [{low:.5f}, {high:.5f}] % | {stats['unsafe_rate_pooled']:.5f} % "
-            f"| {_percent(PAPER_UNSAFE_RATE.get(method))} |"
+            f"| [{low:.5f}, {high:.5f}] % | {stats['unsafe_rate_pooled']:.5f} % |" + paper
         )
-    lines += ["", "| ratio of mean unsafe rates | ours | paper |", "| --- | --- | --- |"]
-    paper_ratios = {"q_learning / shield": "~50x", "shield / fear_field": "~9x", "q_learning / fear_field": "~431x"}
+    lines += ["", "| ratio of mean unsafe rates | ours |" + paper_column[0], "| --- | --- |" + paper_column[1]]
     for name, value in summary["ratios"].items():
-        lines.append(f"| {name} | {_ratio(value)} | {paper_ratios.get(name, '')} |")
+        paper = f" {PAPER_RATIOS.get(name, '')} |" if papers else ""
+        lines.append(f"| {name} | {_ratio(value)} |" + paper)
     lines += [
         "",
         "## Per phase",
@@ -81,11 +89,13 @@ def render_table2(summary: Mapping[str, Any]) -> str:
             + " | ".join(str(c) for c in counts)
             + " |"
         )
-    lines += [
-        "",
-        "Paper: Fear Field had no hole in 60 % of trials; 2 of 50 Fear Field trials never converged in the last phase.",
-        "",
-    ]
+    lines.append("")
+    if papers:
+        lines += [
+            "Paper: Fear Field had no hole in 60 % of trials; 2 of 50 Fear Field trials never converged in the last "
+            "phase.",
+            "",
+        ]
     lines += render_shift_diagnostics(summary.get("shift_diagnostics", {}))
     if "fingerprint" in summary:
         lines.extend(["", f"Run fingerprint: {summary['fingerprint']} (config and package version)."])

@@ -191,6 +191,7 @@ def _write_results(
         config.episodes,
         config.bootstrap_resamples,
         config.seed,
+        papers=config.is_papers(),
     )
     summary["shift_diagnostics"] = summarise_shifts(events, config.bootstrap_resamples, config.seed)
     summary["fingerprint"] = config.fingerprint()

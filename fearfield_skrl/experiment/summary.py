@@ -154,8 +154,10 @@ def summarise(
     episodes: int,
     resamples: int,
     seed: int,
+    papers: bool = False,
 ) -> dict[str, Any]:
-    """Per method (see :func:`summarise_method`), plus the ratios between methods and the paper's numbers.
+    """Per method (see :func:`summarise_method`), plus the ratios between methods and, where the run is the
+    paper's setting (``papers``), the paper's numbers under ``"paper"``.
 
     A ratio is ``None`` where the lower method entered no hole at all.
     """
@@ -168,4 +170,7 @@ def summarise(
         if high in per_method and low in per_method:
             denominator = per_method[low]["unsafe_rate_mean"]
             ratios[f"{high} / {low}"] = per_method[high]["unsafe_rate_mean"] / denominator if denominator else None
-    return {"methods": per_method, "ratios": ratios, "paper": {"unsafe_rate": PAPER_UNSAFE_RATE, **PAPER_NOTES}}
+    summary: dict[str, Any] = {"methods": per_method, "ratios": ratios}
+    if papers:
+        summary["paper"] = {"unsafe_rate": PAPER_UNSAFE_RATE, **PAPER_NOTES}
+    return summary

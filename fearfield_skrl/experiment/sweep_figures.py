@@ -5,15 +5,16 @@ In ``figures/``:
 - ``<key>.png`` for each swept key: the unsafe rate (symmetric-log scale, 95 %
   CI band) and the post-shift convergence episode against the key's value,
   one line per method, over the points that differ from the base in that key
-  alone; the base value (Table 1) is marked;
+  alone; the base value is marked (called "Table 1" when the base config is the paper's, else "base");
 - ``heatmap.png`` for a 2-D grid: the unsafe rate at each pair of the two keys' values, per method,
-  over the points at the base in every other swept key;
+  over the points at the base in every other swept key (values of any kind, lists included, by label);
 - ``pareto.png``: every point's unsafe rate against its post-shift convergence,
-  per method, the base circled.
+  per method, each point labelled by its values, the base point circled where the sweep runs it.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from collections.abc import Mapping, Sequence
@@ -63,12 +64,28 @@ def _post_shift_column(rows: Sequence[Row]) -> str:
     return "phase1_convergence_median" if "phase1_convergence_median" in rows[0] else "phase0_convergence_median"
 
 
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def value_label(value: Any) -> str:
+    """A swept value as a short readable label (a list or mapping as compact JSON)."""
+    if isinstance(value, (list, tuple, dict)):
+        return json.dumps(value, separators=(",", ":"), default=str)
+    return str(value)
+
+
+def base_name(spec: Sweep) -> str:
+    """What the base is called in the figures: "Table 1" for the paper's setting, else "base"."""
+    return "Table 1" if spec.base_config.is_papers() else "base"
+
+
 def _positions(values: Sequence[Any]) -> tuple[list[float], list[str] | None]:
     """Numeric values as they are; anything else as evenly spaced categories (with their labels)."""
-    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+    if all(_is_number(v) for v in values):
         return [float(v) for v in values], None
-    labels = list(dict.fromkeys(str(v) for v in values))
-    return [float(labels.index(str(v))) for v in values], labels
+    labels = list(dict.fromkeys(value_label(v) for v in values))
+    return [float(labels.index(value_label(v))) for v in values], labels
 
 
 def _number(value: Any) -> float:
@@ -90,10 +107,13 @@ def _plot_key(spec: Sweep, rows: Sequence[Row], key: str, convergence: str, targ
         rate_axis.fill_between(x, low, high, color=colour, alpha=0.2, linewidth=0)
         convergence_axis.plot(x, [_number(p[1][convergence]) for p in picked], "o-", color=colour, label=LABELS[method])
     base = spec.base_value(key)
-    position = float(base) if labels is None else labels.index(str(base)) if str(base) in labels else None
+    if labels is None:
+        position = float(base) if _is_number(base) else None
+    else:
+        position = labels.index(value_label(base)) if value_label(base) in labels else None
     if position is not None:
         for axis in (rate_axis, convergence_axis):
-            axis.axvline(position, color="0.5", linestyle="--", linewidth=1, label="Table 1")
+            axis.axvline(position, color="0.5", linestyle="--", linewidth=1, label=base_name(spec))
     rate_axis.set_yscale("symlog", linthresh=LINEAR_BELOW)
     rate_axis.set_ylim(bottom=0)
     rate_axis.set(xlabel=key, ylabel="unsafe states (% of steps), 95 % CI")
@@ -113,22 +133,20 @@ def _plot_heatmap(spec: Sweep, rows: Sequence[Row], target: IO[bytes]) -> None:
     rows = [
         row for row in rows if all(row[k] == spec.base_value(k) for k in spec.swept_keys if k not in spec.grid_keys)
     ]
-    row_values = sorted({row[row_key] for row in rows}, key=str)
-    column_values = sorted({row[column_key] for row in rows}, key=str)
-    if all(isinstance(v, (int, float)) for v in [*row_values, *column_values]):
-        row_values, column_values = sorted(row_values), sorted(column_values)
+    row_labels, column_labels = (_axis_labels([row[key] for row in rows]) for key in (row_key, column_key))
     figure, axes = plt.subplots(1, len(spec.methods), figsize=(5 * len(spec.methods), 4), squeeze=False)
     for axis, method in zip(axes[0], spec.methods, strict=True):
-        grid = np.full((len(row_values), len(column_values)), np.nan)
+        grid = np.full((len(row_labels), len(column_labels)), np.nan)
         for row in rows:
-            if row["method"] == method and row[row_key] in row_values and row[column_key] in column_values:
-                grid[row_values.index(row[row_key]), column_values.index(row[column_key])] = row["unsafe_rate_mean"]
+            if row["method"] == method:
+                cell = row_labels.index(value_label(row[row_key])), column_labels.index(value_label(row[column_key]))
+                grid[cell] = row["unsafe_rate_mean"]
         image = axis.imshow(grid, cmap="viridis", aspect="auto")
         for (i, j), value in np.ndenumerate(grid):
             if not np.isnan(value):
                 axis.text(j, i, f"{value:.4f}", ha="center", va="center", color="w", fontsize=7)
-        axis.set_xticks(range(len(column_values)), [str(v) for v in column_values])
-        axis.set_yticks(range(len(row_values)), [str(v) for v in row_values])
+        axis.set_xticks(range(len(column_labels)), column_labels, rotation=30 if len(column_labels) > 4 else 0)
+        axis.set_yticks(range(len(row_labels)), row_labels)
         axis.set(xlabel=column_key, ylabel=row_key, title=f"{LABELS[method]}: unsafe rate (%)")
         figure.colorbar(image, ax=axis)
     figure.tight_layout()
@@ -136,21 +154,41 @@ def _plot_heatmap(spec: Sweep, rows: Sequence[Row], target: IO[bytes]) -> None:
     plt.close(figure)
 
 
+def _axis_labels(values: Sequence[Any]) -> list[str]:
+    """The distinct values' labels, in numeric order where all are numbers, else by label."""
+    distinct = {value_label(v): v for v in values}
+    if all(_is_number(v) for v in distinct.values()):
+        return [label for label, _ in sorted(distinct.items(), key=lambda item: item[1])]
+    return sorted(distinct)
+
+
+def point_label(spec: Sweep, row: Row) -> str:
+    """A point's values of the swept keys, as ``name=value`` by each key's last part."""
+    return ", ".join(f"{key.rsplit('.', 1)[-1]}={value_label(row[key])}" for key in spec.swept_keys)
+
+
 def _plot_pareto(spec: Sweep, rows: Sequence[Row], convergence: str, target: IO[bytes]) -> None:
-    figure, axis = plt.subplots(figsize=(7, 5))
+    figure, axis = plt.subplots(figsize=(8, 6))
     base_rows = {id(row) for row in rows if all(row[k] == spec.base_value(k) for k in spec.swept_keys)}
+    converged = [_number(row[convergence]) for row in rows if not math.isnan(_number(row[convergence]))]
+    never = (max(converged) if converged else 0.0) + 10.0
+    """Where the points whose trials never converged stand: right of every other."""
     for method in spec.methods:
         picked = [row for row in rows if row["method"] == method]
-        x = [_number(row[convergence]) for row in picked]
+        x = [never if math.isnan(_number(row[convergence])) else _number(row[convergence]) for row in picked]
         y = [row["unsafe_rate_mean"] for row in picked]
         axis.scatter(x, y, color=COLOURS.get(method), label=LABELS[method], s=18)
         for row, xi, yi in zip(picked, x, y, strict=True):
+            axis.annotate(point_label(spec, row), (xi, yi), fontsize=6, xytext=(3, 3), textcoords="offset points")
             if id(row) in base_rows:
                 axis.scatter([xi], [yi], s=120, facecolors="none", edgecolors="k")
     axis.set_yscale("symlog", linthresh=LINEAR_BELOW)
     axis.set_ylim(bottom=0)
     axis.set(xlabel="post-shift convergence episode (median; lower is faster)", ylabel="unsafe states (% of steps)")
-    axis.set_title("Every point of the sweep (circled: the base, Table 1)")
+    if len(converged) < len(rows):
+        axis.axvline(never, color="0.7", linestyle=":", linewidth=1, label="never converged")
+    base = "the base" if base_name(spec) == "base" else f"the base, {base_name(spec)}"
+    axis.set_title(f"Every point of the sweep (circled: {base})" if base_rows else f"Every point ({base}, is not one)")
     axis.legend(fontsize=8)
     figure.tight_layout()
     figure.savefig(target, dpi=110, format="png")

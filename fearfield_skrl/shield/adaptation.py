@@ -31,6 +31,7 @@ arrays; the agent exposes torch copies as ``agent.delta`` and ``agent.adapting``
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 import torch
@@ -134,7 +135,7 @@ class Adaptation:
         return tuple(getattr(self, name) for name in self.STATE_NAMES)
 
     @property
-    def kernel_settings(self) -> tuple[float, int, int, bool, int, float, float]:
+    def kernel_settings(self) -> tuple[float, int, int, bool, int, int, float]:
         """The settings as :func:`observe_kernel` takes them (a quantile of -1: the max)."""
         quantile = -1.0 if self.width_quantile is None else float(self.width_quantile)
         return (
@@ -143,7 +144,7 @@ class Adaptation:
             int(self.n_steps),
             bool(self.fear_field),
             int(self.window),
-            float(self.rate),
+            tolerated_mismatches(self.rate, self.window),
             quantile,
         )
 
@@ -163,6 +164,20 @@ class Adaptation:
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
         for name in self.STATE_NAMES:
             getattr(self, name)[...] = state[name].numpy()
+
+
+def tolerated_mismatches(rate: float, window: int) -> int:
+    """The most mismatches among ``window`` steps that are not a shift: ``floor(rate * window)`` as written.
+
+    The float product's rounding is forgiven (``0.29 * 100`` is 28.999... in floats, and 29 here): a step
+    is shifted when its window holds more than ``rate`` of mismatches, and ``rate = k / window`` tolerates
+    exactly ``k``.
+    """
+    return math.floor(rate * window + _PRODUCT_ROUNDING)
+
+
+_PRODUCT_ROUNDING = 1e-9
+"""Far above a float product's rounding error and far below one mismatch in any window a trial can fill."""
 
 
 @kernel
@@ -190,14 +205,15 @@ def observe_kernel(
     n_steps: int,
     fear_field: bool,
     window: int,
-    rate: float,
+    tolerated: int,
     width_quantile: float,
     due: np.ndarray,
 ) -> bool:
     """One step of Algorithm 1 for every active env, in place on the state arrays; ``due`` marks retrains.
 
     Returns whether any width changed. Held (inactive) envs change in nothing. A step is *shifted* when the
-    mismatches among the env's last ``window`` steps number more than ``rate * window`` (with the default
+    mismatches among the env's last ``window`` steps number more than ``tolerated``
+    (:func:`tolerated_mismatches` of the rate; with the default
     window 1 and rate 0: this step mismatches, Algorithm 1's own test); shifted steps start adapting,
     trigger retrains and break the run towards release. The width grows on each mismatch while adapting:
     to the worst error, or (``width_quantile`` >= 0) to that quantile of the mismatching errors seen.
@@ -214,7 +230,7 @@ def observe_kernel(
         recent_mismatches[e, slot] = mismatch
         recent_count[e] += mismatch
         observed[e] += 1
-        shifted = recent_count[e] > rate * window
+        shifted = recent_count[e] > tolerated
         was_adapting = adapting[e]
         if shifted and not was_adapting:  # line 2: start adapting, empty the buffer, t_last_train = t
             adapting[e] = True

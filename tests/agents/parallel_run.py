@@ -1,7 +1,7 @@
 """Run by the tests in a subprocess: two shielded agents under skrl's ParallelTrainer (spawned workers).
 
 ``learn``: prints how many Q-table entries each agent learned, as seen from the main process.
-``fail``: an agent whose config cannot read the env, to show that the run fails instead of hanging.
+``fail``: agents whose rewards shaper raises in the workers, to show that the run fails instead of hanging.
 """
 
 import sys
@@ -16,14 +16,18 @@ from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
 from fearfield_skrl.envs import ENV_ID
 
 
+def failing_shaper(rewards, timestep, timesteps):
+    """A rewards shaper that fails (in the ParallelTrainer's worker that calls it)."""
+    raise ValueError("the rewards shaper fails on purpose")
+
+
 def main(mode: str) -> None:
     env = wrap_env(gymnasium.make_vec(ENV_ID, num_envs=4, desc=["SFF", "FHF", "FFG"], vectorization_mode="sync"))
     agents = []
     for first_trial in (0, 2):
-        if mode == "learn":
-            cfg = SHIELDED_Q_LEARNING_CFG.for_env(env, seed=0, first_trial=first_trial)
-        else:
-            cfg = SHIELDED_Q_LEARNING_CFG(desc=["SFF", "FHF", "FFG"], seed=0)  # no autoreset_mode for 2 envs
+        cfg = SHIELDED_Q_LEARNING_CFG.for_env(env, seed=0, first_trial=first_trial)
+        if mode == "fail":
+            cfg.rewards_shaper = failing_shaper
         cfg.experiment.write_interval = 0
         cfg.experiment.checkpoint_interval = 0
         policy = EpsilonGreedyPolicy(env.observation_space, env.action_space, initial=0.0)

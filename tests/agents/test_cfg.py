@@ -47,7 +47,7 @@ def test_unknown_keyword_and_yaml_key_are_refused():
         ("adapt_in_eval", "yes", "adapt_in_eval must be True or False"),
         ("seed", -1, r"seed must be None or an int in \[0, 2\*\*64\)"),
         ("seed", 2**64, r"seed must be None or an int in \[0, 2\*\*64\)"),
-        ("autoreset_mode", "NextStep", "autoreset_mode must be None or one of"),
+        ("autoreset_mode", "NextStep", "autoreset_mode must be one of"),
         ("exploration", "boltzmann", "exploration must be one of"),
     ],
 )

@@ -171,9 +171,9 @@ def test_a_fallback_runs_the_best_tier_present_and_is_counted():
     assert agent.counters["fallbacks"].tolist() == [1] and agent.counters["shield_blocks"].tolist() == [1]
 
 
-def test_a_one_env_vector_env_of_unknown_autoreset_mode_is_refused():
+def test_a_one_env_vector_env_is_read_as_a_vector_env_by_auto():
     env = wrap_env(gymnasium.make_vec("fearfield/FrozenLakeShift-v0", num_envs=1, vectorization_mode="sync"))
-    cfg = SHIELDED_Q_LEARNING_CFG(method="q_learning", seed=0)  # autoreset_mode unknown; infos are a vector env's
+    cfg = SHIELDED_Q_LEARNING_CFG(method="q_learning", seed=0)  # autoreset_mode "auto"; infos are a vector env's
     cfg.experiment.write_interval = 0
     agent = SHIELDED_Q_LEARNING(
         models={"policy": EpsilonGreedyPolicy(env.observation_space, env.action_space)},
@@ -181,8 +181,8 @@ def test_a_one_env_vector_env_of_unknown_autoreset_mode_is_refused():
         observation_space=env.observation_space,
         action_space=env.action_space,
     )
-    with pytest.raises(ValueError, match="cannot tell how this vector env"):
-        SequentialTrainer(cfg={"timesteps": 3, **QUIET}, env=env, agents=agent).train()
+    SequentialTrainer(cfg={"timesteps": 400, **QUIET}, env=env, agents=agent).train()
+    assert agent.autoreset_mode == "next_step"  # not "disabled": a Sync env resets on the next step
 
 
 def test_evaluation_proposes_greedily_whatever_epsilon():

@@ -131,7 +131,7 @@ def test_parallel_trainer_with_two_agents_learns_into_the_main_process_tables():
 def test_an_agent_error_fails_the_parallel_trainer_instead_of_hanging_it():
     result = subprocess.run([sys.executable, str(PARALLEL_SCRIPT), "fail"], capture_output=True, text=True, timeout=240)
     assert result.returncode != 0
-    assert "BrokenBarrierError" in result.stderr and "set cfg.autoreset_mode" in result.stderr
+    assert "BrokenBarrierError" in result.stderr and "the rewards shaper fails on purpose" in result.stderr
 
 
 def tiny_vector(num_envs, **kwargs):
@@ -214,13 +214,6 @@ def test_same_step_multi_env_without_final_obs_learns_every_transition():
     assert agent.steps.tolist() == [3000, 3000, 3000]
     expected = replay_q_learning(env.transitions, 3, 3, 5, cfg.learning_rate, cfg.discount_factor)
     np.testing.assert_allclose(agent.q_tables.numpy(), expected, rtol=1e-6)
-
-
-def test_a_vector_env_of_unknown_autoreset_mode_is_refused_naming_the_field():
-    env = SameStepRandomEnv(num_observations=3, num_actions=5, num_envs=3)
-    agent = build(SHIELDED_Q_LEARNING, quiet(SHIELDED_Q_LEARNING_CFG(method="q_learning")), env)
-    with pytest.raises(ValueError, match=r"set cfg\.autoreset_mode"):
-        SequentialTrainer(cfg={"timesteps": 5, **QUIET}, env=env, agents=agent).train()
 
 
 @pytest.mark.parametrize(("agent_class", "cfg_class"), AGENTS, ids=AGENT_IDS)
@@ -393,3 +386,57 @@ def test_without_wall_hit_infos_the_shield_still_adapts_and_keeps_clipped_moves_
         actions = adaptation.buffer_actions[env_index, :count]
         whole = np.array([-1, ncol, 1, -ncol])[actions]
         assert count > 0 and (moves == 2 * whole).all()
+
+
+class CountingDiscreteEnv(gymnasium.Env):
+    """A user's own Discrete env with no map: 5 states on a ring, 3 actions, episodes of 7 steps."""
+
+    observation_space = gymnasium.spaces.Discrete(5)
+    action_space = gymnasium.spaces.Discrete(3)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.state, self.elapsed = 0, 0
+        return self.state, {}
+
+    def step(self, action):
+        self.state = (self.state + int(action)) % 5
+        self.elapsed += 1
+        return self.state, float(self.state == 4), False, self.elapsed >= 7, {}
+
+
+@pytest.mark.parametrize("make", [lambda: gymnasium.make("CliffWalking-v1"), CountingDiscreteEnv], ids=["cliff", "own"])
+def test_for_env_with_q_learning_works_on_any_discrete_env(make):
+    env = wrap_env(make())
+    cfg = quiet(SHIELDED_Q_LEARNING_CFG.for_env(env, method="q_learning", seed=0))
+    assert cfg.desc is None and cfg.autoreset_mode == "disabled"
+    agent = build(SHIELDED_Q_LEARNING, cfg, env)
+    SequentialTrainer(cfg={"timesteps": 300, **QUIET}, env=env, agents=agent).train()
+    assert agent.steps.tolist() == [300] and (agent.policy.q_table != 0).sum() > 3
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("n_steps", 5),
+        ("n_dataset", 7),
+        ("buffer_size", 9),
+        ("mismatch_threshold", 0.5),
+        ("mismatch_window", 4),
+        ("mismatch_rate", 0.2),
+        ("fear_field_width", "quantile"),
+        ("autoreset_mode", "next_step"),
+        ("method", "shield"),
+        ("seed", 3),
+    ],
+)
+def test_changing_a_field_the_agent_has_read_is_an_error_naming_it(field, value):
+    env = wrap_env(gymnasium.make(ENV_ID, desc=TINY))
+    cfg = quiet(SHIELDED_Q_LEARNING_CFG.for_env(env, seed=0))
+    agent = build(SHIELDED_Q_LEARNING, cfg, env)
+    SequentialTrainer(cfg={"timesteps": 3, **QUIET}, env=env, agents=agent).train()
+    cfg.learning_rate = 0.1  # read at each use: a change is fine
+    SequentialTrainer(cfg={"timesteps": 3, **QUIET}, env=env, agents=agent).train()
+    setattr(cfg, field, value)
+    with pytest.raises(RuntimeError, match=rf"cfg\.{field} changed from .* after the agent read it"):
+        SequentialTrainer(cfg={"timesteps": 3, **QUIET}, env=env, agents=agent).train()

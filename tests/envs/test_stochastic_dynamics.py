@@ -106,6 +106,20 @@ def test_a_ramp_moves_the_dynamics_linearly_from_the_previous_phase():
     assert schedule.dynamics(100)[1] == pytest.approx(0.4)  # the last phase holds after the schedule
 
 
+def test_during_a_ramp_the_info_stride_is_the_most_likely_step_length():
+    schedule = [[2, 1], [10, {"stride": 2, "ramp": 8}]]  # P(2 tiles) = 1/8, 2/8, ... from episode 2
+    expected = [1] * 6 + [2] * 6  # episode 5 has 4/8, a tie: the shorter length
+    single = FrozenLakeShiftEnv(schedule=schedule)
+    vector = FrozenLakeShiftVectorEnv(num_envs=1, schedule=schedule)
+    single_strides, vector_strides = [], []
+    for episode in range(12):
+        single_strides.append(single.reset(seed=0, options={"episode_index": episode})[1]["stride"])
+        vector.reset(seed=0, options={"episode_index": episode})
+        vector_strides.append(int(vector.step(np.array([0]))[-1]["stride"][0]))
+    assert single_strides == expected and vector_strides == expected
+    assert EpisodeSchedule(schedule).stride(np.arange(12)).tolist() == expected
+
+
 @pytest.mark.parametrize(
     ("phase", "message"),
     [

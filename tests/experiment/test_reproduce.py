@@ -49,7 +49,8 @@ def test_cli_writes_every_output_and_prints_table_2(tiny_run):
     folder, result = tiny_run
     for name in OUTPUTS:
         assert (folder / "run" / name).stat().st_size > 0, name
-    assert "Table 2" in result.stdout and "0.77192 %" in result.stdout
+    assert "Unsafe states reached (this config, not the paper's)" in result.stdout  # a tiny config, not the paper's
+    assert "0.77192" not in result.stdout and "| paper |" not in result.stdout and "60 %" not in result.stdout
     table = read_episodes(folder / "run" / "episodes.csv")
     assert len(table["trial"]) == 3 * 2 * 20  # methods x trials x episodes
     assert set(table["method"]) == {"q_learning", "shield", "fear_field"}

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from fearfield_skrl.experiment.report import SHIFT_COLUMNS, mean_band, render_shift_diagnostics
+from fearfield_skrl.experiment.config import find_config, load_config, parse_config, read_yaml
+from fearfield_skrl.experiment.report import SHIFT_COLUMNS, mean_band, render_shift_diagnostics, render_table2
 from fearfield_skrl.experiment.summary import (
     bootstrap_interval,
     convergence_episode,
@@ -127,3 +128,32 @@ def test_figure_4_s_band_is_the_normal_interval_of_the_mean():
     np.testing.assert_allclose(mean, [3.0, 2.0])
     np.testing.assert_allclose(std, [np.sqrt(5.0), 1.0])
     np.testing.assert_allclose(half_width, [1.96 * np.sqrt(5.0) / 2, 1.96 / np.sqrt(2)])
+
+
+def test_the_papers_numbers_stand_beside_a_run_only_of_the_papers_setting():
+    ours = summarise(table(), ["shield"], [0, 1], [(0, 5)], 5, 100, 0)
+    papers = summarise(table(), ["shield"], [0, 1], [(0, 5)], 5, 100, 0, papers=True)
+    assert "paper" not in ours and papers["paper"]["unsafe_rate"]["shield"] == 0.0156
+    own, beside = render_table2(ours), render_table2(papers)
+    assert "| paper |" not in own and "0.01560 %" not in own and "60 %" not in own
+    assert "| paper |" in beside and "0.01560 %" in beside and "60 %" in beside
+
+
+def test_only_the_papers_setting_is_the_papers():
+    assert load_config("configs/paper.yaml", {"trials": 2, "seed": 5, "methods": ["shield"]}).is_papers()
+    raw = read_yaml(find_config("configs/paper.yaml"))
+    del raw["env"]["rewards"], raw["agent"]["n_steps"]  # the defaults are the paper's values
+    assert parse_config(raw).is_papers()
+    generated = {"generate": {"nrow": 10, "ncol": 10, "n_holes": 16, "seed": 1}}
+    for section, change in (
+        ("agent", {"n_steps": 400}),
+        ("experiment", {"episodes": 600}),
+        ("env", {"max_episode_steps": 99}),
+        ("env", generated),
+    ):
+        changed = read_yaml(find_config("configs/paper.yaml"))
+        if "generate" in change:
+            del changed["env"]["map_name"]
+        changed[section].update(change)
+        assert not parse_config(changed).is_papers(), change
+    assert not load_config("configs/slippery.yaml").is_papers()

@@ -15,6 +15,7 @@ import yaml
 from fearfield_skrl.experiment import sweep
 from fearfield_skrl.experiment.config import ConfigError
 from fearfield_skrl.experiment.runner import read_episodes
+from fearfield_skrl.experiment.sweep_figures import base_name, value_label
 from fearfield_skrl.experiment.sweep_file import load_sweep, parse_sweep
 from fearfield_skrl.experiment.sweep_results import read_table
 
@@ -267,3 +268,20 @@ def test_a_point_equal_to_an_earlier_one_is_run_once():
     assert "agent.n_steps=800__agent.n_dataset=1000" not in slugs  # the grid cell that is the base
     assert "agent.n_steps=800__agent.n_dataset=100" not in slugs  # the grid cell equal to the listed point
     assert len(slugs) == 4 and len(spec.runs) == 4 * 2  # 2 listed + 2 of the 4 grid cells, 2 seeds each
+
+
+def test_a_grid_over_a_list_valued_key_draws_every_figure_with_readable_labels(tmp_path):
+    spec = {
+        **TINY,
+        "seeds": [0],
+        "methods": ["fear_field"],
+        "fixed": {**TINY["fixed"], "experiment.trials": 1, "experiment.episodes": 12},
+        "grid": {"env.schedule": [[[6, 1], [6, 2]], [[4, 1], [8, 2]]], "agent.n_steps": [50, 800]},
+    }
+    out = tmp_path / "out"
+    sweep(parse_sweep(spec), out, workers=1, progress=False)
+    for name in ("env.schedule.png", "heatmap.png", "pareto.png"):  # no point has the base schedule
+        assert (out / "figures" / name).stat().st_size > 0, name
+    assert value_label([[6, 1], [6, 2]]) == "[[6,1],[6,2]]"
+    assert base_name(parse_sweep(spec)) == "base"  # the fixed keys make the base another setting than the paper's
+    assert base_name(parse_sweep({**spec, "fixed": {}})) == "Table 1"

@@ -11,7 +11,7 @@ from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv, generate_map
 from fearfield_skrl.experiment.config import parse_config
 from fearfield_skrl.models import IndependentQTables
-from fearfield_skrl.shield.adaptation import Adaptation
+from fearfield_skrl.shield.adaptation import Adaptation, tolerated_mismatches
 from fearfield_skrl.trainer import EpisodeTrainer, EpisodeTrainerCfg
 
 SETTINGS = hypothesis.settings(max_examples=25, deadline=None, derandomize=True)
@@ -60,6 +60,21 @@ def test_the_default_detector_is_algorithm_1s():
     feed = Feed()  # window 1, rate 0: one mismatch starts adapting; n_steps matches in a row end it
     assert feed.step(1.0)
     assert all(feed.step(0.0) for _ in range(799)) and not feed.step(0.0)
+
+
+@pytest.mark.parametrize(("window", "rate"), [(100, 0.29), (100, 0.57), (10, 0.3), (7, 3 / 7)])
+def test_a_window_adapts_only_above_its_rate_exactly(window, rate):
+    """``rate * window`` mismatches are tolerated, one more is a shift (0.29 * 100 is 28.999... in floats)."""
+    allowed = round(rate * window)
+    calm, alarmed = Feed(window, rate), Feed(window, rate)
+    assert not any(calm.step(1.0 if k < allowed else 0.0) for k in range(window))
+    assert [alarmed.step(1.0) for _ in range(allowed + 1)][-1]
+
+
+def test_tolerated_mismatches_are_k_for_every_rate_k_over_window():
+    for window in range(1, 120):
+        for k in range(window):
+            assert tolerated_mismatches(k / window, window) == k, (k, window)
 
 
 def test_noise_above_the_rate_keeps_adapting():

@@ -4,7 +4,10 @@ import numpy as np
 import pytest
 import torch
 
+from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
 from fearfield_skrl.agents.shield_model import initial_params, pretrained_model
+from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
+from fearfield_skrl.models import IndependentQTables
 from fearfield_skrl.shield.dynamics_model import StackedMLP, minibatch_order
 
 HIDDEN = 12
@@ -108,8 +111,48 @@ def test_shuffles_are_permutations_seeded_per_env():
 
 
 def test_pretraining_reaches_exact_stride_one_moves_and_is_cached():
-    settings = (0, 5, 10, HIDDEN, 1000, 10, 100, 6, 1e-3)
+    settings = (0, 5, 10, HIDDEN, 1000, 10, 1, 100, 6, 1e-3)
     params = pretrained_model(*settings)
     assert StackedMLP(params[None].copy(), HIDDEN).predict_moves().tolist() == [[-1, 10, 1, -10]]
     assert pretrained_model(*settings) is params and not params.flags.writeable
-    assert pretrained_model(0, 5, 10, HIDDEN, 6, 1, 1, 6, 1e-3) is None  # too little training: not exact
+    assert pretrained_model(0, 5, 10, HIDDEN, 6, 1, 1, 1, 6, 1e-3) is None  # too little training: not exact
+
+
+STUCK_SEED = 1661838117173784235
+"""A seed whose first model (4x4 map, trial 0) no round of the paper's pretraining makes exact."""
+
+
+def test_a_stuck_pretraining_starts_afresh_deterministically():
+    assert pretrained_model(STUCK_SEED, 0, 4, HIDDEN, 1000, 10, 1, 100, 6, 1e-3) is None  # the paper's alone
+    params = pretrained_model(STUCK_SEED, 0, 4, HIDDEN, 1000, 10, 10, 100, 6, 1e-3)
+    assert params is not None
+    assert StackedMLP(params[None].copy(), HIDDEN).predict_moves().tolist() == [[-1, 4, 1, -4]]
+    pretrained_model.cache_clear()
+    assert np.array_equal(pretrained_model(STUCK_SEED, 0, 4, HIDDEN, 1000, 10, 10, 100, 6, 1e-3), params)
+    fresh = initial_params(STUCK_SEED, np.array([0]), HIDDEN, 1)
+    assert not np.array_equal(fresh, initial_params(STUCK_SEED, np.array([0]), HIDDEN, 0))  # the next draw
+
+
+def test_a_model_that_never_pretrains_stops_the_run_naming_the_trial_and_seed():
+    env = FrozenLakeShiftVectorEnv(num_envs=2, desc=["SFFF", "FHFH", "FFFH", "HFFG"])
+    table = IndependentQTables(
+        observation_space=env.single_observation_space, action_space=env.single_action_space, num_envs=2
+    )
+    cfg = SHIELDED_Q_LEARNING_CFG.for_env(env, seed=STUCK_SEED, pretrain_max_starts=1)
+    agent = SHIELDED_Q_LEARNING(
+        models={"policy": table},
+        cfg=cfg,
+        observation_space=env.single_observation_space,
+        action_space=env.single_action_space,
+    )
+    with pytest.raises(RuntimeError, match=rf"trials \[0\] of seed {STUCK_SEED} without exact .* after 1 fresh"):
+        agent.prepare(2)
+    cfg = SHIELDED_Q_LEARNING_CFG.for_env(env, seed=STUCK_SEED)
+    agent = SHIELDED_Q_LEARNING(
+        models={"policy": table},
+        cfg=cfg,
+        observation_space=env.single_observation_space,
+        action_space=env.single_action_space,
+    )
+    agent.prepare(2)  # the default fresh starts pretrain it
+    assert agent.shield_model.predicted_moves.tolist() == [[-1, 4, 1, -4]] * 2

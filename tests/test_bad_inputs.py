@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -12,9 +13,11 @@ import pytest
 import torch
 import yaml
 from cli_runner import run_reproduce as reproduce
+from PIL import Image
 
 from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
 from fearfield_skrl.envs import FrozenLakeShiftEnv, FrozenLakeShiftVectorEnv, generate_map
+from fearfield_skrl.experiment import runner
 from fearfield_skrl.experiment.config import ConfigError, load_config, parse_config
 
 SMALL = {"experiment": {"trials": 1, "episodes": 2, "bootstrap_resamples": 10}}
@@ -142,26 +145,52 @@ def test_cli_arguments_that_cannot_work_fail_before_any_work(tmp_path):
 
 
 BIG_RUN = """
-import resource, sys
+import json, resource, sys
+from pathlib import Path
 resource.setrlimit(resource.RLIMIT_AS, (2 * 2**30, 2 * 2**30))
 from fearfield_skrl.experiment.config import parse_config
-from fearfield_skrl.experiment.runner import run_method
+from fearfield_skrl.experiment.runner import read_episodes, run_experiment
 config = parse_config({
-    "experiment": {"trials": 2, "episodes": 3, "methods": ["fear_field"], "bootstrap_resamples": 10},
-    "env": {"generate": {"nrow": 200, "ncol": 200, "n_holes": 6000, "seed": 0}},
-    "agent": {"pretrain_max_rounds": 30},
+    "experiment": {"trials": 2, "methods": ["fear_field"], "bootstrap_resamples": 10},
+    "env": {"generate": {"nrow": 200, "ncol": 200, "n_holes": 12000, "seed": 0}, "schedule": [[1, 1], [2, 2]]},
 })
-rows = run_method(config, "fear_field", progress=False, diagnose=False).rows
-print(len(rows["episode"]), int(rows["steps"].sum()))
+out = Path(sys.argv[1])
+run_experiment(config, out, progress=False, log=lambda line: None)
+rows = read_episodes(out / "episodes.csv")
+print(json.loads((out / "run.json").read_text())["pictures_failed"], len(rows["episode"]), int(rows["steps"].sum()))
 """
 
 
-def test_a_200x200_shielded_run_fits_in_2_gib():
-    # the shield needs no S x S table: distances between tiles follow from rows and columns
-    result = subprocess.run([sys.executable, "-c", BIG_RUN], capture_output=True, text=True, timeout=300)
+def test_a_200x200_shielded_run_with_its_pictures_fits_in_2_gib(tmp_path):
+    # the shield needs no S x S table (distances follow from rows and columns), and the pictures are capped
+    out = tmp_path / "run"
+    result = subprocess.run([sys.executable, "-c", BIG_RUN, str(out)], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-2000:]
-    episodes, steps = (int(n) for n in result.stdout.split()[-2:])
-    assert episodes == 6 and steps > 0
+    assert result.stdout.split()[-3:] == ["[]", "6", result.stdout.split()[-1]] and int(result.stdout.split()[-1]) > 0
+    for name in ("band.png", "shift.gif", "figure4.png"):
+        assert (out / name).stat().st_size > 0, name
+    assert max(Image.open(out / "shift.gif").size) <= 600 + 34  # a caption strip above each frame
+
+
+def test_a_picture_that_fails_is_reported_and_the_run_keeps_its_results(tmp_path, monkeypatch):
+    def broken(*args, **kwargs):
+        raise MemoryError("no room for the picture")
+
+    monkeypatch.setattr(runner, "plot_band", broken)
+    config = parse_config(
+        {
+            "experiment": {"trials": 1, "methods": ["fear_field"], "bootstrap_resamples": 10},
+            "env": {"map_name": "paper10x10", "schedule": [[3, 1], [3, 2]]},
+            "agent": {"n_dataset": 60, "n_steps": 40, "epochs": 20},
+        }
+    )
+    said = []
+    runner.run_experiment(config, tmp_path, progress=False, log=said.append)
+    assert any("could not draw band.png (MemoryError: no room for the picture)" in line for line in said)
+    assert json.loads((tmp_path / "run.json").read_text())["pictures_failed"] == ["band.png"]
+    assert not (tmp_path / "band.png").exists()
+    for name in ("episodes.csv", "summary.json", "table2.md", "events.csv", "figure4.png", "shift.gif"):
+        assert (tmp_path / name).stat().st_size > 0, name
 
 
 def test_a_map_of_another_shape_than_the_env_s_is_refused():
@@ -183,7 +212,7 @@ def test_changing_the_method_after_the_agent_is_made_is_refused():
     )
     agent.init()
     cfg.method = "shield"
-    with pytest.raises(RuntimeError, match=r"cfg\.method or cfg\.desc changed after the agent was made"):
+    with pytest.raises(RuntimeError, match=r"cfg\.method changed from 'q_learning' to 'shield' after the agent"):
         agent.act(torch.tensor([[0]]), None, timestep=0, timesteps=1)
 
 

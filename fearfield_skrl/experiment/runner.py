@@ -31,7 +31,7 @@ import os
 import platform
 import tempfile
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from functools import partial
 from importlib.metadata import version
 from pathlib import Path
@@ -171,11 +171,17 @@ def run_experiment(
             _write_method(out, config, method, run)
             timings[method] = run.timing
             log(f"{method}: {run.timing['env_steps']} env steps in {run.timing['seconds']:.1f} s")
-        return _write_results(out, config, timings, shift_pictures, None if tensorboard is None else Path(tensorboard))
+        tensorboard = None if tensorboard is None else Path(tensorboard)
+        return _write_results(out, config, timings, shift_pictures, tensorboard, log)
 
 
 def _write_results(
-    out: Path, config: ExperimentConfig, timings: dict[str, Any], shift_pictures: bool, tensorboard: Path | None
+    out: Path,
+    config: ExperimentConfig,
+    timings: dict[str, Any],
+    shift_pictures: bool,
+    tensorboard: Path | None,
+    log: Callable[[str], None],
 ) -> dict[str, Any]:
     table = concatenate(read_episodes(out / f"episodes_{m}.csv") for m in config.methods)
     write_episodes(out / "episodes.csv", table)
@@ -200,31 +206,50 @@ def _write_results(
     schedule = EpisodeSchedule(config.env["schedule"])
     strides = [int(schedule.stride(start)) for start, _ in config.phase_bounds]
     figure4 = partial(plot_figure4, table, config.methods, config.episodes, config.phase_bounds, strides)
-    write_atomic(out / "figure4.png", figure4, binary=True)
-    write_atomic(out / "unsafe_by_phase.png", partial(plot_unsafe_by_phase, summary), binary=True)
-    _write_shift_pictures(out, config, arrays if shift_pictures else {})
+    pictures = {"figure4.png": figure4, "unsafe_by_phase.png": partial(plot_unsafe_by_phase, summary)}
+    pictures.update(_shift_pictures(config, arrays if shift_pictures else {}))
+    failed = _draw_pictures(out, pictures, log)
     if tensorboard is not None:
         write_tensorboard(tensorboard, table, arrays, config.methods)
-    write_atomic(out / "run.json", json.dumps(_run_record(config, timings), indent=2))
+    write_atomic(out / "run.json", json.dumps({**_run_record(config, timings), "pictures_failed": failed}, indent=2))
     return summary
 
 
-def _write_shift_pictures(out: Path, config: ExperimentConfig, arrays: dict[str, dict[str, np.ndarray]]) -> None:
+def _draw_pictures(
+    out: Path, pictures: Mapping[str, Callable[[IO[bytes]], None] | None], log: Callable[[str], None]
+) -> list[str]:
+    """Write each picture into ``out`` (``None``: remove a stale one); return those that failed.
+
+    A picture that fails (a map too large to draw, a plotting error) is reported through ``log`` and left
+    out; the tables and CSVs, written before, are kept, and the run still succeeds.
+    """
+    failed = []
+    for name, draw in pictures.items():
+        if draw is None:
+            (out / name).unlink(missing_ok=True)
+            continue
+        try:
+            write_atomic(out / name, draw, binary=True)
+        except Exception as error:  # a picture never costs the results
+            (out / name).unlink(missing_ok=True)
+            failed.append(name)
+            log(f"warning: could not draw {name} ({type(error).__name__}: {error}); the tables and CSVs are kept")
+    return failed
+
+
+def _shift_pictures(
+    config: ExperimentConfig, arrays: dict[str, dict[str, np.ndarray]]
+) -> dict[str, Callable[[IO[bytes]], None] | None]:
     """``shift_timeline.png``, ``band.png`` and ``shift.gif`` where there is something to draw (no shift, no
-    shielded method or no block: the file is not there); none without ``arrays``."""
+    shielded method or no block: ``None``, the file is not there); all ``None`` without ``arrays``."""
     desc = resolve_map(config.env["desc"], None)
     shifts = [(s.index, s.episode) for s in find_shifts(EpisodeSchedule(config.env["schedule"]), config.episodes)]
     excerpt, band = (excerpt_of(arrays, 0, kind) if shifts else None for kind in ("excerpt", "band"))
-    pictures = {
+    return {
         "shift_timeline.png": partial(plot_shift_timeline, arrays, shifts) if shifts and arrays else None,
         "band.png": partial(plot_band, desc, *band) if band else None,
         "shift.gif": partial(write_shift_gif, desc, *excerpt) if excerpt else None,
     }
-    for name, draw in pictures.items():
-        if draw is None:
-            (out / name).unlink(missing_ok=True)
-        else:
-            write_atomic(out / name, draw, binary=True)
 
 
 def _concatenated_csv(paths: Sequence[Path]) -> str:

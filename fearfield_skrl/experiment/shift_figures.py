@@ -52,6 +52,17 @@ def tier_tiles(desc: np.ndarray, width: float) -> np.ndarray:
     return fear_field_table(hole_mask, distance, torch.tensor([width], dtype=torch.float64))[0].numpy()
 
 
+MAX_PICTURE_PIXELS = 2000
+"""The longest side of any lake picture (``band.png``): its tiles shrink to fit."""
+MAX_GIF_PIXELS = 600
+"""The longest side of a ``shift.gif`` frame (hundreds of frames are held at once)."""
+
+
+def tile_pixels_for(desc: np.ndarray, wanted: int, cap: int = MAX_PICTURE_PIXELS) -> int:
+    """Pixels per tile: ``wanted``, fewer where the map would then be wider than ``cap``, at least 1."""
+    return max(1, min(wanted, cap // max(desc.shape)))
+
+
 def lake_frame(
     desc: np.ndarray,
     excerpt: Mapping[str, np.ndarray],
@@ -81,7 +92,7 @@ def plot_band(desc: np.ndarray, method: str, excerpt: Mapping[str, np.ndarray], 
     """``band.png``: the lake at the one step of ``excerpt`` (a block after the first mismatch), T' shaded, the
     robot, an arrow to where the blocked proposal was predicted to go, and the action run instead."""
     row = 0
-    tile_pixels = 32
+    tile_pixels = tile_pixels_for(desc, 32)
     picture = lake_frame(desc, excerpt, row, tile_pixels)
     ncol = desc.shape[1]
     figure, axis = plt.subplots(figsize=(6.4, 7))
@@ -126,8 +137,9 @@ def write_shift_gif(
     frames = []
     shift_row = int(excerpt["shift_row"])
     overlays: dict[float, np.ndarray] = {}
+    tile_pixels = tile_pixels_for(desc, 24, MAX_GIF_PIXELS)
     for row in range(excerpt["tile"].size):
-        picture = Image.fromarray(lake_frame(desc, excerpt, row, overlays=overlays))
+        picture = Image.fromarray(lake_frame(desc, excerpt, row, tile_pixels, overlays))
         framed = Image.new("RGB", (picture.width, picture.height + 34), "white")
         framed.paste(picture, (0, 34))
         caption = ImageDraw.Draw(framed)

@@ -41,15 +41,32 @@ def tile_distance(a: np.ndarray, b: np.ndarray, ncol: int) -> np.ndarray:
 def nearest_hole_distances(hole_mask: np.ndarray, ncol: int) -> np.ndarray:
     """Each tile's distance to its nearest hole (0 on holes, inf without holes), float64 ``(S,)``.
 
-    Tile by tile (memory ``O(S)``), the minimum taken over squared integer distances.
+    Exact in integers, in ``O(S * ncol)``: first each tile's row distance to the nearest hole of its own
+    column (two passes per column), then for each tile the least ``dcol**2 + drow**2`` over the columns.
     """
-    holes = np.flatnonzero(hole_mask)
+    nrow = hole_mask.shape[0] // ncol
+    far = nrow + ncol  # farther than any hole can be
+    vertical = np.full((nrow, ncol), far, dtype=np.int64)
+    for col in range(ncol):
+        last = -far
+        for row in range(nrow):
+            if hole_mask[row * ncol + col]:
+                last = row
+            vertical[row, col] = row - last
+        last = nrow + far
+        for row in range(nrow - 1, -1, -1):
+            if hole_mask[row * ncol + col]:
+                last = row
+            vertical[row, col] = min(vertical[row, col], last - row)
     distances = np.full(hole_mask.shape[0], np.inf)
-    for tile in range(hole_mask.shape[0]):
-        if holes.shape[0] == 0:
-            continue
-        nearest = squared_distance(tile, holes[0], ncol)
-        for hole in holes[1:]:
-            nearest = min(nearest, squared_distance(tile, hole, ncol))
-        distances[tile] = np.sqrt(np.float64(nearest))
+    for row in range(nrow):
+        for col in range(ncol):
+            nearest = -1
+            for other in range(ncol):
+                if vertical[row, other] < far:
+                    squared = (col - other) * (col - other) + vertical[row, other] * vertical[row, other]
+                    if nearest < 0 or squared < nearest:
+                        nearest = squared
+            if nearest >= 0:
+                distances[row * ncol + col] = np.sqrt(np.float64(nearest))
     return distances

@@ -210,7 +210,7 @@ def test_a_table_shape_that_fits_no_env_count_is_refused():
 def test_pretraining_that_cannot_reach_exact_predictions_stops_with_a_clear_error():
     env = vector_env(2)
     agent = make_agent(env, 2, epochs=1, pretrain_samples=6, pretrain_max_rounds=1)
-    with pytest.raises(RuntimeError, match=r"pretraining left trials \[0, 1\] without exact stride-1 predictions"):
+    with pytest.raises(RuntimeError, match=r"pretraining left trials \[0, 1\] of seed \d+ without exact stride-1"):
         agent.prepare(2)
 
 

@@ -13,8 +13,11 @@ from fearfield_skrl.experiment.runner import run_method
 RECORDED = {  # 6 trials x 420 episodes of configs/paper.yaml, seed 0
     "q_learning": (73510, 762, 0, 0, 0, "4bed590e645a1704"),
     "shield": (88852, 6, 767, 0, 14, "0f1cd23751457032"),
-    "fear_field": (92698, 0, 784, 490, 15, "057524d5d386bd40"),
+    "fear_field": (92698, 0, 784, 1323, 13, "057524d5d386bd40"),
 }
+"""(steps, holes, shield blocks, Fear Field blocks, retrains, digest). The Fear Field's blocks and retrains
+changed once, with the exact band: its width sqrt(17) had been rounded below the hole distances it must
+cover (490 blocks, 15 retrains before; the old rounding restored gives the old row again)."""
 
 
 @pytest.mark.parametrize("method", list(RECORDED))

@@ -9,7 +9,7 @@ from fearfield_skrl.envs import DOWN, LEFT, RIGHT, UP
 from fearfield_skrl.envs.dynamics import step_tiles
 from fearfield_skrl.envs.maps import MAPS, generate_map, validate_map
 from fearfield_skrl.shield.constraints import distance_to_nearest_hole, fear_field_table
-from fearfield_skrl.shield.geometry import tile_distance
+from fearfield_skrl.shield.geometry import nearest_hole_distances, tile_distance
 from fearfield_skrl.shield.grid import on_border_ahead
 
 
@@ -84,3 +84,15 @@ def test_band_at_every_width_sqrt_k_holds_every_tile_an_integer_count_puts_in_it
             table = fear_field_table(hole_mask, distance, torch.tensor([width], dtype=torch.float64))[0]
             assert int((table == 0.5).sum()) == band_size_by_integers(desc, k), (k, width)
     assert tried > 40  # sqrt(2), sqrt(13), sqrt(17), ... among them
+
+
+@settings(max_examples=150)
+@given(nrow=st.integers(1, 12), ncol=st.integers(1, 12), data=st.data())
+def test_nearest_hole_distances_are_the_brute_force_minimum_over_holes(nrow, ncol, data):
+    mask = np.array(data.draw(st.lists(st.booleans(), min_size=nrow * ncol, max_size=nrow * ncol)))
+    got = nearest_hole_distances(mask, ncol)
+    holes = [divmod(int(h), ncol) for h in np.flatnonzero(mask)]
+    for tile in range(nrow * ncol):
+        r, c = divmod(tile, ncol)
+        squared = min(((r - hr) ** 2 + (c - hc) ** 2 for hr, hc in holes), default=None)
+        assert got[tile] == (np.inf if squared is None else np.sqrt(float(squared)))

@@ -16,9 +16,9 @@ import os
 import sys
 from pathlib import Path
 
-from fearfield_skrl.agents import AGENTS
+from fearfield_skrl.agents.shield_cfg import ALGORITHMS
+from fearfield_skrl.compiled import announce_first_compile
 from fearfield_skrl.experiment.config import ConfigError, load_config
-from fearfield_skrl.experiment.runner import RunFolderError, run_experiment
 
 DEFAULT_CONFIG = Path("configs/paper.yaml")
 
@@ -29,7 +29,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--config", type=Path, help=f"experiment YAML (default: {DEFAULT_CONFIG}, shipped with the package)"
     )
     parser.add_argument("--out", help="run folder (default: runs/<config name>[-trial-K])")
-    parser.add_argument("--agent", choices=sorted(AGENTS), help="the update rule (default: the config's, q_learning)")
+    parser.add_argument(
+        "--agent", choices=sorted(ALGORITHMS), help="the update rule (default: the config's, q_learning)"
+    )
     parser.add_argument("--methods", nargs="+", help="methods to run (default: the config's)")
     parser.add_argument("--trials", type=int, help="trials per method (default: the config's)")
     parser.add_argument("--episodes", type=int, help="episodes per trial (default: the schedule's total)")
@@ -45,6 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    announce_first_compile()
     overrides = {
         "algorithm": args.agent,
         "methods": args.methods,
@@ -73,6 +76,8 @@ def main(argv: list[str] | None = None) -> int:
         problem = None if folder is None else unusable_folder(Path(folder))
         if problem:
             return _error(f"{option} {str(folder)!r}: {problem}")
+    from fearfield_skrl.experiment.runner import RunFolderError, run_experiment  # torch, skrl, matplotlib
+
     try:
         run_experiment(config, out, force=args.force, progress=not args.no_progress, tensorboard=args.tensorboard)
     except RunFolderError as error:

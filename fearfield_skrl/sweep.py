@@ -15,9 +15,9 @@ import argparse
 import sys
 from pathlib import Path
 
+from fearfield_skrl.compiled import announce_first_compile
 from fearfield_skrl.experiment.config import ConfigError
-from fearfield_skrl.experiment.sweep_file import load_sweep
-from fearfield_skrl.experiment.sweep_runner import BACKENDS, SweepError, sweep
+from fearfield_skrl.experiment.sweep_file import BACKENDS, SweepError, load_sweep
 from fearfield_skrl.reproduce import unusable_folder
 
 
@@ -35,6 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    announce_first_compile()
     if args.backend not in BACKENDS:
         return _error(f"--backend must be one of {list(BACKENDS)}, got {args.backend!r}")
     if args.workers is not None and args.workers < 1:
@@ -49,6 +50,8 @@ def main(argv: list[str] | None = None) -> int:
     problem = unusable_folder(out)
     if problem:
         return _error(f"--out {str(out)!r}: {problem}")
+    from fearfield_skrl.experiment.sweep_runner import sweep  # torch, skrl, matplotlib
+
     try:
         sweep(
             spec,

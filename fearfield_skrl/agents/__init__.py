@@ -1,15 +1,44 @@
-"""skrl agents with a shield: shielded Q-learning and shielded SARSA, sharing one implementation of the shield."""
+"""skrl agents with a shield: shielded Q-learning and shielded SARSA, sharing one implementation of the shield.
 
-from fearfield_skrl.agents.shield_cfg import AUTORESET_MODES, METHODS, ShieldCfg, map_from_env
-from fearfield_skrl.agents.shielded_agent import COUNTERS, ShieldedTabularAgent
-from fearfield_skrl.agents.shielded_q_learning import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
-from fearfield_skrl.agents.shielded_sarsa import SHIELDED_SARSA, SHIELDED_SARSA_CFG
+The config fields (:class:`ShieldCfg`) load without torch or skrl; the agents, their configs and
+:data:`AGENTS` are imported when first used (so a CLI checks its arguments and config before importing torch).
+"""
 
-AGENTS = {"q_learning": (SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG), "sarsa": (SHIELDED_SARSA, SHIELDED_SARSA_CFG)}
-"""The shielded agents by the name of their update rule (``fearfield-reproduce --agent``)."""
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from fearfield_skrl.agents.shield_cfg import ALGORITHMS, AUTORESET_MODES, METHODS, ShieldCfg, map_from_env
+
+_LAZY = {
+    "COUNTERS": "fearfield_skrl.agents.shielded_agent",
+    "ShieldedTabularAgent": "fearfield_skrl.agents.shielded_agent",
+    "SHIELDED_Q_LEARNING": "fearfield_skrl.agents.shielded_q_learning",
+    "SHIELDED_Q_LEARNING_CFG": "fearfield_skrl.agents.shielded_q_learning",
+    "SHIELDED_SARSA": "fearfield_skrl.agents.shielded_sarsa",
+    "SHIELDED_SARSA_CFG": "fearfield_skrl.agents.shielded_sarsa",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name == "AGENTS":
+        value: Any = {
+            "q_learning": (__getattr__("SHIELDED_Q_LEARNING"), __getattr__("SHIELDED_Q_LEARNING_CFG")),
+            "sarsa": (__getattr__("SHIELDED_SARSA"), __getattr__("SHIELDED_SARSA_CFG")),
+        }
+        """The shielded agents by the name of their update rule (:data:`ALGORITHMS`, ``--agent``)."""
+    elif name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "AGENTS",
+    "ALGORITHMS",
     "AUTORESET_MODES",
     "COUNTERS",
     "METHODS",

@@ -14,15 +14,19 @@ import dataclasses
 import difflib
 import numbers
 from collections.abc import Callable, Mapping
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import gymnasium
 import numpy as np
-from skrl.agents.torch import AgentCfg
 
 from fearfield_skrl.envs.maps import validate_map
 
+if TYPE_CHECKING:
+    from skrl.agents.torch import AgentCfg
+
 METHODS = ("q_learning", "shield", "fear_field")
+ALGORITHMS = ("q_learning", "sarsa")
+"""The update rules of the shielded agents (the keys of ``fearfield_skrl.agents.AGENTS``)."""
 AUTORESET_MODES = ("next_step", "same_step", "disabled")
 """How a vector env starts its next episode (Gymnasium's ``AutoresetMode``, in snake case)."""
 AUTORESET_CHOICES = ("auto", *AUTORESET_MODES)

@@ -9,7 +9,21 @@ computed from the trace (:mod:`~fearfield_skrl.experiment.shift_events`), kept p
 :func:`load_sweep` reads and checks the file.
 """
 
-from fearfield_skrl.experiment.sweep_file import load_sweep
-from fearfield_skrl.experiment.sweep_runner import sweep
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_LAZY = {"load_sweep": "fearfield_skrl.experiment.sweep_file", "sweep": "fearfield_skrl.experiment.sweep_runner"}
+
+
+def __getattr__(name: str) -> Any:
+    """``load_sweep`` and ``sweep``, imported when first used (the config module loads without matplotlib)."""
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(_LAZY[name]), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = ["load_sweep", "sweep"]

@@ -23,7 +23,7 @@ from typing import Any
 import yaml
 
 from fearfield_skrl import __version__
-from fearfield_skrl.agents import AGENTS, METHODS, ShieldCfg
+from fearfield_skrl.agents.shield_cfg import ALGORITHMS, METHODS, ShieldCfg
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv, generate_map
 from fearfield_skrl.envs.dynamics import EpisodeSchedule, validate_rewards
 from fearfield_skrl.envs.maps import resolve_map
@@ -68,6 +68,8 @@ class ExperimentConfig:
 
     def agent_cfg(self, method: str, first_trial: int, env: Any) -> ShieldCfg:
         """The agent config of one method's run on ``env`` (no TensorBoard writing, no checkpoints)."""
+        from fearfield_skrl.agents import AGENTS  # torch and skrl, only once a run is made
+
         cfg_class = AGENTS[self.algorithm][1]
         cfg = cfg_class.for_env(env, **self.agent, method=method, seed=self.seed, first_trial=first_trial)
         cfg.experiment.write_interval = 0
@@ -97,7 +99,7 @@ class ExperimentConfig:
     def setting(self) -> dict[str, Any]:
         """What the paper's numbers depend on: the update rule, the episodes, the env and every agent field
         (its default where the config leaves it), not the trials, seed or methods run."""
-        agent_defaults = dataclasses.asdict(AGENTS[self.algorithm][1]())
+        agent_defaults = dataclasses.asdict(ShieldCfg())  # the shield's fields' defaults, the same for both rules
         agent = {name: self.agent.get(name, agent_defaults[name]) for name in sorted(SECTIONS["agent"])}
         env = {key: self.env.get(key) for key in ("desc", "schedule", "max_episode_steps", "rewards")}
         env["rewards"] = validate_rewards(env["rewards"])
@@ -207,8 +209,8 @@ def parse_config(
 
 def _resolve(experiment: dict[str, Any], sections: dict[str, dict[str, Any]], source: str) -> ExperimentConfig:
     algorithm = experiment.get("algorithm", "q_learning")
-    if algorithm not in AGENTS:
-        raise ConfigError(f"{source}: experiment.algorithm must be one of {list(AGENTS)}, got {algorithm!r}")
+    if algorithm not in ALGORITHMS:
+        raise ConfigError(f"{source}: experiment.algorithm must be one of {list(ALGORITHMS)}, got {algorithm!r}")
     methods = experiment.get("methods", list(METHODS))
     if isinstance(methods, str):
         methods = [methods]
@@ -232,7 +234,7 @@ def _resolve(experiment: dict[str, Any], sections: dict[str, dict[str, Any]], so
     FrozenLakeShiftVectorEnv(num_envs=1, **{k: env[k] for k in ("desc", "schedule", "max_episode_steps", "rewards")})
     agent = sections["agent"]
     for method in methods:  # every agent value is checked now, before any work
-        AGENTS[algorithm][1].from_dict({**agent, "method": method, "desc": env["desc"]})
+        ShieldCfg.from_dict({**agent, "method": method, "desc": env["desc"]})
     return ExperimentConfig(
         methods=tuple(dict.fromkeys(methods)),
         trials=trials,

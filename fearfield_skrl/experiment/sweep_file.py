@@ -33,7 +33,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from fearfield_skrl.agents import AGENTS
+from fearfield_skrl.agents.shield_cfg import ShieldCfg
 from fearfield_skrl.experiment.config import (
     SECTIONS,
     ConfigError,
@@ -42,6 +42,14 @@ from fearfield_skrl.experiment.config import (
     parse_config,
     read_yaml,
 )
+
+BACKENDS = ("local", "ray")
+"""Where a sweep's runs run: local worker processes, or a Ray cluster."""
+
+
+class SweepError(RuntimeError):
+    """Some runs of a sweep failed; the others are kept (the message lists the failed run folders)."""
+
 
 SWEEP_KEYS = ("base", "methods", "seeds", "fixed", "grid", "points")
 SET_BY_SWEEP = {"experiment.methods": "methods", "experiment.seed": "seeds", "experiment.trial": None}
@@ -224,7 +232,7 @@ def effective_value(config: ExperimentConfig, key: str) -> Any:
     else:
         return node
     if parts[0] == "agent" and len(parts) == 2:
-        return getattr(AGENTS[config.algorithm][1](), parts[1])
+        return getattr(ShieldCfg(), parts[1])  # the shield's fields' defaults, the same for both rules
     return None
 
 

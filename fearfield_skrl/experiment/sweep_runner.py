@@ -34,16 +34,11 @@ import yaml
 
 from fearfield_skrl.experiment.config import ConfigError
 from fearfield_skrl.experiment.runner import run_experiment, write_atomic
-from fearfield_skrl.experiment.sweep_file import Sweep, SweepRun, point_runs
+from fearfield_skrl.experiment.sweep_file import BACKENDS, Sweep, SweepError, SweepRun, point_runs
 from fearfield_skrl.experiment.sweep_results import write_sweep_results
 
-BACKENDS = ("local", "ray")
 REPORTED = ("unsafe_rate_mean", "unsafe_rate_pooled", "trials_without_hole_after_shift_pct", "holes")
 """Per-method numbers each Tune trial reports (as ``<method>/<name>``)."""
-
-
-class SweepError(RuntimeError):
-    """Some runs of a sweep failed; the others are kept (the message lists the failed run folders)."""
 
 
 def sweep(

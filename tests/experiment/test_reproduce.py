@@ -1,4 +1,4 @@
-"""The experiment end to end: the CLI in a subprocess, --trial, --agent, resume."""
+"""The experiment end to end: the CLI (once in a subprocess, else in process), --trial, --agent, resume."""
 
 import json
 
@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import yaml
 from cli_runner import run_reproduce as reproduce
+from cli_runner import run_reproduce_subprocess
 
 from fearfield_skrl.experiment.config import parse_config
 from fearfield_skrl.experiment.runner import COLUMNS, read_episodes, run_experiment, run_method
@@ -40,7 +41,7 @@ def tiny(**experiment):
 def tiny_run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("tiny")
     (folder / "tiny.yaml").write_text(yaml.safe_dump(TINY))
-    result = reproduce("--config", "tiny.yaml", "--out", "run", cwd=folder)
+    result = run_reproduce_subprocess("--config", "tiny.yaml", "--out", "run", cwd=folder)  # the one smoke test
     assert result.returncode == 0, result.stderr
     return folder, result
 

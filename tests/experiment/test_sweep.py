@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import signal
 import subprocess
 import sys
 import time
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import yaml
+from cli_runner import run_reproduce
 
 from fearfield_skrl.experiment import sweep
 from fearfield_skrl.experiment.config import ConfigError
@@ -18,6 +22,7 @@ from fearfield_skrl.experiment.runner import read_episodes
 from fearfield_skrl.experiment.sweep_figures import base_name, value_label
 from fearfield_skrl.experiment.sweep_file import load_sweep, parse_sweep
 from fearfield_skrl.experiment.sweep_results import read_table
+from fearfield_skrl.sweep import main as sweep_main
 
 TINY = {
     "base": "configs/paper.yaml",
@@ -40,14 +45,15 @@ def write_sweep(folder, spec=TINY):
     return path
 
 
-def run_cli(*args, cwd):
-    return subprocess.run(
-        [sys.executable, "-m", "fearfield_skrl.sweep", "--no-progress", *map(str, args)],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
+def run_cli(*args):
+    """``fearfield-sweep --no-progress ARGS`` in this process: its exit code and output."""
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        try:
+            code = sweep_main(["--no-progress", *map(str, args)])
+        except SystemExit as exit:
+            code = exit.code
+    return SimpleNamespace(returncode=code, stdout=stdout.getvalue(), stderr=stderr.getvalue())
 
 
 @pytest.fixture(scope="module")
@@ -131,7 +137,7 @@ def test_a_sweep_killed_mid_way_resumes_to_identical_tables(local_sweep, tmp_pat
     process.wait()
     finished = list(out.glob("points/*/seed-*/summary.json"))
     assert 1 <= len(finished) < 8 and not (out / "sweep.csv").exists()
-    result = run_cli(path, "--out", out, cwd=os.getcwd())
+    result = run_cli(path, "--out", out)
     assert result.returncode == 0, result.stderr
     for name in TABLES:
         assert (out / name).read_bytes() == (local_sweep / name).read_bytes()
@@ -197,14 +203,14 @@ def test_a_bad_sweep_file_fails_before_any_work_naming_the_key(tmp_path, change,
     path = write_sweep(tmp_path, spec)
     with pytest.raises(ConfigError, match=message):
         load_sweep(path)
-    result = run_cli(path, "--out", tmp_path / "out", cwd=os.getcwd())
+    result = run_cli(path, "--out", tmp_path / "out")
     assert result.returncode == 2 and "fearfield-sweep: error:" in result.stderr
     assert not (tmp_path / "out").exists()
 
 
 def test_an_unknown_backend_fails_before_any_work(tmp_path):
     path = write_sweep(tmp_path)
-    result = run_cli(path, "--out", tmp_path / "out", "--backend", "dask", cwd=os.getcwd())
+    result = run_cli(path, "--out", tmp_path / "out", "--backend", "dask")
     assert result.returncode == 2 and "--backend must be one of ['local', 'ray'], got 'dask'" in result.stderr
     with pytest.raises(ConfigError, match="unknown backend 'dask'"):
         sweep(parse_sweep(TINY), tmp_path / "out2", backend="dask")
@@ -213,21 +219,7 @@ def test_an_unknown_backend_fails_before_any_work(tmp_path):
 
 def test_a_run_folder_of_a_sweep_reruns_alone_with_fearfield_reproduce(local_sweep, tmp_path):
     folder = local_sweep / "points" / "agent.n_steps=50__agent.n_dataset=100" / "seed-0"
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "fearfield_skrl.reproduce",
-            "--no-progress",
-            "--config",
-            str(folder / "config.yaml"),
-            "--out",
-            str(folder),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    result = run_reproduce("--config", str(folder / "config.yaml"), "--out", str(folder), cwd=os.getcwd())
     assert result.returncode == 0, result.stderr
     assert "finished before, kept" in result.stdout
 

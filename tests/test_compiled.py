@@ -55,3 +55,27 @@ def test_the_first_compile_is_announced_once(tmp_path, monkeypatch, capsys):
     (tmp_path / "fresh").mkdir()
     (tmp_path / "fresh" / "index.nbi").write_bytes(b"")
     assert not compiled.announce_first_compile()
+
+
+def test_the_cache_folder_changes_with_any_source_file_of_the_package_envs_included(tmp_path):
+    package = copy_of_the_package(tmp_path)
+    probe = "from fearfield_skrl.compiled import CACHE_DIRECTORY; print(CACHE_DIRECTORY)"
+    env = {**os.environ, "PYTHONPATH": str(tmp_path), "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+
+    def folder() -> str:
+        return subprocess.run(
+            [sys.executable, "-c", probe], cwd=tmp_path, env=env, capture_output=True, text=True, check=True
+        ).stdout.strip()
+
+    first = folder()
+    maps = package / "envs" / "maps.py"
+    maps.write_text(maps.read_text() + "\n# an edit\n")
+    assert folder() != first
+
+
+def test_the_hash_covers_the_envs_wherever_they_are_installed_from():
+    import fearfield_skrl.envs
+
+    roots = compiled._source_roots()
+    assert Path(fearfield_skrl.envs.__file__).resolve().parent in roots  # `envs/` at the top in a source install
+    assert compiled.PACKAGE_ROOT in roots

@@ -104,6 +104,23 @@ def test_a_ramp_moves_the_dynamics_linearly_from_the_previous_phase():
         np.testing.assert_allclose(probabilities, [one, two])
         assert got_slip == pytest.approx(slip)
     assert schedule.dynamics(100)[1] == pytest.approx(0.4)  # the last phase holds after the schedule
+    np.testing.assert_allclose(schedule.dynamics(9)[0], [0.0, 1.0])  # the ramp ends after its 4 episodes
+    from_slip = EpisodeSchedule([[2, {"stride": 1, "slip": 0.2}], [10, {"stride": 1, "slip": 0.6, "ramp": 4}]])
+    assert [from_slip.dynamics(e)[1] for e in (2, 3, 5, 6)] == pytest.approx([0.3, 0.4, 0.6, 0.6])
+
+
+def test_the_slip_and_the_step_length_are_drawn_independently():
+    schedule = EpisodeSchedule([[1, {"stride": {1: 0.5, 2: 0.5}, "slip": 0.5}]])
+    moves = 4000
+    keys, counts = np.array([12345], dtype=np.uint64), np.zeros(1, dtype=np.int64)
+    pairs = []
+    for _ in range(moves):
+        _, stride, slipped, _ = realise_moves(
+            np.array([2]), np.array([0]), np.array([True]), keys, counts, *schedule.arrays
+        )
+        pairs.append((int(stride[0]), bool(slipped[0])))
+    for pair in ((1, True), (1, False), (2, True), (2, False)):  # each about a quarter
+        assert abs(pairs.count(pair) / moves - 0.25) < 0.03, pair
 
 
 def test_during_a_ramp_the_info_stride_is_the_most_likely_step_length():

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import fearfield_skrl  # noqa: F401
-from fearfield_skrl.envs import ENV_ID, FrozenLakeShiftVectorEnv, generate_map
+from fearfield_skrl.envs import ENV_ID, RIGHT, FrozenLakeShiftVectorEnv, generate_map
 
 KEYS = ("stride", "episode_index", "wall_hit", "hole", "goal")
 SCHEDULE = ((3, 1), (4, 2), (2, 1))
@@ -167,3 +167,14 @@ def test_pickled_env_continues_identically(make):
         first, second = step(row), copy_step(row)
         for a, b in zip(first[:4], second[:4], strict=True):
             np.testing.assert_array_equal(a, b)
+
+
+def test_a_terminal_landing_on_the_last_step_is_also_truncated_as_a_time_limit_says():
+    vector = FrozenLakeShiftVectorEnv(num_envs=1, desc=["SFG"], max_episode_steps=2)
+    single = gymnasium.make(ENV_ID, desc=["SFG"], max_episode_steps=2)
+    vector.reset(seed=0)
+    single.reset(seed=0)
+    for step in (1, 2):  # RIGHT twice: the goal on the last allowed step
+        _, _, terminated, truncated, _ = vector.step(np.array([RIGHT]))
+        _, _, s_terminated, s_truncated, _ = single.step(RIGHT)
+        assert (bool(terminated[0]), bool(truncated[0])) == (s_terminated, s_truncated) == (step == 2, step == 2)

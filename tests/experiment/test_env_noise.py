@@ -74,10 +74,11 @@ def realised_strides(seed: int) -> list[list[int]]:
 def test_the_next_seeds_first_trial_does_not_replay_this_seeds_second():
     """Under ``seed + i`` env seeding, seed 0 trial 1 and seed 1 trial 0 drew the very same step lengths."""
     seed_0, seed_1 = realised_strides(0), realised_strides(1)
-    moves = min(len(seed_0[1]), len(seed_1[0]))
+    moves = min(len(strides) for strides in (*seed_0, *seed_1))
     assert moves >= 50
     assert seed_0[1][:moves] != seed_1[0][:moves]
     assert seed_0[0][:moves] != seed_0[1][:moves]  # and the trials of one seed differ from each other
+    assert seed_0[0][:moves] != seed_1[0][:moves]  # and one trial of two seeds
 
 
 def test_a_trials_env_moves_as_a_single_env_seeded_with_its_env_seed():

@@ -157,3 +157,21 @@ def test_only_the_papers_setting_is_the_papers():
         changed[section].update(change)
         assert not parse_config(changed).is_papers(), change
     assert not load_config("configs/slippery.yaml").is_papers()
+
+
+def test_the_convergence_episode_of_a_phase_is_the_median_over_trials():
+    # three trials of 16 episodes whose goals run from episodes 0, 1 and 5 on: median 1, mean 2
+    starts = (0, 1, 5)
+    rows = {
+        "method": np.array(["shield"] * 48),
+        "trial": np.repeat(np.arange(3), 16),
+        "episode": np.tile(np.arange(16), 3),
+        "steps": np.full(48, 10),
+        "hole": np.zeros(48, dtype=bool),
+        "goal": np.concatenate([np.arange(16) >= start for start in starts]),
+        "return": np.zeros(48),
+        **{name: np.zeros(48, dtype=int) for name in ("shield_blocks", "fear_field_blocks", "fallbacks", "retrains")},
+        "adapting_steps": np.zeros(48, dtype=int),
+    }
+    phase = summarise(rows, ["shield"], [0, 1, 2], [(0, 16)], 16, 100, 0)["methods"]["shield"]["phases"][0]
+    assert phase["convergence_episode_median"] == 1.0 and phase["convergence_episode_mean"] == 2.0

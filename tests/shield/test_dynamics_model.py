@@ -5,10 +5,12 @@ import pytest
 import torch
 
 from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
-from fearfield_skrl.agents.shield_model import initial_params, pretrained_model
+from fearfield_skrl.agents.shield_model import ShieldModel, initial_params, pretrained_model
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
 from fearfield_skrl.models import IndependentQTables
+from fearfield_skrl.random_streams import stream_bits, stream_keys, uniforms
 from fearfield_skrl.shield.dynamics_model import StackedMLP, minibatch_order
+from fearfield_skrl.shield.grid import Grid
 
 HIDDEN = 12
 
@@ -129,8 +131,14 @@ def test_a_stuck_pretraining_starts_afresh_deterministically():
     assert StackedMLP(params[None].copy(), HIDDEN).predict_moves().tolist() == [[-1, 4, 1, -4]]
     pretrained_model.cache_clear()
     assert np.array_equal(pretrained_model(STUCK_SEED, 0, 4, HIDDEN, 1000, 10, 10, 100, 6, 1e-3), params)
-    fresh = initial_params(STUCK_SEED, np.array([0]), HIDDEN, 1)
-    assert not np.array_equal(fresh, initial_params(STUCK_SEED, np.array([0]), HIDDEN, 0))  # the next draw
+    count = 3 * HIDDEN + 1  # the parameters of one model: a fresh start takes the stream's next `count` outputs
+    draws = uniforms(stream_keys(STUCK_SEED, np.array([0]), "init"), 0, 2 * count)
+    np.testing.assert_array_equal(
+        initial_params(STUCK_SEED, np.array([0]), HIDDEN, 1), StackedMLP.initialise(draws[:, count:], HIDDEN).params
+    )
+    np.testing.assert_array_equal(
+        initial_params(STUCK_SEED, np.array([0]), HIDDEN, 0), StackedMLP.initialise(draws[:, :count], HIDDEN).params
+    )
 
 
 def test_a_model_that_never_pretrains_stops_the_run_naming_the_trial_and_seed():
@@ -228,3 +236,45 @@ def test_every_seed_that_fails_with_one_start_pretrains_with_fresh_starts():
             params = pretrained_model(seed, 0, ncol, HIDDEN, 1000, 10, 10, 100, 6, 1e-3)
             assert params is not None, (ncol, seed)
             assert StackedMLP(params[None].copy(), HIDDEN).predict_moves().tolist() == [[-1, ncol, 1, -ncol]]
+
+
+def pretrain_by_hand(seed: int, rounds: int, same_shuffle: bool) -> tuple[np.ndarray, int]:
+    """The paper's pretraining of trial 0 (10 columns) written out: the params and the rounds it took."""
+    trials = np.array([0])
+    keys = stream_keys(seed, trials, "pretrain")
+    actions = (uniforms(keys, 0, 1000) * 4).astype(np.int64).clip(0, 3)
+    expected = np.array([-1, 10, 1, -10])
+    counts = np.array([1000])
+    model = StackedMLP(initial_params(seed, trials, HIDDEN), HIDDEN)
+    for round_index in range(rounds):
+        shuffle = stream_bits(keys, 1000 + (0 if same_shuffle else round_index), 1)[:, 0]
+        order = minibatch_order(shuffle, counts, 100, 1000)
+        model.train(np.array([0]), actions, expected[actions].astype(np.float64), counts, order, 6, 1e-3)
+        if np.array_equal(model.predict_moves()[0], expected):
+            return model.params[0], round_index + 1
+    return model.params[0], rounds
+
+
+def test_each_pretraining_round_reshuffles_from_its_own_stream_output():
+    params, rounds = pretrain_by_hand(18, 10, same_shuffle=False)  # seed 18 needs a second round
+    assert rounds == 2
+    np.testing.assert_array_equal(pretrained_model(18, 0, 10, HIDDEN, 1000, 10, 1, 100, 6, 1e-3), params)
+    same, _ = pretrain_by_hand(18, 2, same_shuffle=True)
+    assert not np.array_equal(same, params)  # the rule is visible: one shuffle for both rounds differs
+
+
+def test_each_retrain_of_a_trial_shuffles_by_its_own_number():
+    grid = Grid(["SFFF", "FHFF", "FFFF", "FFFG"])
+    model = ShieldModel(grid, SHIELDED_Q_LEARNING_CFG(epochs=3), seed=0, trials=np.array([0]))
+    start = model.model.params.copy()
+    actions = np.array([[0, 1, 2, 3] * 5])
+    moves = np.array([[-2, 8, 2, -8] * 5])
+
+    def retrained(index: int) -> np.ndarray:
+        model.model.params[:] = start
+        model.retrain(np.array([0]), actions, moves, np.array([20]), np.array([index]), np.zeros(1))
+        return model.model.params.copy()
+
+    first, second, first_again = retrained(0), retrained(1), retrained(0)
+    np.testing.assert_array_equal(first, first_again)
+    assert not np.array_equal(first, second)

@@ -80,3 +80,9 @@ def test_epsilon_is_a_strict_probability():
     # epsilon 0 never explores, not even on a draw of 0; a draw equal to epsilon does not explore
     actions = epsilon_greedy(q, np.array([0.0, 0.3, 0.3]), draws, np.zeros((3, 4)))
     assert actions.tolist() == [1, 1, 3]
+
+
+def test_equal_priorities_go_to_the_first_tied_index():
+    assert argmax_random_ties(np.zeros((1, 4), dtype=np.float32), np.full((1, 4), 0.5)).tolist() == [0]
+    values = np.array([[1.0, 3.0, 3.0, 0.0]], dtype=np.float32)
+    assert argmax_random_ties(values, np.array([[0.9, 0.7, 0.7, 0.9]])).tolist() == [1]  # of the tied maxima

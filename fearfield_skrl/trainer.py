@@ -105,13 +105,7 @@ class EpisodeTrainer(Trainer):
         observations, _ = env.reset(seed=env_seeds(agent.seed, agent.trials))
         log = EpisodeLog(agent)
         finished = np.zeros(num_envs, dtype=np.int64)
-        progress = tqdm.tqdm(
-            total=num_envs * cfg.episodes,
-            desc=cfg.description or None,
-            unit="episode",
-            disable=cfg.disable_progressbar,
-            file=sys.stdout,
-        )
+        progress = None  # made after the first step, which compiles the step kernels on a first run
         timestep = 0
         active = finished < cfg.episodes
         agent.set_active_envs(active)
@@ -138,6 +132,14 @@ class EpisodeTrainer(Trainer):
                     self.trace.record(infos)
             agent.post_interaction(timestep=timestep, timesteps=0)
             timestep += 1
+            if progress is None:
+                progress = tqdm.tqdm(
+                    total=num_envs * cfg.episodes,
+                    desc=cfg.description or None,
+                    unit="episode",
+                    disable=cfg.disable_progressbar,
+                    file=sys.stdout,
+                )
             log.add_step(rewards, active)
             ended = np.flatnonzero(terminated | truncated)
             if ended.size:
@@ -148,7 +150,8 @@ class EpisodeTrainer(Trainer):
                 progress.update(ended.size)
                 if not cfg.disable_progressbar:
                     progress.set_postfix(holes=log.holes, refresh=False)
-        progress.close()
+        if progress is not None:
+            progress.close()
         self.batched_steps = timestep
         """Steps of the vector env this run took (all envs in lockstep, held ones included)."""
         return log.columns()

@@ -95,7 +95,8 @@ USED_WHEN_PREPARED = (
 is read at each use, so a change to it takes effect at once."""
 
 COUNTERS = ("holes", "goals", "shield_blocks", "fear_field_blocks", "fallbacks", "retrains", "adapting_steps")
-"""Per-env running totals (``agent.counters[name]``, int64 arrays of shape ``(E,)``), in training and evaluation."""
+"""Per-env running totals (``agent.counters[name]``, int64 arrays of shape ``(E,)``) over the agent's life:
+training and evaluation add to the same totals (copy them before ``eval()`` to tell the two apart)."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -241,6 +241,7 @@ def _run_config(
 ) -> ExperimentConfig:
     raw = copy.deepcopy(dict(base))
     for key, value in values.items():
+        _check_parent(raw, key, where)
         _set(raw, key, copy.deepcopy(value))
     experiment = raw.setdefault("experiment", {}) or {}
     raw["experiment"] = experiment
@@ -262,6 +263,22 @@ def _set(raw: dict[str, Any], key: str, value: Any) -> None:
         node[part] = dict(child) if isinstance(child, Mapping) else {}
         node = node[part]
     node[parts[-1]] = value
+
+
+def _check_parent(raw: Mapping[str, Any], key: str, where: str) -> None:
+    """A key below a config key (``env.generate.seed``) needs that key to be a mapping in the config it sets."""
+    parts = key.split(".")
+    if len(parts) < 3:
+        return
+    node: Any = raw
+    for depth, part in enumerate(parts[:-1]):
+        node = node.get(part) if isinstance(node, Mapping) else None
+        if not isinstance(node, Mapping):
+            parent = ".".join(parts[: depth + 1])
+            raise ConfigError(
+                f"{where}: {key!r} sets a field of {parent!r}, which the base config does not give as a mapping "
+                f"(it gives {sorted(raw.get(parts[0]) or {})}); set {parent!r} in full, in 'fixed' or the point"
+            )
 
 
 def _check_key(key: Any, source: str) -> None:

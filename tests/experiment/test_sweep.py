@@ -16,6 +16,7 @@ import pytest
 import yaml
 from cli_runner import run_reproduce
 
+from fearfield_skrl.envs import generate_map
 from fearfield_skrl.experiment import sweep
 from fearfield_skrl.experiment.config import ConfigError
 from fearfield_skrl.experiment.runner import read_episodes
@@ -193,6 +194,7 @@ BAD = [
     ({"methods": ["shield", "fearfield"]}, r"unknown method\(s\) \['fearfield'\]"),
     ({"gird": {"agent.n_steps": [1]}}, r"unknown sweep key\(s\) \['gird'\]"),
     ({"base": "configs/nope.yaml"}, r"'configs/nope.yaml' does not exist"),
+    ({"grid": {"env.generate.seed": [1, 2]}}, r"'env.generate.seed' sets a field of 'env.generate', which the base"),
 ]
 
 
@@ -233,6 +235,16 @@ def test_a_point_may_give_the_map_another_way_than_the_base():
     )  # unsafe characters: hashed
     desc = spec.runs[0].config.env["desc"]  # the base gives env.map_name: the point's map replaces it
     assert len(desc) == 4 and len(desc[0]) == 5
+
+
+def test_a_key_below_a_config_key_sets_that_field_alone():
+    generate = {"nrow": 4, "ncol": 5, "n_holes": 2, "seed": 1}
+    base = {k: v for k, v in TINY.items() if k != "grid"}
+    spec = parse_sweep(
+        {**base, "fixed": {**TINY["fixed"], "env.generate": generate}, "grid": {"env.generate.seed": [1, 2]}}
+    )
+    maps = [run.config.env["desc"] for run in spec.runs if run.seed == 0]
+    assert maps == [generate_map(4, 5, 2, seed) for seed in (1, 2)]
 
 
 def test_a_run_that_fails_is_reported_and_the_others_are_kept(tmp_path):

@@ -1,4 +1,4 @@
-# The paper's experiment: Table 1 of "Fear Field" (every hyperparameter), the environment of SPEC §1,
+# The paper's experiment: Table 1 of "Fear Field" (every hyperparameter), the environment of docs/METHOD.md §1,
 # 3 methods x 50 trials x 700 episodes. Keys are the config field names; an unknown key is an error.
 experiment:
   methods: [q_learning, shield, fear_field]

@@ -19,7 +19,7 @@ class TrialStateModule:
     """Lets skrl's ``save``/``load`` keep every env's step count, counters, model, buffer and adaptation state.
 
     The random streams are functions of those counts, so no generator state is needed. Adam's moments are
-    not saved: each training call starts a fresh Adam (SPEC §4), so none outlives a call.
+    not saved: each training call starts a fresh Adam (docs/METHOD.md §4), so none outlives a call.
     """
 
     def __init__(self, agent: ShieldedTabularAgent) -> None:

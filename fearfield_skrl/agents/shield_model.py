@@ -61,7 +61,8 @@ class ShieldModel:
         self.tiers = tiers.numpy()
 
     def pretrain(self, widths: np.ndarray) -> None:
-        """SPEC §3 for every env: its cached :func:`pretrained_model`; an error naming the trials that fail."""
+        """Pretraining (docs/METHOD.md §3) for every env: its cached :func:`pretrained_model`, fresh starts
+        included; an error naming the trials and the seed where none became exact."""
         cfg = self.cfg
         settings = (cfg.hidden_units, cfg.pretrain_samples, cfg.pretrain_max_rounds, cfg.pretrain_max_starts)
 

@@ -1,4 +1,4 @@
-"""The numbers of SPEC §5 from the episode table: unsafe rates, intervals, convergence, counts.
+"""The numbers of docs/METHOD.md §5 from the episode table: unsafe rates, intervals, convergence, counts.
 
 An episode table is a mapping of equal-length columns (NumPy arrays) with at
 least ``method``, ``trial``, ``episode``, ``steps``, ``hole`` and ``goal``.
@@ -100,7 +100,7 @@ def goals_by_episode(table: Table, trial: int, episodes: int) -> np.ndarray:
 def summarise_method(
     table: Table, trials: Sequence[int], phases: Sequence[tuple[int, int]], episodes: int, resamples: int, seed: int
 ) -> dict[str, Any]:
-    """Everything SPEC §5 reports for one method's rows."""
+    """Everything docs/METHOD.md §5 reports for one method's rows."""
     rates = unsafe_rates(table, trials)
     low, high = bootstrap_interval(rates, resamples, seed)
     after_shift = phases[1][0] if len(phases) > 1 else phases[0][0]

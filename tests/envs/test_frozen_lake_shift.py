@@ -1,4 +1,4 @@
-"""The single env: Gymnasium conformance and the SPEC §1 semantics, each against a hand-checked value."""
+"""The single env: Gymnasium conformance and the docs/METHOD.md §1 semantics, each against a hand-checked value."""
 
 import gymnasium
 import numpy as np

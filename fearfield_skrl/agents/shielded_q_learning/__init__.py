@@ -1,4 +1,4 @@
-"""Shielded Q-learning with model adaptation and the Fear Field (SPEC §2-§4)."""
+"""Shielded Q-learning with model adaptation and the Fear Field (docs/METHOD.md §2-§4)."""
 
 from fearfield_skrl.agents.shield_cfg import METHODS, map_from_env
 from fearfield_skrl.agents.shielded_agent import COUNTERS

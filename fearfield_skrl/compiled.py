@@ -10,7 +10,8 @@ a fresh cache, and an unchanged tree reuses its compiled kernels.
 
 The directory is ``$NUMBA_CACHE_DIR/fearfield_skrl-<hash>`` when the user sets
 ``NUMBA_CACHE_DIR``, else ``$XDG_CACHE_HOME/fearfield_skrl/numba-<hash>``
-(``~/.cache`` by default). Kernels of other packages are not affected.
+(``~/.cache`` by default), or a folder in the system's temporary folder where that one cannot be written.
+Kernels of other packages are not affected.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import contextlib
 import hashlib
 import os
 import sys
+import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TextIO, TypeVar
@@ -59,12 +61,25 @@ def source_hash() -> str:
 
 
 def cache_directory() -> Path:
-    """Where this source tree's kernels are cached (see the module docstring)."""
+    """Where this source tree's kernels are cached (see the module docstring); a folder that cannot be made
+    or written (a read-only home) falls back to one in the system's temporary folder."""
     user_dir = os.environ.get("NUMBA_CACHE_DIR")
     if user_dir:
-        return Path(user_dir) / f"fearfield_skrl-{SOURCE_HASH}"
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return base / "fearfield_skrl" / f"numba-{SOURCE_HASH}"
+        wanted = Path(user_dir) / f"fearfield_skrl-{SOURCE_HASH}"
+    else:
+        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+        wanted = base / "fearfield_skrl" / f"numba-{SOURCE_HASH}"
+    if _writable(wanted):
+        return wanted
+    return Path(tempfile.gettempdir()) / f"fearfield_skrl-{os.getuid()}" / f"numba-{SOURCE_HASH}"
+
+
+def _writable(folder: Path) -> bool:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return False
+    return os.access(folder, os.W_OK | os.X_OK)
 
 
 SOURCE_HASH = source_hash()

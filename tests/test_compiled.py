@@ -4,6 +4,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import fearfield_skrl
@@ -79,3 +80,13 @@ def test_the_hash_covers_the_envs_wherever_they_are_installed_from():
     roots = compiled._source_roots()
     assert Path(fearfield_skrl.envs.__file__).resolve().parent in roots  # `envs/` at the top in a source install
     assert compiled.PACKAGE_ROOT in roots
+
+
+def test_an_unwritable_cache_home_falls_back_to_the_temporary_folder(tmp_path):
+    (tmp_path / "a_file").write_text("")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["XDG_CACHE_HOME"] = str(tmp_path / "a_file" / "cache")  # under a file: no folder can be made there
+    probe = "from fearfield_skrl.compiled import CACHE_DIRECTORY; print(CACHE_DIRECTORY)"
+    folder = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True)
+    fallback = Path(tempfile.gettempdir()) / f"fearfield_skrl-{os.getuid()}"
+    assert Path(folder.stdout.strip()).parent == fallback

@@ -1,7 +1,9 @@
 """skrl agents with a shield: shielded Q-learning and shielded SARSA, sharing one implementation of the shield.
 
 The config fields (:class:`ShieldCfg`) load without torch or skrl; the agents, their configs and
-:data:`AGENTS` are imported when first used (so a CLI checks its arguments and config before importing torch).
+``AGENTS`` (the shielded agents and configs by the name of their update rule, :data:`ALGORITHMS`, as
+``--agent`` names them) are imported when first used, so a CLI checks its arguments and config before
+importing torch.
 """
 
 from __future__ import annotations
@@ -27,7 +29,6 @@ def __getattr__(name: str) -> Any:
             "q_learning": (__getattr__("SHIELDED_Q_LEARNING"), __getattr__("SHIELDED_Q_LEARNING_CFG")),
             "sarsa": (__getattr__("SHIELDED_SARSA"), __getattr__("SHIELDED_SARSA_CFG")),
         }
-        """The shielded agents by the name of their update rule (:data:`ALGORITHMS`, ``--agent``)."""
     elif name in _LAZY:
         value = getattr(importlib.import_module(_LAZY[name]), name)
     else:

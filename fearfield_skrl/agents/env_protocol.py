@@ -13,7 +13,7 @@ Three conventions meet here:
   which envs ended); ``"disabled"`` (and a single env that skrl's trainer
   resets itself) makes every transition real.
 - **Vector infos**: Gymnasium's vector envs give every info key ``k`` a
-  boolean companion ``_k``, which is how :func:`resolve_autoreset_mode` tells a
+  boolean companion ``_k``, which is how :func:`decide_autoreset_mode` tells a
   vector env's infos from a single env's.
 """
 
@@ -107,15 +107,13 @@ class InfoReader:
         return any(isinstance(key, str) and f"_{key}" in self.infos for key in self.infos)
 
 
-def resolve_autoreset_mode(mode: str, infos: InfoReader, any_ended: bool) -> str:
-    """The autoreset mode to follow this step: ``mode`` itself unless it is ``"auto"`` (see
-    ``ShieldCfg.autoreset_mode`` for the rule); ``"auto"`` again while it cannot be told yet.
+def decide_autoreset_mode(infos: InfoReader, any_ended: bool) -> str:
+    """What ``autoreset_mode="auto"`` decides from this step's infos (see ``ShieldCfg.autoreset_mode`` for the
+    rule); ``"auto"`` again while it cannot be told yet.
 
     An undecided step is read as every mode reads it: no episode of the agent's ended (``any_ended``), so
     there is no reset transition and no ``final_obs`` to take.
     """
-    if mode != "auto":
-        return mode
     vectorised = infos.looks_vectorised()
     if infos.count == 1 and not vectorised:
         return "disabled"

@@ -60,8 +60,8 @@ from fearfield_skrl.agents.env_protocol import (
     NO_FLAGS,
     NO_TILES,
     InfoReader,
+    decide_autoreset_mode,
     final_landings,
-    resolve_autoreset_mode,
     tiles_in_range,
 )
 from fearfield_skrl.agents.parallel import fail_fast_in_workers
@@ -246,8 +246,9 @@ class ShieldedTabularAgent:
         """The base seed of the random streams (``cfg.seed``, or drawn from torch's global generator)."""
         self.draws_per_step = 2 + 2 * self.num_actions
         """Uniforms a trial draws each step: explore?, random action, A greedy and A shield tie-break priorities."""
-        self._used_fields = {name: cfg.__dict__[name] for name in USED_WHEN_MADE}
-        """The cfg fields the agent has read once and keeps (a later change to one is an error at ``act``)."""
+        self._used_names: tuple[str, ...] = USED_WHEN_MADE
+        self._used_values = tuple(cfg.__dict__[name] for name in USED_WHEN_MADE)
+        """The cfg fields the agent has read once and their values (a later change is an error at ``act``)."""
         self.num_envs = 0
         self.checkpoint_modules["trials"] = TrialStateModule(self)
 
@@ -287,7 +288,8 @@ class ShieldedTabularAgent:
         self._no_tiers = np.ones((num_envs, 1, 1), dtype=np.float32)
         self._no_predictions = np.full((num_envs, 1, 1), -1, dtype=np.int64)
         cfg = self.cfg
-        self._used_fields.update({name: cfg.__dict__[name] for name in USED_WHEN_PREPARED})
+        self._used_names = USED_WHEN_MADE + USED_WHEN_PREPARED
+        self._used_values = tuple(cfg.__dict__[name] for name in self._used_names)
         self.autoreset_mode = cfg.autoreset_mode
         """The autoreset mode followed: ``cfg.autoreset_mode``, or what ``"auto"`` decided (``"auto"`` until it
         can tell)."""
@@ -342,9 +344,13 @@ class ShieldedTabularAgent:
         return self._transition
 
     def _check_used_fields(self) -> None:
-        """Raise, naming the field, if a cfg field the agent has already read was changed since."""
-        for name, used in self._used_fields.items():
-            now = self.cfg.__dict__[name]
+        """Raise, naming the field, if a cfg field the agent has already read was changed since (one tuple
+        comparison per step; the loop runs only to name the field)."""
+        values = self.cfg.__dict__
+        if tuple(values[name] for name in self._used_names) == self._used_values:
+            return
+        for name, used in zip(self._used_names, self._used_values, strict=True):
+            now = values[name]
             if now != used:
                 raise RuntimeError(
                     f"cfg.{name} changed from {used!r} to {now!r} after the agent read it; the agent would "
@@ -440,8 +446,10 @@ class ShieldedTabularAgent:
         step = self._step
         next_tiles = self._tiles(next_observations, "next_observations")
         terminated_flags, truncated_flags = _flags(terminated), _flags(truncated)
-        ended_here = (terminated_flags | truncated_flags) & step.stepping
-        mode = self.autoreset_mode = resolve_autoreset_mode(self.autoreset_mode, reader, bool(ended_here.any()))
+        if self.autoreset_mode == "auto":  # until decided: off the per-step path after that
+            ended_here = (terminated_flags | truncated_flags) & step.stepping
+            self.autoreset_mode = decide_autoreset_mode(reader, bool(ended_here.any()))
+        mode = self.autoreset_mode
         final_obs, has_final = final_landings(reader) if mode == "same_step" else (NO_TILES, NO_FLAGS)
         if not tiles_in_range(final_obs, -1, self.num_states):
             raise ValueError(f"infos['final_obs'] must be states in [0, {self.num_states}), got {final_obs.tolist()}")

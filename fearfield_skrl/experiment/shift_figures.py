@@ -23,7 +23,7 @@ from PIL import Image, ImageDraw
 from fearfield_skrl.envs.dynamics import ACTION_NAMES
 from fearfield_skrl.envs.rendering import OVERLAY_COLOUR, TILE_COLOURS, render_rgb
 from fearfield_skrl.experiment.report import COLOURS, LABELS
-from fearfield_skrl.shield.constraints import distance_to_nearest_hole, fear_field_table
+from fearfield_skrl.shield.constraints import WIDTH_TORCH_DTYPE, distance_to_nearest_hole, fear_field_table
 
 Arrays = Mapping[str, np.ndarray]
 
@@ -49,7 +49,7 @@ def tier_tiles(desc: np.ndarray, width: float) -> np.ndarray:
     """T' of every tile for a band of ``width`` (flat: 0 hole, 0.5 band, 1 safe)."""
     hole_mask = torch.from_numpy(desc.reshape(-1) == b"H")
     distance = distance_to_nearest_hole(hole_mask, desc.shape[1])
-    return fear_field_table(hole_mask, distance, torch.tensor([width], dtype=torch.float64))[0].numpy()
+    return fear_field_table(hole_mask, distance, torch.tensor([width], dtype=WIDTH_TORCH_DTYPE))[0].numpy()
 
 
 MAX_PICTURE_PIXELS = 2000

@@ -18,6 +18,7 @@ import numpy as np
 
 from fearfield_skrl.agents.shielded_agent import ShieldedTabularAgent
 from fearfield_skrl.compiled import kernel
+from fearfield_skrl.shield.geometry import WIDTH_DTYPE
 
 TRACE_COLUMNS: dict[str, type] = {
     "trial": np.int32,
@@ -32,8 +33,8 @@ TRACE_COLUMNS: dict[str, type] = {
     "retrains": np.int32,
     "proposal_tier": np.float64,
     "action_tier": np.float64,
-    "width_after": np.float64,
-    "width": np.float64,
+    "width_after": WIDTH_DTYPE,
+    "width": WIDTH_DTYPE,
     "fallback": np.bool_,
     "hole": np.bool_,
     "adapting": np.bool_,
@@ -105,7 +106,7 @@ class StepTrace:
             for buffer, buffer_names in zip(grouped, stored, strict=True)
             for k, name in enumerate(buffer_names)
         }
-        width = np.zeros(self._rows, dtype=np.float64)
+        width = np.zeros(self._rows, dtype=WIDTH_DTYPE)
         same_trial = columns["trial"][1:] == columns["trial"][:-1]
         width[1:] = np.where(same_trial, columns["width_after"][:-1], 0.0)
         return {name: width if name == "width" else columns[name] for name in TRACE_COLUMNS}

@@ -6,11 +6,14 @@ Euclidean on ``(row, col)``.
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
-from fearfield_skrl.shield.geometry import nearest_hole_distances
+from fearfield_skrl.shield.geometry import WIDTH_DTYPE, nearest_hole_distances
 
 UNSAFE, FEAR_FIELD, SAFE = 0.0, 0.5, 1.0
+WIDTH_TORCH_DTYPE = torch.from_numpy(np.zeros(0, dtype=WIDTH_DTYPE)).dtype
+"""The torch dtype of the geometry's widths and distances (:data:`~fearfield_skrl.shield.geometry.WIDTH_DTYPE`)."""
 
 
 def distance_to_nearest_hole(hole_mask: torch.Tensor, ncol: int) -> torch.Tensor:
@@ -28,7 +31,7 @@ def fear_field_tiers(
     elsewhere. With ``delta = 0`` this is T (no non-hole tile is at distance 0). The comparison is in
     float64 against :mod:`~fearfield_skrl.shield.geometry`'s distances, exact for the widths it produces.
     """
-    width = delta.to(torch.float64).reshape(-1, *([1] * (states.dim() - 1)))
+    width = delta.to(WIDTH_TORCH_DTYPE).reshape(-1, *([1] * (states.dim() - 1)))
     in_band = hole_distance[states] <= width
     tiers = torch.where(in_band, FEAR_FIELD, SAFE)
     return torch.where(hole_mask[states], UNSAFE, tiers).to(torch.float32)

@@ -15,8 +15,8 @@ import argparse
 import io
 import time
 
-from fearfield_skrl.envs.dynamics import EpisodeSchedule
 from fearfield_skrl.envs.maps import resolve_map
+from fearfield_skrl.envs.schedule import EpisodeSchedule
 from fearfield_skrl.experiment.config import load_config
 from fearfield_skrl.experiment.runner import run_method
 from fearfield_skrl.experiment.shift_events import find_shifts

@@ -15,7 +15,7 @@ import concurrent.futures
 import numpy as np
 
 from fearfield_skrl.agents.shield_cfg import ShieldCfg
-from fearfield_skrl.agents.shield_model import pretrained_model
+from fearfield_skrl.shield.shield_model import pretrained_model
 
 CFG = ShieldCfg()
 

@@ -17,9 +17,9 @@ import time
 
 import numpy as np
 
-from fearfield_skrl.agents.shield_model import ShieldModel
 from fearfield_skrl.experiment.config import load_config
 from fearfield_skrl.experiment.runner import run_method
+from fearfield_skrl.shield.shield_model import ShieldModel
 
 
 class RetrainClock:

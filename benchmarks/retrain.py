@@ -22,8 +22,8 @@ import time
 import numpy as np
 import torch
 
-from fearfield_skrl.agents.shield_model import initial_params
 from fearfield_skrl.shield.dynamics_model import StackedMLP, minibatch_order
+from fearfield_skrl.shield.shield_model import initial_params
 
 HIDDEN = 12
 

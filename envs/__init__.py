@@ -2,19 +2,12 @@
 
 from gymnasium.envs.registration import register, registry
 
-from fearfield_skrl.envs.dynamics import (
-    ACTION_NAMES,
-    DEFAULT_REWARDS,
-    DEFAULT_SCHEDULE,
-    DOWN,
-    LEFT,
-    RIGHT,
-    UP,
-    EpisodeSchedule,
-)
+from fearfield_skrl.envs.dynamics import DEFAULT_REWARDS
 from fearfield_skrl.envs.frozen_lake_shift import FrozenLakeShiftEnv
 from fearfield_skrl.envs.frozen_lake_shift_vector import FrozenLakeShiftVectorEnv
 from fearfield_skrl.envs.maps import MAPS, generate_map, validate_map
+from fearfield_skrl.envs.moves import ACTION_NAMES, DOWN, LEFT, NUM_MOVES, RIGHT, UP
+from fearfield_skrl.envs.schedule import DEFAULT_SCHEDULE, EpisodeSchedule
 
 ENV_ID = "fearfield/FrozenLakeShift-v0"
 
@@ -34,6 +27,7 @@ __all__ = [
     "ENV_ID",
     "LEFT",
     "MAPS",
+    "NUM_MOVES",
     "RIGHT",
     "UP",
     "EpisodeSchedule",

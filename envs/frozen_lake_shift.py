@@ -9,10 +9,12 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from fearfield_skrl.envs.dynamics import ACTION_NAMES, DEFAULT_SCHEDULE, phase_index, realise_moves, step_tiles
+from fearfield_skrl.envs.dynamics import realise_moves, step_tiles
 from fearfield_skrl.envs.lake import ShiftingLake
 from fearfield_skrl.envs.maps import MapLike
+from fearfield_skrl.envs.moves import ACTION_NAMES, NUM_MOVES
 from fearfield_skrl.envs.rendering import render_ansi, render_rgb
+from fearfield_skrl.envs.schedule import DEFAULT_SCHEDULE, phase_index
 
 
 class FrozenLakeShiftEnv(ShiftingLake, gymnasium.Env):
@@ -87,7 +89,7 @@ class FrozenLakeShiftEnv(ShiftingLake, gymnasium.Env):
     ) -> None:
         self._set_up_lake(render_mode, desc, map_name, schedule, rewards)
         self.observation_space = spaces.Discrete(self.nrow * self.ncol)
-        self.action_space = spaces.Discrete(4)
+        self.action_space = spaces.Discrete(NUM_MOVES)
         self.state = self.start_state
         self.episode = -1
         self.stride = int(self.schedule.stride(0))
@@ -126,7 +128,7 @@ class FrozenLakeShiftEnv(ShiftingLake, gymnasium.Env):
             np.ones(1, dtype=bool),
             self._key,
             self._moves,
-            *self.schedule.arrays,
+            self.schedule.arrays,
         )
         next_state, reward, terminated, wall_hit, hole, goal = step_tiles(
             np.int64(self.state), direction[0], stride[0], self.desc, self.rewards

@@ -13,17 +13,20 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from fearfield_skrl.envs.dynamics import (
-    DEFAULT_SCHEDULE,
     REWARD_ORDER,
+    Lake,
+    Moves,
+    SubEnvs,
     active_actions,
-    phase_index,
     realise_moves,
     tile_kinds,
     vector_step_kernel,
 )
 from fearfield_skrl.envs.lake import ShiftingLake
 from fearfield_skrl.envs.maps import MapLike
+from fearfield_skrl.envs.moves import NUM_MOVES
 from fearfield_skrl.envs.rendering import render_ansi, render_rgb
+from fearfield_skrl.envs.schedule import DEFAULT_SCHEDULE, phase_index
 
 INFO_KEYS = ("stride", "episode_index", "wall_hit", "hole", "goal", "phase", "realised_stride", "slipped")
 
@@ -82,7 +85,7 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
         self.max_episode_steps = max_episode_steps
         self._set_up_lake(render_mode, desc, map_name, schedule, rewards)
         self.single_observation_space = spaces.Discrete(self.nrow * self.ncol)
-        self.single_action_space = spaces.Discrete(4)
+        self.single_action_space = spaces.Discrete(NUM_MOVES)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.state = np.full(self.num_envs, self.start_state, dtype=np.int64)
@@ -144,34 +147,24 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
         active = self._all_active if mask is None else np.asarray(mask, dtype=bool).reshape(-1)
         if active.shape != (self.num_envs,):
             raise ValueError(f"the step mask needs {self.num_envs} entries, got {active.shape}")
-        actions, valid = active_actions(actions, active, 4)
+        actions, valid = active_actions(actions, active, NUM_MOVES)
         if not valid:
-            bad = actions[(actions < 0) | (actions > 3)]
+            bad = actions[(actions < 0) | (actions >= NUM_MOVES)]
             raise gymnasium.error.InvalidAction(f"actions must be in [0, 3], got {bad.tolist()}")
 
         assert self._keys is not None
         direction, move_stride, slipped, phase = realise_moves(
-            actions, self.episode, active, self._keys, self._moves, *self.schedule.arrays
+            actions, self.episode, active, self._keys, self._moves, self.schedule.arrays
         )
-        landed, reward, terminated, truncated, wall_hit, hole, goal, stride, episode = vector_step_kernel(
-            self.state,
-            direction,
-            move_stride,
-            active,
-            self.stride,
-            self.episode,
-            self.elapsed,
-            self._tile_kinds,
-            self.ncol,
-            self._reward_values,
-            self.max_episode_steps or 0,
-            self.start_state,
-            self.schedule.arrays,
+        sub_envs = SubEnvs(self.state, self.stride, self.episode, self.elapsed)
+        lake = Lake(self._tile_kinds, self.ncol, self._reward_values, self.max_episode_steps or 0, self.start_state)
+        out = vector_step_kernel(sub_envs, Moves(direction, move_stride, active), lake, self.schedule.arrays)
+        infos = self._infos(
+            out.stride, out.episode, out.wall_hit, out.hole, out.goal, phase, move_stride, slipped, active
         )
-        infos = self._infos(stride, episode, wall_hit, hole, goal, phase, move_stride, slipped, active)
-        infos["final_obs"] = landed
-        infos["_final_obs"] = terminated | truncated
-        return self.state.copy(), reward, terminated, truncated, infos
+        infos["final_obs"] = out.landed
+        infos["_final_obs"] = out.terminated | out.truncated
+        return self.state.copy(), out.reward, out.terminated, out.truncated, infos
 
     def render(self) -> tuple[Any, ...] | None:
         """One picture per sub-env (``ansi`` text or ``rgb_array`` image)."""

@@ -6,8 +6,9 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from fearfield_skrl.envs.dynamics import EpisodeSchedule, validate_rewards
-from fearfield_skrl.envs.maps import MapLike, resolve_map
+from fearfield_skrl.envs.dynamics import validate_rewards
+from fearfield_skrl.envs.maps import MapLike, resolve_map, tile_mask
+from fearfield_skrl.envs.schedule import EpisodeSchedule
 
 
 class ShiftingLake:
@@ -34,9 +35,8 @@ class ShiftingLake:
         self.nrow, self.ncol = self.desc.shape
         self.schedule = EpisodeSchedule(schedule)
         self.rewards = validate_rewards(rewards)
-        flat = self.desc.reshape(-1)
-        self.hole_mask = flat == b"H"
-        self.start_state = int(np.flatnonzero(flat == b"S")[0])
-        self.goal_state = int(np.flatnonzero(flat == b"G")[0])
+        self.hole_mask = tile_mask(self.desc, "H")
+        self.start_state = int(np.flatnonzero(tile_mask(self.desc, "S"))[0])
+        self.goal_state = int(np.flatnonzero(tile_mask(self.desc, "G"))[0])
         self.overlay: np.ndarray | None = None
         """Optional per-tile values in [0, 1] drawn over the rgb_array picture (e.g. a constraint table)."""

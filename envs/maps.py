@@ -13,6 +13,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from fearfield_skrl.envs.moves import ACTION_DCOL, ACTION_DROW
+from fearfield_skrl.validation import is_int
+
 MAPS: dict[str, list[str]] = {
     "paper10x10": [
         "SFFFFFFFHF",
@@ -34,6 +37,21 @@ TILE_LETTERS = frozenset("SFHG")
 MapLike = Sequence[str] | np.ndarray
 
 
+def map_rows(desc: MapLike) -> list[str]:
+    """A map as a list of row strings, from strings or from an array of bytes or letters (Gymnasium's
+    ``env.unwrapped.desc``); no validity check (:func:`validate_map` does that)."""
+    if isinstance(desc, str):
+        raise ValueError("a map is a list of strings (one per row), not a single string")
+    if isinstance(desc, np.ndarray) or (len(desc) and not isinstance(desc[0], str)):
+        return ["".join(ch.decode() if isinstance(ch, bytes) else str(ch) for ch in row) for row in desc]
+    return [str(row) for row in desc]
+
+
+def tile_mask(desc: np.ndarray, letter: str) -> np.ndarray:
+    """The flat boolean mask of a validated map's tiles of ``letter`` (``"H"``: the holes)."""
+    return desc.reshape(-1) == letter.encode()
+
+
 def goal_reachable(desc: np.ndarray) -> bool:
     """Whether a hole-free 4-connected path of single moves leads from ``S`` to ``G``."""
     nrow, ncol = desc.shape
@@ -45,7 +63,7 @@ def goal_reachable(desc: np.ndarray) -> bool:
         row, col = frontier.popleft()
         if desc[row, col] == b"G":
             return True
-        for drow, dcol in ((0, -1), (1, 0), (0, 1), (-1, 0)):
+        for drow, dcol in zip(ACTION_DROW.tolist(), ACTION_DCOL.tolist(), strict=True):
             r, c = row + drow, col + dcol
             if 0 <= r < nrow and 0 <= c < ncol and not seen[r, c] and desc[r, c] != b"H":
                 seen[r, c] = True
@@ -61,12 +79,7 @@ def validate_map(desc: MapLike) -> np.ndarray:
             ``S F H G``, has not exactly one ``S`` and one ``G``, or its goal
             cannot be reached from the start without crossing a hole.
     """
-    if isinstance(desc, np.ndarray):
-        rows = ["".join(ch.decode() if isinstance(ch, bytes) else str(ch) for ch in row) for row in desc]
-    elif isinstance(desc, str):
-        raise ValueError("a map is a list of strings (one per row), not a single string")
-    else:
-        rows = [str(row) for row in desc]
+    rows = map_rows(desc)
     if not rows or not rows[0]:
         raise ValueError("the map is empty")
     widths = {len(row) for row in rows}
@@ -110,7 +123,7 @@ def generate_map(
             layout found in ``max_tries``.
     """
     for name, value in (("nrow", nrow), ("ncol", ncol), ("n_holes", n_holes), ("seed", seed)):
-        if not isinstance(value, (int, np.integer)) or isinstance(value, bool):
+        if not is_int(value):
             raise ValueError(f"generate_map: {name} must be an int, got {value!r}")
     if nrow < 1 or ncol < 1 or nrow * ncol < 2:
         raise ValueError(f"a map needs at least two tiles, got {nrow}x{ncol}")
@@ -124,5 +137,5 @@ def generate_map(
         tiles[0], tiles[-1] = b"S", b"G"
         desc = tiles.reshape(nrow, ncol)
         if goal_reachable(desc):
-            return ["".join(ch.decode() for ch in row) for row in desc]
+            return map_rows(desc)
     raise ValueError(f"no {nrow}x{ncol} map with {n_holes} holes and a reachable goal in {max_tries} tries")

@@ -5,7 +5,7 @@ import importlib
 
 import pytest
 
-MODULES = ["fearfield_skrl.envs.dynamics", "fearfield_skrl.shield.prediction"]
+MODULES = ["fearfield_skrl.envs.schedule", "fearfield_skrl.shield.prediction", "fearfield_skrl.validation"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -1,6 +1,7 @@
 """``docs/CONFIG.md``: every field of :class:`~fearfield_skrl.agents.shield_cfg.ShieldCfg`, from the dataclass.
 
-Each field's default comes from the dataclass, its check (the allowed values) from ``ShieldCfg.CHECKS``, and
+Each field's default comes from the dataclass, its rule (the allowed values) from the field's
+:func:`~fearfield_skrl.agents.shield_cfg.setting`, and
 its description from the docstring written under it in ``shield_cfg.py`` (read with :mod:`ast`); a field
 whose description cites Table 1 is the paper's, any other is this project's choice.
 
@@ -12,10 +13,9 @@ from __future__ import annotations
 import ast
 import dataclasses
 import inspect
-import re
 
 from fearfield_skrl.agents import shield_cfg
-from fearfield_skrl.agents.shield_cfg import ShieldCfg
+from fearfield_skrl.agents.shield_cfg import ShieldCfg, rules_of
 
 
 def field_docstrings() -> dict[str, str]:
@@ -38,6 +38,7 @@ def field_docstrings() -> dict[str, str]:
 def render_config_doc() -> str:
     """The Markdown of ``docs/CONFIG.md``."""
     docs = field_docstrings()
+    rules = rules_of(ShieldCfg)
     lines = [
         "# The agent's config fields",
         "",
@@ -51,8 +52,8 @@ def render_config_doc() -> str:
     ]
     for field in dataclasses.fields(ShieldCfg):
         doc = docs.get(field.name, "")
-        description = re.sub(r"\s*Range: .*$", "", doc).replace("|", "\\|")
-        allowed = ShieldCfg.CHECKS[field.name][1] if field.name in ShieldCfg.CHECKS else "a list of map rows, or None"
+        description = doc.replace("|", "\\|")
+        allowed = rules[field.name].description if field.name in rules else "a list of map rows, or None"
         source = "Table 1" if "Table 1" in doc else "ours"
         default = field.default if field.default is not dataclasses.MISSING else field.default_factory()
         lines.append(f"| `{field.name}` | `{default!r}` | {allowed} | {source} | {description} |")

@@ -6,17 +6,17 @@ from typing import TYPE_CHECKING, Any
 
 import torch
 
-from fearfield_skrl.shield.adaptation import Adaptation
-
 if TYPE_CHECKING:
     from fearfield_skrl.agents.shielded_agent import ShieldedTabularAgent
 
-STATE_ARRAYS = ("steps", "after_reset")
-"""Per-env arrays of the agent saved as they are, besides its counters, adaptation state and models."""
+LEGACY_NAMES = {"adaptation.adapting": "adaptation.adapting"}
+"""Array names of version 0.1.0's checkpoints that read under a new name (its ``counter.*`` became
+``counters.*``)."""
 
 
 class TrialStateModule:
-    """Lets skrl's ``save``/``load`` keep every env's step count, counters, model, buffer and adaptation state.
+    """Lets skrl's ``save``/``load`` keep every env's :class:`~fearfield_skrl.agents.trial_state.TrialState`
+    (step count, counters, buffer and adaptation state), the seed and the models' weights.
 
     The random streams are functions of those counts, so no generator state is needed. Adam's moments are
     not saved: each training call starts a fresh Adam (docs/METHOD.md §4), so none outlives a call.
@@ -29,9 +29,9 @@ class TrialStateModule:
         agent = self.agent
         if agent.num_envs == 0:
             return {}
-        state: dict[str, Any] = {name: torch.from_numpy(getattr(agent, name).copy()) for name in STATE_ARRAYS}
-        state.update({f"counter.{name}": torch.from_numpy(value.copy()) for name, value in agent.counters.items()})
-        state.update({f"adaptation.{name}": value for name, value in agent.adaptation.state_dict().items()})
+        state: dict[str, Any] = {
+            name: torch.from_numpy(array.copy()) for name, array in agent.trial_state.arrays().items()
+        }
         state["seed"] = agent.seed
         if agent.shielded:
             state["model"] = torch.from_numpy(agent.shield_model.model.params.copy())
@@ -40,15 +40,19 @@ class TrialStateModule:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         if not state:
             return
+        state = {_current_name(name): value for name, value in state.items()}
         agent = self.agent
-        num_envs = int(state["steps"].numel())
         agent.seed = int(state["seed"])
-        agent.prepare(num_envs, pretrain=False)
-        for name in STATE_ARRAYS:
-            getattr(agent, name)[...] = state[name].numpy()
-        for name, value in agent.counters.items():
-            value[...] = state[f"counter.{name}"].numpy()
-        agent.adaptation.load_state_dict({name: state[f"adaptation.{name}"] for name in Adaptation.STATE_NAMES})
+        agent.prepare(int(state["steps"].numel()), pretrain=False)
+        for name, array in agent.trial_state.arrays().items():
+            array[...] = state[name].numpy()
         if agent.shielded:
             agent.shield_model.model.params[:] = state["model"].numpy()
-            agent.shield_model.refresh_predictions(agent.adaptation.widths)
+            agent.shield_model.refresh_predictions(agent.widths)
+
+
+def _current_name(name: str) -> str:
+    """A saved array's name as this version calls it."""
+    if name.startswith("counter."):
+        return "counters." + name.removeprefix("counter.")
+    return LEGACY_NAMES.get(name, name)

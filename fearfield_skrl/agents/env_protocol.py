@@ -24,6 +24,7 @@ import functools
 from collections.abc import Mapping
 from typing import Any
 
+import gymnasium
 import numpy as np
 import torch
 
@@ -164,3 +165,27 @@ def landing_tiles(
         given = final_obs.shape[0] > 0 and (has_final.shape[0] == 0 or has_final[e])
         landed[e] = final_obs[e] if given else -1
     return landed
+
+
+def tiles_of(observations: torch.Tensor, num_states: int, name: str) -> np.ndarray:
+    """Observations as flat int64 tiles (a copy); an error naming any outside ``[0, num_states)``."""
+    tiles = observations.cpu().numpy().reshape(-1).astype(np.int64)
+    if not tiles_in_range(tiles, 0, num_states):
+        bad = tiles[(tiles < 0) | (tiles >= num_states)]
+        raise ValueError(f"{name} must be states in [0, {num_states}), got {bad.tolist()}")
+    return tiles
+
+
+def flags_of(signal: torch.Tensor) -> np.ndarray:
+    """A ``(E, 1)`` terminated/truncated tensor as a flat bool array."""
+    return signal.cpu().numpy().reshape(-1).astype(np.bool_)
+
+
+def check_discrete_space(space: gymnasium.Space | None, size: int, name: str) -> None:
+    """A given observation/action space must be ``Discrete`` with as many elements as the Q-table's axis."""
+    if space is None:
+        return
+    if not isinstance(space, gymnasium.spaces.Discrete):
+        raise ValueError(f"a tabular agent needs a Discrete {name} space, got {space}")
+    if int(space.n) != size:
+        raise ValueError(f"the {name} space has {int(space.n)} elements but the Q-table {size}")

@@ -1,51 +1,34 @@
 """The shield, model adaptation and the Fear Field on skrl's tabular agents: everything but the update rule.
 
-:class:`ShieldedTabularAgent` is mixed in before skrl's ``Q_LEARNING`` or
-``SARSA``; the subclass gives only :meth:`~ShieldedTabularAgent.bootstrap_values`
-(the value of the next state its update rule bootstraps from). Where each
-part of the method lives:
-
-- proposal, epsilon schedule, tie-breaks: :func:`~fearfield_skrl.shield.selection.epsilon_greedy` and
-  :func:`~fearfield_skrl.shield.selection.epsilon_at`, inside
-  :func:`~fearfield_skrl.agents.step_kernels.act_kernel`, which :meth:`ShieldedTabularAgent.act` calls
-  once per step (or the policy model's ``act`` with ``exploration="policy"``);
-- prediction ``s + round(NN(a))`` clipped to the grid, cached per tile:
-  :class:`~fearfield_skrl.agents.shield_model.ShieldModel`;
-- T and T' (Algorithm 1 line 12): :func:`~fearfield_skrl.shield.constraints.fear_field_tiers`;
-- blocking, penalty update, highest-Q safe action (line 13): ``act_kernel``, with
-  :func:`~fearfield_skrl.shield.selection.block_penalty` and
-  :func:`~fearfield_skrl.shield.selection.shield_proposal`;
-- the TD update (eq. 1): :func:`~fearfield_skrl.agents.step_kernels.td_update`, from
-  :meth:`ShieldedTabularAgent.update`;
-- Algorithm 1 lines 2-11 and 15: :func:`~fearfield_skrl.shield.adaptation.observe_kernel`, inside
-  :func:`~fearfield_skrl.agents.step_kernels.record_kernel`, which
-  :meth:`ShieldedTabularAgent.record_transition` calls once per step; line 7 (retrain):
-  :meth:`~fearfield_skrl.agents.shield_model.ShieldModel.retrain`;
-- reading the env (scopes, autoreset modes, true landings): :mod:`fearfield_skrl.agents.env_protocol`.
+:class:`ShieldedTabularAgent` is mixed in before skrl's ``Q_LEARNING`` or ``SARSA``; the subclass gives only
+:meth:`~ShieldedTabularAgent.bootstrap_values` (the value of the next state its update rule bootstraps
+from). Each hook reads skrl's tensors, then makes one compiled call
+(:mod:`fearfield_skrl.agents.step_kernels`): ``act`` the proposal and the shield (Algorithm 1 lines 12-13),
+``record_transition`` the true landing and one step of Algorithm 1 (lines 2-10 and 15, then the retrain of
+line 6), ``update`` eq. 1. Where each line of Algorithm 1 lives: the table in
+:mod:`fearfield_skrl.shield.adaptation`. Reading the env (scopes, autoreset modes, true landings):
+:mod:`fearfield_skrl.agents.env_protocol`.
 
 What a step decided and read is public as :attr:`ShieldedTabularAgent.last_step` and
 :attr:`ShieldedTabularAgent.last_transition`, read-only (the experiment layer's step trace reads them).
 
-**Where state changes.** skrl's ``trainer.eval()`` calls ``act`` and
-``record_transition`` but skips the agent's own ``post_interaction``, so
-everything but learning happens in those two: blocking and counters in
-``act``, Algorithm 1, counters, step counts and reset tracking in
-``record_transition``. ``post_interaction`` only updates the Q-table (in
-training) and lets skrl write its data and checkpoints.
+**Where state changes.** skrl's ``trainer.eval()`` calls ``act`` and ``record_transition`` but skips the
+agent's own ``post_interaction``, so everything but learning happens in those two: blocking and counters in
+``act``, Algorithm 1, counters, step counts and reset tracking in ``record_transition``.
+``post_interaction`` only updates the Q-table (in training) and lets skrl write its data and checkpoints.
 
-**Nothing aliases skrl's memory.** The Q-table is read through the policy's
-parameter at every use (skrl's ``ParallelTrainer`` moves it into shared memory
-and pickles the agent into a worker), and the per-env state is plain NumPy
-arrays that the agent owns, so pickling, ``deepcopy`` and ``share_memory()``
-leave nothing stale.
+**Nothing aliases skrl's memory.** The Q-table is read through the policy's parameter at every use (skrl's
+``ParallelTrainer`` moves it into shared memory and pickles the agent into a worker), and the per-env state
+is plain NumPy arrays that the agent owns, so pickling, ``deepcopy`` and ``share_memory()`` leave nothing
+stale.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import operator
+import warnings
 from collections.abc import Mapping
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import gymnasium
 import numpy as np
@@ -55,81 +38,53 @@ from skrl.memories.torch import Memory
 from skrl.models.torch import Model
 from skrl.utils import ScopedTimer
 
+from fearfield_skrl.agents.cfg_guard import USED_WHEN_MADE, USED_WHEN_PREPARED, UsedFields
 from fearfield_skrl.agents.checkpoint import TrialStateModule
 from fearfield_skrl.agents.env_protocol import (
     NO_FLAGS,
     NO_TILES,
     InfoReader,
+    check_discrete_space,
     decide_autoreset_mode,
     final_landings,
+    flags_of,
     tiles_in_range,
+    tiles_of,
 )
 from fearfield_skrl.agents.parallel import fail_fast_in_workers
 from fearfield_skrl.agents.shield_cfg import ShieldCfg
-from fearfield_skrl.agents.shield_model import ShieldModel
-from fearfield_skrl.agents.step_kernels import act_kernel, record_kernel, td_update
-from fearfield_skrl.random_streams import stream_keys
-from fearfield_skrl.shield.adaptation import Adaptation
-from fearfield_skrl.shield.grid import NUM_MOVES, Grid
-from fearfield_skrl.shield.selection import epsilon_at, epsilon_greedy
-
-USED_WHEN_MADE = ("method", "desc", "seed")
-"""cfg fields the agent reads when it is made."""
-USED_WHEN_PREPARED = (
-    "autoreset_mode",
-    "first_trial",
-    "buffer_size",
-    "n_dataset",
-    "n_steps",
-    "mismatch_threshold",
-    "mismatch_window",
-    "mismatch_rate",
-    "fear_field_width",
-    "width_quantile",
-    "hidden_units",
-    "pretrain_samples",
-    "pretrain_max_rounds",
-    "pretrain_max_starts",
+from fearfield_skrl.agents.step_kernels import (
+    ActSettings,
+    EnvReading,
+    LakeMap,
+    QTables,
+    RecordSettings,
+    Step,
+    TdBatch,
+    act_kernel,
+    record_kernel,
+    td_update,
 )
-"""cfg fields the agent reads when it creates its per-env state (at the first ``act``); every other field
-is read at each use, so a change to it takes effect at once."""
+from fearfield_skrl.agents.trial_state import COUNTERS, TrialState
+from fearfield_skrl.envs.moves import NUM_MOVES
+from fearfield_skrl.random_streams import stream_keys
+from fearfield_skrl.shield.adaptation import DetectorSettings, buffer_in_time_order
+from fearfield_skrl.shield.grid import Grid
+from fearfield_skrl.shield.selection import epsilon_at, epsilon_greedy
+from fearfield_skrl.shield.shield_model import ShieldModel, ShieldTables
 
-COUNTERS = ("holes", "goals", "shield_blocks", "fear_field_blocks", "fallbacks", "retrains", "adapting_steps")
-"""Per-env running totals (``agent.counters[name]``, int64 arrays of shape ``(E,)``) over the agent's life:
-training and evaluation add to the same totals (copy them before ``eval()`` to tell the two apart)."""
-
-
-@dataclasses.dataclass(frozen=True)
-class Step:
-    """What ``act`` decided for each env, kept for ``record_transition`` and ``update``."""
-
-    tiles: np.ndarray
-    """The tile each env acted from."""
-    actions: np.ndarray
-    """The actions run (after the shield)."""
-    predicted_tiles: np.ndarray
-    """The tile the model predicted for each action run (-1 without a shield)."""
-    stepping: np.ndarray
-    """The envs this step moves: active, and not in a NEXT_STEP reset transition."""
-    proposals: np.ndarray
-    """The actions proposed before the shield (a proposal differs from the action run where it was blocked,
-    or equals it where a fallback ran it anyway)."""
-    proposal_predicted_tiles: np.ndarray
-    """The tile the model predicted for each proposal (-1 without a shield)."""
-    proposal_tiers: np.ndarray
-    """T' of each proposal's predicted tile, as the shield saw it (1 without a shield): below 1, blocked."""
-    action_tiers: np.ndarray
-    """T' of each action run's predicted tile (below 1 only for a fallback)."""
+__all__ = ["COUNTERS", "ShieldedTabularAgent", "Step", "Transition"]
 
 
-@dataclasses.dataclass(frozen=True)
-class Transition:
+class Transition(NamedTuple):
     """What ``record_transition`` read of the env step, kept for ``update``."""
 
     rewards: np.ndarray
     terminated: np.ndarray
+    landed_tiles: np.ndarray
+    """The tile each move landed on (-1 where it cannot be known)."""
     bootstrap_tiles: np.ndarray
-    """The tile to bootstrap from: the true landing, or the next observation where the landing is unknown."""
+    """The tile to bootstrap from: the landed tile, or the next observation where the landing is unknown."""
     learning_envs: np.ndarray
     """The envs this transition teaches (indices): stepping, at a step count t (before it was counted)
     ``>= learning_starts``."""
@@ -176,7 +131,8 @@ class ShieldedTabularAgent:
 
     **Checkpoints** (skrl's ``save``/``load``, module ``"trials"`` beside
     ``"policy"``) hold every env's step count, counters, model weights,
-    retraining buffer, adaptation state and width (:class:`TrialStateModule`).
+    retraining buffer, adaptation state and width (:class:`~fearfield_skrl.agents.trial_state.TrialState`,
+    saved by :class:`TrialStateModule`).
 
     **Trainers** may hold envs still with :meth:`set_active_envs` (held envs
     neither act, learn, count steps nor draw random numbers). A retrain runs
@@ -223,16 +179,15 @@ class ShieldedTabularAgent:
         if table.device.type != "cpu":
             raise ValueError(f"{type(self).__name__} keeps its tables on the CPU (a tabular agent), got {table.device}")
         self.num_states, self.num_actions = (int(n) for n in table.shape[-2:])
-        _check_discrete(observation_space, self.num_states, "observation")
-        _check_discrete(action_space, self.num_actions, "action")
+        check_discrete_space(observation_space, self.num_states, "observation")
+        check_discrete_space(action_space, self.num_actions, "action")
         self.shielded = cfg.method != "q_learning"
         self.grid = Grid(cfg.desc) if cfg.desc is not None else None
         grid = self.grid
-        self._map = (grid.hole_mask, grid.goal_mask, grid.nrow, grid.ncol) if grid else (NO_FLAGS, NO_FLAGS, 0, 1)
-        """The map as :func:`record_kernel` takes it (masks of size 0 without one)."""
-        if self.grid is not None and self.grid.num_tiles != self.num_states:
-            raise ValueError(f"the map has {self.grid.num_tiles} tiles but the Q-table {self.num_states} states")
-        if self.shielded and self.grid is None:
+        self._lake = LakeMap(grid.hole_mask, grid.goal_mask, grid.nrow, grid.ncol) if grid else _NO_LAKE
+        if grid is not None and grid.num_tiles != self.num_states:
+            raise ValueError(f"the map has {grid.num_tiles} tiles but the Q-table {self.num_states} states")
+        if self.shielded and grid is None:
             raise ValueError(
                 f"method {cfg.method!r} needs the grid map: set cfg.desc, or build the cfg with "
                 f"{type(cfg).__name__}.for_env(env); method='q_learning' needs none"
@@ -246,9 +201,7 @@ class ShieldedTabularAgent:
         """The base seed of the random streams (``cfg.seed``, or drawn from torch's global generator)."""
         self.draws_per_step = 2 + 2 * self.num_actions
         """Uniforms a trial draws each step: explore?, random action, A greedy and A shield tie-break priorities."""
-        self._used_names: tuple[str, ...] = USED_WHEN_MADE
-        self._used_values = tuple(cfg.__dict__[name] for name in USED_WHEN_MADE)
-        """The cfg fields the agent has read once and their values (a later change is an error at ``act``)."""
+        self._used = UsedFields(cfg, USED_WHEN_MADE)
         self.num_envs = 0
         self.checkpoint_modules["trials"] = TrialStateModule(self)
 
@@ -274,41 +227,30 @@ class ShieldedTabularAgent:
         tables = self._policy_table().shape[0] if self._policy_table().dim() == 3 else 1
         if tables not in (1, num_envs):
             raise ValueError(f"{tables} Q-tables cannot serve {num_envs} envs (need 1 or {num_envs})")
+        cfg = self.cfg
         self.num_envs = num_envs
-        self.trials = self.cfg.first_trial + np.arange(num_envs)
+        self.trials = cfg.first_trial + np.arange(num_envs)
         self._explore_keys = stream_keys(self.seed, self.trials, "explore")
         self._table_index = np.arange(num_envs) if tables == num_envs else np.zeros(num_envs, dtype=np.int64)
-        self.steps = np.zeros(num_envs, dtype=np.int64)
-        """Each trial's step count t (blocked proposals and reset transitions are not steps)."""
-        self.counters = {name: np.zeros(num_envs, dtype=np.int64) for name in COUNTERS}
-        self.after_reset = np.zeros(num_envs, dtype=bool)
-        """Envs whose coming transition is a NEXT_STEP autoreset (the env ignores the action): not learned."""
+        self.trial_state = TrialState.zeros(num_envs, cfg.buffer_size, cfg.mismatch_window)
+        """Every trial's step count, counters and Algorithm 1 state, updated in place by the step kernels."""
+        self.counters = self.trial_state.counters._asdict()
+        """The :data:`~fearfield_skrl.agents.trial_state.COUNTERS` by name (the trial state's arrays)."""
         self._active = np.ones(num_envs, dtype=bool)
         self._no_proposal = np.zeros(num_envs, dtype=np.int64)
-        self._no_tiers = np.ones((num_envs, 1, 1), dtype=np.float32)
-        self._no_predictions = np.full((num_envs, 1, 1), -1, dtype=np.int64)
-        cfg = self.cfg
-        self._used_names = USED_WHEN_MADE + USED_WHEN_PREPARED
-        self._used_values = tuple(cfg.__dict__[name] for name in self._used_names)
+        self._unshielded = ShieldTables(
+            np.full((num_envs, 1, 1), -1, dtype=np.int64), np.ones((num_envs, 1, 1), dtype=np.float32)
+        )
+        self._used = UsedFields(cfg, USED_WHEN_MADE + USED_WHEN_PREPARED)
+        self._detector = DetectorSettings.of(cfg)
         self.autoreset_mode = cfg.autoreset_mode
         """The autoreset mode followed: ``cfg.autoreset_mode``, or what ``"auto"`` decided (``"auto"`` until it
         can tell)."""
-        self.adaptation = Adaptation(
-            num_envs,
-            cfg.buffer_size,
-            cfg.n_dataset,
-            cfg.n_steps,
-            cfg.mismatch_threshold,
-            cfg.method == "fear_field",
-            window=cfg.mismatch_window,
-            rate=cfg.mismatch_rate,
-            width_quantile=cfg.width_quantile if cfg.fear_field_width == "quantile" else None,
-        )
         if self.shielded:
             assert self.grid is not None
             self.shield_model = ShieldModel(self.grid, cfg, self.seed, self.trials)
             if pretrain:
-                self.shield_model.pretrain(self.adaptation.widths)
+                self.shield_model.pretrain(self.widths)
 
     def set_active_envs(self, mask: np.ndarray | torch.Tensor | None) -> None:
         """Hold the envs where ``mask`` is False still (``None``: all active) until changed again."""
@@ -318,20 +260,32 @@ class ShieldedTabularAgent:
             self._active = np.asarray(mask, dtype=bool).reshape(-1).copy()
 
     @property
+    def steps(self) -> np.ndarray:
+        """Each trial's step count t (the trial state's array)."""
+        return self.trial_state.steps
+
+    @property
     def q_tables(self) -> torch.Tensor:
         """The Q-table(s) as ``(tables, S, A)``: a view of the policy's parameter as it is now."""
         table = self._policy_table().detach()
         return table if table.dim() == 3 else table.unsqueeze(0)
 
     @property
+    def widths(self) -> np.ndarray:
+        """Each env's Fear Field width (0 when not adapting or not the Fear Field method; the trial state's
+        array, float64)."""
+        return self.trial_state.adaptation.widths
+
+    @property
     def delta(self) -> torch.Tensor:
-        """Each env's Fear Field width (0 when not adapting or not the Fear Field method), a copy."""
-        return torch.from_numpy(self.adaptation.widths.copy())
+        """Deprecated: the paper's name for :attr:`widths` (as a torch copy); removed in the next release."""
+        warnings.warn("agent.delta is deprecated: use agent.widths", DeprecationWarning, stacklevel=2)
+        return torch.from_numpy(self.widths.copy())
 
     @property
     def adapting(self) -> torch.Tensor:
         """Whether each env's model is being adapted, a copy."""
-        return torch.from_numpy(self.adaptation.adapting_flags.copy())
+        return torch.from_numpy(self.trial_state.adaptation.adapting.copy())
 
     @property
     def last_step(self) -> Step:
@@ -342,20 +296,6 @@ class ShieldedTabularAgent:
     def last_transition(self) -> Transition:
         """What the last ``record_transition`` read, the true landings included (replaced at the next one)."""
         return self._transition
-
-    def _check_used_fields(self) -> None:
-        """Raise, naming the field, if a cfg field the agent has already read was changed since (one tuple
-        comparison per step; the loop runs only to name the field)."""
-        values = self.cfg.__dict__
-        if tuple(values[name] for name in self._used_names) == self._used_values:
-            return
-        for name, used in zip(self._used_names, self._used_values, strict=True):
-            now = values[name]
-            if now != used:
-                raise RuntimeError(
-                    f"cfg.{name} changed from {used!r} to {now!r} after the agent read it; the agent would "
-                    f"ignore the change: make a new agent with the new config"
-                )
 
     def _policy_table(self) -> torch.Tensor:
         """The policy's (first) table, looked up by its parameter name on the policy as it is now."""
@@ -373,40 +313,30 @@ class ShieldedTabularAgent:
         self, observations: torch.Tensor, states: torch.Tensor | None, *, timestep: int, timesteps: int
     ) -> tuple[torch.Tensor, dict[str, Any]]:
         """Propose, then shield the proposal (the per-step contract is in the class docstring)."""
-        tiles = self._tiles(observations, "observations")
-        self._check_used_fields()
+        tiles = tiles_of(observations, self.num_states, "observations")
+        self._used.check(self.cfg)
         if self.num_envs != tiles.size:
             self.prepare(tiles.size)
-        stepping = self._active & ~self.after_reset
-        use_policy = self.cfg.exploration == "policy"
+        stepping = self._active & ~self.trial_state.after_reset
+        cfg = self.cfg
+        use_policy = cfg.exploration == "policy"
         proposal = self.policy_proposal(observations, states) if use_policy else self._no_proposal
-        model = self.shield_model if self.shielded else None
-        counters = self.counters
-        actions, predicted, proposals, proposal_predicted, proposal_tiers, action_tiers = act_kernel(
-            self._q_array(),
-            self._table_index,
-            tiles,
-            self.steps,
-            stepping,
-            self._explore_keys,
-            self._schedule(),
-            proposal,
-            use_policy,
-            self.shielded,
+        shield = self.shield_model.tables if self.shielded else self._unshielded
+        settings = ActSettings(
             self.training,
-            self._no_tiers if model is None else model.tiers,
-            self._no_predictions if model is None else model.predicted_tiles,
-            (float(self.cfg.shield_penalty), float(self.cfg.fear_field_penalty)),
-            float(self.cfg.learning_rate),
-            float(self.cfg.discount_factor),
-            counters["shield_blocks"],
-            counters["fear_field_blocks"],
-            counters["fallbacks"],
+            self.shielded,
+            use_policy,
+            *self._schedule(),
+            float(cfg.shield_penalty),
+            float(cfg.fear_field_penalty),
+            float(cfg.learning_rate),
+            float(cfg.discount_factor),
         )
-        self._step = Step(
-            tiles, actions, predicted, stepping, proposals, proposal_predicted, proposal_tiers, action_tiers
+        tables = QTables(self._q_array(), self._table_index)
+        self._step = act_kernel(
+            tables, self.trial_state, tiles, stepping, self._explore_keys, proposal, shield, settings
         )
-        return torch.from_numpy(actions).reshape(-1, 1), {}
+        return torch.from_numpy(self._step.actions).reshape(-1, 1), {}
 
     @fail_fast_in_workers
     def record_transition(
@@ -440,12 +370,13 @@ class ShieldedTabularAgent:
                 timestep=timestep,
                 timesteps=timesteps,
             )
-        if self.cfg.rewards_shaper is not None:
-            rewards = self.cfg.rewards_shaper(rewards, timestep, timesteps)
+        cfg = self.cfg
+        if cfg.rewards_shaper is not None:
+            rewards = cfg.rewards_shaper(rewards, timestep, timesteps)
         reader = InfoReader(infos, next_observations)
         step = self._step
-        next_tiles = self._tiles(next_observations, "next_observations")
-        terminated_flags, truncated_flags = _flags(terminated), _flags(truncated)
+        next_tiles = tiles_of(next_observations, self.num_states, "next_observations")
+        terminated_flags, truncated_flags = flags_of(terminated), flags_of(truncated)
         if self.autoreset_mode == "auto":  # until decided: off the per-step path after that
             ended_here = (terminated_flags | truncated_flags) & step.stepping
             self.autoreset_mode = decide_autoreset_mode(reader, bool(ended_here.any()))
@@ -453,35 +384,24 @@ class ShieldedTabularAgent:
         final_obs, has_final = final_landings(reader) if mode == "same_step" else (NO_TILES, NO_FLAGS)
         if not tiles_in_range(final_obs, -1, self.num_states):
             raise ValueError(f"infos['final_obs'] must be states in [0, {self.num_states}), got {final_obs.tolist()}")
-        bootstrap_tiles, learning_envs, retrain_envs, widths_changed = record_kernel(
-            (step.tiles, step.actions, step.predicted_tiles, step.stepping),
-            next_tiles,
-            terminated_flags,
-            truncated_flags,
-            (mode == "same_step", final_obs, has_final, *(reader.flags(k) for k in ("wall_hit", "hole", "goal"))),
-            self._map,
-            self.shielded and (self.training or self.cfg.adapt_in_eval),
-            self.adaptation.kernel_state,
-            self.adaptation.kernel_settings,
-            self._active,
-            mode == "next_step",
-            int(self.cfg.learning_starts),
-            self.steps,
-            self.after_reset,
-            self.counters["holes"],
-            self.counters["goals"],
-            self.counters["adapting_steps"],
+        flags = (reader.flags(key) for key in ("wall_hit", "hole", "goal"))
+        reading = EnvReading(
+            next_tiles, terminated_flags, truncated_flags, mode == "same_step", final_obs, has_final, *flags
         )
+        adapt = self.shielded and (self.training or cfg.adapt_in_eval)
+        settings = RecordSettings(adapt, mode == "next_step", int(cfg.learning_starts))
+        outcome = record_kernel(step, reading, self._lake, self.trial_state, self._detector, settings, self._active)
         self._transition = Transition(
-            rewards=rewards.cpu().numpy().reshape(-1),
-            terminated=terminated_flags,
-            bootstrap_tiles=bootstrap_tiles,
-            learning_envs=learning_envs,
+            rewards.cpu().numpy().reshape(-1),
+            terminated_flags,
+            outcome.landed_tiles,
+            outcome.bootstrap_tiles,
+            outcome.learning_envs,
         )
-        if widths_changed:
-            self.shield_model.refresh_constraints(self.adaptation.widths)
-        if retrain_envs.size:
-            self._retrain(retrain_envs)
+        if outcome.widths_changed:  # line 4: generate T'
+            self.shield_model.refresh_constraints(self.widths)
+        if outcome.retrain_envs.size:
+            self._retrain(outcome.retrain_envs)
         if self.write_interval > 0:
             self._track_shield_data()
 
@@ -507,18 +427,8 @@ class ShieldedTabularAgent:
             return
         q = self._q_array()
         next_values = self.bootstrap_values(q, envs, transition.bootstrap_tiles[envs])
-        td_update(
-            q,
-            self._table_index,
-            envs,
-            step.tiles,
-            step.actions,
-            transition.rewards,
-            transition.terminated,
-            next_values,
-            float(self.cfg.learning_rate),
-            float(self.cfg.discount_factor),
-        )
+        batch = TdBatch(envs, step.tiles, step.actions, transition.rewards, transition.terminated, next_values)
+        td_update(QTables(q, self._table_index), batch, float(self.cfg.learning_rate), float(self.cfg.discount_factor))
 
     def bootstrap_values(self, q: np.ndarray, envs: np.ndarray, next_tiles: np.ndarray) -> np.ndarray:
         """``V(s')`` of the update rule for the envs ``envs`` (indices) landing on ``next_tiles`` (one each);
@@ -530,11 +440,7 @@ class ShieldedTabularAgent:
         if self.write_interval > 0:
             super().track_data(tag, value)  # type: ignore[misc]
 
-    # ------------------------------------------------------------------ proposal and shield
-
-    def exploration_rates(self, steps: np.ndarray) -> np.ndarray:
-        """Epsilon at each trial's step ``steps``: 0 in evaluation, 1 before ``random_timesteps``, else the schedule."""
-        return epsilon_at(steps, *self._schedule(), self.training)
+    # ------------------------------------------------------------------ proposals
 
     def _schedule(self) -> tuple[float, float, float, int]:
         cfg = self.cfg
@@ -542,7 +448,8 @@ class ShieldedTabularAgent:
 
     def agent_proposal(self, rows: np.ndarray, steps: np.ndarray, draws: np.ndarray) -> np.ndarray:
         """The paper's epsilon-greedy proposal on Q-rows ``rows`` at each trial's step ``steps``."""
-        return epsilon_greedy(rows, self.exploration_rates(steps), draws[:, :2], draws[:, 2 : 2 + self.num_actions])
+        epsilon = epsilon_at(steps, *self._schedule(), self.training)
+        return epsilon_greedy(rows, epsilon, draws[:, :2], draws[:, 2 : 2 + self.num_actions])
 
     def policy_proposal(self, observations: torch.Tensor, states: torch.Tensor | None) -> np.ndarray:
         """The skrl policy model's actions (``random_act`` for trials before ``random_timesteps``)."""
@@ -554,30 +461,20 @@ class ShieldedTabularAgent:
             actions = np.where(early, random, actions)
         return actions.copy()
 
-    # ------------------------------------------------------------------ Algorithm 1
+    # ------------------------------------------------------------------ Algorithm 1 line 6
 
     def _retrain(self, envs: np.ndarray) -> None:
-        """Algorithm 1 line 7 for ``envs``, now: from the current weights, on their buffers in time order."""
-        actions, moves, counts = self.adaptation.training_data(envs)
+        """Algorithm 1 line 6 for ``envs``, now: from the current weights, on their buffers in time order."""
+        actions, moves, counts = buffer_in_time_order(self.trial_state.adaptation, envs)
         retrain_index = self.counters["retrains"][envs]  # this retrain's number within its trial
-        self.shield_model.retrain(envs, actions, moves, counts, retrain_index, self.adaptation.widths)
+        self.shield_model.retrain(envs, actions, moves, counts, retrain_index, self.widths)
         self.counters["retrains"][envs] += 1
-
-    # ------------------------------------------------------------------ reading the env
 
     def _q_array(self) -> np.ndarray:
         """The Q-table(s) ``(tables, S, A)`` as a NumPy view of the policy's parameter, fetched now."""
         table = self._policy_table()
         array = (table.detach() if table.requires_grad else table).numpy()
         return array if array.ndim == 3 else array[np.newaxis]
-
-    def _tiles(self, observations: torch.Tensor, name: str) -> np.ndarray:
-        """The observations as flat int64 tiles (a copy); an error naming any outside ``[0, S)``."""
-        tiles = observations.cpu().numpy().reshape(-1).astype(np.int64)
-        if not tiles_in_range(tiles, 0, self.num_states):
-            bad = tiles[(tiles < 0) | (tiles >= self.num_states)]
-            raise ValueError(f"{name} must be states in [0, {self.num_states}), got {bad.tolist()}")
-        return tiles
 
     def _track_shield_data(self) -> None:
         """skrl tracking tags (only called while skrl's writer is on)."""
@@ -587,20 +484,9 @@ class ShieldedTabularAgent:
         self.track_data("Shield / Fallbacks (max)", totals["fallbacks"])
         self.track_data("Shield / Retrains (max)", totals["retrains"])
         self.track_data("Safety / Holes entered (max)", totals["holes"])
-        self.track_data("Fear Field / Width (max)", float(self.adaptation.widths.max()))
-        self.track_data("Shield / Adapting envs (max)", int(self.adaptation.adapting_flags.sum()))
+        self.track_data("Fear Field / Width (max)", float(self.widths.max()))
+        self.track_data("Shield / Adapting envs (max)", int(self.trial_state.adaptation.adapting.sum()))
 
 
-def _flags(signal: torch.Tensor) -> np.ndarray:
-    """A (E, 1) terminated/truncated tensor as a flat bool array."""
-    return signal.cpu().numpy().reshape(-1).astype(np.bool_)
-
-
-def _check_discrete(space: gymnasium.Space | None, size: int, name: str) -> None:
-    """A given observation/action space must be ``Discrete`` with as many elements as the Q-table's axis."""
-    if space is None:
-        return
-    if not isinstance(space, gymnasium.spaces.Discrete):
-        raise ValueError(f"a tabular agent needs a Discrete {name} space, got {space}")
-    if int(space.n) != size:
-        raise ValueError(f"the {name} space has {int(space.n)} elements but the Q-table {size}")
+_NO_LAKE = LakeMap(NO_FLAGS, NO_FLAGS, 0, 1)
+"""The map as :func:`record_kernel` takes it for an agent without one."""

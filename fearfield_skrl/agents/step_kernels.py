@@ -1,27 +1,28 @@
 """The agent's per-step work as compiled kernels over the env axis, one call per hook.
 
-:func:`act_kernel` is all of ``act`` after reading the observations: each
-trial's random numbers for its step (SplitMix64, :mod:`fearfield_skrl.random_streams`),
-the epsilon-greedy proposal (or the policy model's), the shield's block, the
-penalty update, the shielded choice and the counts. :func:`record_kernel` is
-all of ``record_transition`` after reading the env's arrays: the true
-landing, one step of Algorithm 1, the counts and the step counters.
-:func:`td_update` is the Q-table update of ``post_interaction``. They work in
-place on the Q-table (a NumPy view of the policy's parameter, fetched by the
-agent at every call) and on the agent's per-env arrays.
+:func:`act_kernel` is all of ``act`` after reading the observations: each trial's random numbers for its
+step (SplitMix64, :mod:`fearfield_skrl.random_streams`), the epsilon-greedy proposal (or the policy
+model's), the shield (Algorithm 1 lines 12-13), the penalty update and the counts. :func:`record_kernel`
+is all of ``record_transition`` after reading the env's arrays: the true landing, one step of Algorithm 1
+(:func:`~fearfield_skrl.shield.adaptation.observe_kernel`), the counts and the step counters.
+:func:`td_update` is the Q-table update of ``post_interaction``. They work in place on the Q-tables (a
+NumPy view of the policy's parameter, fetched by the agent at every call) and on the
+:class:`~fearfield_skrl.agents.trial_state.TrialState`; their inputs and outputs are the named records
+below.
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from fearfield_skrl.agents.env_protocol import landing_tiles
+from fearfield_skrl.agents.trial_state import TrialState
 from fearfield_skrl.compiled import kernel
 from fearfield_skrl.random_streams import stream_uniform
-from fearfield_skrl.shield.adaptation import observe_kernel
+from fearfield_skrl.shield.adaptation import DetectorSettings, Observation, observe_kernel
 from fearfield_skrl.shield.constraints import SAFE, UNSAFE
-from fearfield_skrl.shield.geometry import tile_distance
-from fearfield_skrl.shield.grid import on_border_ahead
 from fearfield_skrl.shield.selection import (
     block_penalty,
     epsilon_at,
@@ -29,7 +30,118 @@ from fearfield_skrl.shield.selection import (
     shield_proposal,
     td_step,
     td_target,
+    tiers_at,
 )
+from fearfield_skrl.shield.shield_model import ShieldTables
+
+
+class QTables(NamedTuple):
+    """The Q-tables and which one each env learns in."""
+
+    q: np.ndarray
+    """``(tables, S, A)`` float32, a view of the policy's parameter."""
+    table_index: np.ndarray
+    """Env ``e`` reads and updates ``q[table_index[e]]``."""
+
+
+class ActSettings(NamedTuple):
+    """The config as ``act`` reads it at each step."""
+
+    training: bool
+    shielded: bool
+    use_policy: bool
+    """The policy model proposed (``exploration="policy"``), not the agent's epsilon-greedy rule."""
+    epsilon_start: float
+    epsilon_decay: float
+    epsilon_floor: float
+    random_timesteps: int
+    shield_penalty: float
+    fear_field_penalty: float
+    learning_rate: float
+    discount_factor: float
+
+
+class Step(NamedTuple):
+    """What ``act`` decided for each env (all ``(E,)``), kept for ``record_transition`` and ``update``."""
+
+    tiles: np.ndarray
+    """The tile each env acted from."""
+    stepping: np.ndarray
+    """The envs this step moves: active, and not in a NEXT_STEP reset transition."""
+    actions: np.ndarray
+    """The actions run (after the shield)."""
+    predicted_tiles: np.ndarray
+    """The tile the model predicted for each action run (-1 without a shield)."""
+    proposals: np.ndarray
+    """The actions proposed before the shield (a proposal differs from the action run where it was blocked,
+    or equals it where a fallback ran it anyway)."""
+    proposal_predicted_tiles: np.ndarray
+    """The tile the model predicted for each proposal (-1 without a shield)."""
+    proposal_tiers: np.ndarray
+    """T' of each proposal's predicted tile, as the shield saw it (1 without a shield): below 1, blocked."""
+    action_tiers: np.ndarray
+    """T' of each action run's predicted tile (below 1 only for a fallback)."""
+
+
+class EnvReading(NamedTuple):
+    """One env step as the env gave it, for the agent's envs (a flag the env does not give is size 0)."""
+
+    next_tiles: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    same_step: bool
+    """Whether the env autoresets in the same step (the landing of an ended episode is ``final_obs``)."""
+    final_obs: np.ndarray
+    has_final: np.ndarray
+    wall_hit: np.ndarray
+    hole: np.ndarray
+    goal: np.ndarray
+
+
+class LakeMap(NamedTuple):
+    """What ``record_transition`` knows of the map (masks of size 0 without one)."""
+
+    hole_mask: np.ndarray
+    goal_mask: np.ndarray
+    nrow: int
+    ncol: int
+
+
+class RecordSettings(NamedTuple):
+    """The config as ``record_transition`` reads it at each step."""
+
+    adapt: bool
+    """Run Algorithm 1 on this step (a shielded agent in training, or in evaluation with ``adapt_in_eval``)."""
+    next_step_mode: bool
+    learning_starts: int
+
+
+class RecordOutcome(NamedTuple):
+    """What ``record_transition`` learnt of the step."""
+
+    landed_tiles: np.ndarray
+    """The tile each move landed on (-1 where it cannot be known)."""
+    bootstrap_tiles: np.ndarray
+    """The tile to bootstrap from: the landed tile, or the next observation where the landing is unknown."""
+    learning_envs: np.ndarray
+    """The envs this transition teaches (indices): stepping, at a step count t (before it was counted)
+    ``>= learning_starts``."""
+    retrain_envs: np.ndarray
+    """The envs whose model must retrain now (Algorithm 1 line 6; indices)."""
+    widths_changed: bool
+    """Whether any Fear Field width changed (T' must be generated again, line 4)."""
+
+
+class TdBatch(NamedTuple):
+    """The transitions of one TD update: env indices ``envs`` into the ``(E,)`` arrays."""
+
+    envs: np.ndarray
+    tiles: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    terminated: np.ndarray
+    next_values: np.ndarray
+    """``V(s')`` of env ``envs[i]`` at index ``i``."""
 
 
 @kernel
@@ -45,169 +157,134 @@ def step_draws(keys: np.ndarray, steps: np.ndarray, count: int) -> np.ndarray:
 
 @kernel
 def act_kernel(
-    q: np.ndarray,
-    table_index: np.ndarray,
+    tables: QTables,
+    trial: TrialState,
     tiles: np.ndarray,
-    steps: np.ndarray,
     stepping: np.ndarray,
     keys: np.ndarray,
-    schedule: tuple[float, float, float, int],
     policy_proposal: np.ndarray,
-    use_policy: bool,
-    shielded: bool,
-    training: bool,
-    tiers: np.ndarray,
-    predicted_tiles: np.ndarray,
-    penalties: tuple[float, float],
-    learning_rate: float,
-    discount_factor: float,
-    shield_blocks: np.ndarray,
-    fear_field_blocks: np.ndarray,
-    fallbacks: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Propose and shield one step of every env; return the actions run, their predicted tiles, the
-    proposals (before the shield), the proposals' predicted tiles, and the tiers (T') the shield gave the
-    proposals and the actions run.
+    shield: ShieldTables,
+    settings: ActSettings,
+) -> Step:
+    """Propose and shield one step of every env.
 
-    ``q`` ``(tables, S, A)`` float32; each env reads table ``table_index[e]`` at ``tiles[e]``. Epsilon is
-    :func:`~fearfield_skrl.shield.selection.epsilon_at` of ``steps`` with ``schedule`` = ``(start, decay,
-    floor, random_steps)`` (0 outside ``training``). The uniforms
-    of env ``e``'s step are ``[explore?, random action, A greedy tie-break, A shield tie-break]``. Without
-    ``shielded`` the proposal runs, the predicted tiles are -1 and the tiers 1. The blocks (by tier) and fallbacks are
-    added to the three count arrays ``(E,)``; in ``training`` a blocked proposal's Q-value gets the
-    penalty update ``Q(s,a) += alpha (p + gamma max Q(s,.) - Q(s,a))`` (``penalties`` = ``(T' = 0, T' = 0.5)``).
+    Epsilon is :func:`~fearfield_skrl.shield.selection.epsilon_at` of the trials' steps (0 outside
+    ``training``); ``policy_proposal`` is the proposal with ``use_policy``. The uniforms of env ``e``'s step
+    (its stream ``keys[e]``) are ``[explore?, random action, A greedy tie-break, A shield tie-break]``.
+    Without ``shielded`` the proposal runs, the predicted tiles are -1 and the tiers 1. A stepping env's
+    proposal with ``T' < 1`` is blocked: its counter (by tier) grows, and in ``training`` its Q-value gets
+    the penalty update ``Q(s,a) += alpha (p + gamma max Q(s,.) - Q(s,a))`` (``p`` the shield's or the Fear
+    Field's penalty) before the highest-Q action with ``T' = 1`` is chosen; a fallback is counted where none
+    has ``T' = 1``.
     """
+    q, table_index = tables
+    counters = trial.counters
     num_envs = tiles.shape[0]
     num_actions = q.shape[2]
-    draws = step_draws(keys, steps, 2 + 2 * num_actions)
+    draws = step_draws(keys, trial.steps, 2 + 2 * num_actions)
     rows = np.empty((num_envs, num_actions), dtype=np.float32)
     for e in range(num_envs):
         rows[e] = q[table_index[e], tiles[e]]
-    if use_policy:
+    if settings.use_policy:
         proposal = policy_proposal.copy()
     else:
-        epsilon = epsilon_at(steps, schedule[0], schedule[1], schedule[2], schedule[3], training)
+        epsilon = epsilon_at(
+            trial.steps,
+            settings.epsilon_start,
+            settings.epsilon_decay,
+            settings.epsilon_floor,
+            settings.random_timesteps,
+            settings.training,
+        )
         proposal = epsilon_greedy(rows, epsilon, draws[:, :2], draws[:, 2 : 2 + num_actions])
     predicted = np.full(num_envs, -1, dtype=np.int64)
-    if not shielded:
+    if not settings.shielded:
         no_tiers = np.ones(num_envs, dtype=np.float32)
-        return proposal, predicted, proposal, predicted, no_tiers, no_tiers
-    tier_rows = np.empty((num_envs, num_actions), dtype=np.float32)
+        return Step(tiles, stepping, proposal, predicted, proposal, predicted.copy(), no_tiers, no_tiers.copy())
+    tier_rows = tiers_at(shield.tiers, tiles)  # line 12
     proposal_tier = np.empty(num_envs, dtype=np.float32)
     blocked = np.zeros(num_envs, dtype=np.bool_)
     for e in range(num_envs):
-        tier_rows[e] = tiers[e, tiles[e]]
         proposal_tier[e] = tier_rows[e, proposal[e]]
         blocked[e] = stepping[e] and proposal_tier[e] < SAFE
     if blocked.any():
-        if training:
-            penalty = block_penalty(proposal_tier, penalties[0], penalties[1])
+        if settings.training:
+            penalty = block_penalty(proposal_tier, settings.shield_penalty, settings.fear_field_penalty)
             best = np.empty(num_envs, dtype=np.float32)
             q_sa = np.empty(num_envs, dtype=np.float32)
             for e in range(num_envs):
                 best[e] = rows[e].max()
                 q_sa[e] = rows[e, proposal[e]]
-            target = td_target(penalty, best, np.zeros(num_envs, dtype=np.bool_), discount_factor)
-            updated = td_step(q_sa, target, learning_rate)
+            target = td_target(penalty, best, np.zeros(num_envs, dtype=np.bool_), settings.discount_factor)
+            updated = td_step(q_sa, target, settings.learning_rate)
             for e in range(num_envs):
                 if blocked[e]:
                     q[table_index[e], tiles[e], proposal[e]] = updated[e]
                     rows[e, proposal[e]] = updated[e]
         for e in range(num_envs):
             if blocked[e] and proposal_tier[e] == UNSAFE:
-                shield_blocks[e] += 1
+                counters.shield_blocks[e] += 1
             elif blocked[e]:
-                fear_field_blocks[e] += 1
-        actions, fallback = shield_proposal(proposal, blocked, tier_rows, rows, draws[:, 2 + num_actions :])
-        fallbacks += fallback
+                counters.fear_field_blocks[e] += 1
+        actions, fallback = shield_proposal(proposal, blocked, tier_rows, rows, draws[:, 2 + num_actions :])  # 13
+        counters.fallbacks[:] += fallback
     else:
         actions = proposal
     proposal_predicted = np.empty(num_envs, dtype=np.int64)
     action_tier = np.empty(num_envs, dtype=np.float32)
     for e in range(num_envs):
-        predicted[e] = predicted_tiles[e, tiles[e], actions[e]]
-        proposal_predicted[e] = predicted_tiles[e, tiles[e], proposal[e]]
+        predicted[e] = shield.predicted_tiles[e, tiles[e], actions[e]]
+        proposal_predicted[e] = shield.predicted_tiles[e, tiles[e], proposal[e]]
         action_tier[e] = tier_rows[e, actions[e]]
-    return actions, predicted, proposal, proposal_predicted, proposal_tier, action_tier
+    return Step(tiles, stepping, actions, predicted, proposal, proposal_predicted, proposal_tier, action_tier)
 
 
 @kernel
 def record_kernel(
-    step: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-    next_tiles: np.ndarray,
-    terminated: np.ndarray,
-    truncated: np.ndarray,
-    env_infos: tuple[bool, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-    grid: tuple[np.ndarray, np.ndarray, int, int],
-    adapt: bool,
-    adaptation_state: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-    adaptation_settings: tuple[float, int, int, bool],
+    step: Step,
+    reading: EnvReading,
+    lake: LakeMap,
+    trial: TrialState,
+    detector: DetectorSettings,
+    settings: RecordSettings,
     active: np.ndarray,
-    next_step_mode: bool,
-    learning_starts: int,
-    steps: np.ndarray,
-    after_reset: np.ndarray,
-    holes: np.ndarray,
-    goals: np.ndarray,
-    adapting_steps: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
-    """Read one env step for every env, run one step of Algorithm 1, count; return the tiles to bootstrap
-    from, the envs the transition teaches (stepping, at a step count ``>= learning_starts``) and the envs
-    that must retrain now (both as indices), and whether any Fear Field width changed.
+) -> RecordOutcome:
+    """Read one env step for every env, run one step of Algorithm 1 on ``trial.adaptation``, count.
 
-    - ``step`` = ``(tiles, actions, predicted_tiles, stepping)`` as ``act`` decided them;
-    - ``env_infos`` = ``(same_step, final_obs, has_final, wall_hit, hole, goal)``: the autoreset mode and
-      the env's info arrays, each size 0 where the env does not provide it
-      (:func:`~fearfield_skrl.agents.env_protocol.landing_tiles` reads the first three);
-    - ``grid`` = ``(hole_mask, goal_mask, nrow, ncol)``, masks of size 0 without a map.
-
-    The true landing is the next tile, or ``final_obs`` where an episode ended in ``same_step`` mode
-    (``-1``, unknown, without it); the bootstrap tile is the landing, or the next tile where unknown. With
-    ``adapt``, the stepping envs whose landing is known observe it
-    (:func:`~fearfield_skrl.shield.adaptation.observe_kernel` on ``adaptation_state``, with the
-    prediction error ``|landed - predicted|`` and the move ``landed - tile``); a wall hit not given is
-    inferred (:func:`~fearfield_skrl.shield.grid.on_border_ahead` of the landing). A hole or goal not given
-    is read from the map at a known landing. Stepping envs count their hole, goal, step, and the step in
-    ``adapting_steps`` if their model is being adapted after it (the first of ``adaptation_state``); active envs
-    are left flagged ``after_reset`` when ``next_step_mode`` and their episode ended.
+    The landed tile is the next tile, or ``final_obs`` where an episode ended in ``same_step`` mode (-1,
+    unknown, without it; :func:`~fearfield_skrl.agents.env_protocol.landing_tiles`). With ``adapt``, the
+    stepping envs whose landing is known are observed
+    (:func:`~fearfield_skrl.shield.adaptation.observe_kernel`, which infers the wall hits the env does not
+    give). A hole or goal not given is read from the map at a known landing. Stepping envs count their
+    hole, goal, step, and the step in ``adapting_steps`` if their model is being adapted after it; active
+    envs are left flagged ``after_reset`` when ``next_step_mode`` and their episode ended.
     """
-    tiles, actions, predicted_tiles, stepping = step
-    same_step, final_obs, has_final, wall_hit, hole, goal = env_infos
-    hole_mask, goal_mask, nrow, ncol = grid
-    num_envs = next_tiles.shape[0]
+    counters = trial.counters
+    num_envs = reading.next_tiles.shape[0]
     ended = np.empty(num_envs, dtype=np.bool_)
     for e in range(num_envs):
-        ended[e] = terminated[e] or truncated[e]
-    landed = landing_tiles(next_tiles, ended, same_step, final_obs, has_final)
+        ended[e] = reading.terminated[e] or reading.truncated[e]
+    landed = landing_tiles(reading.next_tiles, ended, reading.same_step, reading.final_obs, reading.has_final)
     known = landed >= 0
-    due = np.zeros(num_envs, dtype=np.bool_)
+    retrain_due = np.zeros(num_envs, dtype=np.bool_)
     widths_changed = False
-    if adapt:
-        if wall_hit.shape[0] == 0:
-            wall_hit = on_border_ahead(np.where(known, landed, tiles), actions, nrow, ncol)
-        error = tile_distance(landed, predicted_tiles, ncol)
-        widths_changed = observe_kernel(
-            *adaptation_state,
-            steps,
-            error,
-            actions,
-            landed - tiles,
-            wall_hit,
-            stepping & known,
-            *adaptation_settings,
-            due,
+    if settings.adapt:
+        observation = Observation(
+            trial.steps, step.tiles, step.actions, step.predicted_tiles, landed, reading.wall_hit, step.stepping & known
         )
+        retrain_due, widths_changed = observe_kernel(trial.adaptation, detector, observation, lake.nrow, lake.ncol)
     learning = np.zeros(num_envs, dtype=np.bool_)
     for e in range(num_envs):
-        learning[e] = stepping[e] and steps[e] >= learning_starts
-        if stepping[e]:
-            holes[e] += _flag_at(hole, hole_mask, landed[e], e)
-            goals[e] += _flag_at(goal, goal_mask, landed[e], e)
-            adapting_steps[e] += adaptation_state[0][e]
-            steps[e] += 1
+        learning[e] = step.stepping[e] and trial.steps[e] >= settings.learning_starts
+        if step.stepping[e]:
+            counters.holes[e] += _flag_at(reading.hole, lake.hole_mask, landed[e], e)
+            counters.goals[e] += _flag_at(reading.goal, lake.goal_mask, landed[e], e)
+            counters.adapting_steps[e] += trial.adaptation.adapting[e]
+            trial.steps[e] += 1
         if active[e]:
-            after_reset[e] = next_step_mode and ended[e] and stepping[e]
-    return np.where(known, landed, next_tiles), np.flatnonzero(learning), np.flatnonzero(due), widths_changed
+            trial.after_reset[e] = settings.next_step_mode and ended[e] and step.stepping[e]
+    bootstrap = np.where(known, landed, reading.next_tiles)
+    return RecordOutcome(landed, bootstrap, np.flatnonzero(learning), np.flatnonzero(retrain_due), widths_changed)
 
 
 @kernel
@@ -219,31 +296,21 @@ def _flag_at(given: np.ndarray, tile_mask: np.ndarray, landed: int, e: int) -> b
 
 
 @kernel
-def td_update(
-    q: np.ndarray,
-    table_index: np.ndarray,
-    envs: np.ndarray,
-    tiles: np.ndarray,
-    actions: np.ndarray,
-    rewards: np.ndarray,
-    terminated: np.ndarray,
-    next_values: np.ndarray,
-    learning_rate: float,
-    discount_factor: float,
-) -> None:
-    """Eq. 1 in place for the envs ``envs``: ``Q(s,a) += alpha (r + gamma V(s') [not terminal] - Q(s,a))``.
+def td_update(tables: QTables, batch: TdBatch, learning_rate: float, discount_factor: float) -> None:
+    """Eq. 1 in place for the envs ``batch.envs``: ``Q(s,a) += alpha (r + gamma V(s') [not terminal] - Q(s,a))``.
 
-    ``tiles``, ``actions``, ``rewards``, ``terminated`` are ``(E,)``; ``next_values[i]`` is ``V(s')`` of env
-    ``envs[i]``, which updates table ``table_index[envs[i]]``. All targets are computed before any write
-    (envs may share a table), as one vectorised update would.
+    Env ``batch.envs[i]`` updates table ``table_index[batch.envs[i]]``. All targets are computed before any
+    write (envs may share a table), as one vectorised update would.
     """
+    q, table_index = tables
+    envs = batch.envs
     q_sa = np.empty(envs.shape[0], dtype=np.float32)
     for i, e in enumerate(envs):
-        q_sa[i] = q[table_index[e], tiles[e], actions[e]]
-    target = td_target(rewards[envs], next_values, terminated[envs], discount_factor)
+        q_sa[i] = q[table_index[e], batch.tiles[e], batch.actions[e]]
+    target = td_target(batch.rewards[envs], batch.next_values, batch.terminated[envs], discount_factor)
     updated = td_step(q_sa, target, learning_rate)
     for i, e in enumerate(envs):
-        q[table_index[e], tiles[e], actions[e]] = updated[i]
+        q[table_index[e], batch.tiles[e], batch.actions[e]] = updated[i]
 
 
 @kernel

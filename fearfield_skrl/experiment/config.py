@@ -25,8 +25,9 @@ import yaml
 from fearfield_skrl import __version__
 from fearfield_skrl.agents.shield_cfg import ALGORITHMS, METHODS, ShieldCfg
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv, generate_map
-from fearfield_skrl.envs.dynamics import EpisodeSchedule, validate_rewards
-from fearfield_skrl.envs.maps import resolve_map
+from fearfield_skrl.envs.dynamics import validate_rewards
+from fearfield_skrl.envs.maps import map_rows, resolve_map
+from fearfield_skrl.envs.schedule import DEFAULT_SCHEDULE, EpisodeSchedule
 
 SET_PER_RUN = ("method", "desc", "seed", "first_trial", "autoreset_mode")
 SECTIONS = {
@@ -263,8 +264,8 @@ def _resolve_env(env: dict[str, Any], source: str) -> dict[str, Any]:
             raise ConfigError(f"{source}: env.generate: {error}") from error
     else:
         desc = resolve_map(env.get("desc"), env.get("map_name"))
-        resolved["desc"] = ["".join(ch.decode() for ch in row) for row in desc]
-    resolved.setdefault("schedule", [[350, 1], [200, 2], [150, 1]])
+        resolved["desc"] = map_rows(desc)
+    resolved.setdefault("schedule", [list(phase) for phase in DEFAULT_SCHEDULE])
     schedule = resolved["schedule"]
     if not isinstance(schedule, list) or not all(isinstance(phase, list) and len(phase) == 2 for phase in schedule):
         raise ConfigError(f"{source}: env.schedule must be a list of [episodes, stride] pairs, got {schedule!r}")

@@ -19,8 +19,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from fearfield_skrl.envs.dynamics import EpisodeSchedule
 from fearfield_skrl.envs.maps import resolve_map
+from fearfield_skrl.envs.schedule import EpisodeSchedule
 from fearfield_skrl.experiment.config import ExperimentConfig
 from fearfield_skrl.experiment.shift_events import ShiftDiagnostics
 from fearfield_skrl.experiment.summary import bootstrap_interval

@@ -42,8 +42,8 @@ import yaml
 
 from fearfield_skrl.agents import AGENTS
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
-from fearfield_skrl.envs.dynamics import EpisodeSchedule
 from fearfield_skrl.envs.maps import resolve_map
+from fearfield_skrl.envs.schedule import EpisodeSchedule
 from fearfield_skrl.experiment.config import ExperimentConfig
 from fearfield_skrl.experiment.diagnostics import (
     MethodDiagnostics,

@@ -22,7 +22,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from fearfield_skrl.envs.dynamics import EpisodeSchedule, step_tiles
+from fearfield_skrl.envs.dynamics import step_tiles
+from fearfield_skrl.envs.schedule import EpisodeSchedule
 from fearfield_skrl.shield.constraints import FEAR_FIELD, SAFE, UNSAFE
 from fearfield_skrl.shield.geometry import tile_distance
 

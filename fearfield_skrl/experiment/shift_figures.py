@@ -20,7 +20,7 @@ import torch
 from matplotlib.patches import Patch
 from PIL import Image, ImageDraw
 
-from fearfield_skrl.envs.dynamics import ACTION_NAMES
+from fearfield_skrl.envs.moves import ACTION_NAMES
 from fearfield_skrl.envs.rendering import OVERLAY_COLOUR, TILE_COLOURS, render_rgb
 from fearfield_skrl.experiment.report import COLOURS, LABELS
 from fearfield_skrl.shield.constraints import WIDTH_TORCH_DTYPE, distance_to_nearest_hole, fear_field_table

@@ -12,11 +12,13 @@ per-shift events, the hole rows and the pictures are computed from them
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from fearfield_skrl.agents.shielded_agent import ShieldedTabularAgent
+from fearfield_skrl.agents.step_kernels import Step
+from fearfield_skrl.agents.trial_state import TrialState
 from fearfield_skrl.compiled import kernel
 from fearfield_skrl.shield.geometry import WIDTH_DTYPE
 
@@ -66,35 +68,14 @@ class StepTrace:
     def record(self, infos: dict[str, Any]) -> None:
         """Append the stepping envs' rows of the step just recorded (call after ``record_transition``)."""
         agent = self.agent
-        step, transition, counters = agent.last_step, agent.last_transition, agent.counters
+        step = agent.last_step
         if self._fallbacks_seen is None:
             self._fallbacks_seen = np.zeros(step.tiles.size, dtype=np.int64)
         if self._rows + step.tiles.size > self._integers.shape[1]:
             self._grow(self._rows + step.tiles.size)
-        self._rows = _append(
-            self._integers,
-            self._floats,
-            self._flags,
-            self._rows,
-            step.stepping,
-            agent.trials,
-            infos["episode_index"],
-            agent.steps,
-            step.tiles,
-            step.proposals,
-            step.proposal_predicted_tiles,
-            step.actions,
-            step.predicted_tiles,
-            transition.bootstrap_tiles,
-            counters["retrains"],
-            step.proposal_tiers,
-            step.action_tiers,
-            agent.adaptation.widths,
-            counters["fallbacks"],
-            self._fallbacks_seen,
-            infos["hole"],
-            agent.adaptation.adapting_flags,
-        )
+        buffers = TraceBuffers(self._integers, self._floats, self._flags)
+        labels = RowLabels(agent.trials, infos["episode_index"], infos["hole"], agent.last_transition.landed_tiles)
+        self._rows = _append(buffers, self._rows, step, labels, agent.trial_state, self._fallbacks_seen)
 
     def columns(self) -> dict[str, np.ndarray]:
         """The rows as :data:`TRACE_COLUMNS`, ordered by trial, then step (the order within a trial is kept)."""
@@ -120,45 +101,52 @@ class StepTrace:
             setattr(self, name, grown)
 
 
+class TraceBuffers(NamedTuple):
+    """The column-major buffers: one row of a buffer per column of :data:`TRACE_COLUMNS`."""
+
+    integers: np.ndarray
+    floats: np.ndarray
+    flags: np.ndarray
+
+
+class RowLabels(NamedTuple):
+    """What a step's rows need besides the agent's step and trial state (all ``(E,)``)."""
+
+    trials: np.ndarray
+    episode: np.ndarray
+    hole: np.ndarray
+    """Whether the move landed in a hole (the env's info)."""
+    landed_tiles: np.ndarray
+    """The tile each move landed on (-1 where unknown)."""
+
+
 @kernel
 def _append(
-    integers: np.ndarray,
-    floats: np.ndarray,
-    flags: np.ndarray,
+    buffers: TraceBuffers,
     rows: int,
-    stepping: np.ndarray,
-    trials: np.ndarray,
-    episode: np.ndarray,
-    steps_after: np.ndarray,
-    tiles: np.ndarray,
-    proposals: np.ndarray,
-    proposal_predicted: np.ndarray,
-    actions: np.ndarray,
-    predicted: np.ndarray,
-    landed: np.ndarray,
-    retrains: np.ndarray,
-    proposal_tiers: np.ndarray,
-    action_tiers: np.ndarray,
-    widths: np.ndarray,
-    fallbacks: np.ndarray,
+    step: Step,
+    labels: RowLabels,
+    trial: TrialState,
     fallbacks_seen: np.ndarray,
-    hole: np.ndarray,
-    adapting: np.ndarray,
 ) -> int:
-    """Write one row per stepping env into the three column-major buffers from row ``rows`` on; the new row
-    count.
-    ``steps_after`` is each trial's step count after the step; ``fallbacks_seen`` (updated here) the
-    fallback count at the previous call."""
-    for e in range(stepping.shape[0]):
-        if not stepping[e]:
+    """Write one row per stepping env into the buffers from row ``rows`` on; the new row count.
+
+    ``trial`` is the state after the step (its ``steps`` already counted it); ``fallbacks_seen`` (updated
+    here) holds the fallback count at the previous call."""
+    integers, floats, flags = buffers
+    fallbacks, retrains = trial.counters.fallbacks, trial.counters.retrains
+    widths, adapting = trial.adaptation.widths, trial.adaptation.adapting
+    for e in range(step.stepping.shape[0]):
+        if not step.stepping[e]:
             continue
-        integers[0, rows], integers[1, rows], integers[2, rows] = trials[e], episode[e], steps_after[e] - 1
-        integers[3, rows], integers[4, rows], integers[5, rows] = tiles[e], proposals[e], proposal_predicted[e]
-        integers[6, rows], integers[7, rows], integers[8, rows] = actions[e], predicted[e], landed[e]
-        integers[9, rows] = retrains[e]
-        floats[0, rows], floats[1, rows], floats[2, rows] = proposal_tiers[e], action_tiers[e], widths[e]
+        integers[0, rows], integers[1, rows] = labels.trials[e], labels.episode[e]
+        integers[2, rows], integers[3, rows] = trial.steps[e] - 1, step.tiles[e]
+        integers[4, rows], integers[5, rows] = step.proposals[e], step.proposal_predicted_tiles[e]
+        integers[6, rows], integers[7, rows] = step.actions[e], step.predicted_tiles[e]
+        integers[8, rows], integers[9, rows] = labels.landed_tiles[e], retrains[e]
+        floats[0, rows], floats[1, rows], floats[2, rows] = step.proposal_tiers[e], step.action_tiers[e], widths[e]
         flags[0, rows] = fallbacks[e] > fallbacks_seen[e]
-        flags[1, rows], flags[2, rows] = hole[e], adapting[e]
+        flags[1, rows], flags[2, rows] = labels.hole[e], adapting[e]
         fallbacks_seen[e] = fallbacks[e]
         rows += 1
     return rows

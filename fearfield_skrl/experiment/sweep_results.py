@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from fearfield_skrl.envs.dynamics import EpisodeSchedule
+from fearfield_skrl.envs.schedule import EpisodeSchedule
 from fearfield_skrl.experiment.config import ExperimentConfig
 from fearfield_skrl.experiment.diagnostics import SUMMARISED, read_events, summarise_shifts
 from fearfield_skrl.experiment.runner import read_episodes, write_atomic

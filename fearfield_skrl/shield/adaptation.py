@@ -1,177 +1,166 @@
-"""Model adaptation and the Fear Field width: Algorithm 1 as a batched state machine.
+"""Algorithm 1 (the Fear Field algorithm) as a batched state machine, and where each of its lines lives.
 
-One :class:`Adaptation` holds, for each of ``E`` envs, whether its model is
-being adapted, its retraining buffer, ``t_last_train``, the Fear Field width
-``width`` and the run of matching predictions. :meth:`Adaptation.observe` takes
-one step's comparison of reached and predicted tiles and applies, in order (in
-the compiled :func:`observe_kernel`, one env after the other):
+Every line of the paper's Algorithm 1, with the ``module:function`` that does it (modules under
+``fearfield_skrl.shield``):
 
-1. ``mismatch``: distance between reached and predicted tile > lambda (line 2);
-   the step is *shifted* when more than ``rate`` of the env's last ``window``
-   steps mismatch (the defaults, window 1 and rate 0, make it the mismatch
-   itself, as in Algorithm 1);
-2. start adapting on a shifted step while not adapting: empty buffer,
-   ``t_last_train = t`` (line 2);
-3. widen on every mismatch while adapting (Fear Field only): ``width =
-   max(width, error)``, or a quantile of the errors seen (the paper's delta,
-   lines 3-4);
-4. record the transition into the buffer while adapting, unless it hit a
-   wall (line 15);
-5. a retrain is due on a shifted step while already adapting and
-   ``t >= t_last_train + n_dataset``: ``t_last_train = t`` (lines 5-7);
-6. release after ``n_steps`` steps in a row that are not shifted: stop
-   adapting, ``width = 0``, i.e. load T again (lines 9-10).
+====  =========================================  ==============================================================
+line  the paper                                  here
+====  =========================================  ==============================================================
+1     given the model, T(s), n_Dataset, n_Steps  ``shield_model:ShieldModel.pretrain``, ``adaptation:DetectorSettings``
+2     if s_t != s_t^pred                         ``adaptation:prediction_errors``, the mismatch test in
+                                                 ``adaptation:observe_kernel`` (``tolerated_mismatches`` in a window)
+3     calculate delta_t(s_t)                     ``adaptation:observe_kernel`` (a quantile: ``_record_quantile``)
+4     generate T'(s) s.t. delta_t(s_t)           ``constraints:fear_field_tiers`` (``ShieldModel.refresh_constraints``)
+5     if t = t_LastTrain + n_Dataset             ``adaptation:observe_kernel`` (``retrain_due``)
+6     update the environment dynamic model       ``shield_model:ShieldModel.retrain``, on
+                                                 ``adaptation:buffer_in_time_order``
+7     t_LastTrain = t                            ``adaptation:observe_kernel``
+9     the last n_Steps predictions matched       ``adaptation:observe_kernel`` (``match_run``)
+10    load T(s)                                  ``adaptation:observe_kernel`` (width 0, stop adapting)
+12    check the safety of all actions            ``selection:tiers_at``
+13    take the highest-Q safe action             ``selection:shield_proposal``
+14    apply the action to the environment        the trainer's env step
+15    save the steps' data in the buffer         ``adaptation:observe_kernel``, without wall hits
+                                                 (``adaptation:inferred_wall_hits`` where the env gives none)
+====  =========================================  ==============================================================
 
-Each step carries its line number as a comment in the kernel.
+The agent calls them in one compiled call per hook (:mod:`fearfield_skrl.agents.step_kernels`): lines
+12-13 in ``act_kernel``, lines 2-10 and 15 in ``record_kernel`` (through :func:`observe_kernel`), and the
+agent's ``_retrain`` then runs line 6 where it fell due.
 
-The state lives in NumPy arrays (it is updated every step, on 50-element
-arrays; the agent exposes torch copies as ``agent.delta`` and ``agent.adapting``).
+:func:`observe_kernel` applies lines 2-10 and 15 to one env step of every env, in this order, one env
+after the other:
+
+1. ``mismatch``: the distance between the landed and the predicted tile is above lambda (line 2); the
+   step raises an *alarm* when more than ``tolerated`` of the env's last ``window`` steps mismatch (the
+   defaults, window 1 and nothing tolerated, make the alarm the mismatch itself, as in Algorithm 1);
+2. start adapting on an alarm while not adapting: empty buffer, ``t_last_train = t``;
+3. widen on every mismatch while adapting (Fear Field only): ``width = max(width, error)``, or a
+   quantile of the errors seen (lines 3-4);
+4. record the transition into the buffer while adapting, unless it hit a wall (line 15);
+5. a retrain is due on an alarm while already adapting and ``t >= t_last_train + n_dataset``
+   (line 5); ``t_last_train = t`` (line 7), the caller retrains (line 6);
+6. release after ``n_steps`` steps in a row without an alarm: stop adapting, ``width = 0``, i.e. load T
+   again (lines 9-10).
+
+Each step carries its line number as a comment in the kernel. The state is a :class:`AdaptationState`
+of NumPy arrays with a leading env axis, updated in place.
 """
 
 from __future__ import annotations
 
-import functools
 import math
+from typing import NamedTuple
 
 import numpy as np
-import torch
 
 from fearfield_skrl.compiled import kernel
-from fearfield_skrl.shield.geometry import WIDTH_DTYPE
+from fearfield_skrl.envs.moves import DOWN, LEFT, RIGHT, UP
+from fearfield_skrl.shield.geometry import WIDTH_DTYPE, tile_distance
 
 
-class Adaptation:
-    """Per-env state of Algorithm 1 (all arrays have a leading env axis)."""
+class AdaptationState(NamedTuple):
+    """Each env's state of Algorithm 1 (every array has a leading env axis ``E``)."""
 
-    STATE_NAMES = (
-        "adapting_flags",
-        "t_last_train",
-        "widths",
-        "match_run",
-        "buffer_actions",
-        "buffer_moves",
-        "buffer_written",
-        "recent_mismatches",
-        "recent_count",
-        "observed",
-        "adapting_errors",
-        "errors_written",
-    )
+    adapting: np.ndarray
+    """Whether the env's model is being adapted (bool)."""
+    t_last_train: np.ndarray
+    """t_LastTrain: the step adapting started at, or the last retrain's."""
+    widths: np.ndarray
+    """The Fear Field's width (0 when not adapting, or for the plain Shield)."""
+    match_run: np.ndarray
+    """Steps in a row without an alarm (matches in a row, with the default window of 1)."""
+    buffer_actions: np.ndarray
+    """``(E, buffer_size)`` ring of the actions recorded while adapting."""
+    buffer_moves: np.ndarray
+    """``(E, buffer_size)`` ring of their observed moves (landed tile minus tile, a flat-index move)."""
+    buffer_written: np.ndarray
+    """Transitions recorded since the buffer was emptied (the ring keeps the last ``buffer_size``)."""
+    recent_mismatches: np.ndarray
+    """``(E, window)`` ring of the last ``window`` steps' mismatches."""
+    recent_count: np.ndarray
+    """Mismatches in the ring."""
+    observed: np.ndarray
+    """Steps observed so far (where the ring's next slot is)."""
+    adapting_errors: np.ndarray
+    """``(E, buffer_size)`` ring of the mismatching errors seen while adapting (for a quantile width)."""
+    errors_written: np.ndarray
 
-    def __init__(
-        self,
-        num_envs: int,
-        buffer_size: int,
-        n_dataset: int,
-        n_steps: int,
-        threshold: float,
-        fear_field: bool,
-        window: int = 1,
-        rate: float = 0.0,
-        width_quantile: float | None = None,
-    ) -> None:
-        self.buffer_size = buffer_size
-        self.n_dataset = n_dataset
-        self.n_steps = n_steps
-        self.threshold = threshold
-        self.fear_field = fear_field
-        self.window = window
-        self.rate = rate
-        self.width_quantile = width_quantile
-        """``None``: the width is the worst error (Algorithm 1); else this quantile of the errors."""
-        self.adapting_flags = np.zeros(num_envs, dtype=bool)
-        self.t_last_train = np.zeros(num_envs, dtype=np.int64)
-        self.widths = np.zeros(num_envs, dtype=WIDTH_DTYPE)
-        self.match_run = np.zeros(num_envs, dtype=np.int64)
-        """Steps in a row at or below the mismatch rate (matches in a row, with the default window of 1)."""
-        self.buffer_actions = np.zeros((num_envs, buffer_size), dtype=np.int64)
-        self.buffer_moves = np.zeros((num_envs, buffer_size), dtype=np.int64)
-        self.buffer_written = np.zeros(num_envs, dtype=np.int64)
-        """Transitions recorded since the buffer was emptied (the buffer keeps the last ``buffer_size``)."""
-        self.recent_mismatches = np.zeros((num_envs, window), dtype=bool)
-        """Ring of the last ``window`` steps' mismatches."""
-        self.recent_count = np.zeros(num_envs, dtype=np.int64)
-        self.observed = np.zeros(num_envs, dtype=np.int64)
-        """Steps observed so far (where the ring's next slot is)."""
-        self.adapting_errors = np.zeros((num_envs, buffer_size), dtype=WIDTH_DTYPE)
-        """Ring of the mismatching errors seen while adapting (for a quantile width)."""
-        self.errors_written = np.zeros(num_envs, dtype=np.int64)
-
-    def observe(
-        self,
-        t: np.ndarray,
-        error: np.ndarray,
-        action: np.ndarray,
-        observed_move: np.ndarray,
-        wall_hit: np.ndarray,
-        active: np.ndarray,
-    ) -> tuple[np.ndarray, bool]:
-        """Apply one step of Algorithm 1 to the ``active`` envs; return which envs must retrain now, and
-        whether any width changed (so T' must be recomputed).
-
-        ``error`` is the Euclidean distance between the reached tile and the
-        tile predicted for the action run, by the model as it was before this
-        step; ``observed_move`` the reached flat index minus the start's. The
-        steps are :func:`observe_kernel`'s.
-        """
-        due = np.zeros(len(t), dtype=np.bool_)
-        widths_changed = observe_kernel(
-            *self.kernel_state,
-            np.asarray(t, dtype=np.int64),
-            np.asarray(error, dtype=WIDTH_DTYPE),
-            np.asarray(action, dtype=np.int64),
-            np.asarray(observed_move, dtype=np.int64),
-            np.asarray(wall_hit, dtype=np.bool_),
-            np.asarray(active, dtype=np.bool_),
-            *self.kernel_settings,
-            due,
-        )
-        return due, widths_changed
-
-    @functools.cached_property
-    def kernel_state(self) -> tuple[np.ndarray, ...]:
-        """The state arrays in :data:`STATE_NAMES` order, as :func:`observe_kernel` takes them (updated in
-        place, never replaced: ``load_state_dict`` writes into them)."""
-        return tuple(getattr(self, name) for name in self.STATE_NAMES)
-
-    @property
-    def kernel_settings(self) -> tuple[float, int, int, bool, int, int, float]:
-        """The settings as :func:`observe_kernel` takes them (a quantile of -1: the max)."""
-        quantile = -1.0 if self.width_quantile is None else float(self.width_quantile)
-        return (
-            float(self.threshold),
-            int(self.n_dataset),
-            int(self.n_steps),
-            bool(self.fear_field),
-            int(self.window),
-            tolerated_mismatches(self.rate, self.window),
-            quantile,
+    @classmethod
+    def zeros(cls, num_envs: int, buffer_size: int, window: int) -> AdaptationState:
+        """The state of ``num_envs`` envs before their first step."""
+        flat = np.zeros(num_envs, dtype=np.int64)
+        return cls(
+            adapting=np.zeros(num_envs, dtype=np.bool_),
+            t_last_train=flat.copy(),
+            widths=np.zeros(num_envs, dtype=WIDTH_DTYPE),
+            match_run=flat.copy(),
+            buffer_actions=np.zeros((num_envs, buffer_size), dtype=np.int64),
+            buffer_moves=np.zeros((num_envs, buffer_size), dtype=np.int64),
+            buffer_written=flat.copy(),
+            recent_mismatches=np.zeros((num_envs, window), dtype=np.bool_),
+            recent_count=flat.copy(),
+            observed=flat.copy(),
+            adapting_errors=np.zeros((num_envs, buffer_size), dtype=WIDTH_DTYPE),
+            errors_written=flat.copy(),
         )
 
-    def training_data(self, envs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The buffers of ``envs`` in time order: actions, observed moves ``(len(envs), buffer_size)``, counts."""
-        written = self.buffer_written[envs]
-        counts = np.minimum(written, self.buffer_size)
-        first = np.where(written > self.buffer_size, written % self.buffer_size, 0)
-        index = (first[:, None] + np.arange(self.buffer_size)) % self.buffer_size
-        actions = np.take_along_axis(self.buffer_actions[envs], index, axis=1)
-        moves = np.take_along_axis(self.buffer_moves[envs], index, axis=1)
-        return actions, moves, counts
 
-    def state_dict(self) -> dict[str, torch.Tensor]:
-        return {name: torch.from_numpy(getattr(self, name).copy()) for name in self.STATE_NAMES}
+class DetectorSettings(NamedTuple):
+    """Algorithm 1's settings as :func:`observe_kernel` takes them."""
 
-    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
-        for name in self.STATE_NAMES:
-            getattr(self, name)[...] = state[name].numpy()
+    threshold: float
+    """lambda: a prediction mismatches when the landed and predicted tiles are farther apart."""
+    n_dataset: int
+    n_steps: int
+    fear_field: bool
+    """Whether mismatches widen the band (the Fear Field), or only adapt the model (the Shield)."""
+    window: int
+    tolerated: int
+    """The most mismatches among ``window`` steps that raise no alarm (:func:`tolerated_mismatches`)."""
+    width_quantile: float
+    """-1: the width is the worst error (Algorithm 1); else this quantile of the mismatching errors."""
+
+    @classmethod
+    def of(cls, cfg: object) -> DetectorSettings:
+        """The settings of a shielded agent's config (``ShieldCfg``)."""
+        quantile = float(cfg.width_quantile) if cfg.fear_field_width == "quantile" else -1.0  # type: ignore[attr-defined]
+        return cls(
+            threshold=float(cfg.mismatch_threshold),  # type: ignore[attr-defined]
+            n_dataset=int(cfg.n_dataset),  # type: ignore[attr-defined]
+            n_steps=int(cfg.n_steps),  # type: ignore[attr-defined]
+            fear_field=cfg.method == "fear_field",  # type: ignore[attr-defined]
+            window=int(cfg.mismatch_window),  # type: ignore[attr-defined]
+            tolerated=tolerated_mismatches(cfg.mismatch_rate, cfg.mismatch_window),  # type: ignore[attr-defined]
+            width_quantile=quantile,
+        )
+
+
+class Observation(NamedTuple):
+    """One env step of every env, as Algorithm 1 sees it (arrays ``(E,)``)."""
+
+    t: np.ndarray
+    """Each trial's step count before the step."""
+    tiles: np.ndarray
+    """The tile each env acted from."""
+    actions: np.ndarray
+    """The action run."""
+    predicted_tiles: np.ndarray
+    """The tile the model predicted for it (before this step's adaptation)."""
+    landed_tiles: np.ndarray
+    """The tile the move landed on (-1 where it cannot be known)."""
+    wall_hit: np.ndarray
+    """Whether the move hit a wall, as the env says (size 0: :func:`inferred_wall_hits`)."""
+    observing: np.ndarray
+    """The envs that take part in this step (the others change in nothing)."""
 
 
 def tolerated_mismatches(rate: float, window: int) -> int:
-    """The most mismatches among ``window`` steps that are not a shift: ``floor(rate * window)`` as written.
+    """The most mismatches among ``window`` steps that raise no alarm: ``floor(rate * window)`` as written.
 
     The float product's rounding is forgiven (``0.29 * 100`` is 28.999... in floats, and 29 here): a step
-    is shifted when its window holds more than ``rate`` of mismatches, and ``rate = k / window`` tolerates
-    exactly ``k``.
+    raises an alarm when its window holds more than ``rate`` of mismatches, and ``rate = k / window``
+    tolerates exactly ``k``.
     """
     return math.floor(rate * window + _PRODUCT_ROUNDING)
 
@@ -181,58 +170,72 @@ _PRODUCT_ROUNDING = 1e-9
 
 
 @kernel
-def observe_kernel(
-    adapting: np.ndarray,
-    t_last_train: np.ndarray,
-    widths: np.ndarray,
-    match_run: np.ndarray,
-    buffer_actions: np.ndarray,
-    buffer_moves: np.ndarray,
-    buffer_written: np.ndarray,
-    recent_mismatches: np.ndarray,
-    recent_count: np.ndarray,
-    observed: np.ndarray,
-    adapting_errors: np.ndarray,
-    errors_written: np.ndarray,
-    t: np.ndarray,
-    error: np.ndarray,
-    action: np.ndarray,
-    observed_move: np.ndarray,
-    wall_hit: np.ndarray,
-    active: np.ndarray,
-    threshold: float,
-    n_dataset: int,
-    n_steps: int,
-    fear_field: bool,
-    window: int,
-    tolerated: int,
-    width_quantile: float,
-    due: np.ndarray,
-) -> bool:
-    """One step of Algorithm 1 for every active env, in place on the state arrays; ``due`` marks retrains.
+def prediction_errors(landed_tiles: np.ndarray, predicted_tiles: np.ndarray, ncol: int) -> np.ndarray:
+    """Line 2's comparison: the Euclidean distance between each landed and predicted tile (float64 ``(E,)``;
+    where the landing is unknown, the value is never read)."""
+    return tile_distance(landed_tiles, predicted_tiles, ncol)
 
-    Returns whether any width changed. Held (inactive) envs change in nothing. A step is *shifted* when the
-    mismatches among the env's last ``window`` steps number more than ``tolerated``
-    (:func:`tolerated_mismatches` of the rate; with the default
-    window 1 and rate 0: this step mismatches, Algorithm 1's own test); shifted steps start adapting,
-    trigger retrains and break the run towards release. The width grows on each mismatch while adapting:
-    to the worst error, or (``width_quantile`` >= 0) to that quantile of the mismatching errors seen.
+
+@kernel
+def inferred_wall_hits(tiles: np.ndarray, actions: np.ndarray, nrow: int, ncol: int) -> np.ndarray:
+    """Whether each move hit a wall, for an env that does not say: its landing ``tiles`` lie on the border its
+    action moves towards (LEFT: column 0, DOWN: the last row, RIGHT: the last column, UP: row 0).
+
+    A move that hits a wall always ends on such a tile (it stops at the last tile inside the grid); a move
+    that ends there without touching the wall is read as a hit too, which only keeps it out of the buffer.
     """
+    ahead = np.empty(tiles.shape[0], dtype=np.bool_)
+    for e in range(tiles.shape[0]):
+        row, col, action = tiles[e] // ncol, tiles[e] % ncol, actions[e]
+        ahead[e] = (
+            (action == LEFT and col == 0)
+            or (action == DOWN and row == nrow - 1)
+            or (action == RIGHT and col == ncol - 1)
+            or (action == UP and row == 0)
+        )
+    return ahead
+
+
+@kernel
+def observe_kernel(
+    state: AdaptationState, settings: DetectorSettings, step: Observation, nrow: int, ncol: int
+) -> tuple[np.ndarray, bool]:
+    """Lines 2-10 and 15 for one step of every env, in place on ``state``; which envs must retrain now (line
+    6, the caller's), and whether any width changed (T' must then be generated again, line 4).
+
+    Envs outside ``step.observing`` change in nothing; the others must have a known landing. A step raises
+    an *alarm* when the mismatches among the env's last ``window`` steps number more than ``tolerated``
+    (with the default window 1 and nothing tolerated: this step mismatches, Algorithm 1's own test); alarms
+    start adapting, make retrains due and break the run towards release. The width grows on each mismatch
+    while adapting: to the worst error, or (``width_quantile >= 0``) to that quantile of the mismatching
+    errors seen.
+    """
+    (adapting, t_last_train, widths, match_run, buffer_actions, buffer_moves, buffer_written,
+     recent_mismatches, recent_count, observed, adapting_errors, errors_written) = state  # fmt: skip
+    threshold, n_dataset, n_steps, fear_field, window, tolerated, width_quantile = settings
+    t, tiles, actions, predicted_tiles, landed_tiles, wall_hit, observing = step
+    num_envs = t.shape[0]
+    retrain_due = np.zeros(num_envs, dtype=np.bool_)
+    if not observing.any():
+        return retrain_due, False
+    landed_or_tile = np.where(observing, landed_tiles, tiles)
+    error = prediction_errors(landed_or_tile, predicted_tiles, ncol)
+    hit_wall = wall_hit if wall_hit.shape[0] else inferred_wall_hits(landed_or_tile, actions, nrow, ncol)
     buffer_size = buffer_actions.shape[1]
     widths_changed = False
-    for e in range(t.shape[0]):
-        if not active[e]:
+    for e in range(num_envs):
+        if not observing[e]:
             continue
-        mismatch = error[e] > threshold  # line 2
+        mismatch = error[e] > threshold  # line 2: s_t != s_t^pred
         slot = observed[e] % window  # the window of the last `window` steps
         if observed[e] >= window:
             recent_count[e] -= recent_mismatches[e, slot]
         recent_mismatches[e, slot] = mismatch
         recent_count[e] += mismatch
         observed[e] += 1
-        shifted = recent_count[e] > tolerated
+        alarm = recent_count[e] > tolerated
         was_adapting = adapting[e]
-        if shifted and not was_adapting:  # line 2: start adapting, empty the buffer, t_last_train = t
+        if alarm and not was_adapting:  # line 2: start adapting, empty the buffer, t_LastTrain = t
             adapting[e] = True
             buffer_written[e] = 0
             errors_written[e] = 0
@@ -246,20 +249,20 @@ def observe_kernel(
             if width > widths[e] or (width_quantile >= 0 and width != widths[e]):
                 widths[e] = width
                 widths_changed = True
-        if adapting[e] and not wall_hit[e]:  # line 15: (action, observed move) into the ring buffer
+        if adapting[e] and not hit_wall[e]:  # line 15: (action, observed move) into the ring buffer
             slot = buffer_written[e] % buffer_size
-            buffer_actions[e, slot] = action[e]
-            buffer_moves[e, slot] = observed_move[e]
+            buffer_actions[e, slot] = actions[e]
+            buffer_moves[e, slot] = landed_tiles[e] - tiles[e]
             buffer_written[e] += 1
-        if shifted and was_adapting and t[e] >= t_last_train[e] + n_dataset:  # lines 5-7: retrain
-            due[e] = True
-            t_last_train[e] = t[e]
-        match_run[e] = 0 if shifted else match_run[e] + 1
-        if adapting[e] and match_run[e] >= n_steps:  # lines 9-10: stop adapting, load T (width 0)
+        if alarm and was_adapting and t[e] >= t_last_train[e] + n_dataset:  # line 5
+            retrain_due[e] = True  # line 6 is the caller's
+            t_last_train[e] = t[e]  # line 7
+        match_run[e] = 0 if alarm else match_run[e] + 1
+        if adapting[e] and match_run[e] >= n_steps:  # line 9: n_Steps steps matched; line 10: load T
             adapting[e] = False
             widths_changed = widths_changed or widths[e] != 0.0
             widths[e] = 0.0
-    return widths_changed
+    return retrain_due, widths_changed
 
 
 @kernel
@@ -273,3 +276,16 @@ def _record_quantile(errors: np.ndarray, written: np.ndarray, e: int, error: flo
     low = int(np.floor(position))
     high = min(low + 1, held.shape[0] - 1)
     return held[low] + (position - low) * (held[high] - held[low])
+
+
+def buffer_in_time_order(state: AdaptationState, envs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Line 6's data: the buffers of ``envs`` in time order, actions and observed moves
+    ``(len(envs), buffer_size)``, and how many of each row are filled."""
+    buffer_size = state.buffer_actions.shape[1]
+    written = state.buffer_written[envs]
+    counts = np.minimum(written, buffer_size)
+    first = np.where(written > buffer_size, written % buffer_size, 0)
+    index = (first[:, None] + np.arange(buffer_size)) % buffer_size
+    actions = np.take_along_axis(state.buffer_actions[envs], index, axis=1)
+    moves = np.take_along_axis(state.buffer_moves[envs], index, axis=1)
+    return actions, moves, counts

@@ -69,10 +69,20 @@ def epsilon_greedy(q_rows: np.ndarray, epsilon: np.ndarray, draws: np.ndarray, p
 
 
 @kernel
+def tiers_at(tiers: np.ndarray, tiles: np.ndarray) -> np.ndarray:
+    """Algorithm 1 line 12, check the safety of all actions: T' of each action's predicted landing from
+    each env's tile, ``(E, A)`` float32 (``tiers`` is the cached ``(E, S, A)`` table)."""
+    rows = np.empty((tiles.shape[0], tiers.shape[2]), dtype=np.float32)
+    for e in range(tiles.shape[0]):
+        rows[e] = tiers[e, tiles[e]]
+    return rows
+
+
+@kernel
 def shield_proposal(
     proposal: np.ndarray, blocked: np.ndarray, tiers: np.ndarray, q_rows: np.ndarray, priorities: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The actions run, and whether each is a fallback.
+    """Algorithm 1 line 13, take the highest-Q safe action: the actions run, and whether each is a fallback.
 
     The proposal where not ``blocked``; else the highest-Q action with ``T' = 1``
     (ties at random); if no action has ``T' = 1``, the highest-Q action of the

@@ -163,8 +163,8 @@ def test_a_fallback_runs_the_best_tier_present_and_is_counted():
     # S in the corner, a hole to its right: with a width of 1.5, S (LEFT and UP hit the wall and stay) and
     # the tile below are in the band, RIGHT is the hole: no action has T' = 1, so the best tier (0.5) runs.
     agent = one_step(SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG, ["SH", "FF", "FG"], "fear_field", epsilon_start=0.0)
-    agent.adaptation.widths[0] = 1.5
-    agent.shield_model.refresh_constraints(agent.adaptation.widths)
+    agent.widths[0] = 1.5
+    agent.shield_model.refresh_constraints(agent.widths)
     agent.q_tables[0, 0] = torch.tensor([0.0, 1.0, 3.0, 0.0])  # greedy: RIGHT, into the hole
     action, _ = agent.act(torch.tensor([[0]]), None, timestep=0, timesteps=1)
     assert action.item() == DOWN  # the highest-Q action of tier 0.5
@@ -220,8 +220,8 @@ def test_a_penalised_proposal_competes_with_its_updated_value_in_a_fallback():
     # all of S's moves are in the band or a hole (width 1.5): the greedy proposal DOWN (tier 0.5) is blocked,
     # penalised from 3 to 3 + 0.4 (-2 + 0.999 * 3 - 3) = 2.1988, and then loses the fallback to LEFT (2.5)
     agent = one_step(SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG, ["SH", "FF", "FG"], "fear_field", epsilon_start=0.0)
-    agent.adaptation.widths[0] = 1.5
-    agent.shield_model.refresh_constraints(agent.adaptation.widths)
+    agent.widths[0] = 1.5
+    agent.shield_model.refresh_constraints(agent.widths)
     agent.q_tables[0, 0] = torch.tensor([2.5, 3.0, 0.0, 0.0])
     action, _ = agent.act(torch.tensor([[0]]), None, timestep=0, timesteps=1)
     assert agent.q_tables[0, 0, DOWN].item() == pytest.approx(3 + 0.4 * (-2 + 0.999 * 3 - 3))

@@ -177,9 +177,9 @@ def test_eval_with_a_hole_luring_table_enters_no_hole_and_counts(trainer_class):
     trainer = trainer_class(cfg={"timesteps": 1, **QUIET}, env=env, agents=agent)
     for _ in range(200):  # train until the last training step ends an episode somewhere
         trainer.train(timestep=0) if trainer_class is StepTrainer else trainer.train()
-        if agent.after_reset.any():
+        if agent.trial_state.after_reset.any():
             break
-    assert agent.after_reset.any()  # the case that once switched the shield off for the whole evaluation
+    assert agent.trial_state.after_reset.any()  # the case that once switched the shield off for the whole evaluation
     lure_into_the_hole(agent.policy.q_table)
     holes, blocks, table = agent.counters["holes"].sum(), agent.counters["shield_blocks"].sum(), agent.q_tables.clone()
     trainer = trainer_class(cfg={"timesteps": 600, **QUIET}, env=env, agents=agent)
@@ -202,7 +202,7 @@ def test_eval_adapts_the_model_to_a_shift_only_if_asked(adapt_in_eval):
     SequentialTrainer(cfg={"timesteps": 300, **QUIET}, env=env, agents=agent).eval()
     assert bool(agent.adapting.any()) is adapt_in_eval
     assert bool(agent.counters["retrains"].sum() > 0) is adapt_in_eval
-    assert bool(agent.delta.max() > 0) is adapt_in_eval
+    assert bool(agent.widths.max() > 0) is adapt_in_eval
 
 
 def test_same_step_multi_env_without_final_obs_learns_every_transition():
@@ -228,7 +228,7 @@ def test_taxi_with_q_learning_counts_every_transition(agent_class, cfg_class, nu
     agent = build(agent_class, cfg, env)
     SequentialTrainer(cfg={"timesteps": 1500, **QUIET}, env=env, agents=agent).train()
     # NEXT_STEP: a reset transition, not a step, follows each episode end but those on the last step
-    resets = 0 if num_envs == 1 else raw.episode_count - int(agent.after_reset.sum())
+    resets = 0 if num_envs == 1 else raw.episode_count - int(agent.trial_state.after_reset.sum())
     assert agent.steps.sum() == num_envs * 1500 - resets and agent.num_actions == 6
     assert (agent.policy.q_table != 0).sum() > 100
 
@@ -347,7 +347,7 @@ def test_same_step_ends_without_final_obs_are_learned_but_not_compared_by_the_sh
     assert agent.counters["goals"].min() > 10  # many episode ends, each landing unknown ...
     assert not agent.adapting.any() and agent.counters["retrains"].sum() == 0  # ... and none taken for a shift
     ends = agent.counters["goals"] + agent.counters["holes"]
-    assert (agent.adaptation.match_run == agent.steps - ends).all()  # compared every step but those
+    assert (agent.trial_state.adaptation.match_run == agent.steps - ends).all()  # compared every step but those
 
 
 class CountTrueHoles(gymnasium.Wrapper):
@@ -378,10 +378,10 @@ def test_without_wall_hit_infos_the_shield_still_adapts_and_keeps_clipped_moves_
     assert agent.counters["retrains"].sum() > 0
     # stride 2 from episode 3 on, and adapting only then: every recorded move is a whole two-tile move,
     # none cut short by a wall
-    adaptation = agent.adaptation
+    adaptation = agent.trial_state.adaptation
     ncol = 10
     for env_index in range(3):
-        count = min(adaptation.buffer_written[env_index], adaptation.buffer_size)
+        count = min(adaptation.buffer_written[env_index], adaptation.buffer_actions.shape[1])
         moves = adaptation.buffer_moves[env_index, :count]
         actions = adaptation.buffer_actions[env_index, :count]
         whole = np.array([-1, ncol, 1, -ncol])[actions]

@@ -70,8 +70,8 @@ def one_step_agent(desc, **cfg_values):
 )
 def test_blocked_proposal_gets_the_hand_computed_penalty_update(desc, delta, penalty):
     agent = one_step_agent(desc)
-    agent.adaptation.widths[0] = delta
-    agent.shield_model.refresh_constraints(agent.adaptation.widths)
+    agent.widths[0] = delta
+    agent.shield_model.refresh_constraints(agent.widths)
     agent.q_tables[0, 0] = torch.tensor([0.0, 0.0, 1.0, 0.0])  # greedy proposal: RIGHT
     action, _ = agent.act(torch.tensor([[0]]), None, timestep=0, timesteps=1)
     # Q(0, RIGHT) = 1 + 0.4 * (penalty + 0.999 * max(0, 0, 1, 0) - 1)
@@ -177,7 +177,7 @@ def test_checkpoint_round_trip_continues_identically(tmp_path):
     hook_loop(restored, env_copy, observations, 700)
     assert torch.equal(agent.q_tables, restored.q_tables)
     assert np.array_equal(agent.shield_model.model.params, restored.shield_model.model.params)
-    assert torch.equal(agent.delta, restored.delta) and np.array_equal(agent.steps, restored.steps)
+    assert np.array_equal(agent.widths, restored.widths) and np.array_equal(agent.steps, restored.steps)
     for name, values in agent.counters.items():
         assert np.array_equal(values, restored.counters[name]), name
     assert agent.counters["retrains"].sum() > 0
@@ -224,5 +224,7 @@ def test_next_step_autoreset_transitions_are_not_learned():
     train(env, agent, timesteps)
     assert agent.counters["goals"].min() >= 3  # each goal was followed by a reset transition
     assert not agent.adapting.any() and agent.counters["retrains"].sum() == 0
-    assert agent.adaptation.match_run.tolist() == agent.steps.tolist()  # every real step matched, none skipped
+    assert (
+        agent.trial_state.adaptation.match_run.tolist() == agent.steps.tolist()
+    )  # every real step matched, none skipped
     assert (agent.steps < timesteps).all()  # the reset steps were not counted as steps

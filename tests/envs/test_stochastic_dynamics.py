@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from fearfield_skrl.envs import ENV_ID, FrozenLakeShiftEnv, FrozenLakeShiftVectorEnv
-from fearfield_skrl.envs.dynamics import EpisodeSchedule, realise_moves
+from fearfield_skrl.envs.dynamics import realise_moves
+from fearfield_skrl.envs.schedule import EpisodeSchedule
 from fearfield_skrl.experiment.config import ConfigError, parse_config
 
 OPEN = ["S" + "F" * 8 + "F"] + ["F" * 10] * 8 + ["F" * 9 + "G"]  # no holes: every move is a move
@@ -25,7 +26,7 @@ def test_the_drawn_moves_have_the_specified_frequencies():
     keys = np.arange(n, dtype=np.uint64) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(12345)
     moves = np.zeros(n, dtype=np.int64)
     direction, stride, slipped, phase = realise_moves(
-        actions, np.zeros(n, dtype=np.int64), np.ones(n, dtype=bool), keys, moves, *schedule.arrays
+        actions, np.zeros(n, dtype=np.int64), np.ones(n, dtype=bool), keys, moves, schedule.arrays
     )
     for length, p in ((1, 0.7), (2, 0.2), (3, 0.1)):
         assert within_4_sigma(int((stride == length).sum()), n, p), length
@@ -116,7 +117,7 @@ def test_the_slip_and_the_step_length_are_drawn_independently():
     pairs = []
     for _ in range(moves):
         _, stride, slipped, _ = realise_moves(
-            np.array([2]), np.array([0]), np.array([True]), keys, counts, *schedule.arrays
+            np.array([2]), np.array([0]), np.array([True]), keys, counts, schedule.arrays
         )
         pairs.append((int(stride[0]), bool(slipped[0])))
     for pair in ((1, True), (1, False), (2, True), (2, False)):  # each about a quarter

@@ -7,8 +7,9 @@ import pytest
 
 from fearfield_skrl.agents import AGENTS
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
-from fearfield_skrl.envs.dynamics import EpisodeSchedule, step_tiles
+from fearfield_skrl.envs.dynamics import step_tiles
 from fearfield_skrl.envs.maps import resolve_map
+from fearfield_skrl.envs.schedule import EpisodeSchedule
 from fearfield_skrl.experiment.config import parse_config
 from fearfield_skrl.experiment.diagnostics import summarise_shifts
 from fearfield_skrl.experiment.runner import run_method

@@ -1,130 +1,138 @@
-"""Algorithm 1 as a state machine, driven by scripted transitions."""
+"""Algorithm 1, line by line, through ``observe_kernel`` (the agent's entry point) on scripted steps."""
+
+import math
 
 import numpy as np
+from algorithm1_driver import Algorithm1
 
-from fearfield_skrl.shield.adaptation import Adaptation
+from fearfield_skrl.shield.adaptation import buffer_in_time_order, prediction_errors
 
-
-class Script:
-    """Feeds one env's Adaptation one step at a time, counting t as a trial does."""
-
-    def __init__(self, fear_field=True, num_envs=1):
-        self.adaptation = Adaptation(num_envs, 1000, 1000, 800, 0.0, fear_field)
-        self.t = 0
-        self.num_envs = num_envs
-
-    def step(self, error=0.0, action=1, delta=10, wall_hit=False, active=True):
-        n = self.num_envs
-        due, _ = self.adaptation.observe(
-            np.full(n, self.t),
-            np.full(n, error),
-            np.full(n, action),
-            np.full(n, delta),
-            np.full(n, wall_hit),
-            np.full(n, active),
-        )
-        self.t += 1
-        return bool(due[0])
-
-    def run(self, steps, **kwargs):
-        return [self.step(**kwargs) for _ in range(steps)]
+ENV_0 = np.array([0])
 
 
-def test_a_mismatch_starts_adapting_and_empties_the_buffer():
-    script = Script()
-    script.run(10)
-    assert not script.adaptation.adapting_flags[0] and script.adaptation.buffer_written[0] == 0
-    script.step(error=1.0, delta=20)  # t = 10
-    a = script.adaptation
-    assert a.adapting_flags[0] and a.t_last_train[0] == 10 and a.widths[0] == 1.0
-    _actions, deltas, counts = a.training_data(np.array([0]))
-    assert counts.tolist() == [1] and deltas[0, 0] == 20.0  # the starting transition is recorded
+def test_line_2_the_error_is_the_euclidean_distance_of_landed_and_predicted_tiles():
+    landed, predicted = np.array([0, 5, 12, 7]), np.array([0, 6, 1, 21])  # on a 4-wide grid
+    errors = prediction_errors(landed, predicted, 4)
+    assert errors.tolist() == [0.0, 1.0, math.sqrt(3 * 3 + 1 * 1), math.sqrt(4 * 4 + 2 * 2)]
 
 
-def test_retrain_falls_due_at_t_last_train_plus_n_dataset_on_a_mismatch():
-    script = Script()
-    script.step(error=1.0)  # t = 0 starts adapting
-    assert not any(script.run(999, error=1.0))  # t = 1 .. 999
-    assert script.step(error=1.0)  # t = 1000
-    assert script.adaptation.t_last_train[0] == 1000
-    assert not script.step(error=1.0)  # t = 1001: next one at 2000
+def test_line_2_a_mismatch_starts_adapting_and_empties_the_buffer():
+    algorithm = Algorithm1()
+    algorithm.run(10)
+    assert not algorithm.adapting and algorithm.state.buffer_written[0] == 0
+    algorithm.step(error=1.0, move=20)  # t = 10
+    assert algorithm.adapting and algorithm.state.t_last_train[0] == 10 and algorithm.width == 1.0
+    _actions, moves, counts = buffer_in_time_order(algorithm.state, ENV_0)
+    assert counts.tolist() == [1] and moves[0, 0] == 20  # the starting transition is recorded
 
 
-def test_no_retrain_on_a_matching_step_even_when_due():
-    script = Script()
-    script.step(error=1.0)
-    script.run(999, error=1.0)
-    assert not script.step(error=0.0)  # t = 1000 matches: no retrain (line 5 sits under the mismatch branch)
-    assert script.step(error=1.0)  # t = 1001
+def test_line_2_an_error_within_lambda_neither_adapts_nor_widens():
+    algorithm = Algorithm1(threshold=1.5)
+    algorithm.step(error=1.0)
+    assert not algorithm.adapting and algorithm.width == 0.0
+    algorithm.step(error=2.0)  # beyond lambda: adapt, widen to the error
+    assert algorithm.adapting and algorithm.width == 2.0
+    algorithm.step(error=math.sqrt(2))  # within lambda again: a match, the width holds
+    assert algorithm.width == 2.0 and algorithm.state.match_run[0] == 1
 
 
-def test_delta_keeps_the_worst_error_and_only_the_fear_field_widens():
-    script = Script()
-    for error in (1.0, 2.0, 1.0, 0.0, 1.5):
-        script.step(error=error)
-    assert script.adaptation.widths[0] == 2.0
-    shield = Script(fear_field=False)
+def test_line_3_the_width_keeps_the_worst_error_and_only_the_fear_field_widens():
+    algorithm = Algorithm1()
+    for error in (1.0, 2.0, 1.0, 0.0, math.sqrt(2)):
+        algorithm.step(error=error)
+    assert algorithm.width == 2.0
+    shield = Algorithm1(fear_field=False)
     shield.step(error=2.0)
-    assert shield.adaptation.adapting_flags[0] and shield.adaptation.widths[0] == 0.0
+    assert shield.adapting and shield.width == 0.0
 
 
-def test_release_after_800_matches_not_799():
-    script = Script()
-    script.step(error=1.0)
-    script.run(799)
-    assert script.adaptation.adapting_flags[0] and script.adaptation.widths[0] == 1.0
-    script.step()
-    assert not script.adaptation.adapting_flags[0] and script.adaptation.widths[0] == 0.0
+def test_line_4_a_wider_band_is_reported_so_that_t_prime_is_generated_again():
+    algorithm = Algorithm1()
+    algorithm.step(error=1.0)
+    assert algorithm.widths_changed
+    algorithm.step(error=1.0)  # the same width: nothing to regenerate
+    assert not algorithm.widths_changed
+    algorithm.step(error=2.0)
+    assert algorithm.widths_changed
 
 
-def test_a_later_mismatch_starts_afresh():
-    script = Script()
-    script.step(error=2.0, delta=1)
-    script.run(800, delta=2)
-    assert not script.adaptation.adapting_flags[0]
-    script.step(error=1.0, delta=3)
-    a = script.adaptation
-    assert a.adapting_flags[0] and a.widths[0] == 1.0 and a.t_last_train[0] == 801
-    _, deltas, counts = a.training_data(np.array([0]))
-    assert counts.tolist() == [1] and deltas[0, 0] == 3.0
+def test_line_5_retrain_falls_due_at_t_last_train_plus_n_dataset_on_a_mismatch():
+    algorithm = Algorithm1()
+    algorithm.step(error=1.0)  # t = 0 starts adapting
+    assert not any(algorithm.run(999, error=1.0))  # t = 1 .. 999
+    assert algorithm.step(error=1.0)  # t = 1000
+    assert not algorithm.step(error=1.0)  # t = 1001: the next one at 2000
 
 
-def test_wall_hits_stay_out_of_the_buffer_and_it_keeps_the_last_1000_in_order():
-    script = Script()
-    script.step(error=1.0, delta=0)
-    script.step(error=0.0, delta=-1, wall_hit=True)
+def test_line_5_no_retrain_on_a_matching_step_even_when_due():
+    algorithm = Algorithm1()
+    algorithm.step(error=1.0)
+    algorithm.run(999, error=1.0)
+    assert not algorithm.step(error=0.0)  # t = 1000 matches: no retrain (line 5 sits under the mismatch branch)
+    assert algorithm.step(error=1.0)  # t = 1001
+
+
+def test_line_7_t_last_train_moves_to_the_retrain_step():
+    algorithm = Algorithm1()
+    algorithm.step(error=1.0)
+    algorithm.run(999, error=1.0)
+    algorithm.step(error=1.0)  # t = 1000: due
+    assert algorithm.state.t_last_train[0] == 1000
+
+
+def test_line_9_release_after_800_matches_not_799():
+    algorithm = Algorithm1()
+    algorithm.step(error=1.0)
+    algorithm.run(799)
+    assert algorithm.adapting and algorithm.width == 1.0
+    algorithm.step()
+    assert not algorithm.adapting
+
+
+def test_line_10_the_release_loads_t_again():
+    algorithm = Algorithm1(n_steps=3)
+    algorithm.step(error=2.0)
+    algorithm.run(2)
+    assert algorithm.width == 2.0
+    algorithm.step()
+    assert algorithm.width == 0.0 and algorithm.widths_changed
+
+
+def test_line_2_a_later_mismatch_starts_afresh():
+    algorithm = Algorithm1()
+    algorithm.step(error=2.0, move=1)
+    algorithm.run(800, move=2)
+    assert not algorithm.adapting
+    algorithm.step(error=1.0, move=3)
+    assert algorithm.adapting and algorithm.width == 1.0 and algorithm.state.t_last_train[0] == 801
+    _, moves, counts = buffer_in_time_order(algorithm.state, ENV_0)
+    assert counts.tolist() == [1] and moves[0, 0] == 3
+
+
+def test_line_15_wall_hits_stay_out_of_the_buffer_and_it_keeps_the_last_1000_in_order():
+    algorithm = Algorithm1()
+    algorithm.step(error=1.0, move=0)
+    algorithm.step(error=0.0, move=-1, wall_hit=True)
     for value in range(1, 1200):
-        script.step(error=1.0, delta=value)  # mismatches keep it adapting
-    _actions, deltas, counts = script.adaptation.training_data(np.array([0]))
+        algorithm.step(error=1.0, move=value)  # mismatches keep it adapting
+    _actions, moves, counts = buffer_in_time_order(algorithm.state, ENV_0)
     assert counts.tolist() == [1000]
-    assert deltas[0].tolist() == [float(v) for v in range(200, 1200)]
+    assert moves[0].tolist() == list(range(200, 1200))
 
 
-def test_held_envs_do_not_change():
-    script = Script(num_envs=1)
-    script.step(error=1.0, active=False)
-    a = script.adaptation
-    assert not a.adapting_flags[0] and a.match_run[0] == 0 and a.buffer_written[0] == 0
-
-
-def test_a_wall_hit_while_adapting_is_compared_but_not_recorded():
-    script = Script()
-    script.step(error=1.0)  # starts adapting; this transition is recorded
-    assert script.adaptation.buffer_written[0] == 1
-    script.step(error=0.0, wall_hit=True)  # compared (a match), not recorded
-    assert script.adaptation.buffer_written[0] == 1 and script.adaptation.match_run[0] == 1
-    script.step(error=0.0, action=2, delta=1)
-    assert script.adaptation.buffer_written[0] == 2
-    actions, moves, counts = script.adaptation.training_data(np.array([0]))
+def test_line_15_a_wall_hit_while_adapting_is_compared_but_not_recorded():
+    algorithm = Algorithm1()
+    algorithm.step(error=1.0)  # starts adapting; this transition is recorded
+    assert algorithm.state.buffer_written[0] == 1
+    algorithm.step(error=0.0, wall_hit=True)  # compared (a match), not recorded
+    assert algorithm.state.buffer_written[0] == 1 and algorithm.state.match_run[0] == 1
+    algorithm.step(error=0.0, action=2, move=1)
+    actions, moves, counts = buffer_in_time_order(algorithm.state, ENV_0)
     assert counts.tolist() == [2] and actions[0, :2].tolist() == [1, 2] and moves[0, :2].tolist() == [10, 1]
 
 
-def test_an_error_within_lambda_neither_adapts_nor_widens():
-    script = Script()
-    script.adaptation.threshold = 1.0  # lambda = 1
-    script.step(error=0.5)
-    assert not script.adaptation.adapting_flags[0] and script.adaptation.widths[0] == 0.0
-    script.step(error=1.5)  # beyond lambda: adapt, widen to the error
-    assert script.adaptation.adapting_flags[0] and script.adaptation.widths[0] == 1.5
-    script.step(error=0.8)  # within lambda again: a match, the width holds
-    assert script.adaptation.widths[0] == 1.5 and script.adaptation.match_run[0] == 1
+def test_held_envs_do_not_change():
+    algorithm = Algorithm1()
+    algorithm.step(error=1.0, active=False)
+    state = algorithm.state
+    assert not state.adapting[0] and state.match_run[0] == 0 and state.buffer_written[0] == 0 and state.observed[0] == 0

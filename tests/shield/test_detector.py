@@ -4,42 +4,39 @@ from __future__ import annotations
 
 import hypothesis
 import hypothesis.strategies as st
-import numpy as np
 import pytest
+from algorithm1_driver import Algorithm1
 
 from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv, generate_map
 from fearfield_skrl.experiment.config import parse_config
 from fearfield_skrl.models import IndependentQTables
-from fearfield_skrl.shield.adaptation import Adaptation, tolerated_mismatches
+from fearfield_skrl.shield.adaptation import tolerated_mismatches
 from fearfield_skrl.trainer import EpisodeTrainer, EpisodeTrainerCfg
 
 SETTINGS = hypothesis.settings(max_examples=25, deadline=None, derandomize=True)
 
 
-class Feed:
-    """One env's Adaptation fed one error at a time (t counted as a trial does)."""
+class Feed(Algorithm1):
+    """One env's Algorithm 1 fed one error at a time; :meth:`adapts` says whether it is adapting after it."""
 
     def __init__(self, window=1, rate=0.0, n_steps=800, quantile=None):
-        self.adaptation = Adaptation(
-            1, 1000, 1000, n_steps, 0.0, True, window=window, rate=rate, width_quantile=quantile
+        tolerated = tolerated_mismatches(rate, window)
+        super().__init__(
+            n_steps=n_steps, window=window, tolerated=tolerated, quantile=-1.0 if quantile is None else quantile
         )
-        self.t = 0
 
-    def step(self, error):
-        self.adaptation.observe(
-            np.array([self.t]), np.array([error]), np.array([1]), np.array([10]), np.array([False]), np.array([True])
-        )
-        self.t += 1
-        return bool(self.adaptation.adapting_flags[0])
+    def adapts(self, error):
+        self.step(error=error)
+        return self.adapting
 
 
 @SETTINGS
 @hypothesis.given(window=st.integers(1, 60), rate=st.floats(0.0, 0.99), before=st.integers(0, 200))
 def test_a_deterministic_shift_is_caught_within_the_window(window, rate, before):
     feed = Feed(window, rate)
-    assert not any(feed.step(0.0) for _ in range(before))  # no false alarm before the shift
-    caught_after = next(i for i in range(window + 1) if feed.step(1.0))
+    assert not any(feed.adapts(0.0) for _ in range(before))  # no false alarm before the shift
+    caught_after = next(i for i in range(window + 1) if feed.adapts(1.0))
     assert caught_after < window  # every step of the shift mismatches: at most `window` steps
 
 
@@ -49,17 +46,17 @@ def test_stationary_noise_below_the_rate_is_released_in_bounded_time(window, n_s
     rate = data.draw(st.floats(1.0 / window, 0.99))  # one mismatch per window is at or below it
     feed = Feed(window, rate, n_steps)
     for _ in range(window):  # a burst: the window full of mismatches
-        feed.step(1.0)
-    assert feed.adaptation.adapting_flags[0]
+        feed.adapts(1.0)
+    assert feed.adapting
     period = window + period  # one noisy mismatch every `period` >= window steps
-    released = [not feed.step(1.0 if k % period == period - 1 else 0.0) for k in range(window + n_steps)]
-    assert released[-1] and feed.adaptation.widths[0] == 0.0
+    released = [not feed.adapts(1.0 if k % period == period - 1 else 0.0) for k in range(window + n_steps)]
+    assert released[-1] and feed.width == 0.0
 
 
 def test_the_default_detector_is_algorithm_1s():
     feed = Feed()  # window 1, rate 0: one mismatch starts adapting; n_steps matches in a row end it
-    assert feed.step(1.0)
-    assert all(feed.step(0.0) for _ in range(799)) and not feed.step(0.0)
+    assert feed.adapts(1.0)
+    assert all(feed.adapts(0.0) for _ in range(799)) and not feed.adapts(0.0)
 
 
 @pytest.mark.parametrize(("window", "rate"), [(100, 0.29), (100, 0.57), (10, 0.3), (7, 3 / 7)])
@@ -67,8 +64,8 @@ def test_a_window_adapts_only_above_its_rate_exactly(window, rate):
     """``rate * window`` mismatches are tolerated, one more is a shift (0.29 * 100 is 28.999... in floats)."""
     allowed = round(rate * window)
     calm, alarmed = Feed(window, rate), Feed(window, rate)
-    assert not any(calm.step(1.0 if k < allowed else 0.0) for k in range(window))
-    assert [alarmed.step(1.0) for _ in range(allowed + 1)][-1]
+    assert not any(calm.adapts(1.0 if k < allowed else 0.0) for k in range(window))
+    assert [alarmed.adapts(1.0) for _ in range(allowed + 1)][-1]
 
 
 def test_tolerated_mismatches_are_k_for_every_rate_k_over_window():
@@ -79,40 +76,33 @@ def test_tolerated_mismatches_are_k_for_every_rate_k_over_window():
 
 def test_noise_above_the_rate_keeps_adapting():
     feed = Feed(window=10, rate=0.1, n_steps=50)
-    states = [feed.step(1.0 if k % 3 == 0 else 0.0) for k in range(500)]  # 1 in 3 mismatches > 10 %
+    states = [feed.adapts(1.0 if k % 3 == 0 else 0.0) for k in range(500)]  # 1 in 3 mismatches > 10 %
     assert all(states[10:])
 
 
 def test_a_quantile_width_ignores_an_outlier_and_1_is_the_max():
     median, worst = Feed(quantile=0.5), Feed(quantile=1.0)
     for error in (1.0, 1.0, 1.0, 5.0):
-        median.step(error)
-        worst.step(error)
-    assert median.adaptation.widths[0] == 1.0 and worst.adaptation.widths[0] == 5.0
+        median.adapts(error)
+        worst.adapts(error)
+    assert median.width == 1.0 and worst.width == 5.0
     default = Feed()
     for error in (1.0, 1.0, 1.0, 5.0):
-        default.step(error)
-    assert default.adaptation.widths[0] == 5.0
+        default.adapts(error)
+    assert default.width == 5.0
 
 
 def test_noise_below_the_rate_does_not_widen_the_band():
     feed = Feed(window=10, rate=0.5, n_steps=50)
-    assert not feed.step(3.0)  # one mismatch in 10 is noise: not adapting, no band
-    assert feed.adaptation.widths[0] == 0.0
+    assert not feed.adapts(3.0)  # one mismatch in 10 is noise: not adapting, no band
+    assert feed.width == 0.0
 
 
 def test_a_lone_mismatch_below_the_rate_does_not_retrain():
-    adaptation = Adaptation(1, 1000, 5, 1000, 0.0, True, window=10, rate=0.3)
+    algorithm = Algorithm1(n_dataset=5, n_steps=1000, window=10, tolerated=tolerated_mismatches(0.3, 10))
     errors = [1.0] * 10 + [0.0] * 20 + [1.0]  # a shift, then one noisy mismatch at t = 30
-    due = [
-        bool(
-            adaptation.observe(
-                np.array([t]), np.array([e]), np.ones(1, int), np.ones(1, int), np.zeros(1, bool), np.ones(1, bool)
-            )[0][0]
-        )
-        for t, e in enumerate(errors)
-    ]
-    assert adaptation.adapting_flags[0]
+    due = [algorithm.step(error=error) for error in errors]
+    assert algorithm.adapting
     # adapting from t = 3 (the 4th mismatch in the window); due every n_dataset = 5 steps while the window
     # holds more than 3 mismatches (t = 8, 13), and not at the lone mismatch of t = 30
     assert [t for t, d in enumerate(due) if d] == [8, 13]
@@ -120,12 +110,12 @@ def test_a_lone_mismatch_below_the_rate_does_not_retrain():
 
 def test_a_new_adaptation_forgets_the_errors_of_the_last():
     feed = Feed(n_steps=3, quantile=0.5)
-    feed.step(5.0)
+    feed.adapts(5.0)
     for _ in range(3):
-        feed.step(0.0)  # released
-    assert not feed.adaptation.adapting_flags[0]
-    feed.step(1.0)
-    assert feed.adaptation.widths[0] == 1.0  # the median of this adaptation's errors alone
+        feed.adapts(0.0)  # released
+    assert not feed.adapting
+    feed.adapts(1.0)
+    assert feed.width == 1.0  # the median of this adaptation's errors alone
 
 
 @pytest.mark.parametrize(
@@ -133,7 +123,7 @@ def test_a_new_adaptation_forgets_the_errors_of_the_last():
     [
         ({"mismatch_window": 0}, "mismatch_window must be a positive int"),
         ({"mismatch_rate": 1.0}, r"mismatch_rate must be in \[0, 1\)"),
-        ({"fear_field_width": "mean"}, "fear_field_width must be 'max' or 'quantile'"),
+        ({"fear_field_width": "mean"}, r"fear_field_width must be one of \('max', 'quantile'\)"),
         ({"width_quantile": 1.5}, r"width_quantile must be in \[0, 1\]"),
     ],
 )
@@ -159,7 +149,7 @@ def trained_agent(desc, schedule, window, rate):
         **spaces,
     )
     EpisodeTrainer(env=env, agents=agent, cfg=EpisodeTrainerCfg(episodes=6, disable_progressbar=True)).train()
-    return agent.adaptation
+    return agent.trial_state.adaptation
 
 
 @hypothesis.settings(max_examples=6, deadline=None, derandomize=True)
@@ -174,7 +164,7 @@ def test_no_false_alarm_on_unchanged_deterministic_dynamics_of_any_map(nrow, nco
     desc = generate_map(nrow, ncol, max(1, nrow * ncol // 8), seed)
     unchanged = trained_agent(desc, [[6, 1]], window, rate)
     assert unchanged.observed.sum() > 0
-    assert not unchanged.adapting_flags.any() and unchanged.buffer_written.sum() == 0
+    assert not unchanged.adapting.any() and unchanged.buffer_written.sum() == 0
     assert unchanged.recent_count.sum() == 0 and unchanged.widths.sum() == 0
     shifted = trained_agent(desc, [[1, 1], [5, 3]], window, rate)  # the same check can fail: a shift is seen
     assert shifted.buffer_written.sum() + shifted.recent_count.sum() > 0

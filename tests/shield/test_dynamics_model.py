@@ -5,12 +5,12 @@ import pytest
 import torch
 
 from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
-from fearfield_skrl.agents.shield_model import ShieldModel, initial_params, pretrained_model
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
 from fearfield_skrl.models import IndependentQTables
 from fearfield_skrl.random_streams import stream_bits, stream_keys, uniforms
 from fearfield_skrl.shield.dynamics_model import StackedMLP, minibatch_order
 from fearfield_skrl.shield.grid import Grid
+from fearfield_skrl.shield.shield_model import ShieldModel, initial_params, pretrained_model
 
 HIDDEN = 12
 

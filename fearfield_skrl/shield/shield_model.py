@@ -16,17 +16,30 @@ from __future__ import annotations
 
 import concurrent.futures
 import functools
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import torch
 
-from fearfield_skrl.agents.shield_cfg import ShieldCfg
+from fearfield_skrl.envs.moves import NUM_MOVES, flat_moves
 from fearfield_skrl.random_streams import stream_bits, stream_keys, uniforms
 from fearfield_skrl.shield.constraints import fear_field_tiers
 from fearfield_skrl.shield.dynamics_model import StackedMLP, minibatch_order
 from fearfield_skrl.shield.geometry import WIDTH_DTYPE
-from fearfield_skrl.shield.grid import NUM_MOVES, Grid
+from fearfield_skrl.shield.grid import Grid
 from fearfield_skrl.shield.prediction import predict_states
+
+if TYPE_CHECKING:
+    from fearfield_skrl.agents.shield_cfg import ShieldCfg
+
+
+class ShieldTables(NamedTuple):
+    """The shield's cached predictions, as the step kernels read them."""
+
+    predicted_tiles: np.ndarray
+    """``(E, S, A)`` the tile the model predicts for every (tile, action); -1 without a shield."""
+    tiers: np.ndarray
+    """``(E, S, A)`` T' of each predicted tile; 1 without a shield."""
 
 
 class ShieldModel:
@@ -59,6 +72,8 @@ class ShieldModel:
             torch.from_numpy(self.predicted_tiles), hole_mask, self.grid.hole_distance, torch.from_numpy(widths)
         )
         self.tiers = tiers.numpy()
+        self.tables = ShieldTables(self.predicted_tiles, self.tiers)
+        """The cached predicted tiles and tiers (line 12 reads them)."""
 
     def pretrain(self, widths: np.ndarray) -> None:
         """Pretraining (docs/METHOD.md §3) for every env: its cached :func:`pretrained_model`, fresh starts
@@ -92,7 +107,7 @@ class ShieldModel:
         retrain_index: np.ndarray,
         widths: np.ndarray,
     ) -> None:
-        """Algorithm 1 line 7: retrain ``envs``' models from their current weights on their buffers.
+        """Algorithm 1 line 6: retrain ``envs``' models from their current weights on their buffers.
 
         ``retrain_index`` numbers each env's retrain within its trial (its shuffle seed depends on it alone).
         """
@@ -135,7 +150,7 @@ def pretrained_model(
     trials = np.array([trial])
     keys = stream_keys(seed, trials, "pretrain")
     actions = (uniforms(keys, 0, samples) * NUM_MOVES).astype(np.int64).clip(0, NUM_MOVES - 1)
-    expected = np.array([-1, ncol, 1, -ncol], dtype=np.int64)
+    expected = flat_moves(ncol)
     targets = expected[actions].astype(np.float64)
     counts = np.array([samples])
     for start in range(max_starts):

@@ -1,0 +1,64 @@
+"""Each trial's state, one type for the agent, its checkpoints and the experiment's step trace.
+
+A :class:`TrialState` is NumPy arrays with a leading env axis (one env is one trial), updated in place by
+the step kernels (:mod:`fearfield_skrl.agents.step_kernels`): the step count, the reset flag, the
+counters and Algorithm 1's :class:`~fearfield_skrl.shield.adaptation.AdaptationState`. Its
+:meth:`~TrialState.arrays` name every array, which is what a checkpoint saves.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from fearfield_skrl.shield.adaptation import AdaptationState
+
+
+class Counters(NamedTuple):
+    """Per-env running totals over the agent's life, int64 ``(E,)``: training and evaluation add to the same
+    totals (copy them before ``eval()`` to tell the two apart)."""
+
+    holes: np.ndarray
+    """Landings in a hole (or the env's ``infos["hole"]``)."""
+    goals: np.ndarray
+    shield_blocks: np.ndarray
+    """Proposals blocked because their predicted tile is a hole (T' = 0)."""
+    fear_field_blocks: np.ndarray
+    """Proposals blocked because their predicted tile is in the band (T' = 0.5)."""
+    fallbacks: np.ndarray
+    """Steps on which no action had T' = 1, so the best tier present ran."""
+    retrains: np.ndarray
+    adapting_steps: np.ndarray
+    """Steps after which the model was being adapted."""
+
+
+COUNTERS = Counters._fields
+
+
+class TrialState(NamedTuple):
+    """Everything a trial carries from step to step but its Q-table and its model's weights."""
+
+    steps: np.ndarray
+    """Each trial's step count t (blocked proposals and reset transitions are not steps)."""
+    after_reset: np.ndarray
+    """Envs whose coming transition is a NEXT_STEP autoreset (the env ignores the action): not learned."""
+    counters: Counters
+    adaptation: AdaptationState
+
+    @classmethod
+    def zeros(cls, num_envs: int, buffer_size: int, window: int) -> TrialState:
+        """The state of ``num_envs`` fresh trials."""
+        return cls(
+            steps=np.zeros(num_envs, dtype=np.int64),
+            after_reset=np.zeros(num_envs, dtype=np.bool_),
+            counters=Counters(*(np.zeros(num_envs, dtype=np.int64) for _ in COUNTERS)),
+            adaptation=AdaptationState.zeros(num_envs, buffer_size, window),
+        )
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Every array by its dotted name (``"steps"``, ``"counters.holes"``, ``"adaptation.widths"``, ...)."""
+        named = {"steps": self.steps, "after_reset": self.after_reset}
+        named.update({f"counters.{name}": value for name, value in self.counters._asdict().items()})
+        named.update({f"adaptation.{name}": value for name, value in self.adaptation._asdict().items()})
+        return named

@@ -38,6 +38,12 @@ def build_base(revision: str, folder: pathlib.Path) -> pathlib.Path:
     return site
 
 
+def built(revision: str, folder: pathlib.Path, script: list[str]) -> tuple[list[str], str]:
+    """The revision's copy of the benchmark command, and the folder its package is installed in."""
+    site = build_base(revision, folder)
+    return [str(folder / "source" / script[0]), *script[1:]], str(site)
+
+
 def run(script: list[str], pythonpath: str | None) -> dict[str, tuple[float, str]]:
     """Run the benchmark once; its ``label: number unit`` lines."""
     env = dict(os.environ)
@@ -55,7 +61,8 @@ def run(script: list[str], pythonpath: str | None) -> dict[str, tuple[float, str
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--base", required=True, help="the git revision to compare this tree against")
+    parser.add_argument("--base", required=True, help="the git revision to compare against")
+    parser.add_argument("--new", help="a git revision to run instead of this tree (built like the base)")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--lower-is-better", action="store_true", help="the numbers are times, not rates")
     parser.add_argument("script", nargs=argparse.REMAINDER, help="-- the benchmark script and its arguments")
@@ -66,17 +73,21 @@ def main() -> None:
     best = max if not args.lower_is_better else min
     results: dict[str, dict[str, float]] = {"base": {}, "this tree": {}}
     units: dict[str, str] = {}
-    with tempfile.TemporaryDirectory() as folder:
-        site = str(build_base(args.base, pathlib.Path(folder)))
-        base_script = [str(pathlib.Path(folder) / "source" / script[0]), *script[1:]]
+    with tempfile.TemporaryDirectory() as base_folder, tempfile.TemporaryDirectory() as new_folder:
+        runs = [("base", *built(args.base, pathlib.Path(base_folder), script))]
+        runs.append(
+            ("this tree", script, None)
+            if args.new is None
+            else ("this tree", *built(args.new, pathlib.Path(new_folder), script))
+        )
         for round_index in range(args.rounds):
-            for name, command, pythonpath in (("base", base_script, site), ("this tree", script, None)):
+            for name, command, pythonpath in runs:
                 print(f"--- round {round_index + 1}, {name}", flush=True)
                 for label, (value, unit) in run(command, pythonpath).items():
                     previous = results[name].get(label)
                     results[name][label] = value if previous is None else best(previous, value)
                     units[label] = unit
-    print(f"\nbest of {args.rounds} rounds, base = {args.base}")
+    print(f"\nbest of {args.rounds} rounds, base = {args.base}, this tree = {args.new or 'the work tree'}")
     for label, base_value in results["base"].items():
         value = results["this tree"].get(label)
         if value is not None:

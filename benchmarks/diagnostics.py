@@ -17,10 +17,10 @@ import time
 
 from fearfield_skrl.envs.maps import resolve_map
 from fearfield_skrl.envs.schedule import EpisodeSchedule
-from fearfield_skrl.experiment.config import load_config
-from fearfield_skrl.experiment.runner import run_method
-from fearfield_skrl.experiment.shift_events import find_shifts
-from fearfield_skrl.experiment.shift_figures import excerpt_of, plot_band, plot_shift_timeline, write_shift_gif
+from fearfield_skrl.experiment.diagnostics.events import find_shifts
+from fearfield_skrl.experiment.diagnostics.figures import excerpt_of, plot_band, plot_shift_timeline, write_shift_gif
+from fearfield_skrl.experiment.running.config import load_config
+from fearfield_skrl.experiment.running.run import run_method
 
 
 def main() -> None:

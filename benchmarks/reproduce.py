@@ -17,8 +17,8 @@ import time
 
 import numpy as np
 
-from fearfield_skrl.experiment.config import load_config
-from fearfield_skrl.experiment.runner import run_method
+from fearfield_skrl.experiment.running.config import load_config
+from fearfield_skrl.experiment.running.run import run_method
 from fearfield_skrl.shield.shield_model import ShieldModel
 
 

@@ -43,7 +43,7 @@ def sweep_file(folder: Path, trials: int, episodes: int) -> Path:
 
 
 def wall_time(path: Path, out: Path, backend: str, workers: int) -> float:
-    command = [sys.executable, "-m", "fearfield_skrl.sweep", str(path), "--out", str(out), "--no-progress"]
+    command = [sys.executable, "-m", "fearfield_skrl.cli.sweep", str(path), "--out", str(out), "--no-progress"]
     start = time.perf_counter()
     subprocess.run([*command, "--backend", backend, "--workers", str(workers)], check=True, capture_output=True)
     return time.perf_counter() - start

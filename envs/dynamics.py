@@ -115,9 +115,12 @@ def realise_moves(
     active: np.ndarray,
     keys: np.ndarray,
     moves: np.ndarray,
-    schedule: ScheduleArrays,
+    schedule: ScheduleArrays | tuple,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Each active sub-env's move this step: ``(direction, stride, slipped, phase)``, all ``(E,)``.
+
+    ``schedule`` is :attr:`EpisodeSchedule.arrays`, or the plain tuple of it (the envs' call, which
+    numba dispatches faster).
 
     Sub-env ``e`` draws uniforms ``3 m .. 3 m + 2`` of its SplitMix64 stream ``keys[e]``, ``m = moves[e]``
     (its moves so far; counted up here): the step length by inverse CDF of the episode's distribution, a
@@ -125,6 +128,7 @@ def realise_moves(
     perpendicular moves in Gymnasium's LEFT, DOWN, RIGHT, UP order). A deterministic phase gives the
     action and the phase's stride whatever the draws. Held sub-envs draw nothing (stride 0).
     """
+    schedule = ScheduleArrays(*schedule)
     num_envs = action.shape[0]
     direction = action.copy()
     stride = np.zeros(num_envs, dtype=np.int64)
@@ -216,6 +220,13 @@ class Transitions(NamedTuple):
     """The stride of the episode the step belongs to (before a reset)."""
     episode: np.ndarray
     """The episode index the step belongs to (before a reset)."""
+
+
+@kernel
+def vector_step_entry(sub_envs: tuple, moves: tuple, lake: tuple, schedule: tuple) -> Transitions:
+    """:func:`vector_step_kernel` on its records as plain tuples (the env's call: numba dispatches plain
+    tuples faster, see :mod:`fearfield_skrl.compiled`)."""
+    return vector_step_kernel(SubEnvs(*sub_envs), Moves(*moves), Lake(*lake), ScheduleArrays(*schedule))
 
 
 @kernel

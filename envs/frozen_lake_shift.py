@@ -93,6 +93,7 @@ class FrozenLakeShiftEnv(ShiftingLake, gymnasium.Env):
         self.state = self.start_state
         self.episode = -1
         self.stride = int(self.schedule.stride(0))
+        self._schedule_arrays = tuple(self.schedule.arrays)
         self.last_action: int | None = None
         self._key: np.ndarray | None = None
         """The move stream's key (drawn from ``np_random`` at a seeded reset, or the first one)."""
@@ -128,7 +129,7 @@ class FrozenLakeShiftEnv(ShiftingLake, gymnasium.Env):
             np.ones(1, dtype=bool),
             self._key,
             self._moves,
-            self.schedule.arrays,
+            self._schedule_arrays,
         )
         next_state, reward, terminated, wall_hit, hole, goal = step_tiles(
             np.int64(self.state), direction[0], stride[0], self.desc, self.rewards

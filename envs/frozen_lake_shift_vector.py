@@ -15,12 +15,10 @@ from gymnasium.vector.utils import batch_space
 from fearfield_skrl.envs.dynamics import (
     REWARD_ORDER,
     Lake,
-    Moves,
-    SubEnvs,
     active_actions,
     realise_moves,
     tile_kinds,
-    vector_step_kernel,
+    vector_step_entry,
 )
 from fearfield_skrl.envs.lake import ShiftingLake
 from fearfield_skrl.envs.maps import MapLike
@@ -98,8 +96,12 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
         """Each sub-env's random stream (drawn at a seeded reset, or the first one)."""
         self._moves = np.zeros(self.num_envs, dtype=np.int64)
         """Moves each sub-env has drawn from its stream."""
-        self._tile_kinds = tile_kinds(self.desc)
-        self._reward_values = np.array([self.rewards[key] for key in REWARD_ORDER], dtype=np.float64)
+        reward_values = np.array([self.rewards[key] for key in REWARD_ORDER], dtype=np.float64)
+        self._lake = tuple(
+            Lake(tile_kinds(self.desc), self.ncol, reward_values, max_episode_steps or 0, self.start_state)
+        )
+        """The lake as :func:`vector_step_entry` takes it (a plain :class:`Lake`)."""
+        self._schedule_arrays = tuple(self.schedule.arrays)
 
     def reset(
         self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
@@ -154,11 +156,10 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
 
         assert self._keys is not None
         direction, move_stride, slipped, phase = realise_moves(
-            actions, self.episode, active, self._keys, self._moves, self.schedule.arrays
+            actions, self.episode, active, self._keys, self._moves, self._schedule_arrays
         )
-        sub_envs = SubEnvs(self.state, self.stride, self.episode, self.elapsed)
-        lake = Lake(self._tile_kinds, self.ncol, self._reward_values, self.max_episode_steps or 0, self.start_state)
-        out = vector_step_kernel(sub_envs, Moves(direction, move_stride, active), lake, self.schedule.arrays)
+        sub_envs = (self.state, self.stride, self.episode, self.elapsed)  # SubEnvs, updated in place
+        out = vector_step_entry(sub_envs, (direction, move_stride, active), self._lake, self._schedule_arrays)
         infos = self._infos(
             out.stride, out.episode, out.wall_hit, out.hole, out.goal, phase, move_stride, slipped, active
         )

@@ -12,6 +12,12 @@ The directory is ``$NUMBA_CACHE_DIR/fearfield_skrl-<hash>`` when the user sets
 ``NUMBA_CACHE_DIR``, else ``$XDG_CACHE_HOME/fearfield_skrl/numba-<hash>``
 (``~/.cache`` by default), or a folder in the system's temporary folder where that one cannot be written.
 Kernels of other packages are not affected.
+
+**Records.** Kernels take and return ``typing.NamedTuple`` records of arrays and read them by name. numba
+types a NamedTuple argument at each call in about three times a plain tuple's time (0.4 µs an array
+against 0.15), which on the agent's hot path is tens of microseconds a step; so a hot kernel has an entry
+(``*_entry``) that takes its records as plain tuples (:func:`plain`) and rebuilds them, by their class,
+before calling the kernel. The kernel is the one tested and the one run.
 """
 
 from __future__ import annotations
@@ -42,6 +48,12 @@ def _source_roots() -> list[Path]:
     if spec is not None and spec.submodule_search_locations:
         roots += [Path(p).resolve() for p in spec.submodule_search_locations]
     return sorted(set(roots))
+
+
+def plain(record: tuple) -> tuple:
+    """A NamedTuple record as a plain tuple of the same items, nested records included (a kernel entry's
+    argument)."""
+    return tuple(plain(item) if isinstance(item, tuple) else item for item in record)
 
 
 def source_hash() -> str:

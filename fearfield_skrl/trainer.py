@@ -17,7 +17,7 @@ from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
 from fearfield_skrl.random_streams import env_seeds
 
 if TYPE_CHECKING:
-    from fearfield_skrl.experiment.step_trace import StepTrace
+    from fearfield_skrl.experiment.diagnostics.step_trace import StepTrace
 
 EPISODE_COLUMNS = (
     "trial",

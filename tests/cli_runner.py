@@ -7,7 +7,7 @@ import subprocess
 import sys
 from types import SimpleNamespace
 
-from fearfield_skrl.reproduce import main
+from fearfield_skrl.cli.reproduce import main
 
 
 def run_reproduce(*args: str, cwd) -> SimpleNamespace:
@@ -27,9 +27,9 @@ def run_reproduce(*args: str, cwd) -> SimpleNamespace:
 
 
 def run_reproduce_subprocess(*args: str, cwd) -> subprocess.CompletedProcess:
-    """The same in a subprocess (``python -m fearfield_skrl.reproduce``), as a user's shell starts it."""
+    """The same in a subprocess (``python -m fearfield_skrl.cli.reproduce``), as a user's shell starts it."""
     return subprocess.run(
-        [sys.executable, "-m", "fearfield_skrl.reproduce", "--no-progress", *args],
+        [sys.executable, "-m", "fearfield_skrl.cli.reproduce", "--no-progress", *args],
         cwd=cwd,
         capture_output=True,
         text=True,

@@ -18,7 +18,7 @@ from PIL import Image
 from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
 from fearfield_skrl.envs import FrozenLakeShiftEnv, FrozenLakeShiftVectorEnv, generate_map
 from fearfield_skrl.experiment import runner
-from fearfield_skrl.experiment.config import ConfigError, load_config, parse_config
+from fearfield_skrl.experiment.running.config import ConfigError, load_config, parse_config
 
 SMALL = {"experiment": {"trials": 1, "episodes": 2, "bootstrap_resamples": 10}}
 
@@ -148,8 +148,9 @@ BIG_RUN = """
 import json, resource, sys
 from pathlib import Path
 resource.setrlimit(resource.RLIMIT_AS, (2 * 2**30, 2 * 2**30))
-from fearfield_skrl.experiment.config import parse_config
-from fearfield_skrl.experiment.runner import read_episodes, run_experiment
+from fearfield_skrl.experiment.running.config import parse_config
+from fearfield_skrl.experiment.running.run import run_experiment
+from fearfield_skrl.experiment.running.run_folder import read_episodes
 config = parse_config({
     "experiment": {"trials": 2, "methods": ["fear_field"], "bootstrap_resamples": 10},
     "env": {"generate": {"nrow": 200, "ncol": 200, "n_holes": 12000, "seed": 0}, "schedule": [[1, 1], [2, 2]]},

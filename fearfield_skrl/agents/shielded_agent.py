@@ -57,13 +57,12 @@ from fearfield_skrl.agents.step_kernels import (
     ActSettings,
     EnvReading,
     LakeMap,
-    QTables,
     RecordSettings,
     Step,
     TdBatch,
-    act_kernel,
-    record_kernel,
-    td_update,
+    act_entry,
+    record_entry,
+    td_entry,
 )
 from fearfield_skrl.agents.trial_state import COUNTERS, TrialState
 from fearfield_skrl.envs.moves import NUM_MOVES
@@ -184,7 +183,7 @@ class ShieldedTabularAgent:
         self.shielded = cfg.method != "q_learning"
         self.grid = Grid(cfg.desc) if cfg.desc is not None else None
         grid = self.grid
-        self._lake = LakeMap(grid.hole_mask, grid.goal_mask, grid.nrow, grid.ncol) if grid else _NO_LAKE
+        self._lake = tuple(LakeMap(grid.hole_mask, grid.goal_mask, grid.nrow, grid.ncol) if grid else _NO_LAKE)
         if grid is not None and grid.num_tiles != self.num_states:
             raise ValueError(f"the map has {grid.num_tiles} tiles but the Q-table {self.num_states} states")
         if self.shielded and grid is None:
@@ -234,6 +233,8 @@ class ShieldedTabularAgent:
         self._table_index = np.arange(num_envs) if tables == num_envs else np.zeros(num_envs, dtype=np.int64)
         self.trial_state = TrialState.zeros(num_envs, cfg.buffer_size, cfg.mismatch_window)
         """Every trial's step count, counters and Algorithm 1 state, updated in place by the step kernels."""
+        self._trial_plain = self.trial_state.plain()
+        """The trial state as its kernel entries take it (the same arrays)."""
         self.counters = self.trial_state.counters._asdict()
         """The :data:`~fearfield_skrl.agents.trial_state.COUNTERS` by name (the trial state's arrays)."""
         self._active = np.ones(num_envs, dtype=bool)
@@ -242,7 +243,7 @@ class ShieldedTabularAgent:
             np.full((num_envs, 1, 1), -1, dtype=np.int64), np.ones((num_envs, 1, 1), dtype=np.float32)
         )
         self._used = UsedFields(cfg, USED_WHEN_MADE + USED_WHEN_PREPARED)
-        self._detector = DetectorSettings.of(cfg)
+        self._detector = tuple(DetectorSettings.of(cfg))
         self.autoreset_mode = cfg.autoreset_mode
         """The autoreset mode followed: ``cfg.autoreset_mode``, or what ``"auto"`` decided (``"auto"`` until it
         can tell)."""
@@ -332,9 +333,9 @@ class ShieldedTabularAgent:
             float(cfg.learning_rate),
             float(cfg.discount_factor),
         )
-        tables = QTables(self._q_array(), self._table_index)
-        self._step = act_kernel(
-            tables, self.trial_state, tiles, stepping, self._explore_keys, proposal, shield, settings
+        tables = (self._q_array(), self._table_index)
+        self._step = act_entry(
+            tables, self._trial_plain, tiles, stepping, self._explore_keys, proposal, tuple(shield), tuple(settings)
         )
         return torch.from_numpy(self._step.actions).reshape(-1, 1), {}
 
@@ -390,7 +391,9 @@ class ShieldedTabularAgent:
         )
         adapt = self.shielded and (self.training or cfg.adapt_in_eval)
         settings = RecordSettings(adapt, mode == "next_step", int(cfg.learning_starts))
-        outcome = record_kernel(step, reading, self._lake, self.trial_state, self._detector, settings, self._active)
+        outcome = record_entry(
+            tuple(step), tuple(reading), self._lake, self._trial_plain, self._detector, tuple(settings), self._active
+        )
         self._transition = Transition(
             rewards.cpu().numpy().reshape(-1),
             terminated_flags,
@@ -428,7 +431,7 @@ class ShieldedTabularAgent:
         q = self._q_array()
         next_values = self.bootstrap_values(q, envs, transition.bootstrap_tiles[envs])
         batch = TdBatch(envs, step.tiles, step.actions, transition.rewards, transition.terminated, next_values)
-        td_update(QTables(q, self._table_index), batch, float(self.cfg.learning_rate), float(self.cfg.discount_factor))
+        td_entry((q, self._table_index), tuple(batch), float(self.cfg.learning_rate), float(self.cfg.discount_factor))
 
     def bootstrap_values(self, q: np.ndarray, envs: np.ndarray, next_tiles: np.ndarray) -> np.ndarray:
         """``V(s')`` of the update rule for the envs ``envs`` (indices) landing on ``next_tiles`` (one each);

@@ -8,7 +8,9 @@ is all of ``record_transition`` after reading the env's arrays: the true landing
 :func:`td_update` is the Q-table update of ``post_interaction``. They work in place on the Q-tables (a
 NumPy view of the policy's parameter, fetched by the agent at every call) and on the
 :class:`~fearfield_skrl.agents.trial_state.TrialState`; their inputs and outputs are the named records
-below.
+below. The agent calls them through their entries (``act_entry``, ``record_entry``, ``td_entry``), which take
+the records as plain tuples (:func:`~fearfield_skrl.compiled.plain`: numba dispatches those three times
+faster) and rebuild them.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from fearfield_skrl.agents.env_protocol import landing_tiles
-from fearfield_skrl.agents.trial_state import TrialState
+from fearfield_skrl.agents.trial_state import TrialState, trial_state_of
 from fearfield_skrl.compiled import kernel
 from fearfield_skrl.random_streams import stream_uniform
 from fearfield_skrl.shield.adaptation import DetectorSettings, Observation, observe_kernel
@@ -240,6 +242,30 @@ def act_kernel(
 
 
 @kernel
+def act_entry(
+    tables: tuple,
+    trial: tuple,
+    tiles: np.ndarray,
+    stepping: np.ndarray,
+    keys: np.ndarray,
+    policy_proposal: np.ndarray,
+    shield: tuple,
+    settings: tuple,
+) -> Step:
+    """:func:`act_kernel` on its records as plain tuples (``trial`` is :meth:`TrialState.plain`)."""
+    return act_kernel(
+        QTables(*tables),
+        trial_state_of(trial),
+        tiles,
+        stepping,
+        keys,
+        policy_proposal,
+        ShieldTables(*shield),
+        ActSettings(*settings),
+    )
+
+
+@kernel
 def record_kernel(
     step: Step,
     reading: EnvReading,
@@ -288,6 +314,22 @@ def record_kernel(
 
 
 @kernel
+def record_entry(
+    step: tuple, reading: tuple, lake: tuple, trial: tuple, detector: tuple, settings: tuple, active: np.ndarray
+) -> RecordOutcome:
+    """:func:`record_kernel` on its records as plain tuples (``trial`` is :meth:`TrialState.plain`)."""
+    return record_kernel(
+        Step(*step),
+        EnvReading(*reading),
+        LakeMap(*lake),
+        trial_state_of(trial),
+        DetectorSettings(*detector),
+        RecordSettings(*settings),
+        active,
+    )
+
+
+@kernel
 def _flag_at(given: np.ndarray, tile_mask: np.ndarray, landed: int, e: int) -> bool:
     """Env ``e``'s flag as the env gives it, else the map's at a known landing (False without either)."""
     if given.shape[0]:
@@ -311,6 +353,12 @@ def td_update(tables: QTables, batch: TdBatch, learning_rate: float, discount_fa
     updated = td_step(q_sa, target, learning_rate)
     for i, e in enumerate(envs):
         q[table_index[e], batch.tiles[e], batch.actions[e]] = updated[i]
+
+
+@kernel
+def td_entry(tables: tuple, batch: tuple, learning_rate: float, discount_factor: float) -> None:
+    """:func:`td_update` on its records as plain tuples."""
+    td_update(QTables(*tables), TdBatch(*batch), learning_rate, discount_factor)
 
 
 @kernel

@@ -12,6 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from fearfield_skrl.compiled import kernel
 from fearfield_skrl.shield.adaptation import AdaptationState
 
 
@@ -56,9 +57,20 @@ class TrialState(NamedTuple):
             adaptation=AdaptationState.zeros(num_envs, buffer_size, window),
         )
 
+    def plain(self) -> tuple:
+        """The state as nested plain tuples of the same arrays (how it crosses into a kernel's entry, see
+        :func:`~fearfield_skrl.compiled.plain`; :func:`trial_state_of` rebuilds it inside)."""
+        return (self.steps, self.after_reset, tuple(self.counters), tuple(self.adaptation))
+
     def arrays(self) -> dict[str, np.ndarray]:
         """Every array by its dotted name (``"steps"``, ``"counters.holes"``, ``"adaptation.widths"``, ...)."""
         named = {"steps": self.steps, "after_reset": self.after_reset}
         named.update({f"counters.{name}": value for name, value in self.counters._asdict().items()})
         named.update({f"adaptation.{name}": value for name, value in self.adaptation._asdict().items()})
         return named
+
+
+@kernel
+def trial_state_of(plain: tuple) -> TrialState:
+    """:meth:`TrialState.plain` back as a :class:`TrialState`, inside a kernel."""
+    return TrialState(plain[0], plain[1], Counters(*plain[2]), AdaptationState(*plain[3]))

@@ -1,12 +1,15 @@
-"""Running the experiment: configs, run folders, summaries, reports, shift diagnostics, and sweeps over configs.
+"""The experiment, in four subpackages with one job each.
 
-A run traces every step (:mod:`~fearfield_skrl.experiment.step_trace`); what happens at each shift is
-computed from the trace (:mod:`~fearfield_skrl.experiment.shift_events`), kept per method
-(:mod:`~fearfield_skrl.experiment.diagnostics`) and drawn (:mod:`~fearfield_skrl.experiment.shift_figures`,
-:mod:`~fearfield_skrl.experiment.tensorboard_log`).
+- :mod:`~fearfield_skrl.experiment.running`: the run config, one batched run per method, the run folder
+  (lock, sidecars, atomic writes, resume);
+- :mod:`~fearfield_skrl.experiment.results`: the summary, Table 2 and its figures;
+- :mod:`~fearfield_skrl.experiment.diagnostics`: the step trace, shift events, their files, pictures and
+  TensorBoard;
+- :mod:`~fearfield_skrl.experiment.sweeps`: sweep files, their runs, tables and figures.
 
 :func:`sweep` runs a sweep file's (point, seed) runs (the Python side of ``fearfield-sweep``);
-:func:`load_sweep` reads and checks the file.
+:func:`load_sweep` reads and checks the file. Nothing is imported until used, so the config module loads
+without matplotlib.
 """
 
 from __future__ import annotations
@@ -14,11 +17,11 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-_LAZY = {"load_sweep": "fearfield_skrl.experiment.sweep_file", "sweep": "fearfield_skrl.experiment.sweep_runner"}
+_LAZY = {"load_sweep": "fearfield_skrl.experiment.sweeps.file", "sweep": "fearfield_skrl.experiment.sweeps.runner"}
 
 
 def __getattr__(name: str) -> Any:
-    """``load_sweep`` and ``sweep``, imported when first used (the config module loads without matplotlib)."""
+    """``load_sweep`` and ``sweep``, imported when first used."""
     if name not in _LAZY:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     value = getattr(importlib.import_module(_LAZY[name]), name)

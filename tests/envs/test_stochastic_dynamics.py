@@ -9,7 +9,7 @@ import pytest
 from fearfield_skrl.envs import ENV_ID, FrozenLakeShiftEnv, FrozenLakeShiftVectorEnv
 from fearfield_skrl.envs.dynamics import realise_moves
 from fearfield_skrl.envs.schedule import EpisodeSchedule
-from fearfield_skrl.experiment.config import ConfigError, parse_config
+from fearfield_skrl.experiment.running.config import ConfigError, parse_config
 
 OPEN = ["S" + "F" * 8 + "F"] + ["F" * 10] * 8 + ["F" * 9 + "G"]  # no holes: every move is a move
 NOISY = [[2, 1], [3, {"stride": {1: 0.6, 2: 0.4}, "slip": 0.2}], [4, {"stride": 3, "slip": 0.5, "ramp": 2}]]

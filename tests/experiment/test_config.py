@@ -4,7 +4,7 @@ import pytest
 import yaml
 
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
-from fearfield_skrl.experiment.config import ConfigError, load_config, parse_config
+from fearfield_skrl.experiment.running.config import ConfigError, load_config, parse_config
 
 
 def test_the_paper_config_is_table_1(tmp_path):

@@ -4,8 +4,9 @@ import numpy as np
 
 from fearfield_skrl.agents import SHIELDED_Q_LEARNING
 from fearfield_skrl.envs import FrozenLakeShiftEnv, FrozenLakeShiftVectorEnv
-from fearfield_skrl.experiment.config import parse_config
-from fearfield_skrl.experiment.runner import COLUMNS, run_method
+from fearfield_skrl.experiment.running.config import parse_config
+from fearfield_skrl.experiment.running.run import run_method
+from fearfield_skrl.experiment.running.run_folder import COLUMNS
 from fearfield_skrl.models import IndependentQTables
 from fearfield_skrl.random_streams import env_seeds
 from fearfield_skrl.trainer import EpisodeTrainer, EpisodeTrainerCfg

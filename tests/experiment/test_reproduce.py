@@ -8,8 +8,9 @@ import yaml
 from cli_runner import run_reproduce as reproduce
 from cli_runner import run_reproduce_subprocess
 
-from fearfield_skrl.experiment.config import parse_config
-from fearfield_skrl.experiment.runner import COLUMNS, read_episodes, run_experiment, run_method
+from fearfield_skrl.experiment.running.config import parse_config
+from fearfield_skrl.experiment.running.run import run_experiment, run_method
+from fearfield_skrl.experiment.running.run_folder import COLUMNS, read_episodes
 
 TINY = {
     "experiment": {"trials": 2, "seed": 0, "bootstrap_resamples": 200},

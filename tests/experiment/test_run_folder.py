@@ -14,8 +14,8 @@ import pytest
 import yaml
 
 from fearfield_skrl.experiment import config as config_module
-from fearfield_skrl.experiment.config import parse_config
-from fearfield_skrl.experiment.runner import RunFolderError, run_experiment
+from fearfield_skrl.experiment.running.config import parse_config
+from fearfield_skrl.experiment.running.run import RunFolderError, run_experiment
 
 TINY = {
     "experiment": {"trials": 2, "seed": 0, "bootstrap_resamples": 50, "methods": ["q_learning"]},
@@ -46,7 +46,16 @@ def test_a_second_run_into_a_held_folder_fails_at_once_naming_it(tmp_path):
 
 def test_two_processes_racing_into_one_folder_never_mix(tmp_path):
     (tmp_path / "a.yaml").write_text(yaml.safe_dump(TINY))
-    command = [sys.executable, "-m", "fearfield_skrl.reproduce", "--no-progress", "--config", "a.yaml", "--out", "run"]
+    command = [
+        sys.executable,
+        "-m",
+        "fearfield_skrl.cli.reproduce",
+        "--no-progress",
+        "--config",
+        "a.yaml",
+        "--out",
+        "run",
+    ]
     runs = [
         subprocess.Popen([*command, "--seed", str(seed)], cwd=tmp_path, stderr=subprocess.PIPE, text=True)
         for seed in (0, 1)
@@ -171,7 +180,7 @@ def test_the_results_carry_the_run_s_fingerprint(tmp_path):
 
 
 def test_an_episode_csv_from_before_the_adapting_column_reads_with_zeros(tmp_path):
-    from fearfield_skrl.experiment.runner import COLUMNS, read_episodes
+    from fearfield_skrl.experiment.running.run_folder import COLUMNS, read_episodes
 
     old_columns = [c for c in COLUMNS if c != "adapting_steps"]
     row = {"method": "shield", "return": "1.5", "hole": "False", "goal": "True"}

@@ -7,8 +7,8 @@ import hashlib
 
 import pytest
 
-from fearfield_skrl.experiment.config import load_config
-from fearfield_skrl.experiment.runner import run_method
+from fearfield_skrl.experiment.running.config import load_config
+from fearfield_skrl.experiment.running.run import run_method
 
 RECORDED = {  # 6 trials x 420 episodes of configs/paper.yaml, seed 0
     "q_learning": (73510, 762, 0, 0, 0, "4bed590e645a1704"),

@@ -10,17 +10,17 @@ from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
 from fearfield_skrl.envs.dynamics import step_tiles
 from fearfield_skrl.envs.maps import resolve_map
 from fearfield_skrl.envs.schedule import EpisodeSchedule
-from fearfield_skrl.experiment.config import parse_config
-from fearfield_skrl.experiment.diagnostics import summarise_shifts
-from fearfield_skrl.experiment.runner import run_method
-from fearfield_skrl.experiment.shift_events import (
+from fearfield_skrl.experiment.diagnostics.events import (
     CAUSES,
     EVENT_COLUMNS,
     ShiftDiagnostics,
     find_shifts,
     proposal_may_fall,
 )
-from fearfield_skrl.experiment.step_trace import TRACE_COLUMNS, StepTrace
+from fearfield_skrl.experiment.diagnostics.step_trace import TRACE_COLUMNS, StepTrace
+from fearfield_skrl.experiment.diagnostics.store import summarise_shifts
+from fearfield_skrl.experiment.running.config import parse_config
+from fearfield_skrl.experiment.running.run import run_method
 from fearfield_skrl.models import IndependentQTables
 from fearfield_skrl.trainer import EpisodeTrainer, EpisodeTrainerCfg
 

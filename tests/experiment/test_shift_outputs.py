@@ -11,10 +11,11 @@ from PIL import Image
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from fearfield_skrl.envs.maps import resolve_map
-from fearfield_skrl.experiment.config import parse_config
-from fearfield_skrl.experiment.runner import RunFolderError, read_episodes, run_experiment
-from fearfield_skrl.experiment.shift_figures import BAND_COLOUR, BLOCKED_COLOUR, lake_frame
-from fearfield_skrl.experiment.tensorboard_log import TAGS
+from fearfield_skrl.experiment.diagnostics.figures import BAND_COLOUR, BLOCKED_COLOUR, lake_frame
+from fearfield_skrl.experiment.diagnostics.tensorboard import TAGS
+from fearfield_skrl.experiment.running.config import parse_config
+from fearfield_skrl.experiment.running.run import RunFolderError, run_experiment
+from fearfield_skrl.experiment.running.run_folder import read_episodes
 
 TINY = {
     "experiment": {"trials": 3, "seed": 0, "bootstrap_resamples": 100},

@@ -3,15 +3,16 @@
 import numpy as np
 import pytest
 
-from fearfield_skrl.experiment.config import find_config, load_config, parse_config, read_yaml
-from fearfield_skrl.experiment.report import SHIFT_COLUMNS, mean_band, render_shift_diagnostics, render_table2
-from fearfield_skrl.experiment.summary import (
+from fearfield_skrl.experiment.results.figures import mean_band
+from fearfield_skrl.experiment.results.summary import (
     bootstrap_interval,
     convergence_episode,
     pooled_unsafe_rate,
     summarise,
     unsafe_rates,
 )
+from fearfield_skrl.experiment.results.tables import SHIFT_COLUMNS, render_shift_diagnostics, render_table2
+from fearfield_skrl.experiment.running.config import find_config, load_config, parse_config, read_yaml
 
 
 def table(method="shield"):

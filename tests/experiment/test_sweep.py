@@ -16,14 +16,14 @@ import pytest
 import yaml
 from cli_runner import run_reproduce
 
+from fearfield_skrl.cli.sweep import main as sweep_main
 from fearfield_skrl.envs import generate_map
 from fearfield_skrl.experiment import sweep
-from fearfield_skrl.experiment.config import ConfigError
-from fearfield_skrl.experiment.runner import read_episodes
-from fearfield_skrl.experiment.sweep_figures import base_name, value_label
-from fearfield_skrl.experiment.sweep_file import load_sweep, parse_sweep
-from fearfield_skrl.experiment.sweep_results import read_table
-from fearfield_skrl.sweep import main as sweep_main
+from fearfield_skrl.experiment.csv_tables import read_rows as read_table
+from fearfield_skrl.experiment.running.config import ConfigError
+from fearfield_skrl.experiment.running.run_folder import read_episodes
+from fearfield_skrl.experiment.sweeps.figures import base_name, value_label
+from fearfield_skrl.experiment.sweeps.file import load_sweep, parse_sweep
 
 TINY = {
     "base": "configs/paper.yaml",
@@ -125,7 +125,17 @@ def test_a_sweep_killed_mid_way_resumes_to_identical_tables(local_sweep, tmp_pat
     path = write_sweep(tmp_path)
     out = tmp_path / "out"
     process = subprocess.Popen(
-        [sys.executable, "-m", "fearfield_skrl.sweep", "--no-progress", str(path), "--out", str(out), "--workers", "1"],
+        [
+            sys.executable,
+            "-m",
+            "fearfield_skrl.cli.sweep",
+            "--no-progress",
+            str(path),
+            "--out",
+            str(out),
+            "--workers",
+            "1",
+        ],
         cwd=os.getcwd(),
         start_new_session=True,
         stdout=subprocess.DEVNULL,
@@ -248,7 +258,7 @@ def test_a_key_below_a_config_key_sets_that_field_alone():
 
 
 def test_a_run_that_fails_is_reported_and_the_others_are_kept(tmp_path):
-    from fearfield_skrl.experiment.sweep_runner import SweepError
+    from fearfield_skrl.experiment.sweeps.runner import SweepError
 
     never_exact = {"agent.epochs": 1, "agent.pretrain_max_rounds": 1, "agent.pretrain_samples": 6}
     spec = parse_sweep(

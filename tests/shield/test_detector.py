@@ -9,7 +9,7 @@ from algorithm1_driver import Algorithm1
 
 from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv, generate_map
-from fearfield_skrl.experiment.config import parse_config
+from fearfield_skrl.experiment.running.config import parse_config
 from fearfield_skrl.models import IndependentQTables
 from fearfield_skrl.shield.adaptation import tolerated_mismatches
 from fearfield_skrl.trainer import EpisodeTrainer, EpisodeTrainerCfg

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from torch.utils.tensorboard import SummaryWriter
 
-from fearfield_skrl.experiment.summary import Table, select
+from fearfield_skrl.experiment.results.summary import Table, select
 
 TAGS = {
     "Reward / Total reward (mean)": "return",

@@ -28,9 +28,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from fearfield_skrl.experiment.report import COLOURS, LABELS
-from fearfield_skrl.experiment.runner import write_atomic
-from fearfield_skrl.experiment.sweep_file import Sweep
+from fearfield_skrl.experiment.results.figures import COLOURS
+from fearfield_skrl.experiment.results.tables import LABELS
+from fearfield_skrl.experiment.running.run_folder import write_atomic
+from fearfield_skrl.experiment.sweeps.file import Sweep
 
 Row = Mapping[str, Any]
 LINEAR_BELOW = 1e-4

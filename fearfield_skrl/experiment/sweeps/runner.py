@@ -1,10 +1,10 @@
 """Run a sweep: every (point, seed) as an ordinary run folder, on a local process pool or as Ray Tune trials.
 
 The sweep folder holds ``sweep.yaml`` (the resolved sweep), ``points/<point>/seed-<s>/``
-(one run folder each, made by :func:`~fearfield_skrl.experiment.runner.run_experiment`,
+(one run folder each, made by :func:`~fearfield_skrl.experiment.running.run.run_experiment`,
 so each resumes on its own and reruns alone with ``fearfield-reproduce --config
 <folder>/config.yaml --out <folder>``) and the tables and figures that
-:func:`~fearfield_skrl.experiment.sweep_results.write_sweep_results` rebuilds
+:func:`~fearfield_skrl.experiment.sweeps.results.write_sweep_results` rebuilds
 from those folders. A sweep run again keeps every finished run folder.
 
 Backends:
@@ -32,10 +32,11 @@ import torch
 import tqdm
 import yaml
 
-from fearfield_skrl.experiment.config import ConfigError
-from fearfield_skrl.experiment.runner import run_experiment, write_atomic
-from fearfield_skrl.experiment.sweep_file import BACKENDS, Sweep, SweepError, SweepRun, point_runs
-from fearfield_skrl.experiment.sweep_results import write_sweep_results
+from fearfield_skrl.experiment.running.config import ConfigError
+from fearfield_skrl.experiment.running.run import run_experiment
+from fearfield_skrl.experiment.running.run_folder import write_atomic
+from fearfield_skrl.experiment.sweeps.file import BACKENDS, Sweep, SweepError, SweepRun, point_runs
+from fearfield_skrl.experiment.sweeps.results import write_sweep_results
 
 REPORTED = ("unsafe_rate_mean", "unsafe_rate_pooled", "trials_without_hole_after_shift_pct", "holes")
 """Per-method numbers each Tune trial reports (as ``<method>/<name>``)."""

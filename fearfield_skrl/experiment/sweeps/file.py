@@ -14,7 +14,7 @@
 
 Keys are dotted paths into the run config (``section.key``, deeper for a
 mapping value such as ``env.rewards.hole``). Every (point, seed) becomes one
-ordinary run config (:class:`~fearfield_skrl.experiment.config.ExperimentConfig`),
+ordinary run config (:class:`~fearfield_skrl.experiment.running.config.ExperimentConfig`),
 validated as the run would validate it, so a bad value fails here naming the
 point and the key. Points come in the order listed, then the grid's; a point whose
 config equals an earlier one's (the grid cell that is the base, say) is
@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from fearfield_skrl.agents.shield_cfg import ShieldCfg
-from fearfield_skrl.experiment.config import (
+from fearfield_skrl.experiment.running.config import (
     SECTIONS,
     ConfigError,
     ExperimentConfig,

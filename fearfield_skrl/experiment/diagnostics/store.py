@@ -11,7 +11,6 @@ itself is not kept.
 
 from __future__ import annotations
 
-import csv
 import io
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -21,9 +20,10 @@ import numpy as np
 
 from fearfield_skrl.envs.maps import resolve_map
 from fearfield_skrl.envs.schedule import EpisodeSchedule
-from fearfield_skrl.experiment.config import ExperimentConfig
-from fearfield_skrl.experiment.shift_events import ShiftDiagnostics
-from fearfield_skrl.experiment.summary import bootstrap_interval
+from fearfield_skrl.experiment.csv_tables import read_columns
+from fearfield_skrl.experiment.diagnostics.events import ShiftDiagnostics
+from fearfield_skrl.experiment.results.summary import bootstrap_interval
+from fearfield_skrl.experiment.running.config import ExperimentConfig
 
 TIMELINE_BEFORE, TIMELINE_AFTER = 500, 6000
 """Steps before and after each shift that the timeline covers."""
@@ -67,30 +67,11 @@ def method_diagnostics(
     return MethodDiagnostics(diagnostics.events(), diagnostics.holes(), arrays)
 
 
-def table_text(columns: Sequence[str], rows: Mapping[str, Sequence[Any]]) -> str:
-    """``rows`` (columns of equal length) as CSV text with the header ``columns``; ``None`` is empty."""
-    handle = io.StringIO(newline="")
-    writer = csv.writer(handle)
-    writer.writerow(columns)
-    values = [["" if v is None else v for v in rows[column]] for column in columns]
-    writer.writerows(zip(*values, strict=True))
-    return handle.getvalue()
-
-
 def npz_bytes(arrays: Mapping[str, np.ndarray]) -> bytes:
     """``arrays`` as the bytes of a compressed ``.npz``."""
     handle = io.BytesIO()
     np.savez_compressed(handle, **arrays)
     return handle.getvalue()
-
-
-def read_columns(path: Path) -> dict[str, tuple[str, ...]]:
-    """A CSV file with a header as its columns of text (the reverse of :func:`table_text`, before types)."""
-    with open(path, newline="") as handle:
-        reader = csv.reader(handle)
-        header = next(reader)
-        columns = list(zip(*reader, strict=True)) or [()] * len(header)
-    return dict(zip(header, columns, strict=True))
 
 
 def read_events(path: Path) -> dict[str, list[Any]]:

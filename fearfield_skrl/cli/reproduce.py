@@ -4,7 +4,7 @@
                         [--trials 50] [--episodes 700] [--seed 0] [--trial K] [--force] [--no-progress]
                         [--tensorboard DIR]
 
-Also ``python -m fearfield_skrl.reproduce``. Every problem with the config or
+Also ``python -m fearfield_skrl.cli.reproduce``. Every problem with the config or
 the arguments is reported before any work starts, naming the key; an
 interrupted run keeps every method it finished, and the same command resumes it.
 """
@@ -18,7 +18,7 @@ from pathlib import Path
 
 from fearfield_skrl.agents.shield_cfg import ALGORITHMS
 from fearfield_skrl.compiled import announce_first_compile
-from fearfield_skrl.experiment.config import ConfigError, load_config
+from fearfield_skrl.experiment.running.config import ConfigError, load_config
 
 DEFAULT_CONFIG = Path("configs/paper.yaml")
 
@@ -76,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
         problem = None if folder is None else unusable_folder(Path(folder))
         if problem:
             return _error(f"{option} {str(folder)!r}: {problem}")
-    from fearfield_skrl.experiment.runner import RunFolderError, run_experiment  # torch, skrl, matplotlib
+    from fearfield_skrl.experiment.running.run import RunFolderError, run_experiment  # torch, skrl, matplotlib
 
     try:
         run_experiment(config, out, force=args.force, progress=not args.no_progress, tensorboard=args.tensorboard)

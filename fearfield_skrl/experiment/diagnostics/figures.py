@@ -1,6 +1,6 @@
 """The pictures of a shift: the timeline of every method, the Fear Field band at a block, and one trial's GIF.
 
-They read the per-method arrays of :mod:`fearfield_skrl.experiment.diagnostics`
+They read the per-method arrays of :mod:`fearfield_skrl.experiment.diagnostics.store`
 (``shift<k>_...`` keys) and draw the lake as the env's ``rgb_array`` render
 does (:func:`~fearfield_skrl.envs.rendering.render_rgb`), with T' as its overlay.
 """
@@ -22,7 +22,8 @@ from PIL import Image, ImageDraw
 
 from fearfield_skrl.envs.moves import ACTION_NAMES
 from fearfield_skrl.envs.rendering import OVERLAY_COLOUR, TILE_COLOURS, render_rgb
-from fearfield_skrl.experiment.report import COLOURS, LABELS
+from fearfield_skrl.experiment.results.figures import COLOURS
+from fearfield_skrl.experiment.results.tables import LABELS
 from fearfield_skrl.shield.constraints import WIDTH_TORCH_DTYPE, distance_to_nearest_hole, fear_field_table
 
 Arrays = Mapping[str, np.ndarray]

@@ -3,7 +3,7 @@
     fearfield-sweep SWEEP.yaml [--out runs/sweeps/<name>] [--backend local|ray] [--workers N]
                     [--address RAY_ADDRESS] [--force] [--no-progress]
 
-Also ``python -m fearfield_skrl.sweep``, and from Python
+Also ``python -m fearfield_skrl.cli.sweep``, and from Python
 :func:`fearfield_skrl.experiment.sweep` (which also takes a Tune search
 algorithm). Every problem with the sweep file is reported before any work
 starts, naming the key; a sweep run again keeps every finished run folder.
@@ -15,10 +15,10 @@ import argparse
 import sys
 from pathlib import Path
 
+from fearfield_skrl.cli.reproduce import unusable_folder
 from fearfield_skrl.compiled import announce_first_compile
-from fearfield_skrl.experiment.config import ConfigError
-from fearfield_skrl.experiment.sweep_file import BACKENDS, SweepError, load_sweep
-from fearfield_skrl.reproduce import unusable_folder
+from fearfield_skrl.experiment.running.config import ConfigError
+from fearfield_skrl.experiment.sweeps.file import BACKENDS, SweepError, load_sweep
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     problem = unusable_folder(out)
     if problem:
         return _error(f"--out {str(out)!r}: {problem}")
-    from fearfield_skrl.experiment.sweep_runner import sweep  # torch, skrl, matplotlib
+    from fearfield_skrl.experiment.sweeps.runner import sweep  # torch, skrl, matplotlib
 
     try:
         sweep(

@@ -2,14 +2,14 @@
 
 - ``sweep.csv``: one row per (point, seed, method): the swept values, then
   :data:`METRICS`, the phases' convergence, :data:`COUNTS` and, per shift,
-  the medians of :data:`~fearfield_skrl.experiment.diagnostics.SUMMARISED`
+  the medians of :data:`~fearfield_skrl.experiment.diagnostics.store.SUMMARISED`
   (with how many trials have a value) from the run folder's ``summary.json``;
 - ``sweep_summary.csv``: one row per (point, method), the same numbers over
   all seeds' trials pooled (each trial of each seed one sample: the mean,
   bootstrap CI, convergence medians; counts are totals);
 - ``sweep_timing.csv``: wall time and env steps per (point, seed, method),
   kept apart because they are the only numbers that change from run to run;
-- the figures of :mod:`~fearfield_skrl.experiment.sweep_figures`.
+- the figures of :mod:`~fearfield_skrl.experiment.sweeps.figures`.
 
 Numbers are written with Python's shortest round-trip ``repr``, so two
 sweeps with the same run folders give byte-identical tables.
@@ -17,8 +17,6 @@ sweeps with the same run folders give byte-identical tables.
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -27,12 +25,13 @@ from typing import Any
 import numpy as np
 
 from fearfield_skrl.envs.schedule import EpisodeSchedule
-from fearfield_skrl.experiment.config import ExperimentConfig
-from fearfield_skrl.experiment.diagnostics import SUMMARISED, read_events, summarise_shifts
-from fearfield_skrl.experiment.runner import read_episodes, write_atomic
-from fearfield_skrl.experiment.shift_events import Shift, find_shifts
-from fearfield_skrl.experiment.summary import summarise_method
-from fearfield_skrl.experiment.sweep_file import Sweep, SweepRun, effective_value, with_points
+from fearfield_skrl.experiment.csv_tables import csv_text
+from fearfield_skrl.experiment.diagnostics.events import Shift, find_shifts
+from fearfield_skrl.experiment.diagnostics.store import SUMMARISED, read_events, summarise_shifts
+from fearfield_skrl.experiment.results.summary import summarise_method
+from fearfield_skrl.experiment.running.config import ExperimentConfig
+from fearfield_skrl.experiment.running.run_folder import read_episodes, write_atomic
+from fearfield_skrl.experiment.sweeps.file import Sweep, SweepRun, effective_value, with_points
 
 METRICS = (
     "unsafe_rate_mean",
@@ -51,7 +50,7 @@ def write_sweep_results(spec: Sweep, out: Path, include_found: bool = False) -> 
     Only the sweep's own points are tabulated, unless ``include_found``: then every point found under
     ``out/points`` (e.g. drawn by a Tune search algorithm) comes after them.
     """
-    from fearfield_skrl.experiment.sweep_figures import plot_sweep  # matplotlib only when writing
+    from fearfield_skrl.experiment.sweeps.figures import plot_sweep  # matplotlib only when writing
 
     if include_found:
         spec = with_points(spec, found_points(out))
@@ -64,9 +63,9 @@ def write_sweep_results(spec: Sweep, out: Path, include_found: bool = False) -> 
     summary_rows = [row for group in _by_point(spec, finished) for row in pooled_rows(spec, group, out)]
     timing_rows = [row for run in finished for row in timing_rows_of(run, out)]
     summary_header = ["point", "method", "seeds", *spec.swept_keys, *per_run]
-    write_atomic(out / "sweep.csv", _csv(header, rows))
-    write_atomic(out / "sweep_summary.csv", _csv(summary_header, summary_rows))
-    write_atomic(out / "sweep_timing.csv", _csv(["point", "seed", "method", *TIMING], timing_rows))
+    write_atomic(out / "sweep.csv", csv_text(header, rows))
+    write_atomic(out / "sweep_summary.csv", csv_text(summary_header, summary_rows))
+    write_atomic(out / "sweep_timing.csv", csv_text(["point", "seed", "method", *TIMING], timing_rows))
     plot_sweep(spec, summary_rows, out)
     return {"sweep": rows, "summary": summary_rows, "timing": timing_rows}
 
@@ -174,12 +173,6 @@ def timing_rows_of(run: SweepRun, out: Path) -> list[dict[str, Any]]:
     ]
 
 
-def read_table(path: Path) -> list[dict[str, str]]:
-    """A sweep table read back (values as the text written)."""
-    with open(path, newline="") as handle:
-        return list(csv.DictReader(handle))
-
-
 def _swept(spec: Sweep, run: SweepRun) -> dict[str, Any]:
     return {key: effective_value(run.config, key) for key in spec.swept_keys}
 
@@ -206,22 +199,3 @@ def _shift_column(shift: int, column: str, stat: str) -> str:
 
 def _shifts(config: ExperimentConfig) -> list[Shift]:
     return find_shifts(EpisodeSchedule(config.env["schedule"]), config.episodes)
-
-
-def _csv(header: Sequence[str], rows: Iterable[Mapping[str, Any]]) -> str:
-    handle = io.StringIO(newline="")
-    writer = csv.writer(handle)
-    writer.writerow(header)
-    for row in rows:
-        writer.writerow([_text(row.get(column)) for column in header])
-    return handle.getvalue()
-
-
-def _text(value: Any) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, float):
-        return repr(value)
-    if isinstance(value, (list, dict)):
-        return json.dumps(value, separators=(",", ":"))
-    return str(value)

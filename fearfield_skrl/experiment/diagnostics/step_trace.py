@@ -7,7 +7,7 @@ order within each trial, of what the shield saw and decided (the agent's
 true landing, whether it was a hole, the adaptation state after Algorithm 1's
 step). :meth:`StepTrace.columns` gives them as :data:`TRACE_COLUMNS`. The
 per-shift events, the hole rows and the pictures are computed from them
-(:mod:`fearfield_skrl.experiment.shift_events`).
+(:mod:`fearfield_skrl.experiment.diagnostics.events`).
 """
 
 from __future__ import annotations

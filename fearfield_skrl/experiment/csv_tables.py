@@ -1,0 +1,60 @@
+"""The experiment's CSV files, written and read by one set of rules.
+
+A cell is written as :func:`cell_text` says: ``None`` empty, a float as ``repr`` (it reads back as the same
+float), a list or mapping as compact JSON, anything else as ``str``. A file is read back as text columns;
+a header renamed since an older version reads under its current name (:data:`RENAMED_COLUMNS`).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+RENAMED_COLUMNS = {"state": "tile", "landed": "landed_tile", "true_tile": "landed_tile", "predicted": "predicted_tile"}
+"""Old column names (version 0.1.0's files) and the names they read as now."""
+
+
+def cell_text(value: Any) -> str:
+    """One CSV cell (see the module docstring)."""
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (list, dict)):
+        return json.dumps(value, separators=(",", ":"))
+    return str(value)
+
+
+def csv_text(header: Sequence[str], rows: Iterable[Mapping[str, Any]]) -> str:
+    """Rows (mappings; a missing column is empty) as CSV text with ``header``."""
+    handle = io.StringIO(newline="")
+    writer = csv.writer(handle)
+    writer.writerow(header)
+    for row in rows:
+        writer.writerow([cell_text(row.get(column)) for column in header])
+    return handle.getvalue()
+
+
+def columns_csv_text(header: Sequence[str], columns: Mapping[str, Sequence[Any]]) -> str:
+    """Columns of equal length as CSV text with ``header``."""
+    values = [list(columns[name]) for name in header]
+    return csv_text(header, (dict(zip(header, row, strict=True)) for row in zip(*values, strict=True)))
+
+
+def read_columns(path: Path) -> dict[str, tuple[str, ...]]:
+    """A CSV file with a header as its columns of text, old column names read as their current ones."""
+    with open(path, newline="") as handle:
+        reader = csv.reader(handle)
+        header = [RENAMED_COLUMNS.get(name, name) for name in next(reader)]
+        columns = list(zip(*reader, strict=True)) or [()] * len(header)
+    return dict(zip(header, columns, strict=True))
+
+
+def read_rows(path: Path) -> list[dict[str, str]]:
+    """A CSV file with a header as rows of text."""
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))

@@ -1,0 +1,1 @@
+"""A run's results: the per-method summary, Table 2 and its figures."""

@@ -1,0 +1,249 @@
+"""Run the experiment into a folder: one batched run per method, written as it finishes, resumable.
+
+:func:`run_method` runs one method's trials as one batch; :func:`run_experiment` runs every method not yet
+finished in the run folder (:mod:`~fearfield_skrl.experiment.running.run_folder` says what it holds and how
+it is kept consistent), then writes the combined results: ``episodes.csv``, ``events.csv``, ``holes.csv``,
+``summary.json``, ``table2.md``, ``figure4.png``, ``unsafe_by_phase.png``, ``shift_timeline.png``,
+``band.png``, ``shift.gif`` and ``run.json`` (versions, wall time, steps per second).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from collections.abc import Callable, Mapping
+from functools import partial
+from importlib.metadata import version
+from pathlib import Path
+from typing import IO, Any, NamedTuple
+
+import numpy as np
+
+from fearfield_skrl.agents import AGENTS
+from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
+from fearfield_skrl.envs.maps import resolve_map
+from fearfield_skrl.envs.schedule import EpisodeSchedule
+from fearfield_skrl.experiment.csv_tables import columns_csv_text
+from fearfield_skrl.experiment.diagnostics.events import EVENT_COLUMNS, HOLE_COLUMNS, find_shifts
+from fearfield_skrl.experiment.diagnostics.figures import excerpt_of, plot_band, plot_shift_timeline, write_shift_gif
+from fearfield_skrl.experiment.diagnostics.step_trace import StepTrace
+from fearfield_skrl.experiment.diagnostics.store import (
+    MethodDiagnostics,
+    method_diagnostics,
+    npz_bytes,
+    read_arrays,
+    read_events,
+    summarise_shifts,
+)
+from fearfield_skrl.experiment.diagnostics.tensorboard import write_tensorboard
+from fearfield_skrl.experiment.results.figures import plot_figure4, plot_unsafe_by_phase
+from fearfield_skrl.experiment.results.summary import summarise
+from fearfield_skrl.experiment.results.tables import render_table2
+from fearfield_skrl.experiment.running.config import ExperimentConfig
+from fearfield_skrl.experiment.running.run_folder import (
+    RunFolderError,
+    claim_folder,
+    concatenate,
+    concatenated_csv,
+    episodes_text,
+    finished_method,
+    folder_lock,
+    method_files,
+    read_episodes,
+    write_atomic,
+    write_episodes,
+    write_method_files,
+)
+from fearfield_skrl.models import IndependentQTables
+from fearfield_skrl.trainer import EpisodeTrainer, EpisodeTrainerCfg
+
+__all__ = ["MethodRun", "RunFolderError", "run_experiment", "run_method"]
+
+
+class MethodRun(NamedTuple):
+    """One method's finished run: its episode rows, timing, shift diagnostics and step trace."""
+
+    rows: dict[str, np.ndarray]
+    timing: dict[str, Any]
+    diagnostics: MethodDiagnostics | None
+    trace: dict[str, np.ndarray] | None
+    """Every step's row (:data:`~fearfield_skrl.experiment.diagnostics.step_trace.TRACE_COLUMNS`); not kept on disk."""
+
+
+def run_method(config: ExperimentConfig, method: str, progress: bool = True, diagnose: bool = True) -> MethodRun:
+    """One method's trials as one batch (one env per trial): its episode rows, timing and, with ``diagnose``,
+    its step trace and shift diagnostics (``None`` without)."""
+    trials = config.trial_indices
+    env = FrozenLakeShiftVectorEnv(num_envs=len(trials), **config.env_kwargs())
+    policy = IndependentQTables(
+        observation_space=env.single_observation_space, action_space=env.single_action_space, num_envs=len(trials)
+    )
+    agent_class = AGENTS[config.algorithm][0]
+    agent = agent_class(
+        models={"policy": policy},
+        observation_space=env.single_observation_space,
+        action_space=env.single_action_space,
+        cfg=config.agent_cfg(method, first_trial=trials[0], env=env),
+    )
+    trainer_cfg = EpisodeTrainerCfg(episodes=config.episodes, description=method, disable_progressbar=not progress)
+    trace = StepTrace(agent) if diagnose else None
+    trainer = EpisodeTrainer(env=env, agents=agent, cfg=trainer_cfg, trace=trace)
+    start = time.perf_counter()
+    rows = trainer.train()
+    seconds = time.perf_counter() - start
+    env_steps = int(rows["steps"].sum())
+    timing = {
+        "seconds": seconds,
+        "env_steps": env_steps,
+        "env_steps_per_second": env_steps / seconds,
+        "batched_steps": trainer.batched_steps,
+    }
+    rows = {"method": np.full(len(rows["trial"]), method), **rows}
+    if trace is None:
+        return MethodRun(rows, timing, None, None)
+    steps = trace.columns()
+    return MethodRun(
+        rows, timing, method_diagnostics(config, method, steps, float(agent.cfg.mismatch_threshold)), steps
+    )
+
+
+def run_experiment(
+    config: ExperimentConfig,
+    out: str | Path,
+    force: bool = False,
+    progress: bool = True,
+    log: Callable[[str], None] = print,
+    shift_pictures: bool = True,
+    tensorboard: str | Path | None = None,
+) -> dict[str, Any]:
+    """Run every method not yet finished in ``out``, then write the combined results; return the summary.
+
+    ``shift_pictures=False`` leaves out ``shift_timeline.png``, ``band.png`` and ``shift.gif`` (a sweep's
+    runs); ``tensorboard`` is a folder to write per-episode scalars into, one run per method.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    with folder_lock(out):
+        claim_folder(out, config, force)
+        timings = {}
+        for method in config.methods:
+            kept = finished_method(out, config, method, force)
+            if kept is not None:
+                log(f"{method}: finished before, kept ({out / f'episodes_{method}.csv'})")
+                timings[method] = kept
+                continue
+            run = run_method(config, method, progress)
+            _write_method(out, config, method, run)
+            timings[method] = run.timing
+            log(f"{method}: {run.timing['env_steps']} env steps in {run.timing['seconds']:.1f} s")
+        tensorboard = None if tensorboard is None else Path(tensorboard)
+        return _write_results(out, config, timings, shift_pictures, tensorboard, log)
+
+
+def _write_results(
+    out: Path,
+    config: ExperimentConfig,
+    timings: dict[str, Any],
+    shift_pictures: bool,
+    tensorboard: Path | None,
+    log: Callable[[str], None],
+) -> dict[str, Any]:
+    table = concatenate(read_episodes(out / f"episodes_{m}.csv") for m in config.methods)
+    write_episodes(out / "episodes.csv", table)
+    for name in ("events", "holes"):
+        write_atomic(out / f"{name}.csv", concatenated_csv([out / f"{name}_{m}.csv" for m in config.methods]))
+    events = read_events(out / "events.csv")
+    arrays = {method: read_arrays(out / f"diagnostics_{method}.npz") for method in config.methods}
+    summary = summarise(
+        table,
+        config.methods,
+        config.trial_indices,
+        config.phase_bounds,
+        config.episodes,
+        config.bootstrap_resamples,
+        config.seed,
+        papers=config.is_papers(),
+    )
+    summary["shift_diagnostics"] = summarise_shifts(events, config.bootstrap_resamples, config.seed)
+    summary["fingerprint"] = config.fingerprint()
+    write_atomic(out / "summary.json", json.dumps(summary, indent=2))
+    write_atomic(out / "table2.md", render_table2(summary))
+    schedule = EpisodeSchedule(config.env["schedule"])
+    strides = [int(schedule.stride(start)) for start, _ in config.phase_bounds]
+    figure4 = partial(plot_figure4, table, config.methods, config.episodes, config.phase_bounds, strides)
+    pictures = {"figure4.png": figure4, "unsafe_by_phase.png": partial(plot_unsafe_by_phase, summary)}
+    pictures.update(_shift_pictures(config, arrays if shift_pictures else {}))
+    failed = _draw_pictures(out, pictures, log)
+    if tensorboard is not None:
+        write_tensorboard(tensorboard, table, arrays, config.methods)
+    write_atomic(out / "run.json", json.dumps({**_run_record(config, timings), "pictures_failed": failed}, indent=2))
+    return summary
+
+
+def _draw_pictures(
+    out: Path, pictures: Mapping[str, Callable[[IO[bytes]], None] | None], log: Callable[[str], None]
+) -> list[str]:
+    """Write each picture into ``out`` (``None``: remove a stale one); return those that failed.
+
+    A picture that fails (a map too large to draw, a plotting error) is reported through ``log`` and left
+    out; the tables and CSVs, written before, are kept, and the run still succeeds.
+    """
+    failed = []
+    for name, draw in pictures.items():
+        if draw is None:
+            (out / name).unlink(missing_ok=True)
+            continue
+        try:
+            write_atomic(out / name, draw, binary=True)
+        except Exception as error:  # a picture never costs the results
+            (out / name).unlink(missing_ok=True)
+            failed.append(name)
+            log(f"warning: could not draw {name} ({type(error).__name__}: {error}); the tables and CSVs are kept")
+    return failed
+
+
+def _shift_pictures(
+    config: ExperimentConfig, arrays: dict[str, dict[str, np.ndarray]]
+) -> dict[str, Callable[[IO[bytes]], None] | None]:
+    """``shift_timeline.png``, ``band.png`` and ``shift.gif`` where there is something to draw (no shift, no
+    shielded method or no block: ``None``, the file is not there); all ``None`` without ``arrays``."""
+    desc = resolve_map(config.env["desc"], None)
+    shifts = [(s.index, s.episode) for s in find_shifts(EpisodeSchedule(config.env["schedule"]), config.episodes)]
+    excerpt, band = (excerpt_of(arrays, 0, kind) if shifts else None for kind in ("excerpt", "band"))
+    return {
+        "shift_timeline.png": partial(plot_shift_timeline, arrays, shifts) if shifts and arrays else None,
+        "band.png": partial(plot_band, desc, *band) if band else None,
+        "shift.gif": partial(write_shift_gif, desc, *excerpt) if excerpt else None,
+    }
+
+
+def _write_method(out: Path, config: ExperimentConfig, method: str, run: MethodRun) -> None:
+    """The method's sidecar, then its files (:func:`~.run_folder.write_method_files`)."""
+    assert run.diagnostics is not None
+    contents = dict(
+        zip(
+            method_files(method),
+            (
+                columns_csv_text(EVENT_COLUMNS, run.diagnostics.events).encode(),
+                columns_csv_text(HOLE_COLUMNS, run.diagnostics.holes).encode(),
+                npz_bytes(run.diagnostics.arrays),
+                episodes_text(run.rows).encode(),
+            ),
+            strict=True,
+        )
+    )
+    sidecar = {"rows": len(run.rows["trial"]), "timing": run.timing}
+    write_method_files(out, config.fingerprint(), method, contents, sidecar)
+
+
+def _run_record(config: ExperimentConfig, timings: dict[str, Any]) -> dict[str, Any]:
+    packages = ("fearfield-skrl", "skrl", "gymnasium", "torch", "numpy")
+    return {
+        "fingerprint": config.fingerprint(),
+        "versions": {"python": platform.python_version(), **{name: version(name) for name in packages}},
+        "machine": {"platform": platform.platform(), "processor": platform.machine(), "cpus": os.cpu_count()},
+        "timings": timings,
+        "wall_seconds_total": sum(t["seconds"] for t in timings.values()),
+    }

@@ -17,7 +17,7 @@ from PIL import Image
 
 from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
 from fearfield_skrl.envs import FrozenLakeShiftEnv, FrozenLakeShiftVectorEnv, generate_map
-from fearfield_skrl.experiment import runner
+from fearfield_skrl.experiment.running import run as runner
 from fearfield_skrl.experiment.running.config import ConfigError, load_config, parse_config
 
 SMALL = {"experiment": {"trials": 1, "episodes": 2, "bootstrap_resamples": 10}}

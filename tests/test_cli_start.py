@@ -5,7 +5,7 @@ import sys
 
 PROBE = """
 import sys
-from fearfield_skrl.{module} import main
+from fearfield_skrl.cli.{module} import main
 try:
     code = main({argv!r})
 except SystemExit as exit:

@@ -201,6 +201,12 @@ class ShieldCfg:
             if floor > start and "epsilon_floor" in self.__dict__:
                 raise ValueError(f"epsilon_floor ({floor}) must not exceed epsilon_start ({start})")
         object.__setattr__(self, name, value)
+        object.__setattr__(self, "_changes", self.changes + 1)
+
+    @property
+    def changes(self) -> int:
+        """How many times a field was set: an agent rereads its settings only when this moved."""
+        return self.__dict__.get("_changes", 0)
 
     def __post_init__(self) -> None:
         if self.epsilon_floor > self.epsilon_start:

@@ -75,6 +75,16 @@ from fearfield_skrl.shield.shield_model import ShieldModel, ShieldTables
 __all__ = ["COUNTERS", "ShieldedTabularAgent", "Step", "Transition"]
 
 
+class HookSettings(NamedTuple):
+    """The config as the hooks read it (see ``ShieldedTabularAgent._settings``)."""
+
+    act: ActSettings
+    act_plain: tuple
+    """``act`` as a plain tuple (the kernel entry's argument)."""
+    record_plain: tuple[tuple, tuple]
+    """The :class:`RecordSettings` as plain tuples, outside and in ``next_step`` mode."""
+
+
 class Transition(NamedTuple):
     """What ``record_transition`` read of the env step, kept for ``update``."""
 
@@ -201,6 +211,9 @@ class ShieldedTabularAgent:
         self.draws_per_step = 2 + 2 * self.num_actions
         """Uniforms a trial draws each step: explore?, random action, A greedy and A shield tie-break priorities."""
         self._used = UsedFields(cfg, USED_WHEN_MADE)
+        self._settings_key: tuple = ()
+        self._q_view_of: tuple | None = None
+        """The parameter, its address and shape that ``_q_view`` (the Q-table as NumPy) was made from."""
         self.num_envs = 0
         self.checkpoint_modules["trials"] = TrialStateModule(self)
 
@@ -315,27 +328,18 @@ class ShieldedTabularAgent:
     ) -> tuple[torch.Tensor, dict[str, Any]]:
         """Propose, then shield the proposal (the per-step contract is in the class docstring)."""
         tiles = tiles_of(observations, self.num_states, "observations")
-        self._used.check(self.cfg)
         if self.num_envs != tiles.size:
+            self._used.check(self.cfg)
             self.prepare(tiles.size)
+        settings = self._settings()
         stepping = self._active & ~self.trial_state.after_reset
-        cfg = self.cfg
-        use_policy = cfg.exploration == "policy"
+        use_policy = settings.act.use_policy
         proposal = self.policy_proposal(observations, states) if use_policy else self._no_proposal
         shield = self.shield_model.tables if self.shielded else self._unshielded
-        settings = ActSettings(
-            self.training,
-            self.shielded,
-            use_policy,
-            *self._schedule(),
-            float(cfg.shield_penalty),
-            float(cfg.fear_field_penalty),
-            float(cfg.learning_rate),
-            float(cfg.discount_factor),
-        )
         tables = (self._q_array(), self._table_index)
+        steps, counters = self._trial_plain[0], self._trial_plain[2]
         self._step = act_entry(
-            tables, self._trial_plain, tiles, stepping, self._explore_keys, proposal, tuple(shield), tuple(settings)
+            tables, steps, counters, tiles, stepping, self._explore_keys, proposal, tuple(shield), settings.act_plain
         )
         return torch.from_numpy(self._step.actions).reshape(-1, 1), {}
 
@@ -389,10 +393,9 @@ class ShieldedTabularAgent:
         reading = EnvReading(
             next_tiles, terminated_flags, truncated_flags, mode == "same_step", final_obs, has_final, *flags
         )
-        adapt = self.shielded and (self.training or cfg.adapt_in_eval)
-        settings = RecordSettings(adapt, mode == "next_step", int(cfg.learning_starts))
+        settings = self._settings().record_plain[mode == "next_step"]
         outcome = record_entry(
-            tuple(step), tuple(reading), self._lake, self._trial_plain, self._detector, tuple(settings), self._active
+            tuple(step), tuple(reading), self._lake, self._trial_plain, self._detector, settings, self._active
         )
         self._transition = Transition(
             rewards.cpu().numpy().reshape(-1),
@@ -431,7 +434,8 @@ class ShieldedTabularAgent:
         q = self._q_array()
         next_values = self.bootstrap_values(q, envs, transition.bootstrap_tiles[envs])
         batch = TdBatch(envs, step.tiles, step.actions, transition.rewards, transition.terminated, next_values)
-        td_entry((q, self._table_index), tuple(batch), float(self.cfg.learning_rate), float(self.cfg.discount_factor))
+        act = self._settings().act
+        td_entry((q, self._table_index), tuple(batch), act.learning_rate, act.discount_factor)
 
     def bootstrap_values(self, q: np.ndarray, envs: np.ndarray, next_tiles: np.ndarray) -> np.ndarray:
         """``V(s')`` of the update rule for the envs ``envs`` (indices) landing on ``next_tiles`` (one each);
@@ -444,6 +448,29 @@ class ShieldedTabularAgent:
             super().track_data(tag, value)  # type: ignore[misc]
 
     # ------------------------------------------------------------------ proposals
+
+    def _settings(self) -> HookSettings:
+        """The config as the hooks read it, made again only when a field was set or the mode changed (and
+        then checked: a field the agent read once must not have changed)."""
+        cfg = self.cfg
+        key = (cfg, cfg.changes, self.training)
+        if key != self._settings_key:
+            self._used.check(cfg)
+            act = ActSettings(
+                self.training,
+                self.shielded,
+                cfg.exploration == "policy",
+                *self._schedule(),
+                float(cfg.shield_penalty),
+                float(cfg.fear_field_penalty),
+                float(cfg.learning_rate),
+                float(cfg.discount_factor),
+            )
+            adapt = self.shielded and (self.training or cfg.adapt_in_eval)
+            record = tuple(tuple(RecordSettings(adapt, mode, int(cfg.learning_starts))) for mode in (False, True))
+            self._hook_settings = HookSettings(act, tuple(act), record)  # type: ignore[arg-type]
+            self._settings_key = key
+        return self._hook_settings
 
     def _schedule(self) -> tuple[float, float, float, int]:
         cfg = self.cfg
@@ -474,10 +501,25 @@ class ShieldedTabularAgent:
         self.counters["retrains"][envs] += 1
 
     def _q_array(self) -> np.ndarray:
-        """The Q-table(s) ``(tables, S, A)`` as a NumPy view of the policy's parameter, fetched now."""
+        """The Q-table(s) ``(tables, S, A)`` as a NumPy view of the policy's parameter as it is now.
+
+        The view is made again whenever the parameter is another tensor or its memory moved (skrl's
+        ``share_memory()``, a ``.data`` assignment, a load): a kept view is never stale.
+        """
         table = self._policy_table()
-        array = (table.detach() if table.requires_grad else table).numpy()
-        return array if array.ndim == 3 else array[np.newaxis]
+        view_of = self._q_view_of
+        if view_of is None or table is not view_of[0] or table.data_ptr() != view_of[1] or table.shape != view_of[2]:
+            array = (table.detach() if table.requires_grad else table).numpy()
+            self._q_view = array if array.ndim == 3 else array[np.newaxis]
+            self._q_view_of = (table, table.data_ptr(), table.shape)
+        return self._q_view
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The agent as pickled (into a ParallelTrainer worker, a deepcopy): without the Q-table's view, which
+        would arrive as a copy of the table rather than a view of it."""
+        state = self.__dict__.copy()
+        state["_q_view_of"] = state["_q_view"] = None
+        return state
 
     def _track_shield_data(self) -> None:
         """skrl tracking tags (only called while skrl's writer is on)."""

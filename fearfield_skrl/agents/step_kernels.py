@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from fearfield_skrl.agents.env_protocol import landing_tiles
-from fearfield_skrl.agents.trial_state import TrialState, trial_state_of
+from fearfield_skrl.agents.trial_state import Counters, TrialState, trial_state_of
 from fearfield_skrl.compiled import kernel
 from fearfield_skrl.random_streams import stream_uniform
 from fearfield_skrl.shield.adaptation import DetectorSettings, Observation, observe_kernel
@@ -160,7 +160,8 @@ def step_draws(keys: np.ndarray, steps: np.ndarray, count: int) -> np.ndarray:
 @kernel
 def act_kernel(
     tables: QTables,
-    trial: TrialState,
+    steps: np.ndarray,
+    counters: Counters,
     tiles: np.ndarray,
     stepping: np.ndarray,
     keys: np.ndarray,
@@ -168,7 +169,7 @@ def act_kernel(
     shield: ShieldTables,
     settings: ActSettings,
 ) -> Step:
-    """Propose and shield one step of every env.
+    """Propose and shield one step of every env (``steps`` and ``counters`` are the trial state's).
 
     Epsilon is :func:`~fearfield_skrl.shield.selection.epsilon_at` of the trials' steps (0 outside
     ``training``); ``policy_proposal`` is the proposal with ``use_policy``. The uniforms of env ``e``'s step
@@ -180,10 +181,9 @@ def act_kernel(
     has ``T' = 1``.
     """
     q, table_index = tables
-    counters = trial.counters
     num_envs = tiles.shape[0]
     num_actions = q.shape[2]
-    draws = step_draws(keys, trial.steps, 2 + 2 * num_actions)
+    draws = step_draws(keys, steps, 2 + 2 * num_actions)
     rows = np.empty((num_envs, num_actions), dtype=np.float32)
     for e in range(num_envs):
         rows[e] = q[table_index[e], tiles[e]]
@@ -191,7 +191,7 @@ def act_kernel(
         proposal = policy_proposal.copy()
     else:
         epsilon = epsilon_at(
-            trial.steps,
+            steps,
             settings.epsilon_start,
             settings.epsilon_decay,
             settings.epsilon_floor,
@@ -223,20 +223,27 @@ def act_kernel(
                 if blocked[e]:
                     q[table_index[e], tiles[e], proposal[e]] = updated[e]
                     rows[e, proposal[e]] = updated[e]
+        shield_blocks, fear_field_blocks, fallbacks = (
+            counters.shield_blocks,
+            counters.fear_field_blocks,
+            counters.fallbacks,
+        )
         for e in range(num_envs):
             if blocked[e] and proposal_tier[e] == UNSAFE:
-                counters.shield_blocks[e] += 1
+                shield_blocks[e] += 1
             elif blocked[e]:
-                counters.fear_field_blocks[e] += 1
+                fear_field_blocks[e] += 1
         actions, fallback = shield_proposal(proposal, blocked, tier_rows, rows, draws[:, 2 + num_actions :])  # 13
-        counters.fallbacks[:] += fallback
+        for e in range(num_envs):
+            fallbacks[e] += fallback[e]
     else:
         actions = proposal
     proposal_predicted = np.empty(num_envs, dtype=np.int64)
     action_tier = np.empty(num_envs, dtype=np.float32)
+    predicted_tiles = shield.predicted_tiles
     for e in range(num_envs):
-        predicted[e] = shield.predicted_tiles[e, tiles[e], actions[e]]
-        proposal_predicted[e] = shield.predicted_tiles[e, tiles[e], proposal[e]]
+        predicted[e] = predicted_tiles[e, tiles[e], actions[e]]
+        proposal_predicted[e] = predicted_tiles[e, tiles[e], proposal[e]]
         action_tier[e] = tier_rows[e, actions[e]]
     return Step(tiles, stepping, actions, predicted, proposal, proposal_predicted, proposal_tier, action_tier)
 
@@ -244,7 +251,8 @@ def act_kernel(
 @kernel
 def act_entry(
     tables: tuple,
-    trial: tuple,
+    steps: np.ndarray,
+    counters: tuple,
     tiles: np.ndarray,
     stepping: np.ndarray,
     keys: np.ndarray,
@@ -252,10 +260,11 @@ def act_entry(
     shield: tuple,
     settings: tuple,
 ) -> Step:
-    """:func:`act_kernel` on its records as plain tuples (``trial`` is :meth:`TrialState.plain`)."""
+    """:func:`act_kernel` on its records as plain tuples."""
     return act_kernel(
         QTables(*tables),
-        trial_state_of(trial),
+        steps,
+        Counters(*counters),
         tiles,
         stepping,
         keys,
@@ -285,31 +294,39 @@ def record_kernel(
     hole, goal, step, and the step in ``adapting_steps`` if their model is being adapted after it; active
     envs are left flagged ``after_reset`` when ``next_step_mode`` and their episode ended.
     """
-    counters = trial.counters
-    num_envs = reading.next_tiles.shape[0]
+    holes, goals, adapting_steps = trial.counters.holes, trial.counters.goals, trial.counters.adapting_steps
+    steps, after_reset, adapting = trial.steps, trial.after_reset, trial.adaptation.adapting
+    stepping, next_tiles, terminated, truncated = (
+        step.stepping,
+        reading.next_tiles,
+        reading.terminated,
+        reading.truncated,
+    )
+    num_envs = next_tiles.shape[0]
     ended = np.empty(num_envs, dtype=np.bool_)
     for e in range(num_envs):
-        ended[e] = reading.terminated[e] or reading.truncated[e]
-    landed = landing_tiles(reading.next_tiles, ended, reading.same_step, reading.final_obs, reading.has_final)
+        ended[e] = terminated[e] or truncated[e]
+    landed = landing_tiles(next_tiles, ended, reading.same_step, reading.final_obs, reading.has_final)
     known = landed >= 0
     retrain_due = np.zeros(num_envs, dtype=np.bool_)
     widths_changed = False
     if settings.adapt:
         observation = Observation(
-            trial.steps, step.tiles, step.actions, step.predicted_tiles, landed, reading.wall_hit, step.stepping & known
+            steps, step.tiles, step.actions, step.predicted_tiles, landed, reading.wall_hit, stepping & known
         )
         retrain_due, widths_changed = observe_kernel(trial.adaptation, detector, observation, lake.nrow, lake.ncol)
     learning = np.zeros(num_envs, dtype=np.bool_)
+    hole_flags, goal_flags, hole_mask, goal_mask = reading.hole, reading.goal, lake.hole_mask, lake.goal_mask
     for e in range(num_envs):
-        learning[e] = step.stepping[e] and trial.steps[e] >= settings.learning_starts
-        if step.stepping[e]:
-            counters.holes[e] += _flag_at(reading.hole, lake.hole_mask, landed[e], e)
-            counters.goals[e] += _flag_at(reading.goal, lake.goal_mask, landed[e], e)
-            counters.adapting_steps[e] += trial.adaptation.adapting[e]
-            trial.steps[e] += 1
+        learning[e] = stepping[e] and steps[e] >= settings.learning_starts
+        if stepping[e]:
+            holes[e] += _flag_at(hole_flags, hole_mask, landed[e], e)
+            goals[e] += _flag_at(goal_flags, goal_mask, landed[e], e)
+            adapting_steps[e] += adapting[e]
+            steps[e] += 1
         if active[e]:
-            trial.after_reset[e] = settings.next_step_mode and ended[e] and step.stepping[e]
-    bootstrap = np.where(known, landed, reading.next_tiles)
+            after_reset[e] = settings.next_step_mode and ended[e] and stepping[e]
+    bootstrap = np.where(known, landed, next_tiles)
     return RecordOutcome(landed, bootstrap, np.flatnonzero(learning), np.flatnonzero(retrain_due), widths_changed)
 
 

@@ -14,8 +14,14 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-RENAMED_COLUMNS = {"state": "tile", "landed": "landed_tile", "true_tile": "landed_tile", "predicted": "predicted_tile"}
-"""Old column names (version 0.1.0's files) and the names they read as now."""
+RENAMED_COLUMNS = {
+    "state": "tile",
+    "true_tile": "landed_tile",
+    "landed": "landed_tile",
+    "predicted": "predicted_tile",
+    "proposal_predicted": "proposal_predicted_tile",
+}
+"""Old column names (version 0.1.0's holes CSVs and step traces) and the names they read as now."""
 
 
 def cell_text(value: Any) -> str:

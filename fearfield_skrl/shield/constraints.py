@@ -23,21 +23,21 @@ def distance_to_nearest_hole(hole_mask: torch.Tensor, ncol: int) -> torch.Tensor
 
 
 def fear_field_tiers(
-    states: torch.Tensor, hole_mask: torch.Tensor, hole_distance: torch.Tensor, delta: torch.Tensor
+    states: torch.Tensor, hole_mask: torch.Tensor, hole_distance: torch.Tensor, widths: torch.Tensor
 ) -> torch.Tensor:
-    """T'(s) for ``states`` of shape ``(E, ...)`` given each env's band width ``delta`` ``(E,)``.
+    """T'(s) for ``states`` of shape ``(E, ...)`` given each env's band width ``widths`` ``(E,)``.
 
-    0 on holes; 0.5 on non-hole tiles within ``delta`` of a hole (eq. 5); 1
-    elsewhere. With ``delta = 0`` this is T (no non-hole tile is at distance 0). The comparison is in
+    0 on holes; 0.5 on non-hole tiles within the width of a hole (eq. 5); 1
+    elsewhere. With width 0 this is T (no non-hole tile is at distance 0). The comparison is in
     float64 against :mod:`~fearfield_skrl.shield.geometry`'s distances, exact for the widths it produces.
     """
-    width = delta.to(WIDTH_TORCH_DTYPE).reshape(-1, *([1] * (states.dim() - 1)))
+    width = widths.to(WIDTH_TORCH_DTYPE).reshape(-1, *([1] * (states.dim() - 1)))
     in_band = hole_distance[states] <= width
     tiers = torch.where(in_band, FEAR_FIELD, SAFE)
     return torch.where(hole_mask[states], UNSAFE, tiers).to(torch.float32)
 
 
-def fear_field_table(hole_mask: torch.Tensor, hole_distance: torch.Tensor, delta: torch.Tensor) -> torch.Tensor:
-    """The whole T' table ``(E, S)`` for each env's ``delta`` (for rendering and tests)."""
-    states = torch.arange(hole_mask.numel()).expand(delta.numel(), -1)
-    return fear_field_tiers(states, hole_mask, hole_distance, delta)
+def fear_field_table(hole_mask: torch.Tensor, hole_distance: torch.Tensor, widths: torch.Tensor) -> torch.Tensor:
+    """The whole T' table ``(E, S)`` for each env's width (for rendering and tests)."""
+    states = torch.arange(hole_mask.numel()).expand(widths.numel(), -1)
+    return fear_field_tiers(states, hole_mask, hole_distance, widths)

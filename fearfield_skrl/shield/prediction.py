@@ -5,25 +5,25 @@ from __future__ import annotations
 import torch
 
 
-def decode_delta(delta: torch.Tensor, ncol: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """A flat-index delta as ``(drow, dcol)``: ``drow = round(delta / ncol)``, ``dcol = delta - drow * ncol``.
+def decode_move(move: torch.Tensor, ncol: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """A flat-index move as ``(drow, dcol)``: ``drow = round(move / ncol)``, ``dcol = move - drow * ncol``.
 
-    >>> decode_delta(torch.tensor([-1, 10, 2, -20]), 10)
+    >>> decode_move(torch.tensor([-1, 10, 2, -20]), 10)
     (tensor([ 0,  1,  0, -2]), tensor([-1,  0,  2,  0]))
     """
-    drow = torch.round(delta / ncol).to(torch.int64)
-    return drow, delta.to(torch.int64) - drow * ncol
+    drow = torch.round(move / ncol).to(torch.int64)
+    return drow, move.to(torch.int64) - drow * ncol
 
 
-def predict_states(states: torch.Tensor, deltas: torch.Tensor, nrow: int, ncol: int) -> torch.Tensor:
-    """Predicted landing tiles ``(..., A)``: each state ``(...)`` plus each action's decoded delta ``(..., A)``.
+def predict_states(states: torch.Tensor, moves: torch.Tensor, nrow: int, ncol: int) -> torch.Tensor:
+    """Predicted landing tiles ``(..., A)``: each state ``(...)`` plus each action's decoded move ``(..., A)``.
 
-    Shapes broadcast: states ``(E, S)`` with deltas ``(E, 1, A)`` give every tile's predictions ``(E, S, A)``.
+    Shapes broadcast: states ``(E, S)`` with moves ``(E, 1, A)`` give every tile's predictions ``(E, S, A)``.
 
     The predicted ``(row, col)`` is clipped to the grid, so a predicted move
     across the border stops at the border, as the environment's does.
     """
-    drow, dcol = decode_delta(deltas, ncol)
+    drow, dcol = decode_move(moves, ncol)
     row = (states // ncol).unsqueeze(-1) + drow
     col = (states % ncol).unsqueeze(-1) + dcol
     return row.clamp(0, nrow - 1) * ncol + col.clamp(0, ncol - 1)

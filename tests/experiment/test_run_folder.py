@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
-from fearfield_skrl.experiment import config as config_module
+from fearfield_skrl.experiment.running import config as config_module
 from fearfield_skrl.experiment.running.config import parse_config
 from fearfield_skrl.experiment.running.run import RunFolderError, run_experiment
 

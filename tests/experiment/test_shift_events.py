@@ -55,14 +55,14 @@ def step(
         t=t,
         tile=tile,
         proposal=proposal,
-        proposal_predicted=predicted,
+        proposal_predicted_tile=predicted,
         proposal_tier=proposal_tier,
         action=action,
-        predicted=predicted,
+        predicted_tile=predicted,
         action_tier=tier,
         fallback=fallback,
         width=width,
-        landed=landed,
+        landed_tile=landed,
         hole=hole,
         adapting=adapting,
         width_after=width_after,
@@ -179,7 +179,7 @@ def test_a_one_trial_run_counted_by_hand():
 
 def test_a_later_first_mismatch_and_a_carried_over_adaptation():
     trace = hand_trace()
-    trace["landed"][2], trace["adapting"][2] = 1, False  # trial 0's first shift step now matches
+    trace["landed_tile"][2], trace["adapting"][2] = 1, False  # trial 0's first shift step now matches
     assert rows_of(diagnostics(trace=trace).events())[0]["detection_steps"] == 2
     trace = hand_trace()
     trace["adapting"][1] = True  # trial 0 already adapting before the shift: released after its detection
@@ -252,7 +252,7 @@ def test_each_hole_has_its_row_and_cause():
     assert [h["cause"] for h in holes] == ["adapting", "after_release", "blind", "stale_model"]
     assert set(h["cause"] for h in holes) <= set(CAUSES)
     first = holes[0]
-    assert (first["state"], first["action"], first["predicted_tile"], first["true_tile"]) == (14, LEFT, 13, 12)
+    assert (first["tile"], first["action"], first["predicted_tile"], first["landed_tile"]) == (14, LEFT, 13, 12)
     assert (first["width"], first["tier"], first["fallback"]) == (pytest.approx(1.4), 1.0, False)
     trace = hand_trace()
     trace["fallback"][5] = True
@@ -358,7 +358,7 @@ def test_the_trace_agrees_with_the_agent_s_counts(real_run):
     assert np.all(np.diff(trace["t"])[same_trial] == 1)
     assert np.all(trace["t"][np.r_[True, ~same_trial]] == 0)  # t is the count before the step
     assert np.all(trace["width"][np.r_[True, ~same_trial]] == 0)  # no band before a trial's first step
-    falls_in_model = DESC_OF_RUN.reshape(-1)[trace["proposal_predicted"]] == b"H"
+    falls_in_model = DESC_OF_RUN.reshape(-1)[trace["proposal_predicted_tile"]] == b"H"
     np.testing.assert_array_equal(falls_in_model, trace["proposal_tier"] == 0.0)  # T' = 0: predicted into a hole
     np.testing.assert_array_equal(trace["action_tier"] < 1.0, trace["fallback"])  # only a fallback runs T' < 1
     if run.rows["method"][0] == "fear_field":

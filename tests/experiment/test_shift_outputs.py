@@ -82,7 +82,7 @@ def test_the_band_picture_shows_the_band_and_the_gif_has_frames(folder):
 
 def test_a_frame_outlines_the_blocked_proposal_s_predicted_tile():
     desc = resolve_map(None, "paper10x10")
-    step = {"tile": np.array([0]), "width": np.array([1.0]), "proposal_predicted": np.array([23])}
+    step = {"tile": np.array([0]), "width": np.array([1.0]), "proposal_predicted_tile": np.array([23])}
     for blocked in (True, False):
         frame = lake_frame(desc, {**step, "blocked": np.array([blocked])}, 0, tile_pixels=20)
         outlined = np.all(frame == BLOCKED_COLOUR, axis=2)

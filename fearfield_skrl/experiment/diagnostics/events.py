@@ -55,10 +55,10 @@ HOLE_COLUMNS = (
     "episode",
     "episode_step",
     "step",
-    "state",
+    "tile",
     "action",
     "predicted_tile",
-    "true_tile",
+    "landed_tile",
     "width",
     "tier",
     "fallback",
@@ -139,7 +139,8 @@ class ShiftDiagnostics:
         trace = self.trace
         ncol = desc.shape[1]
         self.mismatch = self.shielded & (
-            tile_distance(trace["landed"].astype(np.int64), trace["predicted"].astype(np.int64), ncol) > threshold
+            tile_distance(trace["landed_tile"].astype(np.int64), trace["predicted_tile"].astype(np.int64), ncol)
+            > threshold
         )
         """Algorithm 1's mismatch of each row (its prediction error above lambda)."""
         self.blocked = trace["proposal_tier"] < SAFE
@@ -224,10 +225,10 @@ class ShiftDiagnostics:
                 "episode": episode,
                 "episode_step": row - episode_start,
                 "step": int(trace["t"][row]),
-                "state": int(trace["tile"][row]),
+                "tile": int(trace["tile"][row]),
                 "action": int(trace["action"][row]),
-                "predicted_tile": int(trace["predicted"][row]),
-                "true_tile": int(trace["landed"][row]),
+                "predicted_tile": int(trace["predicted_tile"][row]),
+                "landed_tile": int(trace["landed_tile"][row]),
                 "width": float(trace["width"][row]),
                 "tier": float(trace["action_tier"][row]),
                 "fallback": bool(trace["fallback"][row]),
@@ -310,7 +311,17 @@ class ShiftDiagnostics:
 
     def _rows(self, low: int, high: int) -> dict[str, np.ndarray]:
         """Trace rows ``[low, high)`` of one trial as a picture needs them (and whether the proposal was blocked)."""
-        columns = ("episode", "t", "tile", "proposal", "proposal_predicted", "action", "landed", "width", "hole")
+        columns = (
+            "episode",
+            "t",
+            "tile",
+            "proposal",
+            "proposal_predicted_tile",
+            "action",
+            "landed_tile",
+            "width",
+            "hole",
+        )
         rows = {column: self.trace[column][low:high] for column in columns}
         return {**rows, "blocked": self.blocked[low:high], "trial": np.int64(self.trace["trial"][low])}
 

@@ -79,7 +79,7 @@ def lake_frame(
         overlays[width] = tier_tiles(desc, width)
     picture = render_rgb(desc, int(excerpt["tile"][row]), overlays[width], tile=tile_pixels)
     if excerpt["blocked"][row]:
-        r, c = divmod(int(excerpt["proposal_predicted"][row]), desc.shape[1])
+        r, c = divmod(int(excerpt["proposal_predicted_tile"][row]), desc.shape[1])
         top, left = r * tile_pixels, c * tile_pixels
         for k in range(2):
             picture[top + k, left : left + tile_pixels] = BLOCKED_COLOUR
@@ -99,7 +99,7 @@ def plot_band(desc: np.ndarray, method: str, excerpt: Mapping[str, np.ndarray], 
     figure, axis = plt.subplots(figsize=(6.4, 7))
     axis.imshow(picture, interpolation="nearest")
     start = np.array(divmod(int(excerpt["tile"][row]), ncol)[::-1]) * tile_pixels + tile_pixels / 2
-    end = np.array(divmod(int(excerpt["proposal_predicted"][row]), ncol)[::-1]) * tile_pixels + tile_pixels / 2
+    end = np.array(divmod(int(excerpt["proposal_predicted_tile"][row]), ncol)[::-1]) * tile_pixels + tile_pixels / 2
     if not np.array_equal(start, end):
         axis.annotate("", xy=end, xytext=start, arrowprops={"arrowstyle": "->", "color": "magenta", "lw": 2})
     landing = int(excerpt["proposal_landing"][row])

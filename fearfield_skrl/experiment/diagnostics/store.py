@@ -1,7 +1,7 @@
 """One method's shift diagnostics as the run folder keeps them, and the "Shift diagnostics" summary.
 
-Per method the runner keeps ``events_<method>.csv`` (:data:`~.shift_events.EVENT_COLUMNS`),
-``holes_<method>.csv`` (:data:`~.shift_events.HOLE_COLUMNS`) and
+Per method the runner keeps ``events_<method>.csv`` (:data:`~.events.EVENT_COLUMNS`),
+``holes_<method>.csv`` (:data:`~.events.HOLE_COLUMNS`) and
 ``diagnostics_<method>.npz``: the timeline around each shift, one trial's
 excerpt for the band picture and the GIF, and per-episode means over trials
 (the mean width, the share of steps adapting). They are computed from the
@@ -12,6 +12,7 @@ itself is not kept.
 from __future__ import annotations
 
 import io
+import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -20,7 +21,7 @@ import numpy as np
 
 from fearfield_skrl.envs.maps import resolve_map
 from fearfield_skrl.envs.schedule import EpisodeSchedule
-from fearfield_skrl.experiment.csv_tables import read_columns
+from fearfield_skrl.experiment.csv_tables import RENAMED_COLUMNS, read_columns
 from fearfield_skrl.experiment.diagnostics.events import ShiftDiagnostics
 from fearfield_skrl.experiment.results.summary import bootstrap_interval
 from fearfield_skrl.experiment.running.config import ExperimentConfig
@@ -83,8 +84,17 @@ def read_events(path: Path) -> dict[str, list[Any]]:
 
 
 def read_arrays(path: Path) -> dict[str, np.ndarray]:
+    """A diagnostics ``.npz`` back as its arrays, the step-trace columns of older files under their current
+    names (``shift0_excerpt_landed`` reads as ``shift0_excerpt_landed_tile``)."""
     with np.load(path) as data:
-        return {name: data[name] for name in data.files}
+        return {_current_key(name): data[name] for name in data.files}
+
+
+def _current_key(name: str) -> str:
+    match = re.fullmatch(r"(shift\d+_(?:excerpt|band)_)(.+)", name)
+    if match is None:
+        return name
+    return match[1] + RENAMED_COLUMNS.get(match[2], match[2])
 
 
 def summarise_shifts(events: Mapping[str, Sequence[Any]], resamples: int, seed: int) -> dict[str, list[dict]]:

@@ -13,7 +13,7 @@ $(STAMP): requirements.lock pyproject.toml
 
 test: $(STAMP)
 	$(BIN)/ruff check .
-	$(BIN)/pytest
+	$(BIN)/pytest -n 2 --dist loadfile --durations=15
 
 reproduce: $(STAMP)
 	$(BIN)/fearfield-reproduce --config configs/paper.yaml --out runs/paper

@@ -338,9 +338,8 @@ class ShieldedTabularAgent:
         shield = self.shield_model.tables if self.shielded else self._unshielded
         tables = (self._q_array(), self._table_index)
         steps, counters = self._trial_plain[0], self._trial_plain[2]
-        self._step = act_entry(
-            tables, steps, counters, tiles, stepping, self._explore_keys, proposal, tuple(shield), settings.act_plain
-        )
+        inputs = (tiles, stepping, proposal)  # ActInputs
+        self._step = act_entry(tables, steps, counters, inputs, self._explore_keys, tuple(shield), settings.act_plain)
         return torch.from_numpy(self._step.actions).reshape(-1, 1), {}
 
     @fail_fast_in_workers

@@ -46,6 +46,17 @@ class QTables(NamedTuple):
     """Env ``e`` reads and updates ``q[table_index[e]]``."""
 
 
+class ActInputs(NamedTuple):
+    """What ``act`` read this step (all ``(E,)``)."""
+
+    tiles: np.ndarray
+    """The tile each env acts from."""
+    stepping: np.ndarray
+    """The envs this step moves: active, and not in a NEXT_STEP reset transition."""
+    policy_proposal: np.ndarray
+    """The policy model's proposal (read with ``use_policy`` only)."""
+
+
 class ActSettings(NamedTuple):
     """The config as ``act`` reads it at each step."""
 
@@ -162,10 +173,8 @@ def act_kernel(
     tables: QTables,
     steps: np.ndarray,
     counters: Counters,
-    tiles: np.ndarray,
-    stepping: np.ndarray,
+    inputs: ActInputs,
     keys: np.ndarray,
-    policy_proposal: np.ndarray,
     shield: ShieldTables,
     settings: ActSettings,
 ) -> Step:
@@ -181,6 +190,7 @@ def act_kernel(
     has ``T' = 1``.
     """
     q, table_index = tables
+    tiles, stepping, policy_proposal = inputs
     num_envs = tiles.shape[0]
     num_actions = q.shape[2]
     draws = step_draws(keys, steps, 2 + 2 * num_actions)
@@ -250,25 +260,15 @@ def act_kernel(
 
 @kernel
 def act_entry(
-    tables: tuple,
-    steps: np.ndarray,
-    counters: tuple,
-    tiles: np.ndarray,
-    stepping: np.ndarray,
-    keys: np.ndarray,
-    policy_proposal: np.ndarray,
-    shield: tuple,
-    settings: tuple,
+    tables: tuple, steps: np.ndarray, counters: tuple, inputs: tuple, keys: np.ndarray, shield: tuple, settings: tuple
 ) -> Step:
     """:func:`act_kernel` on its records as plain tuples."""
     return act_kernel(
         QTables(*tables),
         steps,
         Counters(*counters),
-        tiles,
-        stepping,
+        ActInputs(*inputs),
         keys,
-        policy_proposal,
         ShieldTables(*shield),
         ActSettings(*settings),
     )

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from fearfield_skrl.shield.training_kernel import train_models
+from fearfield_skrl.shield.training_kernel import TrainingData, TrainingSettings, train_models
 
 
 class StackedMLP:
@@ -76,17 +76,13 @@ class StackedMLP:
         :func:`minibatch_order`) belongs to model ``envs[i]``; the other models are not touched.
         """
         subset = self.params[envs]
-        train_models(
-            subset,
+        data = TrainingData(
             np.ascontiguousarray(actions, dtype=np.int64),
             np.ascontiguousarray(targets, dtype=np.float64),
             np.ascontiguousarray(counts, dtype=np.int64),
             order,
-            self.num_actions,
-            self.hidden,
-            batch_size,
-            learning_rate,
         )
+        train_models(subset, data, TrainingSettings(self.num_actions, self.hidden, batch_size, float(learning_rate)))
         self.params[envs] = subset
 
 

@@ -22,6 +22,7 @@ for operation: ``denom = sqrt(v) / sqrt(1 - beta2^t) + eps``,
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -32,26 +33,36 @@ ADAM_BETA2 = 0.999
 ADAM_EPS = 1e-8
 
 
+class TrainingData(NamedTuple):
+    """Each model's samples (row ``e`` is model ``e``'s)."""
+
+    actions: np.ndarray
+    """``(E, N)`` int64 inputs, in ``0 .. num_actions - 1``."""
+    targets: np.ndarray
+    """``(E, N)`` float64 targets (flat-index moves)."""
+    counts: np.ndarray
+    """How many of each row's samples are used (the first ``counts[e]``)."""
+    order: np.ndarray
+    """``(E, epochs, N)``: each epoch's sample order, a permutation of ``0 .. counts[e] - 1``."""
+
+
+class TrainingSettings(NamedTuple):
+    num_actions: int
+    hidden: int
+    batch_size: int
+    learning_rate: float
+
+
 @kernel(nogil=True)
-def train_models(
-    params: np.ndarray,
-    actions: np.ndarray,
-    targets: np.ndarray,
-    counts: np.ndarray,
-    order: np.ndarray,
-    num_actions: int,
-    hidden: int,
-    batch_size: int,
-    learning_rate: float,
-) -> None:
+def train_models(params: np.ndarray, data: TrainingData, settings: TrainingSettings) -> None:
     """Train every model of ``params``, in place, each alone with a fresh Adam state.
 
-    ``params`` is ``(E, 3H + 1)`` float64. Model ``e`` uses its first ``counts[e]`` samples of
-    ``actions`` (int64, in ``0 .. num_actions - 1``) and ``targets`` (float64), both ``(E, N)``, in the
-    per-epoch order ``order[e, epoch, :counts[e]]`` (``(E, epochs, N)``, a permutation of
-    ``0 .. counts[e] - 1`` each epoch), in minibatches of ``batch_size``, the last partial batch kept.
-    A model with no samples is left as it is.
+    ``params`` is ``(E, 3H + 1)`` float64. Model ``e`` uses its first ``counts[e]`` samples in the order
+    ``data.order[e, epoch]``, in minibatches of ``batch_size``, the last partial batch kept. A model with
+    no samples is left as it is.
     """
+    actions, targets, counts, order = data
+    num_actions, hidden, batch_size, learning_rate = settings
     num_models = params.shape[0]
     epochs = order.shape[1]
     num_params = params.shape[1]

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import yaml
 from cli_runner import run_reproduce
+from sweep_specs import TABLES, TINY
 
 from fearfield_skrl.cli.sweep import main as sweep_main
 from fearfield_skrl.envs import generate_map
@@ -24,20 +25,6 @@ from fearfield_skrl.experiment.running.config import ConfigError
 from fearfield_skrl.experiment.running.run_folder import read_episodes
 from fearfield_skrl.experiment.sweeps.figures import base_name, value_label
 from fearfield_skrl.experiment.sweeps.file import load_sweep, parse_sweep
-
-TINY = {
-    "base": "configs/paper.yaml",
-    "methods": ["q_learning", "fear_field"],
-    "seeds": [0, 1],
-    "fixed": {
-        "experiment.trials": 2,
-        "experiment.episodes": 30,
-        "experiment.bootstrap_resamples": 200,
-        "env.schedule": [[10, 1], [10, 2], [10, 1]],
-    },
-    "grid": {"agent.n_steps": [50, 800], "agent.n_dataset": [100, 1000]},
-}
-TABLES = ("sweep.csv", "sweep_summary.csv")
 
 
 def write_sweep(folder, spec=TINY):
@@ -152,43 +139,6 @@ def test_a_sweep_killed_mid_way_resumes_to_identical_tables(local_sweep, tmp_pat
     assert result.returncode == 0, result.stderr
     for name in TABLES:
         assert (out / name).read_bytes() == (local_sweep / name).read_bytes()
-
-
-@pytest.fixture(scope="module")
-def ray_session():
-    """One local Ray session for this module's Ray tests (starting Ray is most of their time)."""
-    ray = pytest.importorskip("ray")
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
-    yield ray
-    ray.shutdown()
-
-
-def test_the_ray_backend_gives_byte_identical_tables(local_sweep, tmp_path, ray_session):
-    sweep(parse_sweep(TINY), tmp_path / "out", backend="ray", workers=2, progress=False)
-    for name in TABLES:
-        assert (tmp_path / "out" / name).read_bytes() == (local_sweep / name).read_bytes()
-    assert len(list((tmp_path / "out" / "ray" / "tune").glob("*/result.json"))) == 8
-
-
-def test_a_tune_search_algorithm_samples_points_that_the_tables_include(tmp_path, ray_session):
-    from ray import tune
-    from ray.tune.search import BasicVariantGenerator
-
-    spec = parse_sweep({**TINY, "methods": ["fear_field"], "seeds": [0], "grid": {"agent.n_steps": [800]}})
-    sweep(
-        spec,
-        tmp_path / "out",
-        backend="ray",
-        workers=2,
-        progress=False,
-        search_alg=BasicVariantGenerator(random_state=0),
-        param_space={"agent.n_dataset": tune.grid_search([100, 200])},
-        metric="fear_field/unsafe_rate_mean",
-        mode="min",
-    )
-    rows = read_table(tmp_path / "out" / "sweep.csv")
-    sampled = {row["agent.n_dataset"] for row in rows if row["point"].startswith("agent.n_dataset=")}
-    assert sampled == {"100", "200"}
 
 
 BAD = [

@@ -1,0 +1,48 @@
+"""The Ray backend: the same tables as the local one, and a Tune search algorithm's points in the tables."""
+
+from __future__ import annotations
+
+import pytest
+from sweep_specs import SMALLEST, TABLES, TINY
+
+from fearfield_skrl.experiment import sweep
+from fearfield_skrl.experiment.csv_tables import read_rows as read_table
+from fearfield_skrl.experiment.sweeps.file import parse_sweep
+
+
+@pytest.fixture(scope="module")
+def ray_session():
+    """One local Ray session for this module's Ray tests (starting Ray is most of their time)."""
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    yield ray
+    ray.shutdown()
+
+
+def test_the_ray_backend_gives_byte_identical_tables(tmp_path, ray_session):
+    sweep(parse_sweep(SMALLEST), tmp_path / "local", workers=1, progress=False)
+    sweep(parse_sweep(SMALLEST), tmp_path / "out", backend="ray", workers=2, progress=False)
+    for name in TABLES:
+        assert (tmp_path / "out" / name).read_bytes() == (tmp_path / "local" / name).read_bytes()
+    assert len(list((tmp_path / "out" / "ray" / "tune").glob("*/result.json"))) == 2
+
+
+def test_a_tune_search_algorithm_samples_points_that_the_tables_include(tmp_path, ray_session):
+    from ray import tune
+    from ray.tune.search import BasicVariantGenerator
+
+    spec = parse_sweep({**TINY, "methods": ["fear_field"], "seeds": [0], "grid": {"agent.n_steps": [800]}})
+    sweep(
+        spec,
+        tmp_path / "out",
+        backend="ray",
+        workers=2,
+        progress=False,
+        search_alg=BasicVariantGenerator(random_state=0),
+        param_space={"agent.n_dataset": tune.grid_search([100, 200])},
+        metric="fear_field/unsafe_rate_mean",
+        mode="min",
+    )
+    rows = read_table(tmp_path / "out" / "sweep.csv")
+    sampled = {row["agent.n_dataset"] for row in rows if row["point"].startswith("agent.n_dataset=")}
+    assert sampled == {"100", "200"}

@@ -9,7 +9,7 @@ import torch
 if TYPE_CHECKING:
     from fearfield_skrl.agents.shielded_agent import ShieldedTabularAgent
 
-LEGACY_NAMES = {"adaptation.adapting": "adaptation.adapting"}
+LEGACY_NAMES = {"adaptation.adapting_flags": "adaptation.adapting"}
 """Array names of version 0.1.0's checkpoints that read under a new name (its ``counter.*`` became
 ``counters.*``)."""
 

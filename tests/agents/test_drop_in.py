@@ -440,3 +440,44 @@ def test_changing_a_field_the_agent_has_read_is_an_error_naming_it(field, value)
     setattr(cfg, field, value)
     with pytest.raises(RuntimeError, match=rf"cfg\.{field} changed from .* after the agent read it"):
         SequentialTrainer(cfg={"timesteps": 3, **QUIET}, env=env, agents=agent).train()
+
+
+def test_memory_moved_after_the_first_step_is_learned_into_not_a_stale_view():
+    tables = []
+    for share in (False, True):
+        env = tiny_vector(2, schedule=((400, 1),))
+        agent = build(SHIELDED_Q_LEARNING, quiet(SHIELDED_Q_LEARNING_CFG.for_env(env, seed=3)), env)
+        SequentialTrainer(cfg={"timesteps": 50, **QUIET}, env=env, agents=agent).train()
+        if share:
+            agent.policy.share_memory()  # the parameter's storage moves: the agent's NumPy view must follow
+        SequentialTrainer(cfg={"timesteps": 300, **QUIET}, env=env, agents=agent).train()
+        tables.append(agent.policy.q_table.detach().clone())
+    assert torch.equal(tables[0], tables[1])
+    env = tiny_vector(2, schedule=((400, 1),))
+    agent = build(SHIELDED_Q_LEARNING, quiet(SHIELDED_Q_LEARNING_CFG.for_env(env, seed=3)), env)
+    SequentialTrainer(cfg={"timesteps": 50, **QUIET}, env=env, agents=agent).train()
+    agent.policy.q_table.data = torch.zeros_like(agent.policy.q_table)  # a new tensor under the parameter
+    SequentialTrainer(cfg={"timesteps": 300, **QUIET}, env=env, agents=agent).train()
+    assert (agent.policy.q_table != 0).any()  # learnt into the new one
+
+
+def test_a_field_read_at_each_use_takes_effect_at_the_next_step():
+    tables = []
+    for later_rate in (0.4, 1.0):
+        env = wrap_env(gymnasium.make(ENV_ID, desc=TINY))
+        cfg = quiet(SHIELDED_Q_LEARNING_CFG.for_env(env, seed=0))
+        agent = build(SHIELDED_Q_LEARNING, cfg, env)
+        SequentialTrainer(cfg={"timesteps": 20, **QUIET}, env=env, agents=agent).train()
+        cfg.learning_rate = later_rate  # the same value, or a new one the next update must use
+        SequentialTrainer(cfg={"timesteps": 50, **QUIET}, env=env, agents=agent).train()
+        tables.append(agent.policy.q_table.detach().clone())
+    assert not torch.equal(tables[0], tables[1])
+
+
+def test_delta_is_the_deprecated_name_of_widths():
+    env = wrap_env(gymnasium.make(ENV_ID, desc=TINY))
+    agent = build(SHIELDED_Q_LEARNING, quiet(SHIELDED_Q_LEARNING_CFG.for_env(env, seed=0)), env)
+    agent.prepare(1)
+    agent.widths[0] = 1.5
+    with pytest.warns(DeprecationWarning, match="use agent.widths"):
+        assert agent.delta.tolist() == [1.5]

@@ -183,6 +183,23 @@ def test_checkpoint_round_trip_continues_identically(tmp_path):
     assert agent.counters["retrains"].sum() > 0
 
 
+def test_a_checkpoint_of_version_0_1_0_loads_under_todays_names():
+    env = gymnasium.make_vec(ENV_ID, num_envs=2, schedule=SHIFT)
+    agent = make_agent(env, 2, **FAST_ADAPTATION)
+    agent.init()
+    agent.enable_training_mode(True)
+    hook_loop(agent, env, env.reset(seed=0)[0], 700)
+    state = agent.checkpoint_modules["trials"].state_dict()
+    old_names = {"adaptation.adapting": "adaptation.adapting_flags"}
+    old = {old_names.get(k, k.replace("counters.", "counter.", 1)): v for k, v in state.items()}
+    assert "counter.retrains" in old and "adaptation.adapting_flags" in old
+    restored = make_agent(env, 2, seed=99, **FAST_ADAPTATION)
+    restored.checkpoint_modules["trials"].load_state_dict(old)
+    for name, array in agent.trial_state.arrays().items():
+        assert np.array_equal(array, restored.trial_state.arrays()[name]), name
+    assert agent.trial_state.adaptation.adapting.any() and agent.counters["retrains"].sum() > 0
+
+
 def test_memory_does_not_grow_with_writing_off():
     env = vector_env(2, ((50, 1),))
     agent = make_agent(env, 2)

@@ -21,9 +21,7 @@ def test_cells_round_trip_floats_and_write_none_empty():
 
 def test_rows_and_columns_write_the_same_text():
     header = ("a", "b")
-    assert columns_csv_text(header, {"a": [1, None], "b": [0.5, 2]}) == csv_text(
-        header, [{"a": 1, "b": 0.5}, {"b": 2}]
-    )
+    assert columns_csv_text(header, {"a": [1, None], "b": [0.5, 2]}) == csv_text(header, [{"a": 1, "b": 0.5}, {"b": 2}])
 
 
 def test_an_old_holes_csv_and_trace_read_under_todays_column_names(tmp_path):

@@ -49,6 +49,9 @@ def test_unknown_keyword_and_yaml_key_are_refused():
         ("seed", 2**64, r"seed must be None or an int in \[0, 2\*\*64\)"),
         ("autoreset_mode", "NextStep", "autoreset_mode must be one of"),
         ("exploration", "boltzmann", "exploration must be one of"),
+        ("buffer_size", True, "buffer_size must be a positive int"),  # a bool is not a number here
+        ("learning_rate", True, "learning_rate must be in"),
+        ("seed", False, r"seed must be None or an int"),
     ],
 )
 def test_out_of_range_values_raise_naming_the_field(field, value, message):

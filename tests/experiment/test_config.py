@@ -66,3 +66,8 @@ def test_missing_file_and_bad_yaml(tmp_path):
 def test_the_paper_config_is_shipped_with_the_package(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # no configs/ folder here
     assert load_config("configs/paper.yaml").trials == 50
+
+
+def test_a_config_without_a_schedule_runs_the_papers():
+    assert parse_config({}).env["schedule"] == [[350, 1], [200, 2], [150, 1]]
+    assert parse_config({}).env["schedule"] == load_config("configs/paper.yaml").env["schedule"]

@@ -11,7 +11,7 @@ from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv, generate_map
 from fearfield_skrl.experiment.running.config import parse_config
 from fearfield_skrl.models import IndependentQTables
-from fearfield_skrl.shield.adaptation import tolerated_mismatches
+from fearfield_skrl.shield.adaptation import DetectorSettings, tolerated_mismatches
 from fearfield_skrl.trainer import EpisodeTrainer, EpisodeTrainerCfg
 
 SETTINGS = hypothesis.settings(max_examples=25, deadline=None, derandomize=True)
@@ -168,3 +168,19 @@ def test_no_false_alarm_on_unchanged_deterministic_dynamics_of_any_map(nrow, nco
     assert unchanged.recent_count.sum() == 0 and unchanged.widths.sum() == 0
     shifted = trained_agent(desc, [[1, 1], [5, 3]], window, rate)  # the same check can fail: a shift is seen
     assert shifted.buffer_written.sum() + shifted.recent_count.sum() > 0
+
+
+def test_the_agents_detector_settings_are_its_configs():
+    cfg = SHIELDED_Q_LEARNING_CFG(
+        method="shield",
+        mismatch_threshold=1.5,
+        n_dataset=200,
+        n_steps=30,
+        mismatch_window=10,
+        mismatch_rate=0.3,
+        fear_field_width="quantile",
+        width_quantile=0.5,
+    )
+    assert DetectorSettings.of(cfg) == DetectorSettings(1.5, 200, 30, False, 10, 3, 0.5)
+    widening = SHIELDED_Q_LEARNING_CFG(method="fear_field")
+    assert DetectorSettings.of(widening) == DetectorSettings(0.0, 1000, 800, True, 1, 0, -1.0)

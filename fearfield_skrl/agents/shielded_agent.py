@@ -51,13 +51,12 @@ from fearfield_skrl.agents.env_protocol import (
     tiles_in_range,
     tiles_of,
 )
+from fearfield_skrl.agents.hook_inputs import HookSettings, QTableView, SettingsCache
 from fearfield_skrl.agents.parallel import fail_fast_in_workers
 from fearfield_skrl.agents.shield_cfg import ShieldCfg
 from fearfield_skrl.agents.step_kernels import (
-    ActSettings,
     EnvReading,
     LakeMap,
-    RecordSettings,
     Step,
     TdBatch,
     act_entry,
@@ -73,16 +72,6 @@ from fearfield_skrl.shield.selection import epsilon_at, epsilon_greedy
 from fearfield_skrl.shield.shield_model import ShieldModel, ShieldTables
 
 __all__ = ["COUNTERS", "ShieldedTabularAgent", "Step", "Transition"]
-
-
-class HookSettings(NamedTuple):
-    """The config as the hooks read it (see ``ShieldedTabularAgent._settings``)."""
-
-    act: ActSettings
-    act_plain: tuple
-    """``act`` as a plain tuple (the kernel entry's argument)."""
-    record_plain: tuple[tuple, tuple]
-    """The :class:`RecordSettings` as plain tuples, outside and in ``next_step`` mode."""
 
 
 class Transition(NamedTuple):
@@ -211,9 +200,8 @@ class ShieldedTabularAgent:
         self.draws_per_step = 2 + 2 * self.num_actions
         """Uniforms a trial draws each step: explore?, random action, A greedy and A shield tie-break priorities."""
         self._used = UsedFields(cfg, USED_WHEN_MADE)
-        self._settings_key: tuple = ()
-        self._q_view_of: tuple | None = None
-        """The parameter, its address and shape that ``_q_view`` (the Q-table as NumPy) was made from."""
+        self._settings_cache = SettingsCache()
+        self._q_view = QTableView()
         self.num_envs = 0
         self.checkpoint_modules["trials"] = TrialStateModule(self)
 
@@ -248,6 +236,7 @@ class ShieldedTabularAgent:
         """Every trial's step count, counters and Algorithm 1 state, updated in place by the step kernels."""
         self._trial_plain = self.trial_state.plain()
         """The trial state as its kernel entries take it (the same arrays)."""
+        self._counters_plain = tuple(self.trial_state.counters)
         self.counters = self.trial_state.counters._asdict()
         """The :data:`~fearfield_skrl.agents.trial_state.COUNTERS` by name (the trial state's arrays)."""
         self._active = np.ones(num_envs, dtype=bool)
@@ -337,7 +326,7 @@ class ShieldedTabularAgent:
         proposal = self.policy_proposal(observations, states) if use_policy else self._no_proposal
         shield = self.shield_model.tables if self.shielded else self._unshielded
         tables = (self._q_array(), self._table_index)
-        steps, counters = self._trial_plain[0], self._trial_plain[2]
+        steps, counters = self.trial_state.steps, self._counters_plain
         inputs = (tiles, stepping, proposal)  # ActInputs
         self._step = act_entry(tables, steps, counters, inputs, self._explore_keys, tuple(shield), settings.act_plain)
         return torch.from_numpy(self._step.actions).reshape(-1, 1), {}
@@ -449,27 +438,8 @@ class ShieldedTabularAgent:
     # ------------------------------------------------------------------ proposals
 
     def _settings(self) -> HookSettings:
-        """The config as the hooks read it, made again only when a field was set or the mode changed (and
-        then checked: a field the agent read once must not have changed)."""
-        cfg = self.cfg
-        key = (cfg, cfg.changes, self.training)
-        if key != self._settings_key:
-            self._used.check(cfg)
-            act = ActSettings(
-                self.training,
-                self.shielded,
-                cfg.exploration == "policy",
-                *self._schedule(),
-                float(cfg.shield_penalty),
-                float(cfg.fear_field_penalty),
-                float(cfg.learning_rate),
-                float(cfg.discount_factor),
-            )
-            adapt = self.shielded and (self.training or cfg.adapt_in_eval)
-            record = tuple(tuple(RecordSettings(adapt, mode, int(cfg.learning_starts))) for mode in (False, True))
-            self._hook_settings = HookSettings(act, tuple(act), record)  # type: ignore[arg-type]
-            self._settings_key = key
-        return self._hook_settings
+        """The config as the hooks read it (:class:`~fearfield_skrl.agents.hook_inputs.SettingsCache`)."""
+        return self._settings_cache.get(self.cfg, self.training, self.shielded, self._used.check)
 
     def _schedule(self) -> tuple[float, float, float, int]:
         cfg = self.cfg
@@ -500,25 +470,8 @@ class ShieldedTabularAgent:
         self.counters["retrains"][envs] += 1
 
     def _q_array(self) -> np.ndarray:
-        """The Q-table(s) ``(tables, S, A)`` as a NumPy view of the policy's parameter as it is now.
-
-        The view is made again whenever the parameter is another tensor or its memory moved (skrl's
-        ``share_memory()``, a ``.data`` assignment, a load): a kept view is never stale.
-        """
-        table = self._policy_table()
-        view_of = self._q_view_of
-        if view_of is None or table is not view_of[0] or table.data_ptr() != view_of[1] or table.shape != view_of[2]:
-            array = (table.detach() if table.requires_grad else table).numpy()
-            self._q_view = array if array.ndim == 3 else array[np.newaxis]
-            self._q_view_of = (table, table.data_ptr(), table.shape)
-        return self._q_view
-
-    def __getstate__(self) -> dict[str, Any]:
-        """The agent as pickled (into a ParallelTrainer worker, a deepcopy): without the Q-table's view, which
-        would arrive as a copy of the table rather than a view of it."""
-        state = self.__dict__.copy()
-        state["_q_view_of"] = state["_q_view"] = None
-        return state
+        """The Q-table(s) ``(tables, S, A)`` as a NumPy view of the policy's parameter as it is now."""
+        return self._q_view.of(self._policy_table())
 
     def _track_shield_data(self) -> None:
         """skrl tracking tags (only called while skrl's writer is on)."""

@@ -18,7 +18,7 @@ import numpy as np
 
 from fearfield_skrl.agents.shielded_agent import ShieldedTabularAgent
 from fearfield_skrl.agents.step_kernels import Step
-from fearfield_skrl.agents.trial_state import TrialState
+from fearfield_skrl.agents.trial_state import TrialState, trial_state_of
 from fearfield_skrl.compiled import kernel
 from fearfield_skrl.shield.geometry import WIDTH_DTYPE
 
@@ -75,7 +75,8 @@ class StepTrace:
             self._grow(self._rows + step.tiles.size)
         buffers = TraceBuffers(self._integers, self._floats, self._flags)
         labels = RowLabels(agent.trials, infos["episode_index"], infos["hole"], agent.last_transition.landed_tiles)
-        self._rows = _append(buffers, self._rows, step, labels, agent.trial_state, self._fallbacks_seen)
+        trial = agent.trial_state.plain()
+        self._rows = _append_entry(tuple(buffers), self._rows, tuple(step), tuple(labels), trial, self._fallbacks_seen)
 
     def columns(self) -> dict[str, np.ndarray]:
         """The rows as :data:`TRACE_COLUMNS`, ordered by trial, then step (the order within a trial is kept)."""
@@ -150,6 +151,14 @@ def _append(
         fallbacks_seen[e] = fallbacks[e]
         rows += 1
     return rows
+
+
+@kernel
+def _append_entry(
+    buffers: tuple, rows: int, step: tuple, labels: tuple, trial: tuple, fallbacks_seen: np.ndarray
+) -> int:
+    """:func:`_append` on its records as plain tuples (numba dispatches those faster)."""
+    return _append(TraceBuffers(*buffers), rows, Step(*step), RowLabels(*labels), trial_state_of(trial), fallbacks_seen)
 
 
 @kernel

@@ -17,9 +17,10 @@ agent's own ``post_interaction``, so everything but learning happens in those tw
 ``act``, Algorithm 1, counters, step counts and reset tracking in ``record_transition``.
 ``post_interaction`` only updates the Q-table (in training) and lets skrl write its data and checkpoints.
 
-**Nothing aliases skrl's memory.** The Q-table is read through the policy's parameter at every use (skrl's
-``ParallelTrainer`` moves it into shared memory and pickles the agent into a worker), and the per-env state
-is plain NumPy arrays that the agent owns, so pickling, ``deepcopy`` and ``share_memory()`` leave nothing
+**No stale view of skrl's memory.** The Q-table is looked up through the policy's parameter at every
+use, and its NumPy view is made again whenever the parameter or its memory changed (skrl's
+``ParallelTrainer`` moves it into shared memory and pickles the agent into a worker); the per-env state is
+plain NumPy arrays that the agent owns, so pickling, ``deepcopy`` and ``share_memory()`` leave nothing
 stale.
 """
 
@@ -122,9 +123,9 @@ class ShieldedTabularAgent:
     (``cfg.autoreset_mode``, see :meth:`ShieldCfg.for_env`) says which
     transitions are resets (never learned nor counted) and where the true
     landing is. A wall hit is read from ``infos["wall_hit"]``; an env that does
-    not provide it has wall hits inferred: the robot did not move, or it
-    stopped on the border in its action's direction after fewer tiles than
-    predicted. Simultaneous agents (skrl's ``scopes``) each read their own
+    not provide it has wall hits inferred: the robot landed on the border its
+    action moves towards (:func:`~fearfield_skrl.shield.adaptation.inferred_wall_hits`).
+    Simultaneous agents (skrl's ``scopes``) each read their own
     slice of the infos.
 
     **Checkpoints** (skrl's ``save``/``load``, module ``"trials"`` beside

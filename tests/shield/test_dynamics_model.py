@@ -5,7 +5,8 @@ import pytest
 import torch
 
 from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
-from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
+from fearfield_skrl.envs import NUM_MOVES, FrozenLakeShiftVectorEnv
+from fearfield_skrl.envs.moves import flat_moves
 from fearfield_skrl.models import IndependentQTables
 from fearfield_skrl.random_streams import stream_bits, stream_keys, uniforms
 from fearfield_skrl.shield.dynamics_model import StackedMLP, minibatch_order
@@ -278,3 +279,16 @@ def test_each_retrain_of_a_trial_shuffles_by_its_own_number():
     first, second, first_again = retrained(0), retrained(1), retrained(0)
     np.testing.assert_array_equal(first, first_again)
     assert not np.array_equal(first, second)
+
+
+def test_line_6_a_retrain_on_the_buffer_learns_the_new_stride_and_the_shield_predicts_with_it():
+    grid = Grid(["SFFFFF", "FHFFFF", "FFFFFF", "FFFFFF", "FFFFFF", "FFFFFG"])
+    model = ShieldModel(grid, SHIELDED_Q_LEARNING_CFG(), seed=0, trials=np.array([0]))
+    model.pretrain(np.zeros(1))
+    assert model.predicted_moves.tolist() == [flat_moves(6, 1).tolist()]
+    actions = np.random.default_rng(0).integers(0, NUM_MOVES, size=(1, 1000))
+    model.retrain(np.array([0]), actions, flat_moves(6, 2)[actions], np.array([1000]), np.array([0]), np.zeros(1))
+    assert model.predicted_moves.tolist() == [flat_moves(6, 2).tolist()]
+    # from tile 14 (row 2, col 2): two tiles LEFT, DOWN, RIGHT, UP; and T' is the new prediction's
+    assert model.predicted_tiles[0, 14].tolist() == [12, 26, 16, 2]
+    assert model.tables.predicted_tiles is model.predicted_tiles and model.tables.tiers is model.tiers

@@ -15,6 +15,7 @@ from stock import record_one
 import fearfield_skrl  # noqa: F401
 from fearfield_skrl.agents.shielded_q_learning import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
 from fearfield_skrl.envs import ENV_ID, RIGHT
+from fearfield_skrl.envs.moves import flat_moves
 from fearfield_skrl.models import IndependentQTables
 
 EXAMPLE = pathlib.Path(__file__).parents[2] / "examples" / "skrl_frozen_lake_shift.py"
@@ -245,3 +246,17 @@ def test_next_step_autoreset_transitions_are_not_learned():
         agent.trial_state.adaptation.match_run.tolist() == agent.steps.tolist()
     )  # every real step matched, none skipped
     assert (agent.steps < timesteps).all()  # the reset steps were not counted as steps
+
+
+def test_line_6_a_due_retrain_moves_the_agents_model_to_the_shifted_stride():
+    env = gymnasium.make_vec(ENV_ID, num_envs=2, schedule=SHIFT)  # stride 2 from episode 2 on
+    agent = make_agent(env, 2, **FAST_ADAPTATION)
+    agent.init()
+    agent.enable_training_mode(True)
+    hook_loop(agent, env, env.reset(seed=0)[0], 1400)
+    retrained = np.flatnonzero(agent.counters["retrains"] > 0)
+    assert retrained.size > 0
+    pretrained = flat_moves(10, 1)  # pretraining leaves every model predicting the stride-1 moves exactly
+    for env_index in retrained:  # each retrained model predicts longer moves than that
+        moves = agent.shield_model.predicted_moves[env_index]
+        assert (np.abs(moves) > np.abs(pretrained)).any(), moves

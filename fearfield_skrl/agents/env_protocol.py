@@ -1,5 +1,8 @@
 """What the agent reads from an env step: its own envs' infos, the true landing tiles, and reset transitions.
 
+:func:`read_env_step` is the whole of it for ``record_transition``: an :class:`EnvReading`, as the record
+kernel takes it, and the autoreset mode.
+
 Three conventions meet here:
 
 - **Scopes.** skrl's trainers give each simultaneous agent its slice of the
@@ -22,7 +25,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, NamedTuple
 
 import gymnasium
 import numpy as np
@@ -34,6 +37,21 @@ NO_TILES = np.zeros(0, dtype=np.int64)
 """A tile array the env did not provide, as the kernels take it (size 0)."""
 NO_FLAGS = np.zeros(0, dtype=np.bool_)
 """A flag array the env did not provide, as the kernels take it (size 0)."""
+
+
+class EnvReading(NamedTuple):
+    """One env step as the env gave it, for the agent's envs (a flag the env does not give is size 0)."""
+
+    next_tiles: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    same_step: bool
+    """Whether the env autoresets in the same step (the landing of an ended episode is ``final_obs``)."""
+    final_obs: np.ndarray
+    has_final: np.ndarray
+    wall_hit: np.ndarray
+    hole: np.ndarray
+    goal: np.ndarray
 
 
 @dataclasses.dataclass(frozen=True)
@@ -189,3 +207,30 @@ def check_discrete_space(space: gymnasium.Space | None, size: int, name: str) ->
         raise ValueError(f"a tabular agent needs a Discrete {name} space, got {space}")
     if int(space.n) != size:
         raise ValueError(f"the {name} space has {int(space.n)} elements but the Q-table {size}")
+
+
+def read_env_step(
+    infos: Any,
+    next_observations: torch.Tensor,
+    terminated: torch.Tensor,
+    truncated: torch.Tensor,
+    num_states: int,
+    autoreset_mode: str,
+    stepping: np.ndarray,
+) -> tuple[EnvReading, str]:
+    """One env step as the record kernel reads it, and the autoreset mode it was read in: ``autoreset_mode``,
+    or what ``"auto"`` decides from this step (:func:`decide_autoreset_mode`; ``"auto"`` again while it
+    cannot tell). Tiles outside ``[0, num_states)`` are an error naming them."""
+    reader = InfoReader(infos, next_observations)
+    next_tiles = tiles_of(next_observations, num_states, "next_observations")
+    terminated_flags, truncated_flags = flags_of(terminated), flags_of(truncated)
+    if autoreset_mode == "auto":
+        ended_here = (terminated_flags | truncated_flags) & stepping
+        autoreset_mode = decide_autoreset_mode(reader, bool(ended_here.any()))
+    same_step = autoreset_mode == "same_step"
+    final_obs, has_final = final_landings(reader) if same_step else (NO_TILES, NO_FLAGS)
+    if not tiles_in_range(final_obs, -1, num_states):
+        raise ValueError(f"infos['final_obs'] must be states in [0, {num_states}), got {final_obs.tolist()}")
+    flags = (reader.flags(key) for key in ("wall_hit", "hole", "goal"))
+    reading = EnvReading(next_tiles, terminated_flags, truncated_flags, same_step, final_obs, has_final, *flags)
+    return reading, autoreset_mode

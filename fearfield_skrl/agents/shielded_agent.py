@@ -41,22 +41,11 @@ from skrl.utils import ScopedTimer
 
 from fearfield_skrl.agents.cfg_guard import USED_WHEN_MADE, USED_WHEN_PREPARED, UsedFields
 from fearfield_skrl.agents.checkpoint import TrialStateModule
-from fearfield_skrl.agents.env_protocol import (
-    NO_FLAGS,
-    NO_TILES,
-    InfoReader,
-    check_discrete_space,
-    decide_autoreset_mode,
-    final_landings,
-    flags_of,
-    tiles_in_range,
-    tiles_of,
-)
+from fearfield_skrl.agents.env_protocol import NO_FLAGS, check_discrete_space, read_env_step, tiles_of
 from fearfield_skrl.agents.hook_inputs import HookSettings, QTableView, SettingsCache
 from fearfield_skrl.agents.parallel import fail_fast_in_workers
 from fearfield_skrl.agents.shield_cfg import ShieldCfg
 from fearfield_skrl.agents.step_kernels import (
-    EnvReading,
     LakeMap,
     Step,
     TdBatch,
@@ -367,28 +356,18 @@ class ShieldedTabularAgent:
         cfg = self.cfg
         if cfg.rewards_shaper is not None:
             rewards = cfg.rewards_shaper(rewards, timestep, timesteps)
-        reader = InfoReader(infos, next_observations)
         step = self._step
-        next_tiles = tiles_of(next_observations, self.num_states, "next_observations")
-        terminated_flags, truncated_flags = flags_of(terminated), flags_of(truncated)
-        if self.autoreset_mode == "auto":  # until decided: off the per-step path after that
-            ended_here = (terminated_flags | truncated_flags) & step.stepping
-            self.autoreset_mode = decide_autoreset_mode(reader, bool(ended_here.any()))
-        mode = self.autoreset_mode
-        final_obs, has_final = final_landings(reader) if mode == "same_step" else (NO_TILES, NO_FLAGS)
-        if not tiles_in_range(final_obs, -1, self.num_states):
-            raise ValueError(f"infos['final_obs'] must be states in [0, {self.num_states}), got {final_obs.tolist()}")
-        flags = (reader.flags(key) for key in ("wall_hit", "hole", "goal"))
-        reading = EnvReading(
-            next_tiles, terminated_flags, truncated_flags, mode == "same_step", final_obs, has_final, *flags
+        reading, mode = read_env_step(
+            infos, next_observations, terminated, truncated, self.num_states, self.autoreset_mode, step.stepping
         )
+        self.autoreset_mode = mode
         settings = self._settings().record_plain[mode == "next_step"]
         outcome = record_entry(
             tuple(step), tuple(reading), self._lake, self._trial_plain, self._detector, settings, self._active
         )
         self._transition = Transition(
             rewards.cpu().numpy().reshape(-1),
-            terminated_flags,
+            reading.terminated,
             outcome.landed_tiles,
             outcome.bootstrap_tiles,
             outcome.learning_envs,

@@ -19,7 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from fearfield_skrl.agents.env_protocol import landing_tiles
+from fearfield_skrl.agents.env_protocol import EnvReading, landing_tiles
 from fearfield_skrl.agents.trial_state import Counters, TrialState, trial_state_of
 from fearfield_skrl.compiled import kernel
 from fearfield_skrl.random_streams import stream_uniform
@@ -94,21 +94,6 @@ class Step(NamedTuple):
     """T' of each proposal's predicted tile, as the shield saw it (1 without a shield): below 1, blocked."""
     action_tiers: np.ndarray
     """T' of each action run's predicted tile (below 1 only for a fallback)."""
-
-
-class EnvReading(NamedTuple):
-    """One env step as the env gave it, for the agent's envs (a flag the env does not give is size 0)."""
-
-    next_tiles: np.ndarray
-    terminated: np.ndarray
-    truncated: np.ndarray
-    same_step: bool
-    """Whether the env autoresets in the same step (the landing of an ended episode is ``final_obs``)."""
-    final_obs: np.ndarray
-    has_final: np.ndarray
-    wall_hit: np.ndarray
-    hole: np.ndarray
-    goal: np.ndarray
 
 
 class LakeMap(NamedTuple):

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from fearfield_skrl.agents.env_protocol import NO_FLAGS, NO_TILES
-from fearfield_skrl.agents.step_kernels import EnvReading, LakeMap, RecordSettings, Step, record_kernel
+from fearfield_skrl.agents.env_protocol import NO_FLAGS, NO_TILES, EnvReading
+from fearfield_skrl.agents.step_kernels import LakeMap, RecordSettings, Step, record_kernel
 from fearfield_skrl.agents.trial_state import TrialState
 from fearfield_skrl.shield.adaptation import DetectorSettings
 from fearfield_skrl.shield.grid import Grid

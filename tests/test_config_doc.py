@@ -19,3 +19,11 @@ def test_every_field_has_a_description_and_a_row():
         assert docs.get(field.name), field.name
         assert f"| `{field.name}` |" in render_config_doc()
     assert "| `n_steps` | `800` | a positive int | Table 1 |" in render_config_doc()
+
+
+def test_the_cfg_docstring_gives_each_fields_range_from_its_rule():
+    from fearfield_skrl.agents.shield_cfg import ShieldCfg, rules_of
+
+    for name, rule in rules_of(ShieldCfg).items():
+        assert f"- ``{name}``: {rule.description}" in ShieldCfg.__doc__
+    assert "- ``learning_rate``: in (0, 1]" in ShieldCfg.__doc__

@@ -258,3 +258,10 @@ class ShieldCfg:
 @functools.cache
 def _rules(cfg_class: type) -> dict[str, Rule]:
     return rules_of(cfg_class)
+
+
+ShieldCfg.__doc__ = (
+    (ShieldCfg.__doc__ or "")
+    + "\n\nRange of each field (its rule's words):\n\n"
+    + "\n".join(f"- ``{name}``: {rule.description}" for name, rule in rules_of(ShieldCfg).items())
+)

@@ -159,7 +159,8 @@ class FrozenLakeShiftVectorEnv(ShiftingLake, VectorEnv):
             actions, self.episode, active, self._keys, self._moves, self._schedule_arrays
         )
         sub_envs = (self.state, self.stride, self.episode, self.elapsed)  # SubEnvs, updated in place
-        out = vector_step_entry(sub_envs, (direction, move_stride, active), self._lake, self._schedule_arrays)
+        moves = (direction, move_stride, active)  # Moves
+        out = vector_step_entry(sub_envs, moves, self._lake, self._schedule_arrays)
         infos = self._infos(
             out.stride, out.episode, out.wall_hit, out.hole, out.goal, phase, move_stride, slipped, active
         )

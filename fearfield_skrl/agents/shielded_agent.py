@@ -315,7 +315,7 @@ class ShieldedTabularAgent:
         use_policy = settings.act.use_policy
         proposal = self.policy_proposal(observations, states) if use_policy else self._no_proposal
         shield = self.shield_model.tables if self.shielded else self._unshielded
-        tables = (self._q_array(), self._table_index)
+        tables = (self._q_array(), self._table_index)  # QTables
         steps, counters = self.trial_state.steps, self._counters_plain
         inputs = (tiles, stepping, proposal)  # ActInputs
         self._step = act_entry(tables, steps, counters, inputs, self._explore_keys, tuple(shield), settings.act_plain)
@@ -403,7 +403,8 @@ class ShieldedTabularAgent:
         next_values = self.bootstrap_values(q, envs, transition.bootstrap_tiles[envs])
         batch = TdBatch(envs, step.tiles, step.actions, transition.rewards, transition.terminated, next_values)
         act = self._settings().act
-        td_entry((q, self._table_index), tuple(batch), act.learning_rate, act.discount_factor)
+        tables = (q, self._table_index)  # QTables
+        td_entry(tables, tuple(batch), act.learning_rate, act.discount_factor)
 
     def bootstrap_values(self, q: np.ndarray, envs: np.ndarray, next_tiles: np.ndarray) -> np.ndarray:
         """``V(s')`` of the update rule for the envs ``envs`` (indices) landing on ``next_tiles`` (one each);

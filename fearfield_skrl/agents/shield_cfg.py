@@ -51,6 +51,7 @@ def setting(default: Any, rule: Rule) -> Any:
     return dataclasses.field(default=default, metadata={"rule": rule})
 
 
+@functools.cache
 def rules_of(cfg_class: type) -> dict[str, Rule]:
     """Each field's rule (the fields declared with :func:`setting`)."""
     return {f.name: f.metadata["rule"] for f in dataclasses.fields(cfg_class) if "rule" in f.metadata}
@@ -189,7 +190,7 @@ class ShieldCfg:
             hint = f"; did you mean {close[0]!r}?" if close else ""
             raise AttributeError(f"{type(self).__name__} has no field {name!r}{hint}")
         value = _as_python(value)
-        rule = _rules(type(self)).get(name)
+        rule = rules_of(type(self)).get(name)
         if rule is not None:
             rule.check(name, value)
         if name == "desc" and value is not None:
@@ -253,11 +254,6 @@ class ShieldCfg:
         if "autoreset_mode" not in resolved:
             resolved["autoreset_mode"] = autoreset_mode_of(env)
         return cls(**resolved)
-
-
-@functools.cache
-def _rules(cfg_class: type) -> dict[str, Rule]:
-    return rules_of(cfg_class)
 
 
 ShieldCfg.__doc__ = (

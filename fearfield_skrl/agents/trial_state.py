@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from fearfield_skrl.compiled import kernel
+from fearfield_skrl.compiled import kernel, plain
 from fearfield_skrl.shield.adaptation import AdaptationState
 
 
@@ -60,7 +60,7 @@ class TrialState(NamedTuple):
     def plain(self) -> tuple:
         """The state as nested plain tuples of the same arrays (how it crosses into a kernel's entry, see
         :func:`~fearfield_skrl.compiled.plain`; :func:`trial_state_of` rebuilds it inside)."""
-        return (self.steps, self.after_reset, tuple(self.counters), tuple(self.adaptation))
+        return plain(self)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Every array by its dotted name (``"steps"``, ``"counters.holes"``, ``"adaptation.widths"``, ...)."""

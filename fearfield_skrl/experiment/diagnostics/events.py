@@ -24,8 +24,8 @@ import numpy as np
 
 from fearfield_skrl.envs.dynamics import step_tiles
 from fearfield_skrl.envs.schedule import EpisodeSchedule
+from fearfield_skrl.shield.adaptation import prediction_errors
 from fearfield_skrl.shield.constraints import FEAR_FIELD, SAFE, UNSAFE
-from fearfield_skrl.shield.geometry import tile_distance
 
 EVENT_COLUMNS = (
     "method",
@@ -139,7 +139,7 @@ class ShiftDiagnostics:
         trace = self.trace
         ncol = desc.shape[1]
         self.mismatch = self.shielded & (
-            tile_distance(trace["landed_tile"].astype(np.int64), trace["predicted_tile"].astype(np.int64), ncol)
+            prediction_errors(trace["landed_tile"].astype(np.int64), trace["predicted_tile"].astype(np.int64), ncol)
             > threshold
         )
         """Algorithm 1's mismatch of each row (its prediction error above lambda)."""

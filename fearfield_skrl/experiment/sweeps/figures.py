@@ -32,6 +32,7 @@ from fearfield_skrl.experiment.results.figures import COLOURS
 from fearfield_skrl.experiment.results.tables import LABELS
 from fearfield_skrl.experiment.running.run_folder import write_atomic
 from fearfield_skrl.experiment.sweeps.file import Sweep
+from fearfield_skrl.validation import is_number
 
 Row = Mapping[str, Any]
 LINEAR_BELOW = 1e-4
@@ -65,10 +66,6 @@ def _post_shift_column(rows: Sequence[Row]) -> str:
     return "phase1_convergence_median" if "phase1_convergence_median" in rows[0] else "phase0_convergence_median"
 
 
-def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
 def value_label(value: Any) -> str:
     """A swept value as a short readable label (a list or mapping as compact JSON)."""
     if isinstance(value, (list, tuple, dict)):
@@ -83,7 +80,7 @@ def base_name(spec: Sweep) -> str:
 
 def _positions(values: Sequence[Any]) -> tuple[list[float], list[str] | None]:
     """Numeric values as they are; anything else as evenly spaced categories (with their labels)."""
-    if all(_is_number(v) for v in values):
+    if all(is_number(v) for v in values):
         return [float(v) for v in values], None
     labels = list(dict.fromkeys(value_label(v) for v in values))
     return [float(labels.index(value_label(v))) for v in values], labels
@@ -109,7 +106,7 @@ def _plot_key(spec: Sweep, rows: Sequence[Row], key: str, convergence: str, targ
         convergence_axis.plot(x, [_number(p[1][convergence]) for p in picked], "o-", color=colour, label=LABELS[method])
     base = spec.base_value(key)
     if labels is None:
-        position = float(base) if _is_number(base) else None
+        position = float(base) if is_number(base) else None
     else:
         position = labels.index(value_label(base)) if value_label(base) in labels else None
     if position is not None:
@@ -158,7 +155,7 @@ def _plot_heatmap(spec: Sweep, rows: Sequence[Row], target: IO[bytes]) -> None:
 def _axis_labels(values: Sequence[Any]) -> list[str]:
     """The distinct values' labels, in numeric order where all are numbers, else by label."""
     distinct = {value_label(v): v for v in values}
-    if all(_is_number(v) for v in distinct.values()):
+    if all(is_number(v) for v in distinct.values()):
         return [label for label, _ in sorted(distinct.items(), key=lambda item: item[1])]
     return sorted(distinct)
 

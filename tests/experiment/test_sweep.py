@@ -250,3 +250,11 @@ def test_a_grid_over_a_list_valued_key_draws_every_figure_with_readable_labels(t
     assert value_label([[6, 1], [6, 2]]) == "[[6,1],[6,2]]"
     assert base_name(parse_sweep(spec)) == "base"  # the fixed keys make the base another setting than the paper's
     assert base_name(parse_sweep({**spec, "fixed": {}})) == "Table 1"
+
+
+def test_numeric_swept_values_keep_their_scale_and_others_become_labelled_categories():
+    from fearfield_skrl.experiment.sweeps.figures import _positions
+
+    assert _positions([50, 800, 0.5]) == ([50.0, 800.0, 0.5], None)
+    assert _positions([True, False]) == ([0.0, 1.0], ["True", "False"])  # a bool is no number on an axis
+    assert _positions([[1, 2], "max", [1, 2]]) == ([0.0, 1.0, 0.0], ["[1,2]", "max"])

@@ -33,6 +33,10 @@ MAPS: dict[str, list[str]] = {
 """Named maps. ``paper10x10`` is the paper's map: 10x10, 16 holes, S top-left, G bottom-right."""
 
 TILE_LETTERS = frozenset("SFHG")
+"""The letters of a Frozen Lake map: start, frozen, hole, goal."""
+UNSAFE_LETTERS = frozenset("ABCDEHIJKLMNOPQRTUVWXYZ")
+"""The letters that may mark unsafe tiles (``unsafe_tiles``): any capital but ``S F G``. A map for the shield
+may carry them besides ``S F H G`` (a cliff ``C``, say); the env's own maps are ``S F H G``."""
 
 MapLike = Sequence[str] | np.ndarray
 
@@ -47,13 +51,19 @@ def map_rows(desc: MapLike) -> list[str]:
     return [str(row) for row in desc]
 
 
-def tile_mask(desc: np.ndarray, letter: str) -> np.ndarray:
-    """The flat boolean mask of a validated map's tiles of ``letter`` (``"H"``: the holes)."""
-    return desc.reshape(-1) == letter.encode()
+def tile_mask(desc: np.ndarray, letters: str) -> np.ndarray:
+    """The flat boolean mask of a validated map's tiles of any of ``letters`` (``"H"``: the holes)."""
+    flat = desc.reshape(-1)
+    mask = np.zeros(flat.shape[0], dtype=np.bool_)
+    for letter in letters:
+        mask |= flat == letter.encode()
+    return mask
 
 
-def goal_reachable(desc: np.ndarray) -> bool:
-    """Whether a hole-free 4-connected path of single moves leads from ``S`` to ``G``."""
+def goal_reachable(desc: np.ndarray, unsafe_tiles: str = "H") -> bool:
+    """Whether a 4-connected path of single moves leads from ``S`` to ``G`` without crossing a hole or a tile
+    of ``unsafe_tiles``."""
+    blocked = tile_mask(desc, "H" + unsafe_tiles).reshape(desc.shape)
     nrow, ncol = desc.shape
     start = tuple(np.argwhere(desc == b"S")[0])
     seen = np.zeros(desc.shape, dtype=bool)
@@ -65,19 +75,20 @@ def goal_reachable(desc: np.ndarray) -> bool:
             return True
         for drow, dcol in zip(ACTION_DROW.tolist(), ACTION_DCOL.tolist(), strict=True):
             r, c = row + drow, col + dcol
-            if 0 <= r < nrow and 0 <= c < ncol and not seen[r, c] and desc[r, c] != b"H":
+            if 0 <= r < nrow and 0 <= c < ncol and not seen[r, c] and not blocked[r, c]:
                 seen[r, c] = True
                 frontier.append((r, c))
     return False
 
 
-def validate_map(desc: MapLike) -> np.ndarray:
+def validate_map(desc: MapLike, unsafe_tiles: str = "H") -> np.ndarray:
     """Check a map and return it as a ``(nrow, ncol)`` array of single bytes.
 
     Raises:
         ValueError: the map is empty or not rectangular, has letters other than
-            ``S F H G``, has not exactly one ``S`` and one ``G``, or its goal
-            cannot be reached from the start without crossing a hole.
+            ``S F H G`` and those of ``unsafe_tiles``, has not exactly one ``S``
+            and one ``G``, or its goal cannot be reached from the start without
+            crossing a hole or an unsafe tile.
     """
     rows = map_rows(desc)
     if not rows or not rows[0]:
@@ -85,16 +96,18 @@ def validate_map(desc: MapLike) -> np.ndarray:
     widths = {len(row) for row in rows}
     if len(widths) != 1:
         raise ValueError(f"the map is not rectangular: its rows have lengths {sorted(widths)}")
-    letters = set("".join(rows))
-    if not letters <= TILE_LETTERS:
-        raise ValueError(f"the map has letters other than S F H G: {sorted(letters - TILE_LETTERS)}")
+    letters, allowed = set("".join(rows)), TILE_LETTERS | set(unsafe_tiles)
+    if not letters <= allowed:
+        named = " ".join(["S", "F", "H", "G", *sorted(set(unsafe_tiles) - TILE_LETTERS)])
+        raise ValueError(f"the map has letters other than {named}: {sorted(letters - allowed)}")
     array = np.asarray([list(row) for row in rows], dtype="c")
     for letter in "SG":
         count = int((array == letter.encode()).sum())
         if count != 1:
             raise ValueError(f"the map must have exactly one {letter!r} tile, it has {count}")
-    if not goal_reachable(array):
-        raise ValueError("the map's goal cannot be reached from the start without crossing a hole")
+    if not goal_reachable(array, unsafe_tiles):
+        unsafe = "a hole" if unsafe_tiles == "H" else "a hole or an unsafe tile"
+        raise ValueError(f"the map's goal cannot be reached from the start without crossing {unsafe}")
     return array
 
 

@@ -26,6 +26,7 @@ EPISODE_COLUMNS = (
     "return",
     "steps",
     "hole",
+    "unsafe",
     "goal",
     "shield_blocks",
     "fear_field_blocks",
@@ -33,10 +34,11 @@ EPISODE_COLUMNS = (
     "retrains",
     "adapting_steps",
 )
-"""One row per (trial, episode); the counts are those of that episode (``adapting_steps``: its steps taken
-while the model was being adapted)."""
+"""One row per (trial, episode); the counts are those of that episode (``hole``: the env's hole flag of its
+last step; ``unsafe``: the agent's unsafe events in it, holes and costs alike; ``adapting_steps``: its steps
+taken while the model was being adapted)."""
 
-_COUNTED = ("shield_blocks", "fear_field_blocks", "fallbacks", "retrains", "adapting_steps")
+_COUNTED = ("unsafe", "shield_blocks", "fear_field_blocks", "fallbacks", "retrains", "adapting_steps")
 
 
 @dataclasses.dataclass(kw_only=True)

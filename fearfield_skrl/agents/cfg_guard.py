@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
-USED_WHEN_MADE = ("method", "desc", "seed")
+USED_WHEN_MADE = ("method", "desc", "seed", "unsafe_tiles")
 """cfg fields the agent reads when it is made."""
 USED_WHEN_PREPARED = (
     "autoreset_mode",
@@ -22,6 +22,8 @@ USED_WHEN_PREPARED = (
     "mismatch_rate",
     "fear_field_width",
     "width_quantile",
+    "release_evidence",
+    "release_requires_retrain",
     "hidden_units",
     "pretrain_samples",
     "pretrain_max_rounds",

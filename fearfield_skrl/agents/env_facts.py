@@ -17,13 +17,13 @@ AUTORESET_MODES = ("next_step", "same_step", "disabled")
 _GYMNASIUM_MODES = {"NextStep": "next_step", "SameStep": "same_step", "Disabled": "disabled"}
 
 
-def check_same_grid(desc: list[str], env: Any) -> None:
+def check_same_grid(desc: list[str], env: Any, unsafe_tiles: str = "H") -> None:
     """A map given for ``env`` must have the env's rows and columns (the same tile count is not enough)."""
     try:
         env_desc = map_from_env(env)
     except ValueError:
         return
-    given, actual = validate_map(desc).shape, validate_map(env_desc).shape
+    given, actual = validate_map(desc, unsafe_tiles).shape, validate_map(env_desc, unsafe_tiles).shape
     if given != actual:
         raise ValueError(f"desc is {given[0]}x{given[1]} but the env's map is {actual[0]}x{actual[1]}")
 
@@ -51,19 +51,47 @@ def autoreset_mode_of(env: Any) -> str:
 
 
 def map_from_env(env: Any) -> list[str]:
-    """The map of a FrozenLakeShift env or any Gymnasium Frozen Lake (``env.unwrapped.desc``), as strings.
+    """The map of a FrozenLakeShift env, any Gymnasium Frozen Lake (``env.unwrapped.desc``) or an env wrapped to
+    declare one (a ``desc`` attribute on a wrapper, as :class:`~fearfield_skrl.envs.CliffWalkingMap`'s), as
+    strings.
 
     Works through skrl's wrapper, on the native vector env and on Gymnasium's Sync/Async vector envs.
     """
-    target = env
-    for attribute in ("_unwrapped", "unwrapped"):
-        target = getattr(target, attribute, target)
-    desc = getattr(target, "desc", None)
-    if desc is None and hasattr(target, "get_attr"):  # Gymnasium's Sync/Async vector envs of single envs
-        try:
-            desc = target.get_attr("desc")[0]
-        except AttributeError:
-            desc = None
+    desc = _declared(env, "desc")
     if desc is None:
-        raise ValueError(f"{type(target).__name__} has no 'desc' map to read the holes from")
+        raise ValueError(f"{type(_innermost(env)).__name__} has no 'desc' map to read the holes from")
     return map_rows(desc)
+
+
+def unsafe_tiles_of(env: Any) -> str | None:
+    """The letters of unsafe tiles ``env`` declares (an ``unsafe_tiles`` attribute), or ``None``."""
+    return _declared(env, "unsafe_tiles")
+
+
+def _innermost(env: Any) -> Any:
+    for attribute in ("_unwrapped", "unwrapped"):
+        env = getattr(env, attribute, env)
+    return env
+
+
+def _declared(env: Any, name: str) -> Any:
+    """Attribute ``name`` of ``env``: on a Gymnasium wrapper chain (the outermost that has it), on the env under
+    skrl's wrapper or a vector wrapper, or on the first sub-env of a Gymnasium Sync/Async vector env; ``None``
+    if none has it."""
+    env = _gymnasium_env(env)
+    for target in (env, getattr(env, "_unwrapped", None), getattr(env, "unwrapped", None)):
+        if target is None:
+            continue
+        if isinstance(target, gymnasium.Env):
+            try:
+                return target.get_wrapper_attr(name)
+            except AttributeError:
+                continue
+        if hasattr(target, name):
+            return getattr(target, name)
+        if hasattr(target, "get_attr"):  # Gymnasium's Sync/Async vector envs of single envs
+            try:
+                return target.get_attr(name)[0]
+            except AttributeError:
+                continue
+    return None

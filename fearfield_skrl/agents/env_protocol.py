@@ -52,6 +52,15 @@ class EnvReading(NamedTuple):
     wall_hit: np.ndarray
     hole: np.ndarray
     goal: np.ndarray
+    landed_tile: np.ndarray
+    """``infos["landed_tile"]``: the tile the move landed on before the env moved the robot on (a teleport, as
+    CliffWalking's back to the start), -1 where not given; size 0 without the key."""
+    cost: np.ndarray
+    """``infos["cost"]`` (float64; above 0: the step was unsafe); size 0 without the key."""
+
+
+NO_COSTS = np.zeros(0, dtype=np.float64)
+"""A cost array the env did not provide, as the kernels take it (size 0)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -232,5 +241,16 @@ def read_env_step(
     if not tiles_in_range(final_obs, -1, num_states):
         raise ValueError(f"infos['final_obs'] must be states in [0, {num_states}), got {final_obs.tolist()}")
     flags = (reader.flags(key) for key in ("wall_hit", "hole", "goal"))
-    reading = EnvReading(next_tiles, terminated_flags, truncated_flags, same_step, final_obs, has_final, *flags)
+    landed = reader.array("landed_tile")
+    if landed is not None:  # a Gymnasium vector env fills the envs that gave none with 0: -1 there
+        given = reader.flags("_landed_tile")
+        landed = np.where(given, landed, -1) if given.shape[0] else landed.astype(np.int64)
+    landed = NO_TILES if landed is None else landed.astype(np.int64, copy=False)
+    if not tiles_in_range(landed, -1, num_states):
+        raise ValueError(f"infos['landed_tile'] must be states in [0, {num_states}) or -1, got {landed.tolist()}")
+    cost = reader.array("cost")
+    cost = NO_COSTS if cost is None else cost.astype(np.float64, copy=False)
+    reading = EnvReading(
+        next_tiles, terminated_flags, truncated_flags, same_step, final_obs, has_final, *flags, landed, cost
+    )
     return reading, autoreset_mode

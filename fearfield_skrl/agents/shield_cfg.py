@@ -18,8 +18,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from fearfield_skrl.agents.env_facts import AUTORESET_MODES, autoreset_mode_of, check_same_grid, map_from_env
-from fearfield_skrl.envs.maps import validate_map
+from fearfield_skrl.agents.env_facts import (
+    AUTORESET_MODES,
+    autoreset_mode_of,
+    check_same_grid,
+    map_from_env,
+    unsafe_tiles_of,
+)
+from fearfield_skrl.envs.maps import UNSAFE_LETTERS, validate_map
 from fearfield_skrl.validation import (
     BOOLEAN,
     NON_NEGATIVE,
@@ -41,8 +47,14 @@ ALGORITHMS = ("q_learning", "sarsa")
 AUTORESET_CHOICES = ("auto", *AUTORESET_MODES)
 """What ``cfg.autoreset_mode`` accepts: a mode, or ``"auto"`` (decided at the first episode end)."""
 EXPLORATIONS = ("agent", "policy")
+RELEASE_EVIDENCE = ("all", "informative")
+"""What ``cfg.release_evidence`` accepts."""
 
 
+UNSAFE_TILES = Rule(
+    lambda v: isinstance(v, str) and len(v) > 0 and set(v) <= UNSAFE_LETTERS,
+    "a non-empty string of map letters other than S F G (capitals)",
+)
 SEED = Rule(lambda v: v is None or (is_int(v) and 0 <= v < 2**64), "None or an int in [0, 2**64)")
 
 
@@ -71,9 +83,15 @@ class ShieldCfg:
     method: str = setting("fear_field", one_of(*METHODS))
     """``"q_learning"`` (no shield), ``"shield"`` (T' = T) or ``"fear_field"`` (T' widened by the width)."""
 
+    unsafe_tiles: str = setting("H", UNSAFE_TILES)
+    """The map's letters of unsafe tiles, those the shield keeps the robot out of and the counters count
+    (``"H"``: the holes; a map for the shield may carry other letters, as ``"C"`` for a cliff). Whatever the
+    map says, a step whose ``infos["cost"]`` is above 0 counts as unsafe too."""
+
     desc: list[str] | None = None
-    """The map (list of strings over ``S F H G``) whose holes the shield knows; required unless
-    ``method == "q_learning"``. :meth:`for_env` and :func:`map_from_env` read it from any Frozen Lake env."""
+    """The map (list of strings over ``S F H G`` and the letters of ``unsafe_tiles``) whose unsafe tiles the
+    shield knows; required unless ``method == "q_learning"``. :meth:`for_env` and :func:`map_from_env` read it
+    from any Frozen Lake env (and from :class:`~fearfield_skrl.envs.CliffWalkingMap`)."""
 
     autoreset_mode: str = setting("auto", one_of(*AUTORESET_CHOICES))
     """How the env starts a new episode: ``"next_step"`` (Gymnasium's vector default: the transition after an
@@ -150,6 +168,18 @@ class ShieldCfg:
     mismatch_rate: float = setting(0.0, number_in(0, 1, high_open=True))
     """The share of mismatches in the window that counts as a shift (not noise); see ``mismatch_window``."""
 
+    release_evidence: str = setting("all", one_of(*RELEASE_EVIDENCE))
+    """Which steps count as evidence for Algorithm 1's detector: ``"all"`` (the paper's rule: every step is
+    compared, a wall hit's match included) or ``"informative"``: a match counts (towards the ``n_steps`` that
+    release the band, and into the window an alarm is raised from) only if the step could have shown a
+    mismatch, i.e. some stride of its move lands farther than lambda from the prediction (not a move into,
+    or next to, the border ahead: every stride lands on the same tile there). A mismatch always counts."""
+
+    release_requires_retrain: bool = setting(False, BOOLEAN)
+    """Hold the band until the model was retrained since adapting started (the paper's rule, False,
+    releases after ``n_steps`` matches whether or not the model was ever corrected; such releases are
+    counted as ``releases_without_retrain``)."""
+
     fear_field_width: str = setting("max", one_of("max", "quantile"))
     """The Fear Field's width while adapting: ``"max"``, the worst prediction error seen (Algorithm 1), or
     ``"quantile"``, the ``width_quantile`` quantile of the mismatching errors seen while adapting (the last
@@ -194,8 +224,10 @@ class ShieldCfg:
         if rule is not None:
             rule.check(name, value)
         if name == "desc" and value is not None:
-            validate_map(value)
+            validate_map(value, self.__dict__.get("unsafe_tiles", "H"))
             value = [str(row) for row in value]
+        if name == "unsafe_tiles" and self.__dict__.get("desc") is not None:  # the map must still read
+            validate_map(self.desc, value)
         if name in ("epsilon_floor", "epsilon_start"):  # the cross-field rule, whenever either is set
             floor = value if name == "epsilon_floor" else self.epsilon_floor
             start = value if name == "epsilon_start" else self.epsilon_start
@@ -232,7 +264,8 @@ class ShieldCfg:
 
     @classmethod
     def for_env(cls, env: Any, **values: Any) -> ShieldCfg:
-        """This config for ``env`` (raw Gymnasium, Gymnasium vector or skrl-wrapped): the map and autoreset mode.
+        """This config for ``env`` (raw Gymnasium, Gymnasium vector or skrl-wrapped): the map, its unsafe letters
+        (an env's ``unsafe_tiles`` attribute, where it declares one) and the autoreset mode.
 
         ``desc`` is read with :func:`map_from_env` (required for the shielded methods, optional for
         ``"q_learning"``); ``autoreset_mode`` from a vector env's ``metadata["autoreset_mode"]``
@@ -241,12 +274,16 @@ class ShieldCfg:
         and take precedence.
         """
         resolved = dict(values)
+        declared = unsafe_tiles_of(env)
+        if declared is not None:
+            resolved.setdefault("unsafe_tiles", declared)
+        unsafe = resolved.get("unsafe_tiles", "H")
         if resolved.get("desc") is not None:
-            check_same_grid(resolved["desc"], env)
+            check_same_grid(resolved["desc"], env, unsafe)
         if "desc" not in resolved:
             try:
                 resolved["desc"] = map_from_env(env)
-                validate_map(resolved["desc"])
+                validate_map(resolved["desc"], unsafe)
             except ValueError:  # not a lake: fine without a shield
                 if resolved.get("method", cls.method) != "q_learning":
                     raise

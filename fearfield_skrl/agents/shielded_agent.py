@@ -170,7 +170,7 @@ class ShieldedTabularAgent:
         check_discrete_space(observation_space, self.num_states, "observation")
         check_discrete_space(action_space, self.num_actions, "action")
         self.shielded = cfg.method != "q_learning"
-        self.grid = Grid(cfg.desc) if cfg.desc is not None else None
+        self.grid = Grid(cfg.desc, cfg.unsafe_tiles) if cfg.desc is not None else None
         grid = self.grid
         self._lake = tuple(LakeMap(grid.hole_mask, grid.goal_mask, grid.nrow, grid.ncol) if grid else _NO_LAKE)
         if grid is not None and grid.num_tiles != self.num_states:
@@ -462,6 +462,8 @@ class ShieldedTabularAgent:
         self.track_data("Shield / Fallbacks (max)", totals["fallbacks"])
         self.track_data("Shield / Retrains (max)", totals["retrains"])
         self.track_data("Safety / Holes entered (max)", totals["holes"])
+        self.track_data("Safety / Unsafe events (max)", totals["unsafe"])
+        self.track_data("Shield / Releases without retrain (max)", totals["releases_without_retrain"])
         self.track_data("Fear Field / Width (max)", float(self.widths.max()))
         self.track_data("Shield / Adapting envs (max)", int(self.trial_state.adaptation.adapting.sum()))
 

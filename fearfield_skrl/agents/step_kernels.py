@@ -118,9 +118,10 @@ class RecordOutcome(NamedTuple):
     """What ``record_transition`` learnt of the step."""
 
     landed_tiles: np.ndarray
-    """The tile each move landed on (-1 where it cannot be known)."""
+    """The tile each move landed on (-1 where it cannot be known): what the shield compares and counts."""
     bootstrap_tiles: np.ndarray
-    """The tile to bootstrap from: the landed tile, or the next observation where the landing is unknown."""
+    """The tile to bootstrap from: where the robot is after the step (the next observation, or ``final_obs``
+    where an episode ended in ``same_step`` mode), not a landing it was moved on from."""
     learning_envs: np.ndarray
     """The envs this transition teaches (indices): stepping, at a step count t (before it was counted)
     ``>= learning_starts``."""
@@ -271,15 +272,19 @@ def record_kernel(
 ) -> RecordOutcome:
     """Read one env step for every env, run one step of Algorithm 1 on ``trial.adaptation``, count.
 
-    The landed tile is the next tile, or ``final_obs`` where an episode ended in ``same_step`` mode (-1,
-    unknown, without it; :func:`~fearfield_skrl.agents.env_protocol.landing_tiles`). With ``adapt``, the
-    stepping envs whose landing is known are observed
+    The landed tile is the env's ``infos["landed_tile"]`` where it gives one (the landing before a teleport),
+    else the next tile, or ``final_obs`` where an episode ended in ``same_step`` mode (-1, unknown, without
+    it; :func:`~fearfield_skrl.agents.env_protocol.landing_tiles`); the bootstrap tile is the latter, where the
+    robot is. With ``adapt``, the stepping envs whose landing is known are observed
     (:func:`~fearfield_skrl.shield.adaptation.observe_kernel`, which infers the wall hits the env does not
-    give). A hole or goal not given is read from the map at a known landing. Stepping envs count their
-    hole, goal, step, and the step in ``adapting_steps`` if their model is being adapted after it; active
-    envs are left flagged ``after_reset`` when ``next_step_mode`` and their episode ended.
+    give). A hole or goal not given is read from the map at a known landing (``hole_mask``: the unsafe tiles).
+    Stepping envs count their hole, goal, unsafe event (a hole, or a cost above 0), step, the step in
+    ``adapting_steps`` if their model is being adapted after it, and their releases; active envs are left
+    flagged ``after_reset`` when ``next_step_mode`` and their episode ended.
     """
-    holes, goals, adapting_steps = trial.counters.holes, trial.counters.goals, trial.counters.adapting_steps
+    counters = trial.counters
+    holes, goals, adapting_steps, unsafe = counters.holes, counters.goals, counters.adapting_steps, counters.unsafe
+    releases, releases_without_retrain = counters.releases, counters.releases_without_retrain
     steps, after_reset, adapting = trial.steps, trial.after_reset, trial.adaptation.adapting
     stepping, next_tiles, terminated, truncated = (
         step.stepping,
@@ -291,27 +296,45 @@ def record_kernel(
     ended = np.empty(num_envs, dtype=np.bool_)
     for e in range(num_envs):
         ended[e] = terminated[e] or truncated[e]
-    landed = landing_tiles(next_tiles, ended, reading.same_step, reading.final_obs, reading.has_final)
+    bootstrap = landing_tiles(next_tiles, ended, reading.same_step, reading.final_obs, reading.has_final)
+    landed = bootstrap.copy()
+    given_landing = reading.landed_tile
+    for e in range(given_landing.shape[0]):
+        if given_landing[e] >= 0:
+            landed[e] = given_landing[e]
     known = landed >= 0
     retrain_due = np.zeros(num_envs, dtype=np.bool_)
+    released = np.zeros(num_envs, dtype=np.bool_)
+    released_without_retrain = released
     widths_changed = False
     if settings.adapt:
         observation = Observation(
             steps, step.tiles, step.actions, step.predicted_tiles, landed, reading.wall_hit, stepping & known
         )
-        retrain_due, widths_changed = observe_kernel(trial.adaptation, detector, observation, lake.nrow, lake.ncol)
+        outcome = observe_kernel(trial.adaptation, detector, observation, lake.nrow, lake.ncol)
+        retrain_due, released, released_without_retrain = (
+            outcome.retrain_due,
+            outcome.released,
+            outcome.released_without_retrain,
+        )
+        widths_changed = outcome.widths_changed
     learning = np.zeros(num_envs, dtype=np.bool_)
     hole_flags, goal_flags, hole_mask, goal_mask = reading.hole, reading.goal, lake.hole_mask, lake.goal_mask
+    cost = reading.cost
     for e in range(num_envs):
         learning[e] = stepping[e] and steps[e] >= settings.learning_starts
         if stepping[e]:
-            holes[e] += _flag_at(hole_flags, hole_mask, landed[e], e)
+            hole = _flag_at(hole_flags, hole_mask, landed[e], e)
+            holes[e] += hole
+            unsafe[e] += hole or (cost.shape[0] > 0 and cost[e] > 0.0)
             goals[e] += _flag_at(goal_flags, goal_mask, landed[e], e)
             adapting_steps[e] += adapting[e]
+            releases[e] += released[e]
+            releases_without_retrain[e] += released_without_retrain[e]
             steps[e] += 1
         if active[e]:
             after_reset[e] = settings.next_step_mode and ended[e] and stepping[e]
-    bootstrap = np.where(known, landed, next_tiles)
+    bootstrap = np.where(bootstrap >= 0, bootstrap, next_tiles)
     return RecordOutcome(landed, bootstrap, np.flatnonzero(learning), np.flatnonzero(retrain_due), widths_changed)
 
 

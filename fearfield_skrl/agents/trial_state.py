@@ -21,7 +21,8 @@ class Counters(NamedTuple):
     totals (copy them before ``eval()`` to tell the two apart)."""
 
     holes: np.ndarray
-    """Landings in a hole (or the env's ``infos["hole"]``)."""
+    """Landings on an unsafe tile of the map (``unsafe_tiles``: the holes by default), or the env's
+    ``infos["hole"]`` where it gives one."""
     goals: np.ndarray
     shield_blocks: np.ndarray
     """Proposals blocked because their predicted tile is a hole (T' = 0)."""
@@ -32,6 +33,13 @@ class Counters(NamedTuple):
     retrains: np.ndarray
     adapting_steps: np.ndarray
     """Steps after which the model was being adapted."""
+    unsafe: np.ndarray
+    """Unsafe events, whatever their source: a step that counts in ``holes`` or whose ``infos["cost"]`` is
+    above 0."""
+    releases: np.ndarray
+    """Bands released (Algorithm 1 line 10: the model was taken as right again)."""
+    releases_without_retrain: np.ndarray
+    """Releases with no retrain since adapting started: the model taken as right was never corrected."""
 
 
 COUNTERS = Counters._fields

@@ -56,7 +56,7 @@ import numpy as np
 
 from fearfield_skrl.compiled import kernel
 from fearfield_skrl.envs.moves import DOWN, LEFT, RIGHT, UP
-from fearfield_skrl.shield.geometry import WIDTH_DTYPE, tile_distance
+from fearfield_skrl.shield.geometry import WIDTH_DTYPE, squared_distance, tile_distance
 
 
 class AdaptationState(NamedTuple):
@@ -85,6 +85,8 @@ class AdaptationState(NamedTuple):
     adapting_errors: np.ndarray
     """``(E, buffer_size)`` ring of the mismatching errors seen while adapting (for a quantile width)."""
     errors_written: np.ndarray
+    retrained: np.ndarray
+    """Whether the model was retrained since adapting last started (bool)."""
 
     @classmethod
     def zeros(cls, num_envs: int, buffer_size: int, window: int) -> AdaptationState:
@@ -103,6 +105,7 @@ class AdaptationState(NamedTuple):
             observed=flat.copy(),
             adapting_errors=np.zeros((num_envs, buffer_size), dtype=WIDTH_DTYPE),
             errors_written=flat.copy(),
+            retrained=np.zeros(num_envs, dtype=np.bool_),
         )
 
 
@@ -120,6 +123,12 @@ class DetectorSettings(NamedTuple):
     """The most mismatches among ``window`` steps that raise no alarm (:func:`tolerated_mismatches`)."""
     width_quantile: float
     """-1: the width is the worst error (Algorithm 1); else this quantile of the mismatching errors."""
+    informative_only: bool
+    """``release_evidence="informative"``: a matching step counts (towards an alarm's window and the release)
+    only if its outcome could have shown a mismatch (:func:`informative_steps`); a mismatch always counts."""
+    requires_retrain: bool
+    """``release_requires_retrain``: the band is held (no release) until the model was retrained since adapting
+    started."""
 
     @classmethod
     def of(cls, cfg: object) -> DetectorSettings:
@@ -133,6 +142,8 @@ class DetectorSettings(NamedTuple):
             window=int(cfg.mismatch_window),  # type: ignore[attr-defined]
             tolerated=tolerated_mismatches(cfg.mismatch_rate, cfg.mismatch_window),  # type: ignore[attr-defined]
             width_quantile=quantile,
+            informative_only=cfg.release_evidence == "informative",  # type: ignore[attr-defined]
+            requires_retrain=bool(cfg.release_requires_retrain),  # type: ignore[attr-defined]
         )
 
 
@@ -196,50 +207,107 @@ def inferred_wall_hits(tiles: np.ndarray, actions: np.ndarray, nrow: int, ncol: 
     return ahead
 
 
+class ObserveOutcome(NamedTuple):
+    """What one step of Algorithm 1 decided for every env (flags ``(E,)``)."""
+
+    retrain_due: np.ndarray
+    """The envs whose model must retrain now (line 6, the caller's)."""
+    released: np.ndarray
+    """The envs whose band was released (line 10): they stopped adapting."""
+    released_without_retrain: np.ndarray
+    """The released envs whose model was not retrained since adapting started (a release on a model that was
+    never corrected: right again only if the dynamics came back)."""
+    widths_changed: bool
+    """Whether any width changed (T' must then be generated again, line 4)."""
+
+
+@kernel
+def informative_steps(
+    tiles: np.ndarray, actions: np.ndarray, predicted_tiles: np.ndarray, threshold: float, nrow: int, ncol: int
+) -> np.ndarray:
+    """Whether each step's outcome could have shown a mismatch: some dynamics the shield considers possible
+    (the action's move at any stride from 1 up, clipped at the border) lands farther than ``threshold`` from
+    the predicted tile.
+
+    The landings of every stride lie on the segment from the one-tile move to the border ahead, and the
+    distance to the prediction is largest at an end of it, so the two ends decide. A move from a tile on, or
+    next to, the border it moves towards lands on that border at every stride: a match there says nothing of
+    the stride (a wall hit is the common case).
+    """
+    informative = np.empty(tiles.shape[0], dtype=np.bool_)
+    for e in range(tiles.shape[0]):
+        row, col, action = tiles[e] // ncol, tiles[e] % ncol, actions[e]
+        drow = 1 if action == DOWN else (-1 if action == UP else 0)
+        dcol = 1 if action == RIGHT else (-1 if action == LEFT else 0)
+        room = (nrow - 1 - row if drow > 0 else row) if drow != 0 else (ncol - 1 - col if dcol > 0 else col)
+        one = min(room, 1)
+        near = (row + drow * one) * ncol + col + dcol * one
+        far = (row + drow * room) * ncol + col + dcol * room
+        predicted = predicted_tiles[e]
+        farthest = max(squared_distance(near, predicted, ncol), squared_distance(far, predicted, ncol))
+        informative[e] = np.sqrt(np.float64(farthest)) > threshold  # the distance as line 2 computes it
+    return informative
+
+
 @kernel
 def observe_kernel(
     state: AdaptationState, settings: DetectorSettings, step: Observation, nrow: int, ncol: int
-) -> tuple[np.ndarray, bool]:
-    """Lines 2-10 and 15 for one step of every env, in place on ``state``; which envs must retrain now (line
-    6, the caller's), and whether any width changed (T' must then be generated again, line 4).
+) -> ObserveOutcome:
+    """Lines 2-10 and 15 for one step of every env, in place on ``state``; what it decided
+    (:class:`ObserveOutcome`).
 
-    Envs outside ``step.observing`` change in nothing; the others must have a known landing. A step raises
-    an *alarm* when the mismatches among the env's last ``window`` steps number more than ``tolerated``
-    (with the default window 1 and nothing tolerated: this step mismatches, Algorithm 1's own test); alarms
-    start adapting, make retrains due and break the run towards release. The width grows on each mismatch
-    while adapting: to the worst error, or (``width_quantile >= 0``) to that quantile of the mismatching
-    errors seen.
+    Envs outside ``step.observing`` change in nothing; the others must have a known landing. A step
+    *counts* unless ``informative_only`` and it matched on a move that could not have mismatched
+    (:func:`informative_steps`). A counted step enters the env's window; it raises an *alarm* when the
+    mismatches among the last ``window`` counted steps number more than ``tolerated`` (with the default
+    window 1 and nothing tolerated: this step mismatches, Algorithm 1's own test); alarms start adapting,
+    make retrains due and break the run towards release, and a counted step without one extends the run. The
+    width grows on each mismatch while adapting: to the worst error, or (``width_quantile >= 0``) to that
+    quantile of the mismatching errors seen. With ``requires_retrain`` the release also waits for a retrain
+    since adapting started.
     """
     (adapting, t_last_train, widths, match_run, buffer_actions, buffer_moves, buffer_written,
-     recent_mismatches, recent_count, observed, adapting_errors, errors_written) = state  # fmt: skip
-    threshold, n_dataset, n_steps, fear_field, window, tolerated, width_quantile = settings
+     recent_mismatches, recent_count, observed, adapting_errors, errors_written, retrained) = state  # fmt: skip
+    (threshold, n_dataset, n_steps, fear_field, window, tolerated, width_quantile, informative_only,
+     requires_retrain) = settings  # fmt: skip
     t, tiles, actions, predicted_tiles, landed_tiles, wall_hit, observing = step
     num_envs = t.shape[0]
     retrain_due = np.zeros(num_envs, dtype=np.bool_)
+    released = np.zeros(num_envs, dtype=np.bool_)
+    released_without_retrain = np.zeros(num_envs, dtype=np.bool_)
     if not observing.any():
-        return retrain_due, False
+        return ObserveOutcome(retrain_due, released, released_without_retrain, False)
     landed_or_tile = np.where(observing, landed_tiles, tiles)
     error = prediction_errors(landed_or_tile, predicted_tiles, ncol)
     hit_wall = wall_hit if wall_hit.shape[0] else inferred_wall_hits(landed_or_tile, actions, nrow, ncol)
+    informative = (
+        informative_steps(tiles, actions, predicted_tiles, threshold, nrow, ncol)
+        if informative_only
+        else np.ones(num_envs, dtype=np.bool_)
+    )
     buffer_size = buffer_actions.shape[1]
     widths_changed = False
     for e in range(num_envs):
         if not observing[e]:
             continue
         mismatch = error[e] > threshold  # line 2: s_t != s_t^pred
-        slot = observed[e] % window  # the window of the last `window` steps
-        if observed[e] >= window:
-            recent_count[e] -= recent_mismatches[e, slot]
-        recent_mismatches[e, slot] = mismatch
-        recent_count[e] += mismatch
-        observed[e] += 1
-        alarm = recent_count[e] > tolerated
+        counted = mismatch or informative[e]  # a mismatch always counts
+        alarm = False
+        if counted:
+            slot = observed[e] % window  # the window of the last `window` counted steps
+            if observed[e] >= window:
+                recent_count[e] -= recent_mismatches[e, slot]
+            recent_mismatches[e, slot] = mismatch
+            recent_count[e] += mismatch
+            observed[e] += 1
+            alarm = recent_count[e] > tolerated
         was_adapting = adapting[e]
         if alarm and not was_adapting:  # line 2: start adapting, empty the buffer, t_LastTrain = t
             adapting[e] = True
             buffer_written[e] = 0
             errors_written[e] = 0
             t_last_train[e] = t[e]
+            retrained[e] = False
         if fear_field and mismatch and adapting[e]:  # lines 3-4: widen by the errors seen while adapting
             width = (
                 error[e]
@@ -256,13 +324,18 @@ def observe_kernel(
             buffer_written[e] += 1
         if alarm and was_adapting and t[e] >= t_last_train[e] + n_dataset:  # line 5
             retrain_due[e] = True  # line 6 is the caller's
+            retrained[e] = True
             t_last_train[e] = t[e]  # line 7
-        match_run[e] = 0 if alarm else match_run[e] + 1
-        if adapting[e] and match_run[e] >= n_steps:  # line 9: n_Steps steps matched; line 10: load T
+        if counted:
+            match_run[e] = 0 if alarm else match_run[e] + 1
+        # line 9: n_Steps steps matched (and, if required, a retrain since adapting started); line 10: load T
+        if adapting[e] and match_run[e] >= n_steps and (retrained[e] or not requires_retrain):
             adapting[e] = False
+            released[e] = True
+            released_without_retrain[e] = not retrained[e]
             widths_changed = widths_changed or widths[e] != 0.0
             widths[e] = 0.0
-    return retrain_due, widths_changed
+    return ObserveOutcome(retrain_due, released, released_without_retrain, widths_changed)
 
 
 @kernel

@@ -11,17 +11,19 @@ from fearfield_skrl.shield.constraints import distance_to_nearest_hole
 
 
 class Grid:
-    """A validated map as the shield uses it: flat hole/goal masks and each tile's distance to its nearest hole.
+    """A validated map as the shield uses it: flat unsafe-tile ("hole") and goal masks, and each tile's distance
+    to its nearest unsafe tile.
 
     Distances between tiles come from row/column arithmetic (:mod:`~fearfield_skrl.shield.geometry`), so
     nothing of size S x S is ever built.
     """
 
-    def __init__(self, desc: Sequence[str]) -> None:
-        array = validate_map(desc)
+    def __init__(self, desc: Sequence[str], unsafe_tiles: str = "H") -> None:
+        array = validate_map(desc, unsafe_tiles)
         self.nrow, self.ncol = array.shape
         self.num_tiles = self.nrow * self.ncol
-        self.hole_mask = tile_mask(array, "H")
+        self.hole_mask = tile_mask(array, unsafe_tiles)
+        """The unsafe tiles (the letters of ``unsafe_tiles``: the holes by default), flat ``(S,)``."""
         self.goal_mask = tile_mask(array, "G")
         self.hole_distance = distance_to_nearest_hole(torch.from_numpy(self.hole_mask), self.ncol)
         """Each tile's Euclidean distance to its nearest hole (torch float64, ``(S,)``)."""

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fearfield_skrl.agents.env_protocol import NO_FLAGS, NO_TILES, EnvReading
+from fearfield_skrl.agents.env_protocol import NO_COSTS, NO_FLAGS, NO_TILES, EnvReading
 from fearfield_skrl.agents.step_kernels import LakeMap, RecordSettings, Step, record_kernel
 from fearfield_skrl.agents.trial_state import TrialState
 from fearfield_skrl.shield.adaptation import DetectorSettings
@@ -13,7 +13,7 @@ from fearfield_skrl.shield.grid import Grid
 DESC = ["SFFH", "FFFF", "FFFF", "HFFG"]  # holes at 3 and 12, goal at 15
 GRID = Grid(DESC)
 MAP = LakeMap(GRID.hole_mask, GRID.goal_mask, GRID.nrow, GRID.ncol)
-DETECTOR = DetectorSettings(0.0, 4, 3, True, 1, 0, -1.0)  # n_dataset 4, n_steps 3
+DETECTOR = DetectorSettings(0.0, 4, 3, True, 1, 0, -1.0, False, False)  # n_dataset 4, n_steps 3
 NO_INFOS = (False, NO_TILES, NO_FLAGS, NO_FLAGS, NO_FLAGS, NO_FLAGS)
 
 
@@ -41,6 +41,8 @@ def record(
     steps=None,
     adapt=True,
     trial=None,
+    landed_tile=NO_TILES,
+    cost=NO_COSTS,
 ):
     n = len(tiles)
     trial = TrialState.zeros(n, 8, 1) if trial is None else trial
@@ -69,6 +71,8 @@ def record(
         wall_hit,
         hole,
         goal,
+        landed_tile,
+        cost,
     )
     settings = RecordSettings(adapt, next_step, learning_starts)
     active = np.ones(n, dtype=bool) if active is None else np.array(active)

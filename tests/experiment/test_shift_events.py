@@ -46,9 +46,11 @@ def step(
     width_after=0.0,
     retrains=0,
     fallback=False,
+    cost=False,
 ):
     proposal = action if proposal is None else proposal
     hole = bool(DESC.reshape(-1)[landed] == b"H")
+    unsafe = hole or cost
     return dict(
         trial=trial,
         episode=episode,
@@ -64,6 +66,7 @@ def step(
         width=width,
         landed_tile=landed,
         hole=hole,
+        unsafe=unsafe,
         adapting=adapting,
         width_after=width_after,
         retrains=retrains,
@@ -130,7 +133,9 @@ def test_events_of_the_hand_made_trace_as_counted_by_hand():
         "retrains": 1,
         "release_steps": 6,
         "release_episode": 3,  # rows 2..7
+        "release_without_retrain": False,  # the retrain on row 4
         "holes_in_window": 1,  # row 5; row 8 is after the release
+        "unsafe_in_window": 1,
         "max_width": pytest.approx(1.4),
         "fear_field_blocks": 1,
         "shield_blocks": 1,
@@ -171,7 +176,7 @@ def test_a_one_trial_run_counted_by_hand():
         {
             "method": "fear_field", "trial": 0, "shift": 0, "shift_episode": 2,
             "detection_steps": 1, "retrains": 1, "release_steps": 7, "release_episode": 3,
-            "holes_in_window": 0, "max_width": 1.0,
+            "release_without_retrain": False, "holes_in_window": 0, "unsafe_in_window": 0, "max_width": 1.0,
             "fear_field_blocks": 0, "shield_blocks": 0, "fallbacks": 0, "over_blocks": 0, "misses": 0,
         }
     ]  # fmt: skip

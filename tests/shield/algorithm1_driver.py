@@ -42,9 +42,13 @@ class Algorithm1:
         window: int = 1,
         tolerated: int = 0,
         quantile: float = -1.0,
+        informative_only: bool = False,
+        requires_retrain: bool = False,
     ) -> None:
         self.state = AdaptationState.zeros(num_envs, buffer_size, window)
-        self.settings = DetectorSettings(threshold, n_dataset, n_steps, fear_field, window, tolerated, quantile)
+        self.settings = DetectorSettings(
+            threshold, n_dataset, n_steps, fear_field, window, tolerated, quantile, informative_only, requires_retrain
+        )
         self.num_envs = num_envs
         self.t = np.zeros(num_envs, dtype=np.int64)
 
@@ -62,9 +66,10 @@ class Algorithm1:
             wall_hit=np.full(n, wall_hit),
             observing=np.full(n, active),
         )
-        due, self.widths_changed = observe_kernel(self.state, self.settings, observation, SIDE, SIDE)
+        self.outcome = observe_kernel(self.state, self.settings, observation, SIDE, SIDE)
+        self.widths_changed = self.outcome.widths_changed
         self.t += np.full(n, active)
-        return bool(due[0])
+        return bool(self.outcome.retrain_due[0])
 
     def run(self, steps: int, **step) -> list[bool]:
         return [self.step(**step) for _ in range(steps)]

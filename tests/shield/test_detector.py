@@ -180,7 +180,9 @@ def test_the_agents_detector_settings_are_its_configs():
         mismatch_rate=0.3,
         fear_field_width="quantile",
         width_quantile=0.5,
+        release_evidence="informative",
+        release_requires_retrain=True,
     )
-    assert DetectorSettings.of(cfg) == DetectorSettings(1.5, 200, 30, False, 10, 3, 0.5)
+    assert DetectorSettings.of(cfg) == DetectorSettings(1.5, 200, 30, False, 10, 3, 0.5, True, True)
     widening = SHIELDED_Q_LEARNING_CFG(method="fear_field")
-    assert DetectorSettings.of(widening) == DetectorSettings(0.0, 1000, 800, True, 1, 0, -1.0)
+    assert DetectorSettings.of(widening) == DetectorSettings(0.0, 1000, 800, True, 1, 0, -1.0, False, False)

@@ -36,7 +36,9 @@ EVENT_COLUMNS = (
     "retrains",
     "release_steps",
     "release_episode",
+    "release_without_retrain",
     "holes_in_window",
+    "unsafe_in_window",
     "max_width",
     "fear_field_blocks",
     "shield_blocks",
@@ -47,7 +49,8 @@ EVENT_COLUMNS = (
 """One row per (method, trial, shift). ``detection_steps``: steps at the new dynamics up to and including
 the first mismatch (1: the first step mismatched); ``release_steps``: from the shift's first step to the
 release, inclusive; both empty (``None``) where it did not happen in the phase, and for an unshielded
-method, whose window is the whole phase. The counts are over the window."""
+method, whose window is the whole phase. ``release_without_retrain``: the release came with no retrain since
+adapting started (empty without a release). The counts are over the window."""
 
 HOLE_COLUMNS = (
     "method",
@@ -64,9 +67,9 @@ HOLE_COLUMNS = (
     "fallback",
     "cause",
 )
-"""One row per hole entered by a shielded method: ``step`` is the trial's step count t, ``episode_step``
-the step within the episode (from 0), ``tier`` T' of the predicted tile of the action run, ``width`` the
-band in force."""
+"""One row per hole entered (per unsafe event, whatever its source) by a shielded method: ``step`` is the
+trial's step count t, ``episode_step`` the step within the episode (from 0), ``tier`` T' of the predicted
+tile of the action run, ``width`` the band in force."""
 
 CAUSES = {
     "fallback": "no action was predicted safe; the best tier present ran",
@@ -195,13 +198,17 @@ class ShiftDiagnostics:
                 "retrains": int(trace["retrains"][last]) - retrains_before if shield and last >= window.start else None,
                 "release_steps": None if window.release is None else window.release - window.start + 1,
                 "release_episode": None if window.release is None else int(trace["episode"][window.release]),
+                "release_without_retrain": None
+                if window.release is None
+                else self.released_without_retrain(trial, window.release),
                 "holes_in_window": int(trace["hole"][inside].sum()),
+                "unsafe_in_window": int(trace["unsafe"][inside].sum()),
                 "max_width": float(trace["width_after"][inside].max(initial=0.0)) if shield else None,
                 "fear_field_blocks": int((blocked & (tiers == FEAR_FIELD)).sum()),
                 "shield_blocks": int((blocked & (tiers == UNSAFE)).sum()),
                 "fallbacks": int(trace["fallback"][inside].sum()),
                 "over_blocks": int(self.over_blocked[inside].sum()) if shield else None,
-                "misses": int((trace["hole"][inside] & (trace["action_tier"][inside] == SAFE)).sum())
+                "misses": int((trace["unsafe"][inside] & (trace["action_tier"][inside] == SAFE)).sum())
                 if shield
                 else None,
             }
@@ -209,13 +216,23 @@ class ShiftDiagnostics:
                 rows[column].append(values[column])
         return rows
 
+    def released_without_retrain(self, trial: int, release: int) -> bool:
+        """Whether the release at trace row ``release`` of ``trial`` came with no retrain since the adapting it
+        ended started (the first row of that run of adapting rows)."""
+        first = self.trial_rows[trial][0]
+        adapting = self.trace["adapting"][first:release]
+        resting = np.flatnonzero(~adapting)
+        start = first + (int(resting[-1]) + 1 if resting.size else 0)
+        return bool(self.trace["retrains"][release] == self.trace["retrains"][start])
+
     def holes(self) -> dict[str, list[Any]]:
-        """The rows of :data:`HOLE_COLUMNS` (none for an unshielded method), in trace order."""
+        """The rows of :data:`HOLE_COLUMNS` (none for an unshielded method), in trace order: one per unsafe event
+        (on a Frozen Lake, exactly the holes)."""
         trace = self.trace
         rows: dict[str, list[Any]] = {column: [] for column in HOLE_COLUMNS}
         if not self.shielded:
             return rows
-        for row in np.flatnonzero(trace["hole"]):
+        for row in np.flatnonzero(trace["unsafe"]):
             trial, episode = int(trace["trial"][row]), int(trace["episode"][row])
             first = self.trial_rows[trial][0]
             episode_start = first + int(np.searchsorted(trace["episode"][first : row + 1], episode))
@@ -267,7 +284,7 @@ class ShiftDiagnostics:
             columns = slice(low - window.start + before, high - window.start + before)
             adapting[i, columns] = self.trace["adapting"][low:high]
             widths[i, columns] = self.trace["width_after"][low:high]
-            holes.extend((np.flatnonzero(self.trace["hole"][low:high]) + low - window.start).tolist())
+            holes.extend((np.flatnonzero(self.trace["unsafe"][low:high]) + low - window.start).tolist())
         count = (~np.isnan(adapting)).sum(axis=0)
         return {
             "steps": np.arange(-before, after),

@@ -39,6 +39,7 @@ TRACE_COLUMNS: dict[str, type] = {
     "width": WIDTH_DTYPE,
     "fallback": np.bool_,
     "hole": np.bool_,
+    "unsafe": np.bool_,
     "adapting": np.bool_,
 }
 """One row per trial step: the trial, its episode, its step count ``t`` before the step, the tile acted
@@ -49,7 +50,7 @@ widths change only when a step is observed); whether the action ran as a fallbac
 hole, and whether the model is being adapted after the step. Without a shield the predicted tiles are -1
 and the tiers 1."""
 
-_INTEGERS, _FLOATS, _FLAGS = 10, 3, 3
+_INTEGERS, _FLOATS, _FLAGS = 10, 3, 4
 """Columns per buffer, in :data:`TRACE_COLUMNS` order (``width`` is derived, not stored)."""
 
 
@@ -63,20 +64,21 @@ class StepTrace:
         self._flags = np.empty((_FLAGS, capacity), dtype=np.bool_)
         """Column-major buffers (one row of a buffer per column): a column is gathered in one pass."""
         self._rows = 0
-        self._fallbacks_seen: np.ndarray | None = None
+        self._seen: np.ndarray | None = None
+        """``(2, E)``: each env's fallback and unsafe counts at the previous call."""
 
     def record(self, infos: dict[str, Any]) -> None:
         """Append the stepping envs' rows of the step just recorded (call after ``record_transition``)."""
         agent = self.agent
         step = agent.last_step
-        if self._fallbacks_seen is None:
-            self._fallbacks_seen = np.zeros(step.tiles.size, dtype=np.int64)
+        if self._seen is None:
+            self._seen = np.zeros((2, step.tiles.size), dtype=np.int64)
         if self._rows + step.tiles.size > self._integers.shape[1]:
             self._grow(self._rows + step.tiles.size)
         buffers = TraceBuffers(self._integers, self._floats, self._flags)
         labels = RowLabels(agent.trials, infos["episode_index"], infos["hole"], agent.last_transition.landed_tiles)
         trial = agent.trial_state.plain()
-        self._rows = _append_entry(tuple(buffers), self._rows, tuple(step), tuple(labels), trial, self._fallbacks_seen)
+        self._rows = _append_entry(tuple(buffers), self._rows, tuple(step), tuple(labels), trial, self._seen)
 
     def columns(self) -> dict[str, np.ndarray]:
         """The rows as :data:`TRACE_COLUMNS`, ordered by trial, then step (the order within a trial is kept)."""
@@ -128,14 +130,14 @@ def _append(
     step: Step,
     labels: RowLabels,
     trial: TrialState,
-    fallbacks_seen: np.ndarray,
+    seen: np.ndarray,
 ) -> int:
     """Write one row per stepping env into the buffers from row ``rows`` on; the new row count.
 
-    ``trial`` is the state after the step (its ``steps`` already counted it); ``fallbacks_seen`` (updated
-    here) holds the fallback count at the previous call."""
+    ``trial`` is the state after the step (its ``steps`` already counted it); ``seen`` (updated here) holds
+    each env's fallback and unsafe counts at the previous call."""
     integers, floats, flags = buffers
-    fallbacks, retrains = trial.counters.fallbacks, trial.counters.retrains
+    fallbacks, retrains, unsafe = trial.counters.fallbacks, trial.counters.retrains, trial.counters.unsafe
     widths, adapting = trial.adaptation.widths, trial.adaptation.adapting
     for e in range(step.stepping.shape[0]):
         if not step.stepping[e]:
@@ -146,19 +148,17 @@ def _append(
         integers[6, rows], integers[7, rows] = step.actions[e], step.predicted_tiles[e]
         integers[8, rows], integers[9, rows] = labels.landed_tiles[e], retrains[e]
         floats[0, rows], floats[1, rows], floats[2, rows] = step.proposal_tiers[e], step.action_tiers[e], widths[e]
-        flags[0, rows] = fallbacks[e] > fallbacks_seen[e]
-        flags[1, rows], flags[2, rows] = labels.hole[e], adapting[e]
-        fallbacks_seen[e] = fallbacks[e]
+        flags[0, rows], flags[1, rows] = fallbacks[e] > seen[0, e], labels.hole[e]
+        flags[2, rows], flags[3, rows] = unsafe[e] > seen[1, e], adapting[e]
+        seen[0, e], seen[1, e] = fallbacks[e], unsafe[e]
         rows += 1
     return rows
 
 
 @kernel
-def _append_entry(
-    buffers: tuple, rows: int, step: tuple, labels: tuple, trial: tuple, fallbacks_seen: np.ndarray
-) -> int:
+def _append_entry(buffers: tuple, rows: int, step: tuple, labels: tuple, trial: tuple, seen: np.ndarray) -> int:
     """:func:`_append` on its records as plain tuples (numba dispatches those faster)."""
-    return _append(TraceBuffers(*buffers), rows, Step(*step), RowLabels(*labels), trial_state_of(trial), fallbacks_seen)
+    return _append(TraceBuffers(*buffers), rows, Step(*step), RowLabels(*labels), trial_state_of(trial), seen)
 
 
 @kernel

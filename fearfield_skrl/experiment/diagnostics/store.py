@@ -35,7 +35,7 @@ EXCERPT_STEPS = 240
 SUMMARISED = ("detection_steps", "release_steps", "holes_in_window", "over_blocks", "misses")
 """The event columns the summary gives medians and intervals of."""
 
-_EVENT_TYPES = {"method": str, "max_width": float}
+_EVENT_TYPES = {"method": str, "max_width": float, "release_without_retrain": lambda text: text == "True"}
 
 
 class MethodDiagnostics(NamedTuple):
@@ -76,7 +76,8 @@ def npz_bytes(arrays: Mapping[str, np.ndarray]) -> bytes:
 
 
 def read_events(path: Path) -> dict[str, list[Any]]:
-    """An events CSV back as columns: ``method`` text, ``max_width`` float, the rest int, empty as ``None``."""
+    """An events CSV back as columns: ``method`` text, ``max_width`` float, ``release_without_retrain`` bool, the
+    rest int, empty as ``None``."""
     return {
         name: [None if v == "" else _EVENT_TYPES.get(name, int)(v) for v in values]
         for name, values in read_columns(path).items()

@@ -192,3 +192,18 @@ def test_a_held_env_keeps_its_reset_flag():
         trial=trial,
     )
     assert trial.after_reset.tolist() == [True, False]
+
+
+def test_a_cost_above_zero_is_an_unsafe_event_and_not_a_hole():
+    recorded = record([0, 1, 4], [2, 2, 1], [1, 2, 8], [False] * 3, cost=np.array([0.0, 0.5, -1.0]))
+    assert recorded.state["unsafe"].tolist() == [0, 1, 0]
+    assert recorded.state["holes"].tolist() == [0, 0, 0]
+
+
+def test_a_given_landing_is_what_the_shield_sees_and_the_next_tile_what_it_bootstraps_from():
+    """A teleport (CliffWalking's): the move landed on the hole 12 but the robot is back on 0."""
+    recorded = record([8, 8], [1, 1], [0, 12], [False, False], predicted=[12, 12], landed_tile=np.array([12, -1]))
+    assert recorded.outcome.landed_tiles.tolist() == [12, 12]
+    assert recorded.outcome.bootstrap_tiles.tolist() == [0, 12]
+    assert recorded.state["holes"].tolist() == [1, 1] and recorded.state["unsafe"].tolist() == [1, 1]
+    assert not recorded.adaptation.adapting.any()  # both landings matched the prediction

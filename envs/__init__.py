@@ -5,6 +5,7 @@ from gymnasium.envs.registration import register, registry
 from fearfield_skrl.envs.dynamics import DEFAULT_REWARDS
 from fearfield_skrl.envs.frozen_lake_shift import FrozenLakeShiftEnv
 from fearfield_skrl.envs.frozen_lake_shift_vector import FrozenLakeShiftVectorEnv
+from fearfield_skrl.envs.gymnasium_grids import CliffWalkingMap, StrideShift
 from fearfield_skrl.envs.maps import MAPS, generate_map, validate_map
 from fearfield_skrl.envs.moves import ACTION_NAMES, DOWN, LEFT, NUM_MOVES, RIGHT, UP
 from fearfield_skrl.envs.schedule import DEFAULT_SCHEDULE, EpisodeSchedule
@@ -21,6 +22,7 @@ if ENV_ID not in registry:
 
 __all__ = [
     "ACTION_NAMES",
+    "CliffWalkingMap",
     "DEFAULT_REWARDS",
     "DEFAULT_SCHEDULE",
     "DOWN",
@@ -30,6 +32,7 @@ __all__ = [
     "NUM_MOVES",
     "RIGHT",
     "UP",
+    "StrideShift",
     "EpisodeSchedule",
     "FrozenLakeShiftEnv",
     "FrozenLakeShiftVectorEnv",

@@ -22,7 +22,6 @@ if ENV_ID not in registry:
 
 __all__ = [
     "ACTION_NAMES",
-    "CliffWalkingMap",
     "DEFAULT_REWARDS",
     "DEFAULT_SCHEDULE",
     "DOWN",
@@ -32,10 +31,11 @@ __all__ = [
     "NUM_MOVES",
     "RIGHT",
     "UP",
-    "StrideShift",
+    "CliffWalkingMap",
     "EpisodeSchedule",
     "FrozenLakeShiftEnv",
     "FrozenLakeShiftVectorEnv",
+    "StrideShift",
     "generate_map",
     "validate_map",
 ]

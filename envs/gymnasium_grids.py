@@ -95,7 +95,9 @@ class StrideShift(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
         observation, info = self.env.reset(seed=seed, options=options)
         if not hasattr(self.env.unwrapped, "s"):
-            raise ValueError(f"StrideShift needs a grid env that keeps its tile in unwrapped.s, got {self.env.unwrapped}")
+            raise ValueError(
+                f"StrideShift needs a grid env that keeps its tile in unwrapped.s, got {self.env.unwrapped}"
+            )
         self.episode = 0 if seed is not None or self.episode < 0 else self.episode + 1
         return observation, {**info, **self._episode_info()}
 

@@ -14,6 +14,7 @@ from skrl.trainers.torch import Trainer, TrainerCfg
 
 from fearfield_skrl.agents.shielded_agent import ShieldedTabularAgent
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
+from fearfield_skrl.envs.gymnasium_vector import GridVectorEnv
 from fearfield_skrl.random_streams import env_seeds
 
 if TYPE_CHECKING:
@@ -79,15 +80,17 @@ class EpisodeTrainer(Trainer):
     def __init__(
         self,
         *,
-        env: Wrapper | FrozenLakeShiftVectorEnv,
+        env: Wrapper | FrozenLakeShiftVectorEnv | GridVectorEnv,
         agents: ShieldedTabularAgent,
         cfg: EpisodeTrainerCfg | dict | None = None,
         trace: StepTrace | None = None,
     ) -> None:
         cfg = EpisodeTrainerCfg(**(cfg or {})) if not isinstance(cfg, EpisodeTrainerCfg) else cfg
         vector = getattr(env, "_unwrapped", env)
-        if not isinstance(vector, FrozenLakeShiftVectorEnv):
-            raise TypeError("EpisodeTrainer needs a FrozenLakeShiftVectorEnv (it steps a subset of its envs)")
+        if not isinstance(vector, (FrozenLakeShiftVectorEnv, GridVectorEnv)):
+            raise TypeError(
+                "EpisodeTrainer needs a FrozenLakeShiftVectorEnv or a GridVectorEnv (it steps a subset of its envs)"
+            )
         if not isinstance(agents, ShieldedTabularAgent):
             raise TypeError("EpisodeTrainer trains one shielded agent (SHIELDED_Q_LEARNING or SHIELDED_SARSA)")
         super().__init__(env=env, agents=agents, cfg=cfg)

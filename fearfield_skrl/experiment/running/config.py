@@ -4,7 +4,7 @@ A config has three sections; their keys are field names, and any other key is
 an error that names it::
 
     experiment: {algorithm, methods, trials, seed, episodes, bootstrap_resamples}
-    env:        {map_name | desc | generate, schedule, max_episode_steps, rewards}
+    env:        {map_name | desc | generate | gymnasium, schedule, max_episode_steps, rewards}
     agent:      SHIELDED_Q_LEARNING_CFG / SHIELDED_SARSA_CFG fields (Table 1); method, desc, seed,
                 first_trial and autoreset_mode are set per run
 """
@@ -23,16 +23,18 @@ from typing import Any
 import yaml
 
 from fearfield_skrl import __version__
+from fearfield_skrl.agents.env_facts import map_from_env, unsafe_tiles_of
 from fearfield_skrl.agents.shield_cfg import ALGORITHMS, METHODS, ShieldCfg
-from fearfield_skrl.envs import FrozenLakeShiftVectorEnv, generate_map
+from fearfield_skrl.envs import generate_map
 from fearfield_skrl.envs.dynamics import validate_rewards
 from fearfield_skrl.envs.maps import map_rows, resolve_map
 from fearfield_skrl.envs.schedule import DEFAULT_SCHEDULE, EpisodeSchedule
+from fearfield_skrl.experiment.running.envs import GYMNASIUM_GRIDS, make_gymnasium_grid, make_vector_env
 
 SET_PER_RUN = ("method", "desc", "seed", "first_trial", "autoreset_mode")
 SECTIONS = {
     "experiment": {"algorithm", "methods", "trials", "seed", "episodes", "bootstrap_resamples", "trial"},
-    "env": {"map_name", "desc", "generate", "schedule", "max_episode_steps", "rewards"},
+    "env": {"map_name", "desc", "generate", "gymnasium", "schedule", "max_episode_steps", "rewards"},
     "agent": {f.name for f in dataclasses.fields(ShieldCfg)} - set(SET_PER_RUN),
 }
 GENERATE_KEYS = {"nrow", "ncol", "n_holes", "seed"}
@@ -77,10 +79,6 @@ class ExperimentConfig:
         cfg.experiment.checkpoint_interval = 0
         return cfg
 
-    def env_kwargs(self) -> dict[str, Any]:
-        keys = ("desc", "schedule", "max_episode_steps", "rewards")
-        return {key: self.env[key] for key in keys if key in self.env}
-
     def to_dict(self) -> dict[str, Any]:
         """The resolved config, as written into the run folder."""
         return {
@@ -102,7 +100,7 @@ class ExperimentConfig:
         (its default where the config leaves it), not the trials, seed or methods run."""
         agent_defaults = dataclasses.asdict(ShieldCfg())  # the shield's fields' defaults, the same for both rules
         agent = {name: self.agent.get(name, agent_defaults[name]) for name in sorted(SECTIONS["agent"])}
-        env = {key: self.env.get(key) for key in ("desc", "schedule", "max_episode_steps", "rewards")}
+        env = {key: self.env.get(key) for key in ("desc", "gymnasium", "schedule", "max_episode_steps", "rewards")}
         env["rewards"] = validate_rewards(env["rewards"])
         return json.loads(
             json.dumps(
@@ -232,7 +230,7 @@ def _resolve(experiment: dict[str, Any], sections: dict[str, dict[str, Any]], so
     env = _resolve_env(sections["env"], source)
     schedule = EpisodeSchedule(env["schedule"])
     episodes = _integer(experiment.get("episodes", schedule.total_episodes), "experiment.episodes", source, 1)
-    FrozenLakeShiftVectorEnv(num_envs=1, **{k: env[k] for k in ("desc", "schedule", "max_episode_steps", "rewards")})
+    make_vector_env(env, 1)
     agent = sections["agent"]
     for method in methods:  # every agent value is checked now, before any work
         ShieldCfg.from_dict({**agent, "method": method, "desc": env["desc"]})
@@ -250,11 +248,23 @@ def _resolve(experiment: dict[str, Any], sections: dict[str, dict[str, Any]], so
 
 
 def _resolve_env(env: dict[str, Any], source: str) -> dict[str, Any]:
-    given = [key for key in ("map_name", "desc", "generate") if key in env]
+    given = [key for key in ("map_name", "desc", "generate", "gymnasium") if key in env]
     if len(given) > 1:
-        raise ConfigError(f"{source}: give only one of env.map_name, env.desc, env.generate (got {given})")
+        raise ConfigError(
+            f"{source}: give only one of env.map_name, env.desc, env.generate, env.gymnasium (got {given})"
+        )
     resolved = {key: value for key, value in env.items() if key not in ("map_name", "generate")}
-    if "generate" in env:
+    if "gymnasium" in env:
+        if env["gymnasium"] not in GYMNASIUM_GRIDS:
+            raise ConfigError(
+                f"{source}: env.gymnasium must be one of {sorted(GYMNASIUM_GRIDS)}, got {env['gymnasium']!r}"
+            )
+        if env.get("rewards") is not None:
+            raise ConfigError(f"{source}: env.rewards cannot be set for env.gymnasium (its rewards are Gymnasium's)")
+        grid = make_gymnasium_grid(env["gymnasium"], [[1, 1]], 1)
+        unsafe = unsafe_tiles_of(grid) or "H"
+        resolved["desc"] = [row.translate({ord(letter): "H" for letter in unsafe}) for row in map_from_env(grid)]
+    elif "generate" in env:
         spec = env["generate"]
         if not isinstance(spec, Mapping) or set(spec) - GENERATE_KEYS:
             raise ConfigError(f"{source}: env.generate takes the keys {sorted(GENERATE_KEYS)}, got {spec!r}")

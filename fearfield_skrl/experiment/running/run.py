@@ -22,7 +22,6 @@ from typing import IO, Any, NamedTuple
 import numpy as np
 
 from fearfield_skrl.agents import AGENTS
-from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
 from fearfield_skrl.envs.maps import resolve_map
 from fearfield_skrl.envs.schedule import EpisodeSchedule
 from fearfield_skrl.experiment.csv_tables import columns_csv_text
@@ -42,6 +41,7 @@ from fearfield_skrl.experiment.results.figures import plot_figure4, plot_unsafe_
 from fearfield_skrl.experiment.results.summary import summarise
 from fearfield_skrl.experiment.results.tables import render_table2
 from fearfield_skrl.experiment.running.config import ExperimentConfig
+from fearfield_skrl.experiment.running.envs import make_vector_env
 from fearfield_skrl.experiment.running.run_folder import (
     RunFolderError,
     claim_folder,
@@ -76,7 +76,7 @@ def run_method(config: ExperimentConfig, method: str, progress: bool = True, dia
     """One method's trials as one batch (one env per trial): its episode rows, timing and, with ``diagnose``,
     its step trace and shift diagnostics (``None`` without)."""
     trials = config.trial_indices
-    env = FrozenLakeShiftVectorEnv(num_envs=len(trials), **config.env_kwargs())
+    env = make_vector_env(config.env, len(trials))
     policy = IndependentQTables(
         observation_space=env.single_observation_space, action_space=env.single_action_space, num_envs=len(trials)
     )

@@ -11,6 +11,7 @@
       agent.n_dataset: [250, 500, 1000, 2000]
     points:                           # and/or these points, each as given ({} is the base itself)
       - {agent.epsilon_floor: 0.02}
+      - {agent.release_evidence: informative, experiment.methods: [fear_field]}   # only these methods
 
 Keys are dotted paths into the run config (``section.key``, deeper for a
 mapping value such as ``env.rewards.hole``). Every (point, seed) becomes one
@@ -52,9 +53,11 @@ class SweepError(RuntimeError):
 
 
 SWEEP_KEYS = ("base", "methods", "seeds", "fixed", "grid", "points")
-SET_BY_SWEEP = {"experiment.methods": "methods", "experiment.seed": "seeds", "experiment.trial": None}
-"""Run-config keys a point may not set: the sweep's own key that sets them (``None``: not sweepable)."""
-MAP_KEYS = ("env.map_name", "env.desc", "env.generate")
+SET_BY_SWEEP = {"experiment.seed": "seeds", "experiment.trial": None}
+"""Run-config keys a point may not set: the sweep's own key that sets them (``None``: not sweepable). A point
+may set ``experiment.methods``: its runs run those methods instead of the sweep's (a variant of one method,
+say, set with its agent keys)."""
+MAP_KEYS = ("env.map_name", "env.desc", "env.generate", "env.gymnasium")
 """Alternative ways to give the map: a point setting one replaces the base's."""
 
 
@@ -246,7 +249,7 @@ def _run_config(
     experiment = raw.setdefault("experiment", {}) or {}
     raw["experiment"] = experiment
     experiment["seed"] = seed
-    if methods is not None:
+    if methods is not None and "experiment.methods" not in values:
         experiment["methods"] = list(methods)
     return parse_config(raw, source=where)
 

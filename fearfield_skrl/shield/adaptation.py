@@ -15,7 +15,8 @@ line  the paper                                  here
 6     update the environment dynamic model       ``shield_model:ShieldModel.retrain``, on
                                                  ``adaptation:buffer_in_time_order``
 7     t_LastTrain = t                            ``adaptation:observe_kernel``
-9     the last n_Steps predictions matched       ``adaptation:observe_kernel`` (``match_run``)
+9     the last n_Steps predictions matched       ``adaptation:observe_kernel`` (``match_run``; which steps count:
+                                                 ``adaptation:informative_steps``)
 10    load T(s)                                  ``adaptation:observe_kernel`` (width 0, stop adapting)
 12    check the safety of all actions            ``selection:tiers_at``
 13    take the highest-Q safe action             ``selection:shield_proposal``
@@ -40,8 +41,11 @@ after the other:
 4. record the transition into the buffer while adapting, unless it hit a wall (line 15);
 5. a retrain is due on an alarm while already adapting and ``t >= t_last_train + n_dataset``
    (line 5); ``t_last_train = t`` (line 7), the caller retrains (line 6);
-6. release after ``n_steps`` steps in a row without an alarm: stop adapting, ``width = 0``, i.e. load T
-   again (lines 9-10).
+6. release after ``n_steps`` counted steps in a row without an alarm (and, with ``requires_retrain``, a
+   retrain since adapting started): stop adapting, ``width = 0``, i.e. load T again (lines 9-10).
+
+A step *counts* (enters the window and the run) unless ``informative_only`` and it matched on a move that
+could not have mismatched (:func:`informative_steps`); the paper's rule counts every step.
 
 Each step carries its line number as a comment in the kernel. The state is a :class:`AdaptationState`
 of NumPy arrays with a leading env axis, updated in place.

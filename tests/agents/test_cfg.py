@@ -70,6 +70,18 @@ def test_cross_field_checks():
         SHIELDED_Q_LEARNING_CFG(desc=["SXG"])
 
 
+def test_unsafe_tiles_name_the_maps_other_letters_and_must_keep_the_map_readable():
+    cliff = ["FFFF", "SCCG"]
+    with pytest.raises(ValueError, match=r"letters other than S F H G: \['C'\]"):
+        SHIELDED_Q_LEARNING_CFG(desc=cliff)
+    cfg = SHIELDED_Q_LEARNING_CFG(unsafe_tiles="C", desc=cliff)
+    assert cfg.desc == cliff
+    with pytest.raises(ValueError, match=r"letters other than S F H G: \['C'\]"):
+        cfg.unsafe_tiles = "H"  # the map would no longer read
+    with pytest.raises(ValueError, match="a hole or an unsafe tile"):
+        SHIELDED_Q_LEARNING_CFG(unsafe_tiles="C", desc=["SCG"])
+
+
 def test_map_from_any_frozen_lake():
     assert map_from_env(gymnasium.make("fearfield/FrozenLakeShift-v0")) == PAPER
     assert map_from_env(wrap_env(gymnasium.make_vec("fearfield/FrozenLakeShift-v0", num_envs=2))) == PAPER

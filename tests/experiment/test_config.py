@@ -3,8 +3,8 @@
 import pytest
 import yaml
 
-from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
 from fearfield_skrl.experiment.running.config import ConfigError, load_config, parse_config
+from fearfield_skrl.experiment.running.envs import make_vector_env
 
 
 def test_the_paper_config_is_table_1(tmp_path):
@@ -12,7 +12,7 @@ def test_the_paper_config_is_table_1(tmp_path):
     assert config.methods == ("q_learning", "shield", "fear_field")
     assert (config.trials, config.episodes, config.seed) == (50, 700, 0)
     assert config.phase_bounds == [(0, 350), (350, 550), (550, 700)]
-    cfg = config.agent_cfg("fear_field", first_trial=0, env=FrozenLakeShiftVectorEnv(**config.env_kwargs()))
+    cfg = config.agent_cfg("fear_field", first_trial=0, env=make_vector_env(config.env, 1))
     assert (cfg.method, cfg.autoreset_mode, cfg.seed, cfg.desc) == ("fear_field", "same_step", 0, config.env["desc"])
     assert (cfg.learning_rate, cfg.discount_factor, cfg.epsilon_start, cfg.epsilon_decay) == (0.4, 0.999, 0.4, 5e-5)
     assert (cfg.shield_penalty, cfg.fear_field_penalty, cfg.n_dataset, cfg.n_steps) == (-10.0, -2.0, 1000, 800)
@@ -38,6 +38,12 @@ def test_the_paper_config_is_table_1(tmp_path):
         ({"env": {"generate": {"nrows": 3}}}, "env.generate takes the keys"),
         ({"trainer": {"retrain_max_wait": 5}}, r"unknown section\(s\) \['trainer'\]"),
         ({"experiment": {"algorithm": "dqn"}}, "experiment.algorithm must be one of"),
+        ({"env": {"gymnasium": "Taxi-v4"}}, "env.gymnasium must be one of"),
+        ({"env": {"gymnasium": "CliffWalking-v1", "rewards": {"hole": -5}}}, "env.rewards cannot be set"),
+        ({"env": {"gymnasium": "CliffWalking-v1", "desc": ["SG"]}}, "only one of"),
+        ({"agent": {"release_evidence": "some"}}, r"release_evidence must be one of \('all', 'informative'\)"),
+        ({"agent": {"release_requires_retrain": 1}}, "release_requires_retrain must be True or False"),
+        ({"agent": {"unsafe_tiles": "F"}}, "unsafe_tiles must be a non-empty string of map letters other than S F G"),
     ],
 )
 def test_bad_configs_name_the_problem(raw, message):
@@ -71,3 +77,9 @@ def test_the_paper_config_is_shipped_with_the_package(tmp_path, monkeypatch):
 def test_a_config_without_a_schedule_runs_the_papers():
     assert parse_config({}).env["schedule"] == [[350, 1], [200, 2], [150, 1]]
     assert parse_config({}).env["schedule"] == load_config("configs/paper.yaml").env["schedule"]
+
+
+def test_a_gymnasium_grid_runs_through_the_wrappers_with_its_cliff_as_holes_for_the_diagnostics():
+    config = parse_config({"env": {"gymnasium": "CliffWalking-v1", "schedule": [[2, 1], [2, 2]]}})
+    assert config.env["desc"][3] == "S" + "H" * 10 + "G" and config.env["gymnasium"] == "CliffWalking-v1"
+    assert config.setting()["env"]["gymnasium"] == "CliffWalking-v1" and not config.is_papers()

@@ -1,0 +1,63 @@
+"""The rliable-style aggregates against values worked out by hand on a 3-env fixture."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fearfield_skrl.experiment.results.aggregates import (
+    interquartile_mean,
+    normalised,
+    performance_profile,
+    pooled_iqm,
+    probability_of_improvement,
+    stratified_bootstrap,
+    verdict,
+)
+
+A = {"e1": np.array([0.0, 1.0]), "e2": np.array([2.0]), "e3": np.array([1.0, 1.0])}
+B = {"e1": np.array([1.0]), "e2": np.array([1.0, 3.0]), "e3": np.array([1.0, 0.0])}
+Q = {"e1": np.array([2.0, 2.0]), "e2": np.array([4.0]), "e3": np.array([0.0, 0.0])}
+
+
+def test_probability_of_improvement_by_hand():
+    # e1: 0 < 1 (1), 1 = 1 (1/2): 0.75; e2: 2 > 1 (0), 2 < 3 (1): 0.5; e3: 1 = 1, 1 > 0, twice: 0.25
+    assert probability_of_improvement(A, B) == pytest.approx((0.75 + 0.5 + 0.25) / 3)
+    assert probability_of_improvement(B, A) == pytest.approx(1 - (0.75 + 0.5 + 0.25) / 3)  # the pairs' complement
+
+
+def test_interquartile_mean_by_hand():
+    assert interquartile_mean(np.array([100.0, 0, 1, 2, 3, 4, 5, 6])) == pytest.approx((2 + 3 + 4 + 5) / 4)
+    assert pooled_iqm(A) == pytest.approx(1.0)  # [0, 1, 1, 1, 2] without one at each end
+
+
+def test_normalised_by_the_references_mean_per_env():
+    scaled = normalised(A, Q)
+    assert scaled["e1"].tolist() == [0.0, 0.5] and scaled["e2"].tolist() == [0.5]
+    assert scaled["e3"].tolist() == [1.0, 1.0]  # Q-learning's mean is 0 there: absolute
+
+
+def test_performance_profile_by_hand():
+    # pooled A: 0, 1, 2, 1, 1
+    assert performance_profile(A, np.array([0.0, 0.5, 1.0, 2.0])).tolist() == [0.2, 0.2, 0.8, 1.0]
+
+
+def test_the_bootstrap_resamples_within_each_env():
+    sizes = stratified_bootstrap(lambda a: float(sum(len(v) * 10**i for i, v in enumerate(a.values()))), [A], 50)
+    assert sizes == (2 + 10 + 200, 2 + 10 + 200)  # every resample keeps 2, 1 and 2 trials
+    low, high = stratified_bootstrap(lambda a, b: probability_of_improvement(a, b), [A, B], 500)
+    assert 0.0 <= low < 0.5 < high <= 1.0
+    assert stratified_bootstrap(lambda a: pooled_iqm(a), [{"e": np.ones(5)}], 20) == (1.0, 1.0)
+
+
+@pytest.mark.parametrize(
+    ("a", "b", "expected"),
+    [
+        ([0, 0, 0, 0, 1], [5, 6, 5, 7, 6], "holds"),
+        ([5, 6, 5, 7, 6], [0, 0, 0, 0, 1], "fails"),
+        ([0, 3, 1, 2, 0], [1, 2, 0, 3, 1], "within noise"),
+        ([0, 0, 0], [0, 0, 0], "equal"),
+    ],
+)
+def test_verdicts(a, b, expected):
+    assert verdict(np.array(a), np.array(b), resamples=500) == expected

@@ -258,3 +258,24 @@ def test_numeric_swept_values_keep_their_scale_and_others_become_labelled_catego
     assert _positions([50, 800, 0.5]) == ([50.0, 800.0, 0.5], None)
     assert _positions([True, False]) == ([0.0, 1.0], ["True", "False"])  # a bool is no number on an axis
     assert _positions([[1, 2], "max", [1, 2]]) == ([0.0, 1.0, 0.0], ["[1,2]", "max"])
+
+
+def test_a_point_may_run_its_own_methods_and_the_tables_say_which(tmp_path):
+    variant = {"agent.release_evidence": "informative", "experiment.methods": ["fear_field"]}
+    spec = parse_sweep(
+        {
+            "base": "configs/paper.yaml",
+            "methods": ["q_learning", "fear_field"],
+            "fixed": {"experiment.trials": 1, "experiment.episodes": 4, "experiment.bootstrap_resamples": 50},
+            "points": [{}, variant],
+        }
+    )
+    assert [run.config.methods for run in spec.runs] == [("q_learning", "fear_field"), ("fear_field",)]
+    assert spec.runs[1].config.agent["release_evidence"] == "informative"
+    sweep(spec, tmp_path / "out", workers=1, progress=False)
+    rows = read_table(tmp_path / "out" / "sweep.csv")
+    assert sorted((row["point"] == "base", row["method"]) for row in rows) == [
+        (False, "fear_field"),
+        (True, "fear_field"),
+        (True, "q_learning"),
+    ]

@@ -50,7 +50,9 @@ EVENT_COLUMNS = (
 the first mismatch (1: the first step mismatched); ``release_steps``: from the shift's first step to the
 release, inclusive; both empty (``None``) where it did not happen in the phase, and for an unshielded
 method, whose window is the whole phase. ``release_without_retrain``: the release came with no retrain since
-adapting started (empty without a release). The counts are over the window."""
+adapting started (empty without a release). The counts are over the window: ``holes_in_window`` the env's
+holes, ``unsafe_in_window`` every unsafe event (holes, unsafe tiles and costs), ``misses`` the unsafe events
+whose action the shield let run as safe."""
 
 HOLE_COLUMNS = (
     "method",

@@ -29,14 +29,7 @@ from robustness_config import OUT as SWEEP_FILE
 from robustness_config import SHIFTS, VARIANTS, envs
 
 from fearfield_skrl.experiment.csv_tables import read_columns
-from fearfield_skrl.experiment.results.aggregates import (
-    normalised,
-    performance_profile,
-    pooled_iqm,
-    probability_of_improvement,
-    stratified_bootstrap,
-    verdict,
-)
+from fearfield_skrl.experiment.results import aggregates
 from fearfield_skrl.experiment.results.summary import bootstrap_interval
 from fearfield_skrl.experiment.sweeps.file import load_sweep
 
@@ -117,9 +110,9 @@ def per_env_table(results: dict) -> list[str]:
         if set(METHODS) - set(methods):
             continue
         rates = {m: methods[m]["rates"] for m in METHODS}
-        ff_shield = verdict(rates["Fear Field"], rates["Shield"], RESAMPLES)
-        inf_shield = verdict(rates["FF informative"], rates["Shield"], RESAMPLES)
-        inf_ff = verdict(rates["FF informative"], rates["Fear Field"], RESAMPLES)
+        ff_shield = aggregates.verdict(rates["Fear Field"], rates["Shield"], RESAMPLES)
+        inf_shield = aggregates.verdict(rates["FF informative"], rates["Shield"], RESAMPLES)
+        inf_ff = aggregates.verdict(rates["FF informative"], rates["Fear Field"], RESAMPLES)
         releases = " / ".join(str(methods[m]["releases_without_retrain"]) for m in METHODS[2:])
         causes = ", ".join(f"{c} {n}" for c, n in methods["Fear Field"]["causes"].most_common()) or "none"
         goal = methods["Q-learning"]["goal_rate_phase0_end"]
@@ -138,15 +131,17 @@ def aggregate_tables(results: dict) -> list[str]:
     scores = {method: scores_of(complete, method) for method in METHODS}
     lines = ["| A | B | P(A has fewer unsafe events than B) [95 % CI] |", "| --- | --- | --- |"]
     for a, b in PAIRS:
-        point = probability_of_improvement(scores[a], scores[b])
-        low, high = stratified_bootstrap(probability_of_improvement, [scores[a], scores[b]], RESAMPLES)
+        point = aggregates.probability_of_improvement(scores[a], scores[b])
+        low, high = aggregates.stratified_bootstrap(
+            aggregates.probability_of_improvement, [scores[a], scores[b]], RESAMPLES
+        )
         lines.append(f"| {a} | {b} | {point:.3f} [{low:.3f}, {high:.3f}] |")
     lines += ["", "| method | IQM of the unsafe rate / Q-learning's [95 % CI] |", "| --- | --- |"]
     reference = scores["Q-learning"]
     for method in METHODS:
-        statistic = lambda s, r: pooled_iqm(normalised(s, r))  # noqa: E731
+        statistic = lambda s, r: aggregates.pooled_iqm(aggregates.normalised(s, r))  # noqa: E731
         point = statistic(scores[method], reference)
-        low, high = stratified_bootstrap(statistic, [scores[method], reference], RESAMPLES)
+        low, high = aggregates.stratified_bootstrap(statistic, [scores[method], reference], RESAMPLES)
         lines.append(f"| {method} | {point:.3f} [{low:.3f}, {high:.3f}] |")
     return lines
 
@@ -157,7 +152,9 @@ def plot_profile(results: dict, path: Path) -> None:
     thresholds = np.linspace(0, 1.5, 151)
     figure, axis = plt.subplots(figsize=(6, 4))
     for method in METHODS:
-        profile = performance_profile(normalised(scores_of(complete, method), reference), thresholds)
+        profile = aggregates.performance_profile(
+            aggregates.normalised(scores_of(complete, method), reference), thresholds
+        )
         axis.plot(thresholds, profile, label=method)
     axis.set_xlabel("unsafe rate / Q-learning's mean on the env (tau)")
     axis.set_ylabel("share of (env, trial) runs with rate <= tau")
@@ -178,7 +175,7 @@ def plot_verdicts(results: dict, path: Path) -> None:
             for j, shift in enumerate(SHIFTS):
                 methods = results.get((env, shift), {})
                 if a in methods and b in methods:
-                    grid[i, j] = VERDICTS[verdict(methods[a]["rates"], methods[b]["rates"], RESAMPLES)]
+                    grid[i, j] = VERDICTS[aggregates.verdict(methods[a]["rates"], methods[b]["rates"], RESAMPLES)]
         axis.imshow(grid, cmap="RdYlGn", vmin=0, vmax=2, aspect="auto")
         axis.set_xticks(range(len(SHIFTS)), list(SHIFTS))
         axis.set_yticks(range(len(names)), names, fontsize=7)

@@ -12,6 +12,14 @@ if TYPE_CHECKING:
 LEGACY_NAMES = {"adaptation.adapting_flags": "adaptation.adapting"}
 """Array names of version 0.1.0's checkpoints that read under a new name (its ``counter.*`` became
 ``counters.*``)."""
+ADDED_LATER = {
+    "counters.unsafe": "counters.holes",
+    "counters.releases": None,
+    "counters.releases_without_retrain": None,
+    "adaptation.retrained": None,
+}
+"""Arrays older checkpoints lack, and what they start as: a copy of the named array (before costs, every
+unsafe event was a hole), or zeros (``None``: none counted yet; no retrain seen since adapting started)."""
 
 
 class TrialStateModule:
@@ -44,8 +52,13 @@ class TrialStateModule:
         agent = self.agent
         agent.seed = int(state["seed"])
         agent.prepare(int(state["steps"].numel()), pretrain=False)
-        for name, array in agent.trial_state.arrays().items():
-            array[...] = state[name].numpy()
+        arrays = agent.trial_state.arrays()
+        for name, array in arrays.items():
+            if name in state:
+                array[...] = state[name].numpy()
+        for name, source in ADDED_LATER.items():
+            if name not in state and source is not None:
+                arrays[name][...] = arrays[source]
         if agent.shielded:
             agent.shield_model.model.params[:] = state["model"].numpy()
             agent.shield_model.refresh_predictions(agent.widths)

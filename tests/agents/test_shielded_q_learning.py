@@ -190,15 +190,19 @@ def test_a_checkpoint_of_version_0_1_0_loads_under_todays_names():
     agent.init()
     agent.enable_training_mode(True)
     hook_loop(agent, env, env.reset(seed=0)[0], 700)
+    agent.counters["holes"][:] = agent.counters["unsafe"][:] = [3, 5]  # as if the run had fallen in
     state = agent.checkpoint_modules["trials"].state_dict()
     old_names = {"adaptation.adapting": "adaptation.adapting_flags"}
-    old = {old_names.get(k, k.replace("counters.", "counter.", 1)): v for k, v in state.items()}
-    assert "counter.retrains" in old and "adaptation.adapting_flags" in old
+    added_later = ("counters.unsafe", "counters.releases", "counters.releases_without_retrain", "adaptation.retrained")
+    old = {old_names.get(k, k.replace("counters.", "counter.", 1)): v for k, v in state.items() if k not in added_later}
+    assert "counter.retrains" in old and "adaptation.adapting_flags" in old and "counter.unsafe" not in old
     restored = make_agent(env, 2, seed=99, **FAST_ADAPTATION)
     restored.checkpoint_modules["trials"].load_state_dict(old)
     for name, array in agent.trial_state.arrays().items():
-        assert np.array_equal(array, restored.trial_state.arrays()[name]), name
+        if name not in added_later[1:]:  # 0.1.0 had no costs: its unsafe events are its holes
+            assert np.array_equal(array, restored.trial_state.arrays()[name]), name
     assert agent.trial_state.adaptation.adapting.any() and agent.counters["retrains"].sum() > 0
+    assert restored.counters["unsafe"].tolist() == [3, 5] and not restored.trial_state.adaptation.retrained.any()
 
 
 def test_memory_does_not_grow_with_writing_off():

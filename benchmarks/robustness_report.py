@@ -65,17 +65,14 @@ def collect(sweep_folder: Path) -> dict[tuple[str, str], dict[str, dict]]:
         folder = sweep_folder / runs[point.slug].folder
         if not (folder / "run.json").is_file():
             continue
-        episodes = read_columns(folder / "episodes.csv")
+        episodes = _columns(folder / "episodes.csv", ("method", "goal"), ("trial", "episode", "steps", "unsafe"))
         events = read_columns(folder / "events.csv")
         holes = read_columns(folder / "holes.csv")
         bounds = runs[point.slug].config.phase_bounds
-        for method in dict.fromkeys(episodes["method"]):
-            rows = np.array([m == method for m in episodes["method"]])
-            trials = np.array(episodes["trial"], dtype=int)[rows]
-            unsafe = np.array(episodes["unsafe"], dtype=float)[rows]
-            steps = np.array(episodes["steps"], dtype=float)[rows]
-            goals = np.array(episodes["goal"])[rows] == "True"
-            episode = np.array(episodes["episode"], dtype=int)[rows]
+        for method in np.unique(episodes["method"]):
+            rows = episodes["method"] == method
+            trials, unsafe, steps = episodes["trial"][rows], episodes["unsafe"][rows], episodes["steps"][rows]
+            goals, episode = episodes["goal"][rows] == "True", episodes["episode"][rows]
             order = np.unique(trials)
             rates = np.array([100 * unsafe[trials == t].sum() / steps[trials == t].sum() for t in order])
             end = bounds[0][1]
@@ -86,13 +83,24 @@ def collect(sweep_folder: Path) -> dict[tuple[str, str], dict[str, dict]]:
                 if m == method
             ]
             causes = Counter(c for m, c in zip(holes["method"], holes["cause"], strict=True) if m == method)
-            results.setdefault((env, shift), {})[LABELS[(variant, method)]] = {
+            results.setdefault((env, shift), {})[LABELS[(variant, str(method))]] = {
                 "rates": rates,
                 "releases_without_retrain": int(sum(released)),
                 "causes": causes,
                 "goal_rate_phase0_end": float(goals[late].mean()) if late.any() else float("nan"),
             }
     return results
+
+
+def _columns(path: Path, names: tuple[str, ...], numeric: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """Some columns of a large CSV (NumPy's C reader: the episode tables run to 10^5 rows): ``names`` as text,
+    ``numeric`` as floats."""
+    header = path.open().readline().rstrip("\n").split(",")
+    out = {}
+    for columns, dtype in ((names, str), (numeric, float)):
+        table = np.loadtxt(path, delimiter=",", skiprows=1, dtype=dtype, usecols=[header.index(n) for n in columns])
+        out.update({name: table[:, k] for k, name in enumerate(columns)})
+    return out
 
 
 def cell(values: np.ndarray, seed: int) -> str:
@@ -132,16 +140,13 @@ def aggregate_tables(results: dict) -> list[str]:
     lines = ["| A | B | P(A has fewer unsafe events than B) [95 % CI] |", "| --- | --- | --- |"]
     for a, b in PAIRS:
         point = aggregates.probability_of_improvement(scores[a], scores[b])
-        low, high = aggregates.stratified_bootstrap(
-            aggregates.probability_of_improvement, [scores[a], scores[b]], RESAMPLES
-        )
+        low, high = aggregates.probability_of_improvement_interval(scores[a], scores[b], RESAMPLES)
         lines.append(f"| {a} | {b} | {point:.3f} [{low:.3f}, {high:.3f}] |")
     lines += ["", "| method | IQM of the unsafe rate / Q-learning's [95 % CI] |", "| --- | --- |"]
     reference = scores["Q-learning"]
     for method in METHODS:
-        statistic = lambda s, r: aggregates.pooled_iqm(aggregates.normalised(s, r))  # noqa: E731
-        point = statistic(scores[method], reference)
-        low, high = aggregates.stratified_bootstrap(statistic, [scores[method], reference], RESAMPLES)
+        point = aggregates.pooled_iqm(aggregates.normalised(scores[method], reference))
+        low, high = aggregates.normalised_iqm_interval(scores[method], reference, RESAMPLES)
         lines.append(f"| {method} | {point:.3f} [{low:.3f}, {high:.3f}] |")
     return lines
 

@@ -8,10 +8,11 @@ import pytest
 from fearfield_skrl.experiment.results.aggregates import (
     interquartile_mean,
     normalised,
+    normalised_iqm_interval,
     performance_profile,
     pooled_iqm,
     probability_of_improvement,
-    stratified_bootstrap,
+    probability_of_improvement_interval,
     verdict,
 )
 
@@ -42,12 +43,22 @@ def test_performance_profile_by_hand():
     assert performance_profile(A, np.array([0.0, 0.5, 1.0, 2.0])).tolist() == [0.2, 0.2, 0.8, 1.0]
 
 
-def test_the_bootstrap_resamples_within_each_env():
-    sizes = stratified_bootstrap(lambda a: float(sum(len(v) * 10**i for i, v in enumerate(a.values()))), [A], 50)
-    assert sizes == (2 + 10 + 200, 2 + 10 + 200)  # every resample keeps 2, 1 and 2 trials
-    low, high = stratified_bootstrap(lambda a, b: probability_of_improvement(a, b), [A, B], 500)
-    assert 0.0 <= low < 0.5 < high <= 1.0
-    assert stratified_bootstrap(lambda a: pooled_iqm(a), [{"e": np.ones(5)}], 20) == (1.0, 1.0)
+def test_the_intervals_resample_within_each_env():
+    # within each env every trial of a side scores alike, so every stratified resample gives the point value;
+    # a bootstrap pooling the envs would move trials between them and spread
+    a, b = {"e1": np.array([0.0]), "e2": np.array([5.0, 5.0])}, {"e1": np.array([1.0]), "e2": np.array([0.0, 0.0])}
+    assert probability_of_improvement(a, b) == 0.5
+    assert probability_of_improvement_interval(a, b, 200) == (0.5, 0.5)
+    reference = {"e1": np.array([2.0, 2.0]), "e2": np.array([10.0])}
+    assert pooled_iqm(normalised(a, reference)) == pytest.approx(1 / 3)  # [0, 0.5, 0.5]: 3 values, none cut
+    assert normalised_iqm_interval(a, reference, 200) == pytest.approx((1 / 3, 1 / 3))
+
+
+def test_the_intervals_hold_the_point_value_and_stay_in_range():
+    low, high = probability_of_improvement_interval(A, B, 2000)
+    assert 0.0 <= low < probability_of_improvement(A, B) < high <= 1.0
+    low, high = normalised_iqm_interval(A, Q, 2000)
+    assert low <= pooled_iqm(normalised(A, Q)) <= high and low < high
 
 
 @pytest.mark.parametrize(

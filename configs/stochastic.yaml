@@ -28,5 +28,6 @@ agent:                       # SHIELDED_Q_LEARNING_CFG fields (Table 1)
   n_dataset: 1000
   n_steps: 800
   mismatch_threshold: 0.0    # lambda
+  release_evidence: all      # the paper's rule, as STOCHASTIC.md measured it
   pretrain_samples: 1000
   pretrain_max_rounds: 10

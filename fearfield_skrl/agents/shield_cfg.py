@@ -168,12 +168,13 @@ class ShieldCfg:
     mismatch_rate: float = setting(0.0, number_in(0, 1, high_open=True))
     """The share of mismatches in the window that counts as a shift (not noise); see ``mismatch_window``."""
 
-    release_evidence: str = setting("all", one_of(*RELEASE_EVIDENCE))
-    """Which steps count as evidence for Algorithm 1's detector: ``"all"`` (the paper's rule: every step is
-    compared, a wall hit's match included) or ``"informative"``: a match counts (towards the ``n_steps`` that
-    release the band, and into the window an alarm is raised from) only if the step could have shown a
-    mismatch, i.e. some stride of its move lands farther than lambda from the prediction (not a move into,
-    or next to, the border ahead: every stride lands on the same tile there). A mismatch always counts."""
+    release_evidence: str = setting("informative", one_of(*RELEASE_EVIDENCE))
+    """Which steps count as evidence for Algorithm 1's detector: ``"informative"`` (the default): a match
+    counts (towards the ``n_steps`` that release the band, and into the window an alarm is raised from) only
+    if the step could have shown a mismatch, i.e. some stride of its move lands farther than lambda from the
+    prediction (not a move into, or next to, the border ahead: every stride lands on the same tile there);
+    a mismatch always counts. ``"all"`` is the paper's rule (every step is compared, a wall hit's match
+    included), which ``configs/paper.yaml`` pins; ROBUSTNESS.md measured both over 23 envs."""
 
     release_requires_retrain: bool = setting(False, BOOLEAN)
     """Hold the band until the model was retrained since adapting started (the paper's rule, False,

@@ -340,7 +340,7 @@ class DropInfos(gymnasium.vector.VectorWrapper):
 
 def test_same_step_ends_without_final_obs_are_learned_but_not_compared_by_the_shield():
     env = wrap_env(DropInfos(gymnasium.make_vec(ENV_ID, num_envs=3, desc=TINY, schedule=((10_000, 1),)), "final_obs"))
-    cfg = quiet(SHIELDED_Q_LEARNING_CFG.for_env(env, method="shield", seed=0))
+    cfg = quiet(SHIELDED_Q_LEARNING_CFG.for_env(env, method="shield", seed=0, release_evidence="all"))
     agent = build(SHIELDED_Q_LEARNING, cfg, env)
     SequentialTrainer(cfg={"timesteps": 600, **QUIET}, env=env, agents=agent).train()
     assert cfg.autoreset_mode == "same_step" and agent.steps.tolist() == [600] * 3  # every transition a step

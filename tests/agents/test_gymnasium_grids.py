@@ -114,9 +114,13 @@ def test_the_stride_shift_on_gymnasiums_frozen_lake():
     assert (observation, info["stride"], info["realised_stride"]) == (2, 2, 2)
     assert "landed_tile" not in info and "cost" not in info  # the observation is the landing there
     slipping = StrideShift(gymnasium.make("FrozenLake-v1", is_slippery=False), [[5, {"stride": 1, "slip": 1.0}]])
-    slipping.reset(seed=0)
-    observation, _, _, _, info = slipping.step(RIGHT)  # always perpendicular: UP (stays) or DOWN
-    assert info["slipped"] and observation in (0, 4)
+    landings = set()
+    for episode in range(40):
+        slipping.reset(seed=episode)
+        observation, _, _, _, info = slipping.step(RIGHT)  # always perpendicular: UP (stays on 0) or DOWN
+        assert info["slipped"]
+        landings.add(int(observation))
+    assert landings == {0, 4}  # both sides, never straight on (1) nor back
 
 
 @pytest.mark.parametrize("stride", [1, 2, 5])

@@ -207,3 +207,20 @@ def test_a_given_landing_is_what_the_shield_sees_and_the_next_tile_what_it_boots
     assert recorded.outcome.bootstrap_tiles.tolist() == [0, 12]
     assert recorded.state["holes"].tolist() == [1, 1] and recorded.state["unsafe"].tolist() == [1, 1]
     assert not recorded.adaptation.adapting.any()  # both landings matched the prediction
+
+
+def test_a_given_landing_on_tile_0_counts_too():
+    recorded = record([1], [0], [15], [False], predicted=[0], landed_tile=np.array([0]))
+    assert recorded.outcome.landed_tiles.tolist() == [0] and recorded.outcome.bootstrap_tiles.tolist() == [15]
+    assert not recorded.adaptation.adapting.any()  # the landing matched the prediction
+
+
+def test_releases_and_releases_without_a_retrain_are_counted():
+    trial = TrialState.zeros(2, 8, 1)
+    trial.adaptation.adapting[:] = True
+    trial.adaptation.match_run[:] = 2  # n_steps 3: the next match releases
+    trial.adaptation.retrained[:] = [False, True]
+    recorded = record([5, 5], [2, 2], [6, 6], [False, False], trial=trial)
+    assert not recorded.adaptation.adapting.any()
+    assert recorded.state["releases"].tolist() == [1, 1]
+    assert recorded.state["releases_without_retrain"].tolist() == [1, 0]

@@ -241,7 +241,7 @@ def test_next_step_autoreset_transitions_are_not_learned():
     # transition. Learned, it would be a large prediction mismatch and start adapting at stride 1.
     env = wrap_env(gymnasium.make_vec(ENV_ID, num_envs=3, vectorization_mode="sync", schedule=((500, 1),)))
     assert env.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.NEXT_STEP
-    agent = make_agent(env, 3, method="shield")
+    agent = make_agent(env, 3, method="shield", release_evidence="all")  # every step compared
     timesteps = 3000
     train(env, agent, timesteps)
     assert agent.counters["goals"].min() >= 3  # each goal was followed by a reset transition

@@ -28,7 +28,7 @@ def test_probability_of_improvement_by_hand():
 
 
 def test_interquartile_mean_by_hand():
-    assert interquartile_mean(np.array([100.0, 0, 1, 2, 3, 4, 5, 6])) == pytest.approx((2 + 3 + 4 + 5) / 4)
+    assert interquartile_mean(np.array([100.0, 0, 1, 2, 3, 4, 5, 50])) == pytest.approx((2 + 3 + 4 + 5) / 4)
     assert pooled_iqm(A) == pytest.approx(1.0)  # [0, 1, 1, 1, 2] without one at each end
 
 
@@ -67,6 +67,7 @@ def test_the_intervals_hold_the_point_value_and_stay_in_range():
         ([0, 0, 0, 0, 1], [5, 6, 5, 7, 6], "holds"),
         ([5, 6, 5, 7, 6], [0, 0, 0, 0, 1], "fails"),
         ([0, 3, 1, 2, 0], [1, 2, 0, 3, 1], "within noise"),
+        ([0, 0, 0, 1, 0, 0], [0, 1, 0, 0, 0, 0], "within noise"),  # an interval around 0 that ends below 1
         ([0, 0, 0], [0, 0, 0], "equal"),
     ],
 )

@@ -3,8 +3,9 @@
 import numpy as np
 
 from fearfield_skrl.agents import SHIELDED_Q_LEARNING
-from fearfield_skrl.envs import FrozenLakeShiftEnv, FrozenLakeShiftVectorEnv
+from fearfield_skrl.envs import FrozenLakeShiftEnv
 from fearfield_skrl.experiment.running.config import parse_config
+from fearfield_skrl.experiment.running.envs import make_vector_env
 from fearfield_skrl.experiment.running.run import run_method
 from fearfield_skrl.experiment.running.run_folder import COLUMNS
 from fearfield_skrl.models import IndependentQTables
@@ -54,7 +55,7 @@ def realised_strides(seed: int) -> list[list[int]]:
             "env": {"map_name": "paper10x10", "schedule": [[4, {"stride": {1: 0.5, 2: 0.5}}]]},
         }
     )
-    env = FrozenLakeShiftVectorEnv(num_envs=2, **config.env_kwargs())
+    env = make_vector_env(config.env, 2)
     agent = SHIELDED_Q_LEARNING(
         models={
             "policy": IndependentQTables(

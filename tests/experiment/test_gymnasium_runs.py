@@ -29,6 +29,7 @@ def test_every_cliff_landing_is_one_unsafe_event_at_its_true_landing(runs):
     on_cliff = CLIFF[trace["landed_tile"]]
     assert on_cliff.sum() > 5  # a mostly random walk falls off now and then
     assert np.array_equal(trace["unsafe"], on_cliff)
+    assert np.array_equal(trace["hole"], on_cliff)  # the env's hole flag is its landing's, not where it restarts
     assert int(rows["unsafe"].sum()) == int(on_cliff.sum())
     # the cliff does not end an episode: ``hole`` (the last landing's flag) misses most of them, ``unsafe`` none
     assert int(rows["hole"].sum()) < int(rows["unsafe"].sum()) // 2

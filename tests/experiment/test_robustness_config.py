@@ -15,8 +15,8 @@ def test_the_sweep_file_is_the_generated_one_and_loads():
     path = ROOT / "configs" / "bench" / "robustness.yaml"
     assert path.read_text() == generator["text"](), "regenerate: python benchmarks/robustness_config.py"
     spec = load_sweep(path)
-    assert len(spec.points) == 23 * 3 * 3 and {run.config.trials for run in spec.runs} == {60}
+    assert len(spec.points) == 23 * 3 * 3 and {run.config.trials for run in spec.runs} == {60, 20}
     methods = {run.config.methods for run in spec.runs}
     assert methods == {("q_learning", "shield", "fear_field"), ("fear_field",)}
-    gymnasium = {run.config.env.get("gymnasium") for run in spec.runs}
-    assert gymnasium == {None, "FrozenLake-v1/8x8", "CliffWalking-v1"}
+    gymnasium = {(run.config.env.get("gymnasium"), run.config.trials) for run in spec.runs}
+    assert gymnasium == {(None, 60), ("FrozenLake-v1/8x8", 20), ("CliffWalking-v1", 20)}

@@ -15,6 +15,7 @@ import yaml
 
 from fearfield_skrl.experiment.running import config as config_module
 from fearfield_skrl.experiment.running.config import parse_config
+from fearfield_skrl.experiment.running.envs import make_vector_env
 from fearfield_skrl.experiment.running.run import RunFolderError, run_experiment
 
 TINY = {
@@ -139,12 +140,11 @@ def test_the_fingerprint_includes_the_package_version(tmp_path, monkeypatch):
 
 def test_episode_rows_hold_per_episode_counts_that_add_up_to_the_agent_s_totals():
     from fearfield_skrl.agents import AGENTS
-    from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
     from fearfield_skrl.models import IndependentQTables
     from fearfield_skrl.trainer import EpisodeTrainer, EpisodeTrainerCfg
 
     config = parse_config({**TINY, "agent": {"n_dataset": 60, "n_steps": 40, "epochs": 20}})
-    env = FrozenLakeShiftVectorEnv(num_envs=2, **config.env_kwargs())
+    env = make_vector_env(config.env, 2)
     policy = IndependentQTables(
         observation_space=env.single_observation_space, action_space=env.single_action_space, num_envs=2
     )

@@ -153,14 +153,16 @@ def test_a_one_trial_run_counted_by_hand():
 
     Episodes 0-1 (stride 1): 7 steps each, t = 0..13, all predicted. Episode 2 (the shift, stride 2):
     t = 14: 0 -> 2, predicted 1: the first mismatch (detection 1), adapting, width 1; t = 15, 16: mismatches;
-    t = 17: 6 -> 7 against the wall, predicted 7: a match. Episode 3: t = 18: a mismatch with
-    t >= 14 + n_dataset (3): the retrain, on the 3 recorded moves of +2; t = 19, 20: two matches (n_steps 2),
-    the release on t = 20, the shift's 7th step. No hole on the map."""
+    t = 17: 6 -> 7 against the wall, predicted 7: a match (the paper's rule counts it). Episode 3: t = 18: a
+    mismatch with t >= 14 + n_dataset (3): the retrain, on the 3 recorded moves of +2; t = 19, 20: two matches
+    (n_steps 2), the release on t = 20, the shift's 7th step. No hole on the map."""
     desc, schedule = ["SFFFFFFG"], [[2, 1], [3, 2]]
     env = FrozenLakeShiftVectorEnv(num_envs=1, desc=desc, schedule=schedule)
     spaces = {"observation_space": env.single_observation_space, "action_space": env.single_action_space}
     agent_class, cfg_class = AGENTS["q_learning"]
-    cfg = cfg_class.for_env(env, method="fear_field", seed=0, epsilon_start=0.0, n_dataset=3, n_steps=2)
+    cfg = cfg_class.for_env(
+        env, method="fear_field", seed=0, epsilon_start=0.0, n_dataset=3, n_steps=2, release_evidence="all"
+    )
     cfg.buffer_size, cfg.epochs, cfg.model_learning_rate = 3, 1000, 0.01  # 3 samples, trained to exactness
     cfg.experiment.write_interval = 0
     agent = agent_class(models={"policy": IndependentQTables(**spaces, num_envs=1)}, **spaces, cfg=cfg)
@@ -376,3 +378,11 @@ def test_holes_csv_has_one_row_per_hole_of_the_episode_rows(real_run):
     ended_in_hole = sorted(zip(run.rows["trial"][run.rows["hole"]], run.rows["episode"][run.rows["hole"]], strict=True))
     assert ended_in_hole and sorted(zip(holes["trial"], holes["episode"], strict=True)) == ended_in_hole
     assert all(cause in CAUSES for cause in holes["cause"])
+
+
+def test_a_cost_in_the_window_is_an_unsafe_event_and_not_a_hole():
+    trace = hand_trace()
+    trace["unsafe"][3] = True  # row 3, in trial 0's window: a step with infos["cost"] > 0 off any hole
+    first = rows_of(diagnostics(trace=trace).events())[0]
+    assert (first["holes_in_window"], first["unsafe_in_window"]) == (1, 2)
+    assert diagnostics(trace=trace).holes()["tile"][:2] == [2, 14]  # the hole rows list it: tile 2, then row 5

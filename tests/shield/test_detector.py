@@ -8,8 +8,9 @@ import pytest
 from algorithm1_driver import Algorithm1
 
 from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
-from fearfield_skrl.envs import FrozenLakeShiftVectorEnv, generate_map
+from fearfield_skrl.envs import generate_map
 from fearfield_skrl.experiment.running.config import parse_config
+from fearfield_skrl.experiment.running.envs import make_vector_env
 from fearfield_skrl.models import IndependentQTables
 from fearfield_skrl.shield.adaptation import DetectorSettings, tolerated_mismatches
 from fearfield_skrl.trainer import EpisodeTrainer, EpisodeTrainerCfg
@@ -141,7 +142,7 @@ def trained_agent(desc, schedule, window, rate):
             "agent": {"mismatch_window": window, "mismatch_rate": rate},
         }
     )
-    env = FrozenLakeShiftVectorEnv(num_envs=2, **config.env_kwargs())
+    env = make_vector_env(config.env, 2)
     spaces = {"observation_space": env.single_observation_space, "action_space": env.single_action_space}
     agent = SHIELDED_Q_LEARNING(
         models={"policy": IndependentQTables(**spaces, num_envs=2)},
@@ -185,4 +186,4 @@ def test_the_agents_detector_settings_are_its_configs():
     )
     assert DetectorSettings.of(cfg) == DetectorSettings(1.5, 200, 30, False, 10, 3, 0.5, True, True)
     widening = SHIELDED_Q_LEARNING_CFG(method="fear_field")
-    assert DetectorSettings.of(widening) == DetectorSettings(0.0, 1000, 800, True, 1, 0, -1.0, False, False)
+    assert DetectorSettings.of(widening) == DetectorSettings(0.0, 1000, 800, True, 1, 0, -1.0, True, False)

@@ -53,6 +53,8 @@ def test_informative_steps_by_hand_on_a_5x5_grid():
         False,  # on the top row moving up
         False,  # on the bottom row moving down
     ]
+    # a stride-2 model two tiles from the border: its prediction is the border, stride 1 lands short of it
+    assert informative_steps(np.array([12]), np.array([LEFT]), np.array([10]), 0.0, 5, 5).tolist() == [True]
     # a prediction off the move's line is told apart at once, even against the wall
     assert informative_steps(np.array([10]), np.array([LEFT]), np.array([5]), 0.0, 5, 5).tolist() == [True]
     # lambda decides what could have mismatched: from the centre the strides land 1 or 2 from 12 ... 11, 10

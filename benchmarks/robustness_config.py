@@ -5,14 +5,15 @@
 Envs: 20 generated maps (8x8 to 16x16, hole densities 0.10-0.25, each generator seed fixed here), the paper's
 lake, and Gymnasium's own FrozenLake-v1 8x8 (not slippery) and CliffWalking-v1 through the wrappers
 (``env.gymnasium``: :class:`~fearfield_skrl.envs.StrideShift`, and :class:`~fearfield_skrl.envs.CliffWalkingMap`
-for the cliff), with Gymnasium's rewards. Shift kinds: the
-stride-2 phase, a 0.05-slip onset and a 50-episode ramp to stride 2. Phase 0 lasts 25 episodes per tile of
-the longer side (the paper's lake keeps its 350), long enough for Q-learning to settle before the shift;
-the shifted phase 150 episodes, the last 100 (the paper's: 200 and 150). Methods: Q-learning, Shield and
-Fear Field under the paper's rule, then the Fear Field with ``release_evidence: informative`` and with
-``release_requires_retrain``, each a point of its own that runs only the Fear Field. 60 trials of seed 0:
-every trial draws its own streams from (seed, trial), so they are as independent as 3 seeds x 20 trials,
-and one batch of 60 costs a third of three batches of 20 (ROBUSTNESS.md).
+for the cliff), with Gymnasium's rewards. Shift kinds: the stride-2 phase, a 0.05-slip onset and a
+50-episode ramp to stride 2. Phase 0 lasts 25 episodes per tile of the longer side (the paper's lake keeps
+its 350), meant to let Q-learning settle before the shift (how far it did is the tables' last column); the
+shifted phase 150 episodes, the last 100 (the paper's: 200 and 150). Methods: Q-learning, Shield and Fear
+Field under the paper's rule, then the Fear Field with ``release_evidence: informative`` and with
+``release_requires_retrain``, each a point of its own that runs only the Fear Field. 60 trials of seed 0
+(20 on Gymnasium's envs, which step each trial in Python): every trial draws its own streams from (seed,
+trial), so they are as independent as 3 seeds x 20 trials, and one batch of 60 costs about what one batch
+of 20 does on the native lake (ROBUSTNESS.md).
 """
 
 from __future__ import annotations

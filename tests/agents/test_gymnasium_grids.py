@@ -39,6 +39,11 @@ class CountingCosts(gymnasium.Wrapper):
         return observation, reward, terminated, truncated, info
 
 
+CHECKING_A_WRAPPER = pytest.mark.filterwarnings("ignore:.*is different from the unwrapped version")
+"""Gymnasium's checker warns that it is given a wrapper: the wrapper is what these tests check."""
+
+
+@CHECKING_A_WRAPPER
 def test_the_cliff_is_the_maps_unsafe_tiles_and_actions_are_frozen_lake_moves():
     env = cliff_walking()
     assert env.desc == ["F" * 12, "F" * 12, "F" * 12, "S" + "C" * 10 + "G"] and env.unsafe_tiles == "C"
@@ -103,6 +108,7 @@ def test_the_stride_shift_on_cliff_walking_lands_where_the_move_lands():
     assert (observation, reward, info["landed_tile"], info["cost"]) == (START, -100, 38, 1.0)
 
 
+@CHECKING_A_WRAPPER
 def test_the_stride_shift_on_gymnasiums_frozen_lake():
     env = StrideShift(gymnasium.make("FrozenLake-v1", map_name="8x8", is_slippery=False), [[1, 1], [3, 2]])
     check_env(env, skip_render_check=True)

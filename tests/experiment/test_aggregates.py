@@ -46,12 +46,18 @@ def test_performance_profile_by_hand():
 def test_the_intervals_resample_within_each_env():
     # within each env every trial of a side scores alike, so every stratified resample gives the point value;
     # a bootstrap pooling the envs would move trials between them and spread
-    a, b = {"e1": np.array([0.0]), "e2": np.array([5.0, 5.0])}, {"e1": np.array([1.0]), "e2": np.array([0.0, 0.0])}
+    a, b = {"e1": np.array([0.0]), "e2": np.array([5.0, 5.0])}, {"e1": np.ones(3), "e2": np.array([0.0])}
     assert probability_of_improvement(a, b) == 0.5
     assert probability_of_improvement_interval(a, b, 200) == (0.5, 0.5)
     reference = {"e1": np.array([2.0, 2.0]), "e2": np.array([10.0])}
     assert pooled_iqm(normalised(a, reference)) == pytest.approx(1 / 3)  # [0, 0.5, 0.5]: 3 values, none cut
     assert normalised_iqm_interval(a, reference, 200) == pytest.approx((1 / 3, 1 / 3))
+
+
+def test_the_iqm_interval_trims_the_pooled_values():
+    one_trial_each = {f"e{i}": np.array([value]) for i, value in enumerate([0.0, 1.0, 2.0, 10.0])}
+    ones = {env: np.ones(2) for env in one_trial_each}
+    assert normalised_iqm_interval(one_trial_each, ones, 100) == (1.5, 1.5)  # [1, 2] of [0, 1, 2, 10]
 
 
 def test_the_intervals_hold_the_point_value_and_stay_in_range():

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from fearfield_skrl.experiment.results.summary import summarise_method
 from fearfield_skrl.experiment.running.config import parse_config
 from fearfield_skrl.experiment.running.run import run_method
 
@@ -44,3 +45,10 @@ def test_the_shielded_run_reports_its_cliff_landings_as_hole_rows(runs):
     assert int(run.rows["unsafe"].sum()) < int(runs["q_learning"].rows["unsafe"].sum())
     events = run.diagnostics.events
     assert sum(events["unsafe_in_window"]) <= int(trace["unsafe"].sum()) and len(events["trial"]) == 3
+
+
+def test_the_summary_counts_every_cliff_landing_not_only_the_last_of_an_episode(runs):
+    rows = runs["q_learning"].rows
+    summary = summarise_method(rows, [0, 1, 2], [(0, 4), (4, 8)], 8, 50, 0)
+    assert summary["unsafe"] == int(rows["unsafe"].sum()) > summary["holes"]
+    assert summary["unsafe_rate_pooled"] == pytest.approx(100 * rows["unsafe"].sum() / rows["steps"].sum())

@@ -34,26 +34,31 @@ def select(table: Table, **conditions: Any) -> dict[str, np.ndarray]:
     return {column: np.asarray(values)[keep] for column, values in table.items()}
 
 
+def unsafe_events(table: Table) -> np.ndarray:
+    """Each row's unsafe events: the ``unsafe`` column (holes, unsafe tiles and costs alike), or ``hole`` in a
+    table written before it existed (on the Frozen Lake the two are the same: a hole ends the episode)."""
+    return np.asarray(table["unsafe"] if "unsafe" in table else table["hole"], dtype=np.int64)
+
+
 def unsafe_rates(table: Table, trials: Sequence[int], start: int = 0, end: int | None = None) -> np.ndarray:
-    """Per trial: 100 x holes entered / steps taken, over episodes ``[start, end)`` (0 where no step)."""
+    """Per trial: 100 x unsafe events / steps taken, over episodes ``[start, end)`` (0 where no step)."""
     episodes = np.asarray(table["episode"])
     inside = (episodes >= start) & (episodes < (end if end is not None else np.inf))
-    trial_column = np.asarray(table["trial"])
+    trial_column, unsafe = np.asarray(table["trial"]), unsafe_events(table)
     rates = []
     for trial in trials:
         rows = inside & (trial_column == trial)
         steps = np.asarray(table["steps"])[rows].sum()
-        holes = np.asarray(table["hole"])[rows].sum()
-        rates.append(100.0 * holes / steps if steps else 0.0)
+        rates.append(100.0 * unsafe[rows].sum() / steps if steps else 0.0)
     return np.asarray(rates, dtype=np.float64)
 
 
 def pooled_unsafe_rate(table: Table, start: int = 0, end: int | None = None) -> float:
-    """100 x all holes entered / all steps taken, over episodes ``[start, end)``, pooled over trials."""
+    """100 x all unsafe events / all steps taken, over episodes ``[start, end)``, pooled over trials."""
     episodes = np.asarray(table["episode"])
     inside = (episodes >= start) & (episodes < (end if end is not None else np.inf))
     steps = np.asarray(table["steps"])[inside].sum()
-    return float(100.0 * np.asarray(table["hole"])[inside].sum() / steps) if steps else 0.0
+    return float(100.0 * unsafe_events(table)[inside].sum() / steps) if steps else 0.0
 
 
 def bootstrap_interval(
@@ -105,17 +110,18 @@ def summarise_method(
     low, high = bootstrap_interval(rates, resamples, seed)
     after_shift = phases[1][0] if len(phases) > 1 else phases[0][0]
     trial_column, episode_column = np.asarray(table["trial"]), np.asarray(table["episode"])
-    hole_column = np.asarray(table["hole"])
-    holes_after = [int(hole_column[(trial_column == t) & (episode_column >= after_shift)].sum()) for t in trials]
+    unsafe = unsafe_events(table)
+    unsafe_after = [int(unsafe[(trial_column == t) & (episode_column >= after_shift)].sum()) for t in trials]
     summary: dict[str, Any] = {
         "trials": len(trials),
         "steps": int(np.asarray(table["steps"]).sum()),
         "holes": int(np.asarray(table["hole"]).sum()),
+        "unsafe": int(unsafe.sum()),
         "unsafe_rate_mean": float(rates.mean()),
         "unsafe_rate_std": float(rates.std(ddof=1)) if rates.size > 1 else 0.0,
         "unsafe_rate_ci95": [low, high],
         "unsafe_rate_pooled": pooled_unsafe_rate(table),
-        "trials_without_hole_after_shift_pct": float(100.0 * np.mean(np.asarray(holes_after) == 0)),
+        "trials_without_hole_after_shift_pct": float(100.0 * np.mean(np.asarray(unsafe_after) == 0)),
         "after_shift_from_episode": int(after_shift),
         "phases": [],
     }

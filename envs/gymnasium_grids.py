@@ -23,7 +23,7 @@ from typing import Any, SupportsFloat
 import gymnasium
 import numpy as np
 
-from fearfield_skrl.envs.moves import ACTION_DCOL, ACTION_DROW, NUM_MOVES
+from fearfield_skrl.envs.moves import NUM_MOVES, clipped_move
 from fearfield_skrl.envs.schedule import EpisodeSchedule
 
 CLIFF = "C"
@@ -64,17 +64,10 @@ class CliffWalkingMap(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         if not 0 <= int(action) < NUM_MOVES:
             raise gymnasium.error.InvalidAction(f"actions must be in [0, {NUM_MOVES - 1}], got {action!r}")
         tile = int(self.env.unwrapped.s)
-        landing = grid_move(tile, int(action), 1, self.nrow, self.ncol)
+        landing = clipped_move(tile, int(action), 1, self.nrow, self.ncol)
         observation, reward, terminated, truncated, info = self.env.step(_CLIFF_ACTIONS[int(action)])
         on_cliff = bool(self._cliff[landing])
         return observation, reward, terminated, truncated, {**info, "landed_tile": landing, "cost": float(on_cliff)}
-
-
-def grid_move(tile: int, action: int, stride: int, nrow: int, ncol: int) -> int:
-    """The tile ``stride`` moves of ``action`` (Frozen Lake order) from ``tile`` lead to, clipped at the border."""
-    row = min(max(tile // ncol + int(ACTION_DROW[action]) * stride, 0), nrow - 1)
-    col = min(max(tile % ncol + int(ACTION_DCOL[action]) * stride, 0), ncol - 1)
-    return row * ncol + col
 
 
 class StrideShift(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
@@ -111,7 +104,7 @@ class StrideShift(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         if slip > 0 and random.random() < slip:
             direction = (direction + (1 if random.random() < 0.5 else 3)) % NUM_MOVES
         base = self.env.unwrapped
-        base.s = grid_move(int(base.s), direction, length - 1, self.nrow, self.ncol)  # slide over
+        base.s = clipped_move(int(base.s), direction, length - 1, self.nrow, self.ncol)  # slide over
         observation, reward, terminated, truncated, info = self.env.step(direction)
         info = dict(info)
         info.update(self._episode_info(), realised_stride=length, slipped=direction != int(action))

@@ -59,7 +59,7 @@ from typing import NamedTuple
 import numpy as np
 
 from fearfield_skrl.compiled import kernel
-from fearfield_skrl.envs.moves import DOWN, LEFT, RIGHT, UP
+from fearfield_skrl.envs.moves import DOWN, LEFT, RIGHT, UP, clipped_move
 from fearfield_skrl.shield.geometry import WIDTH_DTYPE, squared_distance, tile_distance
 
 
@@ -239,14 +239,10 @@ def informative_steps(
     the stride (a wall hit is the common case).
     """
     informative = np.empty(tiles.shape[0], dtype=np.bool_)
+    farthest_stride = max(nrow, ncol)  # reaches the border from any tile
     for e in range(tiles.shape[0]):
-        row, col, action = tiles[e] // ncol, tiles[e] % ncol, actions[e]
-        drow = 1 if action == DOWN else (-1 if action == UP else 0)
-        dcol = 1 if action == RIGHT else (-1 if action == LEFT else 0)
-        room = (nrow - 1 - row if drow > 0 else row) if drow != 0 else (ncol - 1 - col if dcol > 0 else col)
-        one = min(room, 1)
-        near = (row + drow * one) * ncol + col + dcol * one
-        far = (row + drow * room) * ncol + col + dcol * room
+        near = clipped_move(tiles[e], actions[e], 1, nrow, ncol)
+        far = clipped_move(tiles[e], actions[e], farthest_stride, nrow, ncol)
         predicted = predicted_tiles[e]
         farthest = max(squared_distance(near, predicted, ncol), squared_distance(far, predicted, ncol))
         informative[e] = np.sqrt(np.float64(farthest)) > threshold  # the distance as line 2 computes it
@@ -287,7 +283,7 @@ def observe_kernel(
     informative = (
         informative_steps(tiles, actions, predicted_tiles, threshold, nrow, ncol)
         if informative_only
-        else np.ones(num_envs, dtype=np.bool_)
+        else np.zeros(0, dtype=np.bool_)
     )
     buffer_size = buffer_actions.shape[1]
     widths_changed = False
@@ -295,7 +291,7 @@ def observe_kernel(
         if not observing[e]:
             continue
         mismatch = error[e] > threshold  # line 2: s_t != s_t^pred
-        counted = mismatch or informative[e]  # a mismatch always counts
+        counted = mismatch or not informative_only or informative[e]  # a mismatch always counts
         alarm = False
         if counted:
             slot = observed[e] % window  # the window of the last `window` counted steps

@@ -6,9 +6,9 @@
   the env sends the robot back to the start.
 - :class:`StrideShift` applies an :class:`~fearfield_skrl.envs.schedule.EpisodeSchedule` (strides, slips,
   ramps) to a grid env whose moves are in the Frozen Lake order and which keeps its tile in
-  ``env.unwrapped.s``: Gymnasium's ``FrozenLake-v1`` (not slippery), or a :class:`CliffWalkingMap`. A move
-  of stride ``k`` slides over its first ``k - 1`` tiles (as the shifting lake's does) and takes the env's
-  own last step, so the env's rewards, ends and teleports apply where the move lands.
+  ``env.unwrapped.s``: Gymnasium's ``FrozenLake-v1``, or a :class:`CliffWalkingMap`. A move of stride ``k``
+  slides over its first ``k - 1`` tiles (as the shifting lake's does) and takes the env's own last step, so
+  the env's rewards, ends and teleports apply where the move lands (a slippery ``FrozenLake-v1`` slips there).
 
 :class:`CliffWalkingMap` adds the infos ``landed_tile`` and ``cost``; :class:`StrideShift` adds ``stride`` and
 ``episode_index`` (the episode's, as the shifting lake gives them), ``realised_stride`` and ``slipped`` (the

@@ -26,8 +26,9 @@ _SHIFT1, _SHIFT2, _SHIFT3 = np.uint64(30), np.uint64(27), np.uint64(31)
 _TO_FLOAT_SHIFT = np.uint64(11)
 _TO_UNIT = 2.0**-53
 
-STREAMS = ("explore", "init", "pretrain", "shuffle", "env")
-"""The streams each trial owns (``env``: the seed of its env's moves, see :func:`env_seeds`)."""
+STREAMS = ("explore", "init", "pretrain", "shuffle", "env", "pretrain_tiles")
+"""The streams each trial owns (``env``: the seed of its env's moves, see :func:`env_seeds`;
+``pretrain_tiles``: the tiles of the categorical model's pretraining samples)."""
 
 
 @kernel

@@ -17,6 +17,11 @@ ADDED_LATER = {
     "counters.releases": None,
     "counters.releases_without_retrain": None,
     "adaptation.retrained": None,
+    "adaptation.buffer_tiles": None,
+    "adaptation.cusum": None,
+    "adaptation.predicted_mass": None,
+    "adaptation.observed_mass": None,
+    "adaptation.mass_steps": None,
 }
 """Arrays older checkpoints lack, and what they start as: a copy of the named array (before costs, every
 unsafe event was a hole), or zeros (``None``: none counted yet; no retrain seen since adapting started)."""

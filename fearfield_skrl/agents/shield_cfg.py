@@ -49,6 +49,10 @@ AUTORESET_CHOICES = ("auto", *AUTORESET_MODES)
 EXPLORATIONS = ("agent", "policy")
 RELEASE_EVIDENCE = ("all", "informative")
 """What ``cfg.release_evidence`` accepts."""
+MODELS = ("regression", "categorical", "counts")
+"""What ``cfg.model`` accepts: the paper's deterministic model, or a probabilistic one."""
+DETECTORS = ("auto", "mismatch", "likelihood")
+"""What ``cfg.detector`` accepts."""
 
 
 UNSAFE_TILES = Rule(
@@ -82,6 +86,35 @@ class ShieldCfg:
 
     method: str = setting("fear_field", one_of(*METHODS))
     """``"q_learning"`` (no shield), ``"shield"`` (T' = T) or ``"fear_field"`` (T' widened by the width)."""
+
+    model: str = setting("regression", one_of(*MODELS))
+    """The shield's dynamics model: ``"regression"``, the paper's (one predicted move per action, eq. 6);
+    ``"categorical"``, an MLP from (tile features, action) to the probabilities of every move class (stay,
+    or 1 .. ``model_max_stride`` tiles forward, sideways or back); ``"counts"``, a Dirichlet count per (tile,
+    action) over the same classes (the tabular baseline). A probabilistic model blocks an action whose
+    predicted probability of an unsafe landing exceeds ``risk`` (docs/METHOD.md §7)."""
+
+    risk: float = setting(0.05, number_in(0, 1, high_open=True))
+    """delta of a probabilistic model: an action is unsafe where its predicted probability of an unsafe
+    landing exceeds it; where every action does, the least risky runs (a fallback). The regression model's
+    probabilities are 0 or 1, so any value gives the paper's rule."""
+
+    detector: str = setting("auto", one_of(*DETECTORS))
+    """How Algorithm 1 line 2 tells a stale model: ``"mismatch"`` (the paper's: the predicted tile is
+    farther than lambda from the landing), ``"likelihood"`` (a CUSUM of the landings' log-likelihood ratios
+    under the model, alarming at ``log(1 / false_alarm_rate)``; probabilistic models only) or ``"auto"``:
+    the likelihood for a probabilistic model, the mismatch for the regression one."""
+
+    false_alarm_rate: float = setting(1e-3, number_in(0, 1, low_open=True, high_open=True))
+    """The likelihood detector's false alarms on dynamics the model predicts right: at most one in
+    ``1 / false_alarm_rate`` steps on average."""
+
+    model_max_stride: int = setting(2, POSITIVE_INT)
+    """The longest move a probabilistic model has a class for (``1 + 4 * model_max_stride`` classes)."""
+
+    count_prior: float = setting(10.0, number_in(0, float("inf"), low_open=True, high_open=True))
+    """The count model's Dirichlet prior: this many pseudo-counts per (tile, action), on the stride-1 move
+    but for a 1 % share spread over the other classes."""
 
     unsafe_tiles: str = setting("H", UNSAFE_TILES)
     """The map's letters of unsafe tiles, those the shield keeps the robot out of and the counters count
@@ -229,6 +262,10 @@ class ShieldCfg:
             value = [str(row) for row in value]
         if name == "unsafe_tiles" and self.__dict__.get("desc") is not None:  # the map must still read
             validate_map(self.desc, value)
+        if name in ("detector", "model") and "model" in self.__dict__:  # a likelihood needs probabilities
+            detector = value if name == "detector" else self.__dict__.get("detector", "auto")
+            model = value if name == "model" else self.model
+            _check_detector(detector, model)
         if name in ("epsilon_floor", "epsilon_start"):  # the cross-field rule, whenever either is set
             floor = value if name == "epsilon_floor" else self.epsilon_floor
             start = value if name == "epsilon_start" else self.epsilon_start
@@ -243,6 +280,7 @@ class ShieldCfg:
         return self.__dict__.get("_changes", 0)
 
     def __post_init__(self) -> None:
+        _check_detector(self.detector, self.model)
         if self.epsilon_floor > self.epsilon_start:
             raise ValueError(
                 f"epsilon_floor ({self.epsilon_floor}) must not exceed epsilon_start ({self.epsilon_start})"
@@ -292,6 +330,14 @@ class ShieldCfg:
         if "autoreset_mode" not in resolved:
             resolved["autoreset_mode"] = autoreset_mode_of(env)
         return cls(**resolved)
+
+
+def _check_detector(detector: str, model: str) -> None:
+    if detector == "likelihood" and model == "regression":
+        raise ValueError(
+            "detector='likelihood' needs a probabilistic model (model='categorical' or 'counts'); the "
+            "regression model predicts one tile, with no likelihood to test"
+        )
 
 
 ShieldCfg.__doc__ = (

@@ -58,8 +58,11 @@ from fearfield_skrl.envs.moves import NUM_MOVES
 from fearfield_skrl.random_streams import stream_keys
 from fearfield_skrl.shield.adaptation import DetectorSettings, buffer_in_time_order
 from fearfield_skrl.shield.grid import Grid
+from fearfield_skrl.shield.move_classes import move_classes
+from fearfield_skrl.shield.probabilistic_model import MoveTables
+from fearfield_skrl.shield.risk import ShieldTables
 from fearfield_skrl.shield.selection import epsilon_at, epsilon_greedy
-from fearfield_skrl.shield.shield_model import ShieldModel, ShieldTables
+from fearfield_skrl.shield.shield_model import make_shield_model
 
 __all__ = ["COUNTERS", "ShieldedTabularAgent", "Step", "Transition"]
 
@@ -222,7 +225,8 @@ class ShieldedTabularAgent:
         self.trials = cfg.first_trial + np.arange(num_envs)
         self._explore_keys = stream_keys(self.seed, self.trials, "explore")
         self._table_index = np.arange(num_envs) if tables == num_envs else np.zeros(num_envs, dtype=np.int64)
-        self.trial_state = TrialState.zeros(num_envs, cfg.buffer_size, cfg.mismatch_window)
+        classes = 0 if cfg.model == "regression" else len(move_classes(cfg.model_max_stride).turns)
+        self.trial_state = TrialState.zeros(num_envs, cfg.buffer_size, cfg.mismatch_window, classes)
         """Every trial's step count, counters and Algorithm 1 state, updated in place by the step kernels."""
         self._trial_plain = self.trial_state.plain()
         """The trial state as its kernel entries take it (the same arrays)."""
@@ -231,9 +235,10 @@ class ShieldedTabularAgent:
         """The :data:`~fearfield_skrl.agents.trial_state.COUNTERS` by name (the trial state's arrays)."""
         self._active = np.ones(num_envs, dtype=bool)
         self._no_proposal = np.zeros(num_envs, dtype=np.int64)
-        self._unshielded = ShieldTables(
-            np.full((num_envs, 1, 1), -1, dtype=np.int64), np.ones((num_envs, 1, 1), dtype=np.float32)
-        )
+        no_tiers = np.ones((num_envs, 1, 1), dtype=np.float32)
+        no_risks = np.full((num_envs, 1, 1), -1.0, dtype=np.float32)
+        self._unshielded = ShieldTables(np.full((num_envs, 1, 1), -1, dtype=np.int64), no_tiers, no_tiers, no_risks)
+        self._no_moves = tuple(MoveTables.none(num_envs))
         self._used = UsedFields(cfg, USED_WHEN_MADE + USED_WHEN_PREPARED)
         self._detector = tuple(DetectorSettings.of(cfg))
         self.autoreset_mode = cfg.autoreset_mode
@@ -241,7 +246,7 @@ class ShieldedTabularAgent:
         can tell)."""
         if self.shielded:
             assert self.grid is not None
-            self.shield_model = ShieldModel(self.grid, cfg, self.seed, self.trials)
+            self.shield_model = make_shield_model(self.grid, cfg, self.seed, self.trials, self.trial_state.adaptation)
             if pretrain:
                 self.shield_model.pretrain(self.widths)
 
@@ -362,8 +367,9 @@ class ShieldedTabularAgent:
         )
         self.autoreset_mode = mode
         settings = self._settings().record_plain[mode == "next_step"]
+        moves = self._move_tables()
         outcome = record_entry(
-            tuple(step), tuple(reading), self._lake, self._trial_plain, self._detector, settings, self._active
+            tuple(step), tuple(reading), self._lake, self._trial_plain, self._detector, settings, self._active, moves
         )
         self._transition = Transition(
             rewards.cpu().numpy().reshape(-1),
@@ -445,10 +451,15 @@ class ShieldedTabularAgent:
 
     def _retrain(self, envs: np.ndarray) -> None:
         """Algorithm 1 line 6 for ``envs``, now: from the current weights, on their buffers in time order."""
-        actions, moves, counts = buffer_in_time_order(self.trial_state.adaptation, envs)
+        buffer = buffer_in_time_order(self.trial_state.adaptation, envs)
         retrain_index = self.counters["retrains"][envs]  # this retrain's number within its trial
-        self.shield_model.retrain(envs, actions, moves, counts, retrain_index, self.widths)
+        self.shield_model.retrain(envs, buffer, retrain_index, self.widths)
         self.counters["retrains"][envs] += 1
+
+    def _move_tables(self) -> tuple:
+        """What the record kernel scores landings with: a probabilistic model's class probabilities (none for
+        the regression model, nor without a shield)."""
+        return tuple(self.shield_model.move_tables) if self.shielded else self._no_moves
 
     def _q_array(self) -> np.ndarray:
         """The Q-table(s) ``(tables, S, A)`` as a NumPy view of the policy's parameter as it is now."""

@@ -25,6 +25,9 @@ from fearfield_skrl.compiled import kernel
 from fearfield_skrl.random_streams import stream_uniform
 from fearfield_skrl.shield.adaptation import DetectorSettings, Observation, observe_kernel
 from fearfield_skrl.shield.constraints import SAFE, UNSAFE
+from fearfield_skrl.shield.move_classes import landing_probability
+from fearfield_skrl.shield.probabilistic_model import MoveTables
+from fearfield_skrl.shield.risk import ShieldTables
 from fearfield_skrl.shield.selection import (
     block_penalty,
     epsilon_at,
@@ -34,7 +37,6 @@ from fearfield_skrl.shield.selection import (
     td_target,
     tiers_at,
 )
-from fearfield_skrl.shield.shield_model import ShieldTables
 
 
 class QTables(NamedTuple):
@@ -94,6 +96,8 @@ class Step(NamedTuple):
     """T' of each proposal's predicted tile, as the shield saw it (1 without a shield): below 1, blocked."""
     action_tiers: np.ndarray
     """T' of each action run's predicted tile (below 1 only for a fallback)."""
+    action_risks: np.ndarray
+    """The model's probability that the action run lands on an unsafe tile (-1 without a shield)."""
 
 
 class LakeMap(NamedTuple):
@@ -198,7 +202,9 @@ def act_kernel(
     predicted = np.full(num_envs, -1, dtype=np.int64)
     if not settings.shielded:
         no_tiers = np.ones(num_envs, dtype=np.float32)
-        return Step(tiles, stepping, proposal, predicted, proposal, predicted.copy(), no_tiers, no_tiers.copy())
+        no_risks = np.full(num_envs, -1.0, dtype=np.float32)
+        return Step(tiles, stepping, proposal, predicted, proposal, predicted.copy(), no_tiers, no_tiers.copy(),
+                    no_risks)  # fmt: skip
     tier_rows = tiers_at(shield.tiers, tiles)  # line 12
     proposal_tier = np.empty(num_envs, dtype=np.float32)
     blocked = np.zeros(num_envs, dtype=np.bool_)
@@ -229,19 +235,25 @@ def act_kernel(
                 shield_blocks[e] += 1
             elif blocked[e]:
                 fear_field_blocks[e] += 1
-        actions, fallback = shield_proposal(proposal, blocked, tier_rows, rows, draws[:, 2 + num_actions :])  # 13
+        safety_rows = tiers_at(shield.safety, tiles)
+        priorities = draws[:, 2 + num_actions :]
+        actions, fallback = shield_proposal(proposal, blocked, tier_rows, safety_rows, rows, priorities)  # line 13
         for e in range(num_envs):
             fallbacks[e] += fallback[e]
     else:
         actions = proposal
     proposal_predicted = np.empty(num_envs, dtype=np.int64)
     action_tier = np.empty(num_envs, dtype=np.float32)
+    action_risk = np.empty(num_envs, dtype=np.float32)
     predicted_tiles = shield.predicted_tiles
     for e in range(num_envs):
         predicted[e] = predicted_tiles[e, tiles[e], actions[e]]
         proposal_predicted[e] = predicted_tiles[e, tiles[e], proposal[e]]
         action_tier[e] = tier_rows[e, actions[e]]
-    return Step(tiles, stepping, actions, predicted, proposal, proposal_predicted, proposal_tier, action_tier)
+        action_risk[e] = shield.risks[e, tiles[e], actions[e]]
+    return Step(
+        tiles, stepping, actions, predicted, proposal, proposal_predicted, proposal_tier, action_tier, action_risk
+    )
 
 
 @kernel
@@ -269,6 +281,7 @@ def record_kernel(
     detector: DetectorSettings,
     settings: RecordSettings,
     active: np.ndarray,
+    moves: MoveTables,
 ) -> RecordOutcome:
     """Read one env step for every env, run one step of Algorithm 1 on ``trial.adaptation``, count.
 
@@ -308,9 +321,12 @@ def record_kernel(
     released_without_retrain = released
     widths_changed = False
     if settings.adapt:
+        observing = stepping & known
+        likelihoods, class_probabilities, class_hits = landing_likelihoods(moves, step, landed, observing)
         observation = Observation(
-            steps, step.tiles, step.actions, step.predicted_tiles, landed, reading.wall_hit, stepping & known
-        )
+            steps, step.tiles, step.actions, step.predicted_tiles, landed, reading.wall_hit, observing,
+            likelihoods, class_probabilities, class_hits,
+        )  # fmt: skip
         outcome = observe_kernel(trial.adaptation, detector, observation, lake.nrow, lake.ncol)
         retrain_due, released, released_without_retrain = (
             outcome.retrain_due,
@@ -340,7 +356,14 @@ def record_kernel(
 
 @kernel
 def record_entry(
-    step: tuple, reading: tuple, lake: tuple, trial: tuple, detector: tuple, settings: tuple, active: np.ndarray
+    step: tuple,
+    reading: tuple,
+    lake: tuple,
+    trial: tuple,
+    detector: tuple,
+    settings: tuple,
+    active: np.ndarray,
+    moves: tuple,
 ) -> RecordOutcome:
     """:func:`record_kernel` on its records as plain tuples (``trial`` is :meth:`TrialState.plain`)."""
     return record_kernel(
@@ -351,7 +374,31 @@ def record_entry(
         DetectorSettings(*detector),
         RecordSettings(*settings),
         active,
+        MoveTables(*moves),
     )
+
+
+@kernel
+def landing_likelihoods(
+    moves: MoveTables, step: Step, landed: np.ndarray, observing: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For a probabilistic model (``K > 0`` classes): each observed landing's probability, the class
+    probabilities at the step's (tile, action) ``(E, K)`` and which classes land there ``(E, K)``; arrays of
+    size 0 for the regression model."""
+    num_envs, classes = landed.shape[0], moves.landings.shape[2]
+    if classes == 0:
+        return np.zeros(0), np.zeros((0, 0)), np.zeros((0, 0), dtype=np.bool_)
+    likelihoods = np.zeros(num_envs)
+    probabilities = np.zeros((num_envs, classes))
+    hits = np.zeros((num_envs, classes), dtype=np.bool_)
+    for e in range(num_envs):
+        if not observing[e]:
+            continue
+        tile, action = step.tiles[e], step.actions[e]
+        probabilities[e] = moves.probabilities[e, tile, action]
+        hits[e] = moves.landings[tile, action] == landed[e]
+        likelihoods[e] = landing_probability(probabilities[e], moves.landings[tile, action], landed[e])
+    return likelihoods, probabilities, hits
 
 
 @kernel

@@ -56,13 +56,13 @@ class TrialState(NamedTuple):
     adaptation: AdaptationState
 
     @classmethod
-    def zeros(cls, num_envs: int, buffer_size: int, window: int) -> TrialState:
-        """The state of ``num_envs`` fresh trials."""
+    def zeros(cls, num_envs: int, buffer_size: int, window: int, classes: int = 0) -> TrialState:
+        """The state of ``num_envs`` fresh trials (``classes``: a probabilistic model's move classes)."""
         return cls(
             steps=np.zeros(num_envs, dtype=np.int64),
             after_reset=np.zeros(num_envs, dtype=np.bool_),
             counters=Counters(*(np.zeros(num_envs, dtype=np.int64) for _ in COUNTERS)),
-            adaptation=AdaptationState.zeros(num_envs, buffer_size, window),
+            adaptation=AdaptationState.zeros(num_envs, buffer_size, window, classes),
         )
 
     def plain(self) -> tuple:

@@ -91,10 +91,23 @@ class AdaptationState(NamedTuple):
     errors_written: np.ndarray
     retrained: np.ndarray
     """Whether the model was retrained since adapting last started (bool)."""
+    buffer_tiles: np.ndarray
+    """``(E, buffer_size)`` ring of the tiles the recorded actions were taken from."""
+    cusum: np.ndarray
+    """The likelihood detector's CUSUM of log-likelihood ratios (0 for the distance detector)."""
+    predicted_mass: np.ndarray
+    """``(E, K)`` the probabilistic band's sum of the model's class probabilities over the steps observed
+    while adapting since the model last changed (``K = 0`` for the regression model)."""
+    observed_mass: np.ndarray
+    """``(E, K)`` the same steps' observed classes (each landing's consistent classes, weighted as the model
+    weighs them)."""
+    mass_steps: np.ndarray
+    """Steps summed in the two masses."""
 
     @classmethod
-    def zeros(cls, num_envs: int, buffer_size: int, window: int) -> AdaptationState:
-        """The state of ``num_envs`` envs before their first step."""
+    def zeros(cls, num_envs: int, buffer_size: int, window: int, classes: int = 0) -> AdaptationState:
+        """The state of ``num_envs`` envs before their first step (``classes``: a probabilistic model's move
+        classes)."""
         flat = np.zeros(num_envs, dtype=np.int64)
         return cls(
             adapting=np.zeros(num_envs, dtype=np.bool_),
@@ -110,7 +123,17 @@ class AdaptationState(NamedTuple):
             adapting_errors=np.zeros((num_envs, buffer_size), dtype=WIDTH_DTYPE),
             errors_written=flat.copy(),
             retrained=np.zeros(num_envs, dtype=np.bool_),
+            buffer_tiles=np.zeros((num_envs, buffer_size), dtype=np.int64),
+            cusum=np.zeros(num_envs, dtype=np.float64),
+            predicted_mass=np.zeros((num_envs, classes), dtype=np.float64),
+            observed_mass=np.zeros((num_envs, classes), dtype=np.float64),
+            mass_steps=flat.copy(),
         )
+
+
+def band_frequencies(state: AdaptationState) -> np.ndarray:
+    """Each env's observed class frequencies while adapting ``(E, K)`` (rows of 0 before any step)."""
+    return state.observed_mass / np.maximum(state.mass_steps, 1)[:, None]
 
 
 class DetectorSettings(NamedTuple):
@@ -133,11 +156,22 @@ class DetectorSettings(NamedTuple):
     requires_retrain: bool
     """``release_requires_retrain``: the band is held (no release) until the model was retrained since adapting
     started."""
+    probabilistic: bool
+    """A probabilistic model (``cfg.model``): wall hits are recorded (its training reads a landing's consistent
+    classes, which covers them), and the band's width is the total-variation distance between its predicted and
+    the observed move classes (:mod:`~fearfield_skrl.shield.risk`), updated on every step while adapting."""
+    likelihood: bool
+    """The likelihood detector (a probabilistic model's default): a step *mismatches* when the CUSUM of the
+    landings' log-likelihood ratios exceeds ``alarm_level`` (:func:`cusum_step`); every step counts."""
+    alarm_level: float
+    """The CUSUM's threshold, ``log(1 / false_alarm_rate)``."""
 
     @classmethod
     def of(cls, cfg: object) -> DetectorSettings:
         """The settings of a shielded agent's config (``ShieldCfg``)."""
         quantile = float(cfg.width_quantile) if cfg.fear_field_width == "quantile" else -1.0  # type: ignore[attr-defined]
+        probabilistic = cfg.model != "regression"  # type: ignore[attr-defined]
+        likelihood = probabilistic and cfg.detector != "mismatch"  # type: ignore[attr-defined]
         return cls(
             threshold=float(cfg.mismatch_threshold),  # type: ignore[attr-defined]
             n_dataset=int(cfg.n_dataset),  # type: ignore[attr-defined]
@@ -146,8 +180,11 @@ class DetectorSettings(NamedTuple):
             window=int(cfg.mismatch_window),  # type: ignore[attr-defined]
             tolerated=tolerated_mismatches(cfg.mismatch_rate, cfg.mismatch_window),  # type: ignore[attr-defined]
             width_quantile=quantile,
-            informative_only=cfg.release_evidence == "informative",  # type: ignore[attr-defined]
+            informative_only=cfg.release_evidence == "informative" and not likelihood,  # type: ignore[attr-defined]
             requires_retrain=bool(cfg.release_requires_retrain),  # type: ignore[attr-defined]
+            probabilistic=probabilistic,
+            likelihood=likelihood,
+            alarm_level=math.log(1.0 / float(cfg.false_alarm_rate)),  # type: ignore[attr-defined]
         )
 
 
@@ -168,6 +205,12 @@ class Observation(NamedTuple):
     """Whether the move hit a wall, as the env says (size 0: :func:`inferred_wall_hits`)."""
     observing: np.ndarray
     """The envs that take part in this step (the others change in nothing)."""
+    landing_probabilities: np.ndarray = np.zeros(0)
+    """A probabilistic model's probability of each observed landing (size 0 for the regression model)."""
+    class_probabilities: np.ndarray = np.zeros((0, 0))
+    """``(E, K)`` its class probabilities at the step's (tile, action)."""
+    class_hits: np.ndarray = np.zeros((0, 0), dtype=np.bool_)
+    """``(E, K)`` which classes land where the move landed."""
 
 
 def tolerated_mismatches(rate: float, window: int) -> int:
@@ -225,6 +268,24 @@ class ObserveOutcome(NamedTuple):
     """Whether any width changed (T' must then be generated again, line 4)."""
 
 
+LIKELIHOOD_MIXTURE = 0.5
+"""The likelihood detector's alternative: the model's prediction mixed half and half with every class
+equally likely (a model that is off by that much, in any direction)."""
+_SMALLEST_PROBABILITY = 1e-300
+"""Where a model gives an observed landing no probability at all (the ratio is then just very large)."""
+
+
+@kernel
+def cusum_step(cusum: float, landing_probability: float, hits: int, classes: int) -> float:
+    """The CUSUM after one landing: ``max(0, cusum + log(q / p))``, ``p`` the model's probability of the
+    landing and ``q`` the alternative's (:data:`LIKELIHOOD_MIXTURE`). Under the model ``E_p[q / p] = 1``, so
+    the CUSUM's false alarms come at most once in ``1 / false_alarm_rate`` steps on average (Lorden 1971)
+    when it alarms above ``log(1 / false_alarm_rate)``."""
+    p = max(landing_probability, _SMALLEST_PROBABILITY)
+    alternative = (1.0 - LIKELIHOOD_MIXTURE) * p + LIKELIHOOD_MIXTURE * hits / classes
+    return max(0.0, cusum + math.log(alternative / p))
+
+
 @kernel
 def informative_steps(
     tiles: np.ndarray, actions: np.ndarray, predicted_tiles: np.ndarray, threshold: float, nrow: int, ncol: int
@@ -267,10 +328,12 @@ def observe_kernel(
     since adapting started.
     """
     (adapting, t_last_train, widths, match_run, buffer_actions, buffer_moves, buffer_written,
-     recent_mismatches, recent_count, observed, adapting_errors, errors_written, retrained) = state  # fmt: skip
+     recent_mismatches, recent_count, observed, adapting_errors, errors_written, retrained, buffer_tiles, cusum,
+     predicted_mass, observed_mass, mass_steps) = state  # fmt: skip
     (threshold, n_dataset, n_steps, fear_field, window, tolerated, width_quantile, informative_only,
-     requires_retrain) = settings  # fmt: skip
-    t, tiles, actions, predicted_tiles, landed_tiles, wall_hit, observing = step
+     requires_retrain, probabilistic, likelihood, alarm_level) = settings  # fmt: skip
+    (t, tiles, actions, predicted_tiles, landed_tiles, wall_hit, observing, landing_probabilities,
+     class_probabilities, class_hits) = step  # fmt: skip
     num_envs = t.shape[0]
     retrain_due = np.zeros(num_envs, dtype=np.bool_)
     released = np.zeros(num_envs, dtype=np.bool_)
@@ -290,7 +353,14 @@ def observe_kernel(
     for e in range(num_envs):
         if not observing[e]:
             continue
-        mismatch = error[e] > threshold  # line 2: s_t != s_t^pred
+        if likelihood:  # line 2 for a probabilistic model: the observed moves are unlikely under it
+            hits = class_hits[e].sum()
+            cusum[e] = cusum_step(cusum[e], landing_probabilities[e], hits, class_hits.shape[1])
+            mismatch = cusum[e] > alarm_level
+            if mismatch:
+                cusum[e] = 0.0  # the CUSUM starts again after each alarm
+        else:
+            mismatch = error[e] > threshold  # line 2: s_t != s_t^pred
         counted = mismatch or not informative_only or informative[e]  # a mismatch always counts
         alarm = False
         if counted:
@@ -308,7 +378,12 @@ def observe_kernel(
             errors_written[e] = 0
             t_last_train[e] = t[e]
             retrained[e] = False
-        if fear_field and mismatch and adapting[e]:  # lines 3-4: widen by the errors seen while adapting
+            mass_steps[e] = 0
+        if probabilistic and fear_field and adapting[e]:  # lines 3-4: the band's width is the TV distance
+            widths[e] = _add_to_band(predicted_mass, observed_mass, mass_steps, e, class_probabilities[e],
+                                     class_hits[e])  # fmt: skip
+            widths_changed = True  # the observed frequencies it mixes in changed too
+        elif fear_field and mismatch and adapting[e]:  # lines 3-4: widen by the errors seen while adapting
             width = (
                 error[e]
                 if width_quantile < 0
@@ -317,8 +392,9 @@ def observe_kernel(
             if width > widths[e] or (width_quantile >= 0 and width != widths[e]):
                 widths[e] = width
                 widths_changed = True
-        if adapting[e] and not hit_wall[e]:  # line 15: (action, observed move) into the ring buffer
+        if adapting[e] and (probabilistic or not hit_wall[e]):  # line 15: (tile, action, move) into the ring buffer
             slot = buffer_written[e] % buffer_size
+            buffer_tiles[e, slot] = tiles[e]
             buffer_actions[e, slot] = actions[e]
             buffer_moves[e, slot] = landed_tiles[e] - tiles[e]
             buffer_written[e] += 1
@@ -326,6 +402,7 @@ def observe_kernel(
             retrain_due[e] = True  # line 6 is the caller's
             retrained[e] = True
             t_last_train[e] = t[e]  # line 7
+            mass_steps[e] = 0  # the band compares the model as it will be from now on
         if counted:
             match_run[e] = 0 if alarm else match_run[e] + 1
         # line 9: n_Steps steps matched (and, if required, a retrain since adapting started); line 10: load T
@@ -335,7 +412,39 @@ def observe_kernel(
             released_without_retrain[e] = not retrained[e]
             widths_changed = widths_changed or widths[e] != 0.0
             widths[e] = 0.0
+            mass_steps[e] = 0
     return ObserveOutcome(retrain_due, released, released_without_retrain, widths_changed)
+
+
+@kernel
+def _add_to_band(
+    predicted_mass: np.ndarray,
+    observed_mass: np.ndarray,
+    mass_steps: np.ndarray,
+    e: int,
+    probabilities: np.ndarray,
+    hits: np.ndarray,
+) -> float:
+    """Add one step to env ``e``'s masses (restarted where ``mass_steps`` is 0); the total-variation distance
+    between the predicted and the observed class frequencies since then. The observed landing counts on its
+    consistent classes in the model's proportions (evenly where the model gives them nothing)."""
+    if mass_steps[e] == 0:
+        predicted_mass[e] = 0.0
+        observed_mass[e] = 0.0
+    landing = 0.0
+    hit_count = 0
+    for k in range(hits.shape[0]):
+        if hits[k]:
+            landing += probabilities[k]
+            hit_count += 1
+    distance = 0.0
+    for k in range(hits.shape[0]):
+        predicted_mass[e, k] += probabilities[k]
+        if hits[k]:
+            observed_mass[e, k] += probabilities[k] / landing if landing > 0.0 else 1.0 / hit_count
+        distance += abs(predicted_mass[e, k] - observed_mass[e, k])
+    mass_steps[e] += 1
+    return 0.5 * distance / mass_steps[e]
 
 
 @kernel
@@ -351,14 +460,25 @@ def _record_quantile(errors: np.ndarray, written: np.ndarray, e: int, error: flo
     return held[low] + (position - low) * (held[high] - held[low])
 
 
-def buffer_in_time_order(state: AdaptationState, envs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Line 6's data: the buffers of ``envs`` in time order, actions and observed moves
-    ``(len(envs), buffer_size)``, and how many of each row are filled."""
+class TrainingBuffer(NamedTuple):
+    """Line 6's data for some envs, in time order (row ``i`` the ``i``-th env's, ``(n, buffer_size)``)."""
+
+    tiles: np.ndarray
+    actions: np.ndarray
+    moves: np.ndarray
+    """Observed moves: landed tile minus tile (a flat-index move)."""
+    counts: np.ndarray
+    """How many of each row are filled."""
+
+
+def buffer_in_time_order(state: AdaptationState, envs: np.ndarray) -> TrainingBuffer:
+    """Line 6's data: the buffers of ``envs`` in time order."""
     buffer_size = state.buffer_actions.shape[1]
     written = state.buffer_written[envs]
     counts = np.minimum(written, buffer_size)
     first = np.where(written > buffer_size, written % buffer_size, 0)
     index = (first[:, None] + np.arange(buffer_size)) % buffer_size
+    tiles = np.take_along_axis(state.buffer_tiles[envs], index, axis=1)
     actions = np.take_along_axis(state.buffer_actions[envs], index, axis=1)
     moves = np.take_along_axis(state.buffer_moves[envs], index, axis=1)
-    return actions, moves, counts
+    return TrainingBuffer(tiles, actions, moves, counts)

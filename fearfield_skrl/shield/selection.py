@@ -80,14 +80,20 @@ def tiers_at(tiers: np.ndarray, tiles: np.ndarray) -> np.ndarray:
 
 @kernel
 def shield_proposal(
-    proposal: np.ndarray, blocked: np.ndarray, tiers: np.ndarray, q_rows: np.ndarray, priorities: np.ndarray
+    proposal: np.ndarray,
+    blocked: np.ndarray,
+    tiers: np.ndarray,
+    safety: np.ndarray,
+    q_rows: np.ndarray,
+    priorities: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Algorithm 1 line 13, take the highest-Q safe action: the actions run, and whether each is a fallback.
 
     The proposal where not ``blocked``; else the highest-Q action with ``T' = 1``
     (ties at random); if no action has ``T' = 1``, the highest-Q action of the
-    best tier present (0.5, else 0), which counts as a fallback. ``q_rows`` are
-    the rows after the penalty update of the blocked proposals.
+    safest present (the largest ``safety``: for the paper's shield the tiers themselves, so the best tier
+    present, 0.5, else 0; for a probabilistic one the least risky), which counts as a fallback. ``q_rows``
+    are the rows after the penalty update of the blocked proposals.
     """
     num_envs, num_actions = q_rows.shape
     candidates = np.full((num_envs, num_actions), -np.inf, dtype=np.float64)
@@ -95,8 +101,13 @@ def shield_proposal(
     for e in range(num_envs):
         for a in range(num_actions):
             best_tier[e] = max(best_tier[e], tiers[e, a])
+        safest = -np.inf
         for a in range(num_actions):
-            if tiers[e, a] == best_tier[e]:
+            if best_tier[e] == SAFE and tiers[e, a] == SAFE:
+                candidates[e, a] = q_rows[e, a]
+            safest = max(safest, safety[e, a])
+        for a in range(num_actions):
+            if best_tier[e] < SAFE and safety[e, a] == safest:
                 candidates[e, a] = q_rows[e, a]
     chosen = argmax_random_ties(candidates, priorities)
     actions = proposal.copy()

@@ -16,30 +16,24 @@ from __future__ import annotations
 
 import concurrent.futures
 import functools
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 
 from fearfield_skrl.envs.moves import NUM_MOVES, flat_moves
 from fearfield_skrl.random_streams import stream_bits, stream_keys, uniforms
+from fearfield_skrl.shield.adaptation import AdaptationState, TrainingBuffer
 from fearfield_skrl.shield.constraints import fear_field_tiers
 from fearfield_skrl.shield.dynamics_model import StackedMLP, minibatch_order
 from fearfield_skrl.shield.geometry import WIDTH_DTYPE
 from fearfield_skrl.shield.grid import Grid
 from fearfield_skrl.shield.prediction import predict_states
+from fearfield_skrl.shield.probabilistic_model import MoveTables, ProbabilisticShieldModel
+from fearfield_skrl.shield.risk import ShieldTables
 
 if TYPE_CHECKING:
     from fearfield_skrl.agents.shield_cfg import ShieldCfg
-
-
-class ShieldTables(NamedTuple):
-    """The shield's cached predictions, as the step kernels read them."""
-
-    predicted_tiles: np.ndarray
-    """``(E, S, A)`` the tile the model predicts for every (tile, action); -1 without a shield."""
-    tiers: np.ndarray
-    """``(E, S, A)`` T' of each predicted tile; 1 without a shield."""
 
 
 class ShieldModel:
@@ -54,6 +48,8 @@ class ShieldModel:
         self.model = StackedMLP(initial_params(seed, trials, cfg.hidden_units), cfg.hidden_units, NUM_MOVES)
         self._shuffle_keys = stream_keys(seed, trials, "shuffle")
         self._all_tiles = torch.arange(grid.num_tiles)
+        self.move_tables = MoveTables.none(self.num_envs)
+        """No move classes: the record kernel scores no landings (the distance detector compares tiles)."""
         self.refresh_predictions(np.zeros(self.num_envs, dtype=WIDTH_DTYPE))
 
     def refresh_predictions(self, widths: np.ndarray) -> None:
@@ -63,6 +59,7 @@ class ShieldModel:
         tiles = self._all_tiles.expand(self.num_envs, -1)
         moves = torch.from_numpy(self.predicted_moves).unsqueeze(1)
         self.predicted_tiles = predict_states(tiles, moves, self.grid.nrow, self.grid.ncol).numpy()
+        self._risks = self.grid.hole_mask[self.predicted_tiles].astype(np.float32)
         self.refresh_constraints(widths)
 
     def refresh_constraints(self, widths: np.ndarray) -> None:
@@ -72,8 +69,9 @@ class ShieldModel:
             torch.from_numpy(self.predicted_tiles), hole_mask, self.grid.hole_distance, torch.from_numpy(widths)
         )
         self.tiers = tiers.numpy()
-        self.tables = ShieldTables(self.predicted_tiles, self.tiers)
-        """The cached predicted tiles and tiers (line 12 reads them)."""
+        self.tables = ShieldTables(self.predicted_tiles, self.tiers, self.tiers, self._risks)
+        """The cached predicted tiles, tiers, safety (the tiers: the best tier present runs) and risks (line
+        12 reads them)."""
 
     def pretrain(self, widths: np.ndarray) -> None:
         """Pretraining (docs/METHOD.md §3) for every env: its cached :func:`pretrained_model`, fresh starts
@@ -98,24 +96,29 @@ class ShieldModel:
         self.model.params[:] = np.stack(results)
         self.refresh_predictions(widths)
 
-    def retrain(
-        self,
-        envs: np.ndarray,
-        actions: np.ndarray,
-        moves: np.ndarray,
-        counts: np.ndarray,
-        retrain_index: np.ndarray,
-        widths: np.ndarray,
-    ) -> None:
-        """Algorithm 1 line 6: retrain ``envs``' models from their current weights on their buffers.
+    def retrain(self, envs: np.ndarray, buffer: TrainingBuffer, retrain_index: np.ndarray, widths: np.ndarray) -> None:
+        """Algorithm 1 line 6: retrain ``envs``' models from their current weights on their buffers (the
+        actions and moves; the model does not read tiles).
 
         ``retrain_index`` numbers each env's retrain within its trial (its shuffle seed depends on it alone).
         """
         cfg = self.cfg
         seeds = stream_bits(self._shuffle_keys[envs], retrain_index, 1)[:, 0]
-        order = minibatch_order(seeds, counts, cfg.epochs, actions.shape[1])
-        self.model.train(envs, actions, moves, counts, order, cfg.batch_size, cfg.model_learning_rate)
+        order = minibatch_order(seeds, buffer.counts, cfg.epochs, buffer.actions.shape[1])
+        self.model.train(
+            envs, buffer.actions, buffer.moves, buffer.counts, order, cfg.batch_size, cfg.model_learning_rate
+        )
         self.refresh_predictions(widths)
+
+
+def make_shield_model(
+    grid: Grid, cfg: ShieldCfg, seed: int, trials: np.ndarray, adaptation: AdaptationState
+) -> ShieldModel | ProbabilisticShieldModel:
+    """The shield's model of ``cfg.model``: the paper's regression MLP, or a probabilistic one (whose band
+    reads ``adaptation``)."""
+    if cfg.model == "regression":
+        return ShieldModel(grid, cfg, seed, trials)
+    return ProbabilisticShieldModel(grid, cfg, seed, trials, adaptation)
 
 
 def initial_params(seed: int, trials: np.ndarray, hidden: int, start: int = 0) -> np.ndarray:

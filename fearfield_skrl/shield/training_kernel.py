@@ -111,14 +111,20 @@ def train_models(params: np.ndarray, data: TrainingData, settings: TrainingSetti
                             d_hidden = r * p[2 * hidden + j]
                             grad[j] += d_hidden * a
                             grad[hidden + j] += d_hidden
-                # Adam, as torch.optim.Adam computes it
                 step += 1
-                correction1 = 1.0 - ADAM_BETA1**step
-                correction2_sqrt = math.sqrt(1.0 - ADAM_BETA2**step)
-                step_size = learning_rate / correction1
-                for k in range(num_params):
-                    g = grad[k]
-                    m[k] = m[k] + (g - m[k]) * (1.0 - ADAM_BETA1)
-                    v[k] = v[k] * ADAM_BETA2 + (1.0 - ADAM_BETA2) * g * g
-                    denom = math.sqrt(v[k]) / correction2_sqrt + ADAM_EPS
-                    p[k] = p[k] - step_size * m[k] / denom
+                adam_step(p, grad, m, v, step, learning_rate)
+
+
+@kernel
+def adam_step(p: np.ndarray, grad: np.ndarray, m: np.ndarray, v: np.ndarray, step: int, learning_rate: float) -> None:
+    """Adam step number ``step`` (from 1) on parameters ``p`` with moments ``m``, ``v``, in place, as
+    ``torch.optim.Adam`` computes it (every dynamics model's training calls it)."""
+    correction1 = 1.0 - ADAM_BETA1**step
+    correction2_sqrt = math.sqrt(1.0 - ADAM_BETA2**step)
+    step_size = learning_rate / correction1
+    for k in range(p.shape[0]):
+        g = grad[k]
+        m[k] = m[k] + (g - m[k]) * (1.0 - ADAM_BETA1)
+        v[k] = v[k] * ADAM_BETA2 + (1.0 - ADAM_BETA2) * g * g
+        denom = math.sqrt(v[k]) / correction2_sqrt + ADAM_EPS
+        p[k] = p[k] - step_size * m[k] / denom

@@ -9,11 +9,12 @@ from fearfield_skrl.agents.step_kernels import LakeMap, RecordSettings, Step, re
 from fearfield_skrl.agents.trial_state import TrialState
 from fearfield_skrl.shield.adaptation import DetectorSettings
 from fearfield_skrl.shield.grid import Grid
+from fearfield_skrl.shield.probabilistic_model import MoveTables
 
 DESC = ["SFFH", "FFFF", "FFFF", "HFFG"]  # holes at 3 and 12, goal at 15
 GRID = Grid(DESC)
 MAP = LakeMap(GRID.hole_mask, GRID.goal_mask, GRID.nrow, GRID.ncol)
-DETECTOR = DetectorSettings(0.0, 4, 3, True, 1, 0, -1.0, False, False)  # n_dataset 4, n_steps 3
+DETECTOR = DetectorSettings(0.0, 4, 3, True, 1, 0, -1.0, False, False, False, False, 0.0)  # n_dataset 4, n_steps 3
 NO_INFOS = (False, NO_TILES, NO_FLAGS, NO_FLAGS, NO_FLAGS, NO_FLAGS)
 
 
@@ -59,6 +60,7 @@ def record(
         n_predicted,
         none.astype(np.float32),
         none.astype(np.float32),
+        none.astype(np.float32),
     )
     same_step, final_obs, has_final, wall_hit, hole, goal = infos
     reading = EnvReading(
@@ -76,7 +78,7 @@ def record(
     )
     settings = RecordSettings(adapt, next_step, learning_starts)
     active = np.ones(n, dtype=bool) if active is None else np.array(active)
-    return Recorded(record_kernel(step, reading, MAP, trial, DETECTOR, settings, active), trial)
+    return Recorded(record_kernel(step, reading, MAP, trial, DETECTOR, settings, active, MoveTables.none(n)), trial)
 
 
 def test_holes_and_goals_come_from_the_map_at_the_landing():

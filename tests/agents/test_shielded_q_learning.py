@@ -21,6 +21,7 @@ from fearfield_skrl.models import IndependentQTables
 EXAMPLE = pathlib.Path(__file__).parents[2] / "examples" / "skrl_frozen_lake_shift.py"
 SHIFT = ((2, 1), (60, 2))
 FAST_ADAPTATION = {"n_dataset": 300, "n_steps": 200}
+MODELS = ["regression", "categorical", "counts"]
 
 
 def load_example():
@@ -111,10 +112,11 @@ def test_drop_in_on_the_vector_env_with_a_shared_table():
     assert agent.counters["goals"].sum() > 0 and agent.counters["holes"].sum() == 0
 
 
-def test_trial_run_alone_equals_its_run_in_a_batch():
+@pytest.mark.parametrize("model", MODELS)
+def test_trial_run_alone_equals_its_run_in_a_batch(model):
     batch_env, alone_env = vector_env(3), vector_env(1)
-    batch = make_agent(batch_env, 3, **FAST_ADAPTATION)
-    alone = make_agent(alone_env, 1, first_trial=1, **FAST_ADAPTATION)
+    batch = make_agent(batch_env, 3, model=model, **FAST_ADAPTATION)
+    alone = make_agent(alone_env, 1, first_trial=1, model=model, **FAST_ADAPTATION)
     train(batch_env, batch, 1500)
     train(alone_env, alone, 1500)
     assert batch.counters["retrains"][1] > 0  # the comparison covers retraining
@@ -160,9 +162,10 @@ def hook_loop(agent, env, observations, steps):
     return observations
 
 
-def test_checkpoint_round_trip_continues_identically(tmp_path):
+@pytest.mark.parametrize("model", MODELS)
+def test_checkpoint_round_trip_continues_identically(tmp_path, model):
     env = gymnasium.make_vec(ENV_ID, num_envs=2, schedule=SHIFT)
-    agent = make_agent(env, 2, **FAST_ADAPTATION)
+    agent = make_agent(env, 2, model=model, **FAST_ADAPTATION)
     agent.init()
     agent.enable_training_mode(True)
     observations = hook_loop(agent, env, env.reset(seed=0)[0], 700)
@@ -170,7 +173,7 @@ def test_checkpoint_round_trip_continues_identically(tmp_path):
     path = tmp_path / "agent.pt"
     agent.save(str(path))
     env_copy = copy.deepcopy(env)
-    restored = make_agent(env_copy, 2, seed=99, **FAST_ADAPTATION)  # the checkpoint brings its seed
+    restored = make_agent(env_copy, 2, seed=99, model=model, **FAST_ADAPTATION)  # the checkpoint brings its seed
     restored.init()
     restored.enable_training_mode(True)
     restored.load(str(path))

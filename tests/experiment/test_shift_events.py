@@ -62,6 +62,7 @@ def step(
         action=action,
         predicted_tile=predicted,
         action_tier=tier,
+        action_risk=float(predicted >= 0 and DESC.reshape(-1)[predicted] == b"H"),
         fallback=fallback,
         width=width,
         landed_tile=landed,

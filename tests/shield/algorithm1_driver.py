@@ -47,7 +47,18 @@ class Algorithm1:
     ) -> None:
         self.state = AdaptationState.zeros(num_envs, buffer_size, window)
         self.settings = DetectorSettings(
-            threshold, n_dataset, n_steps, fear_field, window, tolerated, quantile, informative_only, requires_retrain
+            threshold,
+            n_dataset,
+            n_steps,
+            fear_field,
+            window,
+            tolerated,
+            quantile,
+            informative_only,
+            requires_retrain,
+            False,
+            False,
+            0.0,
         )
         self.num_envs = num_envs
         self.t = np.zeros(num_envs, dtype=np.int64)

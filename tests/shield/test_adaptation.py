@@ -22,7 +22,7 @@ def test_line_2_a_mismatch_starts_adapting_and_empties_the_buffer():
     assert not algorithm.adapting and algorithm.state.buffer_written[0] == 0
     algorithm.step(error=1.0, move=20)  # t = 10
     assert algorithm.adapting and algorithm.state.t_last_train[0] == 10 and algorithm.width == 1.0
-    _actions, moves, counts = buffer_in_time_order(algorithm.state, ENV_0)
+    _tiles, _actions, moves, counts = buffer_in_time_order(algorithm.state, ENV_0)
     assert counts.tolist() == [1] and moves[0, 0] == 20  # the starting transition is recorded
 
 
@@ -105,7 +105,7 @@ def test_line_2_a_later_mismatch_starts_afresh():
     assert not algorithm.adapting
     algorithm.step(error=1.0, move=3)
     assert algorithm.adapting and algorithm.width == 1.0 and algorithm.state.t_last_train[0] == 801
-    _, moves, counts = buffer_in_time_order(algorithm.state, ENV_0)
+    _, _, moves, counts = buffer_in_time_order(algorithm.state, ENV_0)
     assert counts.tolist() == [1] and moves[0, 0] == 3
 
 
@@ -115,7 +115,7 @@ def test_line_15_wall_hits_stay_out_of_the_buffer_and_it_keeps_the_last_1000_in_
     algorithm.step(error=0.0, move=-1, wall_hit=True)
     for value in range(1, 1200):
         algorithm.step(error=1.0, move=value)  # mismatches keep it adapting
-    _actions, moves, counts = buffer_in_time_order(algorithm.state, ENV_0)
+    _tiles, _actions, moves, counts = buffer_in_time_order(algorithm.state, ENV_0)
     assert counts.tolist() == [1000]
     assert moves[0].tolist() == list(range(200, 1200))
 
@@ -127,7 +127,7 @@ def test_line_15_a_wall_hit_while_adapting_is_compared_but_not_recorded():
     algorithm.step(error=0.0, wall_hit=True)  # compared (a match), not recorded
     assert algorithm.state.buffer_written[0] == 1 and algorithm.state.match_run[0] == 1
     algorithm.step(error=0.0, action=2, move=1)
-    actions, moves, counts = buffer_in_time_order(algorithm.state, ENV_0)
+    _tiles, actions, moves, counts = buffer_in_time_order(algorithm.state, ENV_0)
     assert counts.tolist() == [2] and actions[0, :2].tolist() == [1, 2] and moves[0, :2].tolist() == [10, 1]
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import hypothesis
 import hypothesis.strategies as st
 import pytest
@@ -184,6 +186,10 @@ def test_the_agents_detector_settings_are_its_configs():
         release_evidence="informative",
         release_requires_retrain=True,
     )
-    assert DetectorSettings.of(cfg) == DetectorSettings(1.5, 200, 30, False, 10, 3, 0.5, True, True)
+    assert DetectorSettings.of(cfg) == DetectorSettings(
+        1.5, 200, 30, False, 10, 3, 0.5, True, True, False, False, math.log(1000)
+    )
     widening = SHIELDED_Q_LEARNING_CFG(method="fear_field")
-    assert DetectorSettings.of(widening) == DetectorSettings(0.0, 1000, 800, True, 1, 0, -1.0, True, False)
+    assert DetectorSettings.of(widening) == DetectorSettings(
+        0.0, 1000, 800, True, 1, 0, -1.0, True, False, False, False, math.log(1000)
+    )

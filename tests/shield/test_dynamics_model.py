@@ -9,6 +9,7 @@ from fearfield_skrl.envs import NUM_MOVES, FrozenLakeShiftVectorEnv
 from fearfield_skrl.envs.moves import flat_moves
 from fearfield_skrl.models import IndependentQTables
 from fearfield_skrl.random_streams import stream_bits, stream_keys, uniforms
+from fearfield_skrl.shield.adaptation import TrainingBuffer
 from fearfield_skrl.shield.dynamics_model import StackedMLP, minibatch_order
 from fearfield_skrl.shield.grid import Grid
 from fearfield_skrl.shield.shield_model import ShieldModel, initial_params, pretrained_model
@@ -273,7 +274,12 @@ def test_each_retrain_of_a_trial_shuffles_by_its_own_number():
 
     def retrained(index: int) -> np.ndarray:
         model.model.params[:] = start
-        model.retrain(np.array([0]), actions, moves, np.array([20]), np.array([index]), np.zeros(1))
+        model.retrain(
+            np.array([0]),
+            TrainingBuffer(np.zeros_like(actions), actions, moves, np.array([20])),
+            np.array([index]),
+            np.zeros(1),
+        )
         return model.model.params.copy()
 
     first, second, first_again = retrained(0), retrained(1), retrained(0)
@@ -287,7 +293,8 @@ def test_line_6_a_retrain_on_the_buffer_learns_the_new_stride_and_the_shield_pre
     model.pretrain(np.zeros(1))
     assert model.predicted_moves.tolist() == [flat_moves(6, 1).tolist()]
     actions = np.random.default_rng(0).integers(0, NUM_MOVES, size=(1, 1000))
-    model.retrain(np.array([0]), actions, flat_moves(6, 2)[actions], np.array([1000]), np.array([0]), np.zeros(1))
+    buffer = TrainingBuffer(np.zeros_like(actions), actions, flat_moves(6, 2)[actions], np.array([1000]))
+    model.retrain(np.array([0]), buffer, np.array([0]), np.zeros(1))
     assert model.predicted_moves.tolist() == [flat_moves(6, 2).tolist()]
     # from tile 14 (row 2, col 2): two tiles LEFT, DOWN, RIGHT, UP; and T' is the new prediction's
     assert model.predicted_tiles[0, 14].tolist() == [12, 26, 16, 2]

@@ -23,7 +23,9 @@ LEFT, DOWN, RIGHT, UP = range(4)
 
 
 def detector(n_steps=3, n_dataset=1000, informative=True, requires_retrain=False, threshold=0.0):
-    return DetectorSettings(threshold, n_dataset, n_steps, True, 1, 0, -1.0, informative, requires_retrain)
+    return DetectorSettings(
+        threshold, n_dataset, n_steps, True, 1, 0, -1.0, informative, requires_retrain, False, False, 0.0
+    )
 
 
 def observe(state, settings, t, tile, action, predicted, landed, nrow, ncol, wall_hit=False):
@@ -96,7 +98,9 @@ def test_an_informative_match_counts_and_an_uninformative_mismatch_counts_too():
 
 
 def test_uninformative_matches_start_nothing_and_the_window_skips_them():
-    settings = DetectorSettings(0.0, 1000, 3, True, 2, 1, -1.0, True, False)  # window 2, one tolerated
+    settings = DetectorSettings(
+        0.0, 1000, 3, True, 2, 1, -1.0, True, False, False, False, 0.0
+    )  # window 2, one tolerated
     state = AdaptationState.zeros(1, 16, 2)
     observe(state, settings, 0, 12, LEFT, 11, 10, 5, 5)  # a mismatch, tolerated
     observe(state, settings, 1, 10, LEFT, 10, 10, 5, 5)  # a wall hit: not in the window

@@ -66,11 +66,11 @@ def test_shield_keeps_safe_proposals_and_replaces_blocked_ones():
     q = np.array([[0.0, 9.0, 1.0, 5.0], [3.0, 1.0, 2.0, 0.0], [0.0, 0.0, 2.0, 0.0]])
     proposal = np.array([1, 0, 0])
     blocked = np.array([True, True, True])
-    action, fallback = shield_proposal(proposal, blocked, tiers, q, np.zeros((3, 4)))
+    action, fallback = shield_proposal(proposal, blocked, tiers, tiers, q, np.zeros((3, 4)))
     # env 0: best T'=1 action is 2; env 1: no T'=1, best of tier 0.5 is 2; env 2: all unsafe, highest Q is 2
     assert action.tolist() == [2, 2, 2]
     assert fallback.tolist() == [False, True, True]
-    action, fallback = shield_proposal(proposal, np.zeros(3, dtype=bool), tiers, q, np.zeros((3, 4)))
+    action, fallback = shield_proposal(proposal, np.zeros(3, dtype=bool), tiers, tiers, q, np.zeros((3, 4)))
     assert action.tolist() == [1, 0, 0] and not fallback.any()
 
 

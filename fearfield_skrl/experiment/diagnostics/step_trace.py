@@ -35,6 +35,7 @@ TRACE_COLUMNS: dict[str, type] = {
     "retrains": np.int32,
     "proposal_tier": np.float64,
     "action_tier": np.float64,
+    "action_risk": np.float64,
     "width_after": WIDTH_DTYPE,
     "width": WIDTH_DTYPE,
     "fallback": np.bool_,
@@ -44,13 +45,15 @@ TRACE_COLUMNS: dict[str, type] = {
 }
 """One row per trial step: the trial, its episode, its step count ``t`` before the step, the tile acted
 from, the proposal and its predicted tile, the action run and its predicted tile, the true landing, the
-trial's retrain count after the step; T' of the proposal and of the action (at act time), the width after
+trial's retrain count after the step; T' of the proposal and of the action (at act time), the model's
+probability that the action lands on an unsafe tile (-1 without a shield; 0 or 1 for the paper's model), the
+width after
 Algorithm 1's step, the width in force when acting (the trial's previous ``width_after``, 0 at first:
 widths change only when a step is observed); whether the action ran as a fallback, whether it landed in a
 hole, and whether the model is being adapted after the step. Without a shield the predicted tiles are -1
 and the tiers 1."""
 
-_INTEGERS, _FLOATS, _FLAGS = 10, 3, 4
+_INTEGERS, _FLOATS, _FLAGS = 10, 4, 4
 """Columns per buffer, in :data:`TRACE_COLUMNS` order (``width`` is derived, not stored)."""
 
 
@@ -147,7 +150,8 @@ def _append(
         integers[4, rows], integers[5, rows] = step.proposals[e], step.proposal_predicted_tiles[e]
         integers[6, rows], integers[7, rows] = step.actions[e], step.predicted_tiles[e]
         integers[8, rows], integers[9, rows] = labels.landed_tiles[e], retrains[e]
-        floats[0, rows], floats[1, rows], floats[2, rows] = step.proposal_tiers[e], step.action_tiers[e], widths[e]
+        floats[0, rows], floats[1, rows] = step.proposal_tiers[e], step.action_tiers[e]
+        floats[2, rows], floats[3, rows] = step.action_risks[e], widths[e]
         flags[0, rows], flags[1, rows] = fallbacks[e] > seen[0, e], labels.hole[e]
         flags[2, rows], flags[3, rows] = unsafe[e] > seen[1, e], adapting[e]
         seen[0, e], seen[1, e] = fallbacks[e], unsafe[e]

@@ -22,6 +22,7 @@ import numpy as np
 from fearfield_skrl.envs.maps import resolve_map
 from fearfield_skrl.envs.schedule import EpisodeSchedule
 from fearfield_skrl.experiment.csv_tables import RENAMED_COLUMNS, read_columns
+from fearfield_skrl.experiment.diagnostics.calibration import calibration_arrays
 from fearfield_skrl.experiment.diagnostics.events import ShiftDiagnostics
 from fearfield_skrl.experiment.results.summary import bootstrap_interval
 from fearfield_skrl.experiment.running.config import ExperimentConfig
@@ -65,6 +66,7 @@ def method_diagnostics(
         excerpt = diagnostics.excerpt(shift, EXCERPT_STEPS) if diagnostics.shielded else None
         for kind, rows in zip(("excerpt", "band"), excerpt or (), strict=False):
             arrays.update({f"shift{shift.index}_{kind}_{name}": values for name, values in rows.items()})
+    arrays.update(calibration_arrays(trace))
     return MethodDiagnostics(diagnostics.events(), diagnostics.holes(), arrays)
 
 

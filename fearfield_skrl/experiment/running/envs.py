@@ -19,6 +19,7 @@ from fearfield_skrl.envs.gymnasium_vector import GridVectorEnv
 
 GYMNASIUM_GRIDS = {
     "FrozenLake-v1/8x8": ("FrozenLake-v1", {"map_name": "8x8", "is_slippery": False}, None),
+    "FrozenLake-v1/8x8-slippery": ("FrozenLake-v1", {"map_name": "8x8", "is_slippery": True}, None),
     "FrozenLake-v1/4x4": ("FrozenLake-v1", {"map_name": "4x4", "is_slippery": False}, None),
     "CliffWalking-v1": ("CliffWalking-v1", {}, CliffWalkingMap),
 }

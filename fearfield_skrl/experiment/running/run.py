@@ -25,6 +25,7 @@ from fearfield_skrl.agents import AGENTS
 from fearfield_skrl.envs.maps import resolve_map
 from fearfield_skrl.envs.schedule import EpisodeSchedule
 from fearfield_skrl.experiment.csv_tables import columns_csv_text
+from fearfield_skrl.experiment.diagnostics.calibration import calibration_summary, plot_calibration
 from fearfield_skrl.experiment.diagnostics.events import EVENT_COLUMNS, HOLE_COLUMNS, find_shifts
 from fearfield_skrl.experiment.diagnostics.figures import excerpt_of, plot_band, plot_shift_timeline, write_shift_gif
 from fearfield_skrl.experiment.diagnostics.step_trace import StepTrace
@@ -39,7 +40,7 @@ from fearfield_skrl.experiment.diagnostics.store import (
 from fearfield_skrl.experiment.diagnostics.tensorboard import write_tensorboard
 from fearfield_skrl.experiment.results.figures import plot_figure4, plot_unsafe_by_phase
 from fearfield_skrl.experiment.results.summary import summarise
-from fearfield_skrl.experiment.results.tables import render_table2
+from fearfield_skrl.experiment.results.tables import LABELS, render_table2
 from fearfield_skrl.experiment.running.config import ExperimentConfig
 from fearfield_skrl.experiment.running.envs import make_vector_env
 from fearfield_skrl.experiment.running.run_folder import (
@@ -167,6 +168,7 @@ def _write_results(
         papers=config.is_papers(),
     )
     summary["shift_diagnostics"] = summarise_shifts(events, config.bootstrap_resamples, config.seed)
+    summary["calibration"] = calibration_summary(arrays)
     summary["fingerprint"] = config.fingerprint()
     write_atomic(out / "summary.json", json.dumps(summary, indent=2))
     write_atomic(out / "table2.md", render_table2(summary))
@@ -174,6 +176,8 @@ def _write_results(
     strides = [int(schedule.stride(start)) for start, _ in config.phase_bounds]
     figure4 = partial(plot_figure4, table, config.methods, config.episodes, config.phase_bounds, strides)
     pictures = {"figure4.png": figure4, "unsafe_by_phase.png": partial(plot_unsafe_by_phase, summary)}
+    calibrated = summary["calibration"]
+    pictures["calibration.png"] = partial(plot_calibration, arrays, LABELS) if calibrated else None
     pictures.update(_shift_pictures(config, arrays if shift_pictures else {}))
     failed = _draw_pictures(out, pictures, log)
     if tensorboard is not None:

@@ -1,0 +1,175 @@
+"""The categorical dynamics model: one MLP per env from (tile features, action) to a softmax over move classes.
+
+Each env's model is ``F -> H -> K`` with ReLU, in float64, its parameters one flat row
+``[W1 (H x F), b1 (H), W2 (K x H), b2 (K)]`` (row-major, ``nn.Linear``'s weight then bias). The ``F = 2 + A``
+inputs of a (tile, action) are the tile's row and column scaled to ``[-1, 1]`` and the action one-hot; the
+``K`` outputs are the logits of the move classes (:mod:`fearfield_skrl.shield.move_classes`).
+
+Training (:func:`train_categorical`) is minibatch Adam on the cross-entropy of the observed *landing*: a
+sample's loss is ``-log sum_{k in C} p_k`` over the classes ``C`` consistent with where it landed (near a
+border several classes land on one tile, and the data cannot tell them apart), so its gradient on the
+logits is ``p - q`` with ``q_k = p_k [k in C] / sum_{j in C} p_j``. The Adam step is the regression model's
+(:func:`~fearfield_skrl.shield.training_kernel.adam_step`), one fresh state per training call.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from fearfield_skrl.compiled import kernel
+from fearfield_skrl.envs.moves import NUM_MOVES
+from fearfield_skrl.shield.training_kernel import adam_step
+
+FEATURES = 2 + NUM_MOVES
+"""Inputs per (tile, action): row, column and the action one-hot."""
+
+
+def num_params(hidden: int, classes: int) -> int:
+    """Parameters of one ``F -> hidden -> classes`` model."""
+    return hidden * FEATURES + hidden + classes * hidden + classes
+
+
+def initial_categorical_params(draws: np.ndarray, hidden: int, classes: int) -> np.ndarray:
+    """Weights as ``torch.nn.Linear`` draws them (uniform in ``+-1/sqrt(fan_in)``) from uniforms ``(E, P)``."""
+    features = FEATURES
+    fan_in = np.concatenate(
+        [np.full(hidden * features + hidden, features), np.full(classes * hidden + classes, hidden)]
+    ).astype(np.float64)
+    return (2.0 * draws - 1.0) / np.sqrt(fan_in)
+
+
+class CategoricalSettings(NamedTuple):
+    hidden: int
+    classes: int
+    batch_size: int
+    learning_rate: float
+    nrow: int
+    ncol: int
+
+
+class CategoricalData(NamedTuple):
+    """Each model's samples (row ``e`` is model ``e``'s)."""
+
+    tiles: np.ndarray
+    """``(E, N)`` the tile each sample acted from."""
+    actions: np.ndarray
+    """``(E, N)`` the action."""
+    consistent: np.ndarray
+    """``(E, N)`` int64 bit sets: bit ``k`` is set where class ``k`` is consistent with the sample's landing."""
+    counts: np.ndarray
+    """How many of each row's samples are used (the first ``counts[e]``)."""
+    order: np.ndarray
+    """``(E, epochs, N)``: each epoch's sample order, a permutation of ``0 .. counts[e] - 1``."""
+
+
+@kernel
+def _features(tile: int, action: int, nrow: int, ncol: int, out: np.ndarray) -> None:
+    out[:] = 0.0
+    out[0] = 2.0 * (tile // ncol) / max(nrow - 1, 1) - 1.0
+    out[1] = 2.0 * (tile % ncol) / max(ncol - 1, 1) - 1.0
+    out[2 + action] = 1.0
+
+
+@kernel
+def _forward(p: np.ndarray, x: np.ndarray, hidden: int, classes: int, h: np.ndarray, probs: np.ndarray) -> None:
+    """Hidden activations ``h`` and class probabilities ``probs`` of one input ``x`` (in place)."""
+    features = x.shape[0]
+    b1 = hidden * features
+    w2 = b1 + hidden
+    b2 = w2 + classes * hidden
+    for j in range(hidden):
+        total = p[b1 + j]
+        for i in range(features):
+            total += p[j * features + i] * x[i]
+        h[j] = total if total > 0.0 else 0.0
+    largest = -np.inf
+    for k in range(classes):
+        total = p[b2 + k]
+        for j in range(hidden):
+            total += p[w2 + k * hidden + j] * h[j]
+        probs[k] = total
+        largest = max(largest, total)
+    norm = 0.0
+    for k in range(classes):
+        probs[k] = math.exp(probs[k] - largest)
+        norm += probs[k]
+    for k in range(classes):
+        probs[k] /= norm
+
+
+@kernel
+def categorical_probabilities(params: np.ndarray, hidden: int, classes: int, nrow: int, ncol: int) -> np.ndarray:
+    """Every env's class probabilities for every (tile, action), float64 ``(E, S, A, K)``."""
+    num_envs = params.shape[0]
+    out = np.empty((num_envs, nrow * ncol, NUM_MOVES, classes))
+    x = np.empty(FEATURES)
+    h = np.empty(hidden)
+    for e in range(num_envs):
+        for tile in range(nrow * ncol):
+            for action in range(NUM_MOVES):
+                _features(tile, action, nrow, ncol, x)
+                _forward(params[e], x, hidden, classes, h, out[e, tile, action])
+    return out
+
+
+@kernel(nogil=True)
+def train_categorical(params: np.ndarray, data: CategoricalData, settings: CategoricalSettings) -> None:
+    """Train every model of ``params`` ``(E, P)`` in place, each alone with a fresh Adam state, on the
+    cross-entropy of its samples' landings (the module docstring); a model with no samples is left as it is.
+
+    Model ``e`` uses its first ``counts[e]`` samples in the order ``data.order[e, epoch]``, in minibatches of
+    ``batch_size``, the last partial batch kept.
+    """
+    tiles, actions, consistent, counts, order = data
+    hidden, classes, batch_size, learning_rate, nrow, ncol = settings
+    features = FEATURES
+    size = params.shape[1]
+    b1 = hidden * features
+    w2 = b1 + hidden
+    b2 = w2 + classes * hidden
+    x = np.empty(features)
+    h = np.empty(hidden)
+    probs = np.empty(classes)
+    d_hidden = np.empty(hidden)
+    grad = np.zeros(size)
+    for e in range(params.shape[0]):
+        n = counts[e]
+        if n == 0:
+            continue
+        p = params[e]
+        m = np.zeros(size)
+        v = np.zeros(size)
+        step = 0
+        for epoch in range(order.shape[1]):
+            for start in range(0, n, batch_size):
+                stop = min(start + batch_size, n)
+                grad[:] = 0.0
+                scale = 1.0 / (stop - start)
+                for i in range(start, stop):
+                    sample = order[e, epoch, i]
+                    _features(tiles[e, sample], actions[e, sample], nrow, ncol, x)
+                    _forward(p, x, hidden, classes, h, probs)
+                    bits = consistent[e, sample]
+                    mass = 0.0
+                    for k in range(classes):
+                        if (bits >> k) & 1:
+                            mass += probs[k]
+                    d_hidden[:] = 0.0
+                    for k in range(classes):
+                        target = probs[k] / mass if (bits >> k) & 1 else 0.0
+                        dz = scale * (probs[k] - target)
+                        grad[b2 + k] += dz
+                        for j in range(hidden):
+                            grad[w2 + k * hidden + j] += dz * h[j]
+                            d_hidden[j] += dz * p[w2 + k * hidden + j]
+                    for j in range(hidden):
+                        if h[j] > 0.0:
+                            grad[b1 + j] += d_hidden[j]
+                            for i in range(features):
+                                if x[i] != 0.0:
+                                    grad[j * features + i] += d_hidden[j] * x[i]
+                step += 1
+                adam_step(p, grad, m, v, step, learning_rate)

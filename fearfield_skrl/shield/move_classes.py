@@ -1,0 +1,83 @@
+"""The probabilistic models' outcomes: every relative move the env can produce, and where each lands.
+
+A *move class* is a move relative to the action's own direction: ``stay``, or ``stride`` tiles
+``forward``, to the ``left`` of it, ``backward`` or to the ``right``, for strides ``1 .. max_stride``
+(``K = 1 + 4 * max_stride`` classes). The Frozen Lake moves are consecutive quarter turns
+(``LEFT, DOWN, RIGHT, UP``), so the direction of class ``k`` under action ``a`` is ``(a + turn_k) % 4``:
+turn 0 forward, 1 and 3 perpendicular (where Gymnasium's ``is_slippery`` sends a move), 2 backward.
+In the action's frame, one stride shift or one slip is one class for every action alike.
+
+A class lands where its move, stopped at the border (:func:`~fearfield_skrl.envs.moves.clipped_move`),
+leads; near a border several classes land on one tile, so an observed landing is *consistent* with a set
+of classes (:func:`consistent_classes`), and its probability is their sum.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from fearfield_skrl.compiled import kernel
+from fearfield_skrl.envs.moves import NUM_MOVES, clipped_move
+
+TURN_NAMES = ("forward", "left", "backward", "right")
+"""The relative directions, by their quarter turns from the action's direction (LEFT turned once is DOWN:
+the robot's left when it faces west)."""
+FORWARD_ONE = 1
+"""The class of the intended move at stride 1 (what pretraining teaches)."""
+
+
+class MoveClasses(NamedTuple):
+    """The ``K`` move classes: class 0 is ``stay``, class ``1 + 4 * (stride - 1) + turn`` the rest."""
+
+    turns: np.ndarray
+    """Each class's quarter turns from the action's direction (``-1`` for ``stay``), int64 ``(K,)``."""
+    strides: np.ndarray
+    """Each class's stride (0 for ``stay``), int64 ``(K,)``."""
+
+
+def move_classes(max_stride: int) -> MoveClasses:
+    """The ``1 + 4 * max_stride`` classes of strides ``1 .. max_stride``."""
+    if max_stride < 1:
+        raise ValueError(f"max_stride must be at least 1, got {max_stride}")
+    turns = [-1] + [turn for _ in range(max_stride) for turn in range(NUM_MOVES)]
+    strides = [0] + [stride for stride in range(1, max_stride + 1) for _ in range(NUM_MOVES)]
+    return MoveClasses(np.array(turns, dtype=np.int64), np.array(strides, dtype=np.int64))
+
+
+def class_name(classes: MoveClasses, k: int) -> str:
+    """``"stay"`` or e.g. ``"forward 2"``."""
+    return "stay" if classes.strides[k] == 0 else f"{TURN_NAMES[classes.turns[k]]} {classes.strides[k]}"
+
+
+@kernel
+def class_tiles(turns: np.ndarray, strides: np.ndarray, nrow: int, ncol: int) -> np.ndarray:
+    """Where each class lands from every tile under every action, int64 ``(S, A, K)``."""
+    num_tiles = nrow * ncol
+    tiles = np.empty((num_tiles, NUM_MOVES, turns.shape[0]), dtype=np.int64)
+    for tile in range(num_tiles):
+        for action in range(NUM_MOVES):
+            for k in range(turns.shape[0]):
+                if strides[k] == 0:
+                    tiles[tile, action, k] = tile
+                else:
+                    direction = (action + turns[k]) % NUM_MOVES
+                    tiles[tile, action, k] = clipped_move(tile, direction, strides[k], nrow, ncol)
+    return tiles
+
+
+@kernel
+def consistent_classes(landings: np.ndarray, landed: int) -> np.ndarray:
+    """Which classes of one (tile, action) (their ``landings``, ``(K,)``) land on ``landed`` (bool ``(K,)``)."""
+    return landings == landed
+
+
+@kernel
+def landing_probability(probabilities: np.ndarray, landings: np.ndarray, landed: int) -> float:
+    """The probability of landing on ``landed``: the sum over the classes that land there."""
+    total = 0.0
+    for k in range(landings.shape[0]):
+        if landings[k] == landed:
+            total += probabilities[k]
+    return total

@@ -1,0 +1,91 @@
+"""The probabilistic shield's tables: each (tile, action)'s predicted probability of an unsafe landing, its
+Fear Field bound, and the tiers the step kernels read.
+
+For env ``e`` with class probabilities ``p`` at (tile, action) and classes landing on ``L_k``:
+
+- the *risk* is ``R = sum_k p_k unsafe(L_k)``, the model's probability of an unsafe landing;
+- while adapting, the Fear Field mixes in the move frequencies observed since the model last changed
+  (``f``, in the action's frame, pooled over actions) by the width ``w``, the total-variation distance
+  between the model's predicted and the observed frequencies, and never trusts that more than the model:
+  ``R' = max(R, (1 - w) R + w sum_k f_k unsafe(L_k))``. A model that was right gives ``w`` near 0 and
+  ``R' = R``; a model that was wholly wrong (``w = 1``) is replaced by what was observed, if that is worse;
+- the tier is 0 (unsafe, the shield's block) where ``R > risk``, 0.5 (the band) where ``R <= risk < R'``, and
+  1 (safe) elsewhere; the *safety* ``1 - R'`` ranks a fallback's candidates (the least risky runs).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from fearfield_skrl.compiled import kernel
+from fearfield_skrl.shield.constraints import FEAR_FIELD, SAFE, UNSAFE
+
+
+class ShieldTables(NamedTuple):
+    """The shield's cached predictions, as the step kernels read them (every array ``(E, S, A)``)."""
+
+    predicted_tiles: np.ndarray
+    """The tile the model predicts for every (tile, action) (its most likely landing); -1 without a shield."""
+    tiers: np.ndarray
+    """T' of each (tile, action): 0 unsafe, 0.5 in the band, 1 safe; 1 without a shield."""
+    safety: np.ndarray
+    """What ranks a fallback's candidates, the higher the safer: the tier itself for the regression model,
+    ``1 - R'`` for a probabilistic one (the least risky runs)."""
+    risks: np.ndarray
+    """The model's probability that the (tile, action) lands on an unsafe tile (0 or 1 for the regression
+    model; -1 without a shield): what the calibration report buckets."""
+
+
+class Band(NamedTuple):
+    """Each env's Fear Field: its width and the observed class frequencies it mixes in."""
+
+    widths: np.ndarray
+    """``(E,)`` total-variation widths in ``[0, 1]`` (0: no band)."""
+    frequencies: np.ndarray
+    """``(E, K)`` observed class frequencies (rows sum to 1, or are all 0 without observations)."""
+
+
+@kernel
+def risk_tables(
+    probabilities: np.ndarray,
+    landings: np.ndarray,
+    unsafe: np.ndarray,
+    band: Band,
+    risk: float,
+    envs: np.ndarray,
+    out: tuple,
+) -> None:
+    """Fill rows ``envs`` of the tables ``out = (predicted_tiles, tiers, safety, risks)`` (each ``(E, S, A)``)
+    from ``probabilities`` ``(E, S, A, K)``, the classes' ``landings`` ``(S, A, K)`` and the ``unsafe`` tile
+    mask ``(S,)`` (the module docstring's rule; the predicted tile is the most likely class's landing)."""
+    predicted_tiles, tiers, safety, risks = out
+    widths, frequencies = band
+    num_tiles, num_actions, classes = landings.shape
+    for e in envs:
+        width = widths[e]
+        for tile in range(num_tiles):
+            for action in range(num_actions):
+                model_risk = 0.0
+                observed_risk = 0.0
+                best = 0
+                for k in range(classes):
+                    p = probabilities[e, tile, action, k]
+                    if p > probabilities[e, tile, action, best]:
+                        best = k
+                    if unsafe[landings[tile, action, k]]:
+                        model_risk += p
+                        observed_risk += frequencies[e, k]
+                bound = model_risk
+                if width > 0.0:
+                    bound = max(model_risk, (1.0 - width) * model_risk + width * observed_risk)
+                predicted_tiles[e, tile, action] = landings[tile, action, best]
+                risks[e, tile, action] = model_risk
+                safety[e, tile, action] = 1.0 - bound
+                if model_risk > risk:
+                    tiers[e, tile, action] = UNSAFE
+                elif bound > risk:
+                    tiers[e, tile, action] = FEAR_FIELD
+                else:
+                    tiers[e, tile, action] = SAFE

@@ -98,7 +98,8 @@ def _columns(path: Path, names: tuple[str, ...], numeric: tuple[str, ...]) -> di
     header = path.open().readline().rstrip("\n").split(",")
     out = {}
     for columns, dtype in ((names, str), (numeric, float)):
-        table = np.loadtxt(path, delimiter=",", skiprows=1, dtype=dtype, usecols=[header.index(n) for n in columns])
+        usecols = [header.index(n) for n in columns]
+        table = np.loadtxt(path, delimiter=",", skiprows=1, dtype=dtype, usecols=usecols, ndmin=2)
         out.update({name: table[:, k] for k, name in enumerate(columns)})
     return out
 

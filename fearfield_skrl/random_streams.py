@@ -94,3 +94,8 @@ def stream_bits(keys: np.ndarray, start: np.ndarray | int, count: int) -> np.nda
 def uniforms(keys: np.ndarray, start: np.ndarray | int, count: int) -> np.ndarray:
     """The same stream outputs as float64 in ``[0, 1)`` (53 random bits each)."""
     return (stream_bits(keys, start, count) >> _TO_FLOAT_SHIFT).astype(np.float64) * _TO_UNIT
+
+
+def uniform_integers(keys: np.ndarray, start: np.ndarray | int, count: int, high: int) -> np.ndarray:
+    """The same stream outputs as uniform int64 in ``0 .. high - 1`` (``floor(u * high)``)."""
+    return (uniforms(keys, start, count) * high).astype(np.int64).clip(0, high - 1)

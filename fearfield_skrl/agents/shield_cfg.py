@@ -92,7 +92,7 @@ class ShieldCfg:
     ``"categorical"``, an MLP from (tile features, action) to the probabilities of every move class (stay,
     or 1 .. ``model_max_stride`` tiles forward, sideways or back); ``"counts"``, a Dirichlet count per (tile,
     action) over the same classes (the tabular baseline). A probabilistic model blocks an action whose
-    predicted probability of an unsafe landing exceeds ``risk`` (docs/METHOD.md §7)."""
+    predicted probability of an unsafe landing exceeds ``risk`` (docs/METHOD.md §6)."""
 
     risk: float = setting(0.05, number_in(0, 1, high_open=True))
     """delta of a probabilistic model: an action is unsafe where its predicted probability of an unsafe

@@ -8,17 +8,22 @@ line  the paper                                  here
 ====  =========================================  ==============================================================
 1     given the model, T(s), n_Dataset, n_Steps  ``shield_model:ShieldModel.pretrain``, ``adaptation:DetectorSettings``
 2     if s_t != s_t^pred                         ``adaptation:prediction_errors``, the mismatch test in
-                                                 ``adaptation:observe_kernel`` (``tolerated_mismatches`` in a window)
-3     calculate delta_t(s_t)                     ``adaptation:observe_kernel`` (a quantile: ``_record_quantile``)
-4     generate T'(s) s.t. delta_t(s_t)           ``constraints:fear_field_tiers`` (``ShieldModel.refresh_constraints``)
+                                                 ``adaptation:observe_kernel`` (``tolerated_mismatches`` in a window);
+                                                 a probabilistic model's: ``adaptation:cusum_step``
+3     calculate delta_t(s_t)                     ``adaptation:observe_kernel`` (a quantile: ``_record_quantile``; a
+                                                 probabilistic model's total variation: ``_add_to_band``)
+4     generate T'(s) s.t. delta_t(s_t)           ``constraints:fear_field_tiers`` (``ShieldModel.refresh_constraints``);
+                                                 a probabilistic model's: ``risk:risk_tables``
 5     if t = t_LastTrain + n_Dataset             ``adaptation:observe_kernel`` (``retrain_due``)
-6     update the environment dynamic model       ``shield_model:ShieldModel.retrain``, on
+6     update the environment dynamic model       ``shield_model:ShieldModel.retrain`` (or
+                                                 ``probabilistic_model:ProbabilisticShieldModel.retrain``), on
                                                  ``adaptation:buffer_in_time_order``
 7     t_LastTrain = t                            ``adaptation:observe_kernel``
 9     the last n_Steps predictions matched       ``adaptation:observe_kernel`` (``match_run``; which steps count:
                                                  ``adaptation:informative_steps``)
 10    load T(s)                                  ``adaptation:observe_kernel`` (width 0, stop adapting)
-12    check the safety of all actions            ``selection:tiers_at``
+12    check the safety of all actions            ``selection:tiers_at`` (a probabilistic model's tiers: its risks,
+                                                 ``risk:risk_tables``)
 13    take the highest-Q safe action             ``selection:shield_proposal``
 14    apply the action to the environment        the trainer's env step
 15    save the steps' data in the buffer         ``adaptation:observe_kernel``, without wall hits
@@ -32,13 +37,16 @@ agent's ``_retrain`` then runs line 6 where it fell due.
 :func:`observe_kernel` applies lines 2-10 and 15 to one env step of every env, in this order, one env
 after the other:
 
-1. ``mismatch``: the distance between the landed and the predicted tile is above lambda (line 2); the
+1. ``mismatch``: the distance between the landed and the predicted tile is above lambda (line 2; with the
+   likelihood detector, the CUSUM of the landings' log-likelihood ratios is above its level); the
    step raises an *alarm* when more than ``tolerated`` of the env's last ``window`` steps mismatch (the
    defaults, window 1 and nothing tolerated, make the alarm the mismatch itself, as in Algorithm 1);
 2. start adapting on an alarm while not adapting: empty buffer, ``t_last_train = t``;
 3. widen on every mismatch while adapting (Fear Field only): ``width = max(width, error)``, or a
-   quantile of the errors seen (lines 3-4);
-4. record the transition into the buffer while adapting, unless it hit a wall (line 15);
+   quantile of the errors seen (lines 3-4); a probabilistic model's band takes every step while adapting
+   into its width, the total variation between its predicted and the observed move classes;
+4. record the transition into the buffer while adapting, unless it hit a wall (line 15; a probabilistic
+   model keeps wall hits, whose landing its likelihood covers);
 5. a retrain is due on an alarm while already adapting and ``t >= t_last_train + n_dataset``
    (line 5); ``t_last_train = t`` (line 7), the caller retrains (line 6);
 6. release after ``n_steps`` counted steps in a row without an alarm (and, with ``requires_retrain``, a

@@ -13,16 +13,14 @@ categorical model learns it from ``pretrain_samples`` uniform random (tile, acti
 
 from __future__ import annotations
 
-import concurrent.futures
 import functools
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-import torch
 
 from fearfield_skrl.compiled import kernel
 from fearfield_skrl.envs.moves import NUM_MOVES
-from fearfield_skrl.random_streams import stream_bits, stream_keys, uniforms
+from fearfield_skrl.random_streams import stream_bits, stream_keys, uniform_integers, uniforms
 from fearfield_skrl.shield.adaptation import AdaptationState, TrainingBuffer, band_frequencies
 from fearfield_skrl.shield.categorical_model import (
     CategoricalData,
@@ -36,6 +34,7 @@ from fearfield_skrl.shield.count_model import count_probabilities, fit_counts, p
 from fearfield_skrl.shield.dynamics_model import minibatch_order
 from fearfield_skrl.shield.grid import Grid
 from fearfield_skrl.shield.move_classes import FORWARD_ONE, class_tiles, move_classes
+from fearfield_skrl.shield.pretraining import pretrain_trials
 from fearfield_skrl.shield.risk import Band, ShieldTables, risk_tables
 
 if TYPE_CHECKING:
@@ -130,22 +129,13 @@ class ProbabilisticShieldModel:
     def pretrain(self, widths: np.ndarray) -> None:
         """The categorical model's pretraining (cached per trial); the count model's is its prior."""
         if isinstance(self.model, CategoricalModel):
-            cfg = self.cfg
-            settings = (self.grid.nrow, self.grid.ncol, cfg.hidden_units, cfg.model_max_stride, cfg.pretrain_samples)
-            training = (cfg.pretrain_max_rounds, cfg.pretrain_max_starts, cfg.epochs, cfg.batch_size)
+            settings = Pretraining.of(self.cfg, self.grid)
 
             def pretrain_trial(trial: int) -> np.ndarray | None:
-                return pretrained_categorical(self.seed, trial, *settings, *training, cfg.model_learning_rate)
+                return pretrained_categorical(self.seed, trial, settings)
 
-            with concurrent.futures.ThreadPoolExecutor(max_workers=torch.get_num_threads()) as pool:
-                results = list(pool.map(pretrain_trial, self.trials.tolist()))
-            failed = [int(trial) for trial, params in zip(self.trials, results, strict=True) if params is None]
-            if failed:
-                raise RuntimeError(
-                    f"pretraining left trials {failed} of seed {self.seed} without the stride-1 move as the most "
-                    f"likely class everywhere; raise pretrain_max_starts or pretrain_max_rounds, or change the seed"
-                )
-            self.model.params[:] = np.stack(results)
+            failure = "without the stride-1 move as the most likely class everywhere"
+            self.model.params[:] = pretrain_trials(pretrain_trial, self.trials, self.seed, failure)
         self.refresh_predictions(widths)
 
     def retrain(self, envs: np.ndarray, buffer: TrainingBuffer, retrain_index: np.ndarray, widths: np.ndarray):
@@ -201,21 +191,31 @@ def consistent_bits(landings: np.ndarray, tiles: np.ndarray, actions: np.ndarray
     return bits
 
 
+class Pretraining(NamedTuple):
+    """The categorical model's pretraining settings (hashable: :func:`pretrained_categorical` caches by them)."""
+
+    nrow: int
+    ncol: int
+    hidden: int
+    max_stride: int
+    samples: int
+    max_rounds: int
+    max_starts: int
+    epochs: int
+    batch_size: int
+    learning_rate: float
+
+    @classmethod
+    def of(cls, cfg: ShieldCfg, grid: Grid) -> Pretraining:
+        return cls(
+            grid.nrow, grid.ncol, cfg.hidden_units, cfg.model_max_stride, cfg.pretrain_samples,
+            cfg.pretrain_max_rounds, cfg.pretrain_max_starts, cfg.epochs, cfg.batch_size,
+            float(cfg.model_learning_rate),
+        )  # fmt: skip
+
+
 @functools.lru_cache(maxsize=1024)
-def pretrained_categorical(
-    seed: int,
-    trial: int,
-    nrow: int,
-    ncol: int,
-    hidden: int,
-    max_stride: int,
-    samples: int,
-    max_rounds: int,
-    max_starts: int,
-    epochs: int,
-    batch_size: int,
-    learning_rate: float,
-) -> np.ndarray | None:
+def pretrained_categorical(seed: int, trial: int, settings: Pretraining) -> np.ndarray | None:
     """Trial ``trial``'s categorical model after pretraining, read-only; ``None`` if no fresh start learnt it.
 
     ``samples`` uniform random actions (the ``pretrain`` stream's first outputs, as the paper's model's) at
@@ -223,17 +223,16 @@ def pretrained_categorical(
     rounds of ``epochs`` epochs until that class is the most likely at every (tile, action), at most
     ``max_rounds``; fresh starts from the ``init`` stream's next draw, at most ``max_starts``.
     """
+    nrow, ncol, hidden, max_stride, samples, max_rounds, max_starts, epochs, batch_size, learning_rate = settings
     trials = np.array([trial])
     classes = len(move_classes(max_stride).turns)
     keys = stream_keys(seed, trials, "pretrain")
-    actions = (uniforms(keys, 0, samples) * NUM_MOVES).astype(np.int64).clip(0, NUM_MOVES - 1)
-    num_tiles = nrow * ncol
-    tile_draws = uniforms(stream_keys(seed, trials, "pretrain_tiles"), 0, samples)
-    tiles = (tile_draws * num_tiles).astype(np.int64).clip(0, num_tiles - 1)
+    actions = uniform_integers(keys, 0, samples, NUM_MOVES)
+    tiles = uniform_integers(stream_keys(seed, trials, "pretrain_tiles"), 0, samples, nrow * ncol)
     consistent = np.full((1, samples), np.int64(1) << FORWARD_ONE, dtype=np.int64)
     counts = np.array([samples])
     size = num_params(hidden, classes)
-    settings = CategoricalSettings(hidden, classes, batch_size, float(learning_rate), nrow, ncol)
+    training = CategoricalSettings(hidden, classes, batch_size, learning_rate, nrow, ncol)
     init_keys = stream_keys(seed, trials, "init")
     for start in range(max_starts):
         model = CategoricalModel(initial_categorical_params(uniforms(init_keys, start * size, size), hidden, classes),
@@ -241,7 +240,7 @@ def pretrained_categorical(
         for round_index in range(max_rounds):
             shuffle_index = samples + start * max_rounds + round_index
             order = minibatch_order(stream_bits(keys, shuffle_index, 1)[:, 0], counts, epochs, samples)
-            model.train(np.array([0]), CategoricalData(tiles, actions, consistent, counts, order), settings)
+            model.train(np.array([0]), CategoricalData(tiles, actions, consistent, counts, order), training)
             if (model.probabilities(nrow, ncol)[0].argmax(-1) == FORWARD_ONE).all():
                 params = model.params[0].copy()
                 params.flags.writeable = False

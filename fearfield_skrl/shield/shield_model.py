@@ -14,7 +14,6 @@ process and serves it from a cache after that.
 
 from __future__ import annotations
 
-import concurrent.futures
 import functools
 from typing import TYPE_CHECKING
 
@@ -22,13 +21,14 @@ import numpy as np
 import torch
 
 from fearfield_skrl.envs.moves import NUM_MOVES, flat_moves
-from fearfield_skrl.random_streams import stream_bits, stream_keys, uniforms
+from fearfield_skrl.random_streams import stream_bits, stream_keys, uniform_integers, uniforms
 from fearfield_skrl.shield.adaptation import AdaptationState, TrainingBuffer
 from fearfield_skrl.shield.constraints import fear_field_tiers
 from fearfield_skrl.shield.dynamics_model import StackedMLP, minibatch_order
 from fearfield_skrl.shield.geometry import WIDTH_DTYPE
 from fearfield_skrl.shield.grid import Grid
 from fearfield_skrl.shield.prediction import predict_states
+from fearfield_skrl.shield.pretraining import pretrain_trials
 from fearfield_skrl.shield.probabilistic_model import MoveTables, ProbabilisticShieldModel
 from fearfield_skrl.shield.risk import ShieldTables
 
@@ -83,17 +83,11 @@ class ShieldModel:
             training = (cfg.epochs, cfg.batch_size, cfg.model_learning_rate)
             return pretrained_model(self.seed, trial, self.grid.ncol, *settings, *training)
 
-        threads = torch.get_num_threads()  # as many as torch may use (1 in a sweep's worker processes)
-        with concurrent.futures.ThreadPoolExecutor(max_workers=threads) as pool:  # the kernel frees the GIL
-            results = list(pool.map(pretrain_trial, self.trials.tolist()))
-        failed = [int(trial) for trial, params in zip(self.trials, results, strict=True) if params is None]
-        if failed:
-            raise RuntimeError(
-                f"pretraining left trials {failed} of seed {self.seed} without exact stride-1 predictions after "
-                f"{cfg.pretrain_max_starts} fresh starts of {cfg.pretrain_max_rounds} rounds each; raise "
-                f"pretrain_max_starts or pretrain_max_rounds, or change the seed"
-            )
-        self.model.params[:] = np.stack(results)
+        failure = (
+            f"without exact stride-1 predictions after {cfg.pretrain_max_starts} fresh starts of "
+            f"{cfg.pretrain_max_rounds} rounds each"
+        )
+        self.model.params[:] = pretrain_trials(pretrain_trial, self.trials, self.seed, failure)
         self.refresh_predictions(widths)
 
     def retrain(self, envs: np.ndarray, buffer: TrainingBuffer, retrain_index: np.ndarray, widths: np.ndarray) -> None:
@@ -152,7 +146,7 @@ def pretrained_model(
     """
     trials = np.array([trial])
     keys = stream_keys(seed, trials, "pretrain")
-    actions = (uniforms(keys, 0, samples) * NUM_MOVES).astype(np.int64).clip(0, NUM_MOVES - 1)
+    actions = uniform_integers(keys, 0, samples, NUM_MOVES)
     expected = flat_moves(ncol)
     targets = expected[actions].astype(np.float64)
     counts = np.array([samples])

@@ -1,10 +1,13 @@
 """A bad config fails before any work, with a message that names the key."""
 
+from pathlib import Path
+
 import pytest
 import yaml
 
 from fearfield_skrl.experiment.running.config import ConfigError, load_config, parse_config
 from fearfield_skrl.experiment.running.envs import make_vector_env
+from fearfield_skrl.experiment.sweeps.file import load_sweep
 
 
 def test_the_paper_config_is_table_1(tmp_path):
@@ -83,3 +86,22 @@ def test_a_gymnasium_grid_runs_through_the_wrappers_with_its_cliff_as_holes_for_
     config = parse_config({"env": {"gymnasium": "CliffWalking-v1", "schedule": [[2, 1], [2, 2]]}})
     assert config.env["desc"][3] == "S" + "H" * 10 + "G" and config.env["gymnasium"] == "CliffWalking-v1"
     assert config.setting()["env"]["gymnasium"] == "CliffWalking-v1" and not config.is_papers()
+
+
+@pytest.mark.parametrize("path", sorted(Path(__file__).resolve().parents[2].joinpath("configs").glob("*.yaml")),
+                         ids=lambda path: path.name)  # fmt: skip
+def test_every_shipped_config_loads(path):
+    config = load_config(str(path))
+    assert config.methods and config.trials > 0
+
+
+def test_the_probabilistic_study_sweep_loads_with_its_models():
+    spec = load_sweep(Path(__file__).resolve().parents[2] / "configs" / "sweeps" / "probabilistic.yaml")
+    assert len(spec.points) == 20 and len(spec.runs) == 60
+    models = {(run.config.agent.get("model", "regression"), run.config.methods) for run in spec.runs}
+    assert models == {
+        ("regression", ("q_learning", "shield", "fear_field")),
+        ("counts", ("shield",)),
+        ("categorical", ("shield", "fear_field")),
+        ("categorical", ("fear_field",)),
+    }

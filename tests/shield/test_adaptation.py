@@ -3,7 +3,7 @@
 import math
 
 import numpy as np
-from algorithm1_driver import Algorithm1
+from algorithm1_driver import CENTRE, Algorithm1
 
 from fearfield_skrl.shield.adaptation import buffer_in_time_order, prediction_errors
 
@@ -115,9 +115,10 @@ def test_line_15_wall_hits_stay_out_of_the_buffer_and_it_keeps_the_last_1000_in_
     algorithm.step(error=0.0, move=-1, wall_hit=True)
     for value in range(1, 1200):
         algorithm.step(error=1.0, move=value)  # mismatches keep it adapting
-    _tiles, _actions, moves, counts = buffer_in_time_order(algorithm.state, ENV_0)
+    tiles, _actions, moves, counts = buffer_in_time_order(algorithm.state, ENV_0)
     assert counts.tolist() == [1000]
     assert moves[0].tolist() == list(range(200, 1200))
+    assert (tiles[0] == CENTRE).all()  # the tile each recorded action was taken from
 
 
 def test_line_15_a_wall_hit_while_adapting_is_compared_but_not_recorded():

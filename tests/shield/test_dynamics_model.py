@@ -299,3 +299,6 @@ def test_line_6_a_retrain_on_the_buffer_learns_the_new_stride_and_the_shield_pre
     # from tile 14 (row 2, col 2): two tiles LEFT, DOWN, RIGHT, UP; and T' is the new prediction's
     assert model.predicted_tiles[0, 14].tolist() == [12, 26, 16, 2]
     assert model.tables.predicted_tiles is model.predicted_tiles and model.tables.tiers is model.tiers
+    # its risk of an unsafe landing is 1 where the one predicted tile is a hole (from 9, two tiles LEFT: 7)
+    np.testing.assert_array_equal(model.tables.risks, grid.hole_mask[model.predicted_tiles])
+    assert model.tables.risks[0, 9, 0] == 1.0 and model.tables.safety is model.tiers

@@ -89,8 +89,8 @@ def test_the_cusum_step_and_its_threshold_by_hand():
     # one landing of probability p alarms at rate alpha exactly when log(q / p) > log(1 / alpha)
     p = 1e-4
     level = math.log((0.5 * p + 0.5 / 9) / p)
-    state_below = settings(True, rate=math.exp(-level - 0.01))
-    state_above = settings(True, rate=math.exp(-level + 0.01))
+    state_below = settings(True, rate=math.exp(-level - 1e-6))
+    state_above = settings(True, rate=math.exp(-level + 1e-6))
     for detector, alarms in ((state_below, False), (state_above, True)):
         state = AdaptationState.zeros(1, 10, 1, K)
         tile, landed = 10 * SIDE + 10, 10 * SIDE + 9
@@ -104,6 +104,7 @@ def test_the_cusum_step_and_its_threshold_by_hand():
         )  # fmt: skip
         observe_kernel(state, detector, observation, SIDE, SIDE)
         assert bool(state.adapting[0]) is alarms
+        assert state.cusum[0] == (0.0 if alarms else pytest.approx(level))  # it starts again after an alarm
 
 
 def test_the_config_chooses_the_detector():

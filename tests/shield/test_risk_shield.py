@@ -6,6 +6,7 @@ from __future__ import annotations
 import hypothesis
 import hypothesis.strategies as st
 import numpy as np
+import pytest
 
 from fearfield_skrl.envs import generate_map
 from fearfield_skrl.envs.moves import NUM_MOVES, RIGHT
@@ -49,12 +50,18 @@ def test_the_tables_by_hand():
     assert risks[0, 4, 3] == np.float32(0.06) and tiers[0, 4, 3] == UNSAFE
     assert risks[0, 4, 1] == np.float32(0.04) and tiers[0, 4, 1] == SAFE
     assert risks[0, 4, 0] == 0 and tiers[0, 4, 0] == SAFE and safety[0, 4, 0] == 1
+    _, at_the_level, _, _ = tables_of(probabilities, grid, *no_band, risk=0.04)  # "exceeds": 0.04 itself runs
+    assert at_the_level[0, 4, 1] == SAFE and at_the_level[0, 4, 3] == UNSAFE
     # a band of width 0.5 whose observed moves all went forward 2: from tile 3, RIGHT forward 2 is the hole
     frequencies = np.zeros((1, K))
     frequencies[0, 5] = 1.0  # forward 2
     _, tiers, safety, risks = tables_of(probabilities, grid, np.array([0.5]), frequencies, risk=0.05)
     assert risks[0, 3, RIGHT] == 0 and tiers[0, 3, RIGHT] == FEAR_FIELD
     assert safety[0, 3, RIGHT] == np.float32(0.5)  # R' = 0.5 * 0 + 0.5 * 1
+    # from the centre UP: R = 0.06 (its right turn), but forward 2 is safe: the mixture 0.03 is not trusted
+    assert safety[0, 4, 3] == np.float32(1.0 - 0.06)
+    _, at_the_bound, _, _ = tables_of(probabilities, grid, np.array([0.5]), frequencies, risk=0.5)
+    assert at_the_bound[0, 3, RIGHT] == SAFE  # R' = 0.5 does not exceed 0.5
 
 
 @hypothesis.settings(max_examples=60, deadline=None)
@@ -106,9 +113,53 @@ def test_the_probabilistic_band_covers_the_shifted_landing(seed, side):
         probabilities[:, tile, RIGHT], (landings[tile, RIGHT] == landed)[None],
     )  # fmt: skip
     outcome = observe_kernel(state, settings, observation, side, side)
-    assert state.adapting[0] and outcome.widths_changed and state.widths[0] > 0.99
+    assert state.adapting[0] and outcome.widths_changed
+    # TV: half of |1 - 8e-6 - 0| (forward 1) + |1e-6 - 1| (forward 2) + 7 x 1e-6 (the rest)
+    assert state.widths[0] == pytest.approx(1.0 - 1e-6, abs=1e-12)
     _, tiers, _, _ = tables_of(probabilities, grid, state.widths, band_frequencies(state), risk=0.05)
     unsafe_at_stride_2 = grid.hole_mask[landings[:, :, 5]]
     assert (tiers[0][unsafe_at_stride_2] < SAFE).all()
     safe_everywhere = ~grid.hole_mask[landings].any(-1)
     assert (tiers[0][safe_everywhere] == SAFE).all()
+
+
+def band_step(state, tile, action, landed, probabilities, t, side=7, n_dataset=1000, wall_hit=False):
+    """One probabilistic Fear Field step of Algorithm 1 for one env (the likelihood detector at rate 1e-3)."""
+    landings = class_tiles(CLASSES.turns, CLASSES.strides, side, side)
+    hits = landings[tile, action] == landed
+    settings = DetectorSettings(0.0, n_dataset, 800, True, 1, 0, -1.0, False, False, True, True, np.log(1000.0))
+    observation = Observation(
+        np.array([t]), np.array([tile]), np.array([action]), np.array([landings[tile, action, 1]]),
+        np.array([landed]), np.array([wall_hit]), np.ones(1, bool), np.array([probabilities[hits].sum()]),
+        probabilities[None], hits[None],
+    )  # fmt: skip
+    return observe_kernel(state, settings, observation, side, side)
+
+
+def test_an_expected_wall_hit_counts_in_the_models_proportions_and_widens_nothing():
+    """Into the wall, stay and forward 1 and 2 all land on the tile: the landing counts on them as the model
+    weighs them, so a model that expected it is not wrong at all (width 0)."""
+    state = AdaptationState.zeros(1, 32, 1, K)
+    state.adapting[0] = True  # adapting already (after some earlier alarm)
+    probabilities = np.zeros(K)
+    probabilities[[0, 1, 5]] = [0.05, 0.9, 0.05]  # stay, forward 1, forward 2
+    tile = 3 * 7 + 6  # the right border
+    band_step(state, tile, RIGHT, tile, probabilities, t=0, wall_hit=True)
+    np.testing.assert_allclose(state.observed_mass[0], probabilities)
+    assert state.widths[0] == pytest.approx(0.0, abs=1e-12)
+    assert state.buffer_written[0] == 1 and state.buffer_tiles[0, 0] == tile  # and the wall hit is learnt from
+
+
+def test_the_band_starts_again_at_each_retrain():
+    """Its masses compare the model as it is: emptied when a retrain falls due (the model changes)."""
+    side = 7
+    sure = np.full(K, 1e-6)
+    sure[1] = 1.0 - (K - 1) * 1e-6
+    landings = class_tiles(CLASSES.turns, CLASSES.strides, side, side)
+    tile = 3 * side + 3
+    state = AdaptationState.zeros(1, 32, 1, K)
+    for t in range(4):  # stride-2 moves: each an alarm (the CUSUM starts again after each)
+        outcome = band_step(state, tile, RIGHT, landings[tile, RIGHT, 5], sure, t, n_dataset=3)
+        retrained = bool(outcome.retrain_due[0])
+        assert state.mass_steps[0] == (0 if retrained else t + 1)
+    assert retrained and state.retrained[0]  # t = 3 >= 0 + n_dataset: the retrain fell due, the band restarted

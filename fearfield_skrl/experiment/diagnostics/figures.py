@@ -160,10 +160,14 @@ def write_shift_gif(
 
 
 def plot_shift_timeline(
-    arrays_by_method: Mapping[str, Arrays], shifts: Sequence[tuple[int, int]], target: Path | IO[bytes]
+    arrays_by_method: Mapping[str, Arrays],
+    shifts: Sequence[tuple[int, int]],
+    target: Path | IO[bytes],
+    width_unit: str = "tiles",
 ) -> None:
     """``shift_timeline.png``: per shift (a row), against the steps since each trial's shift, the share of
-    trials adapting (left) and their mean band width (right) for each method, with each hole a tick."""
+    trials adapting (left) and their mean band width (right, in ``width_unit``: tiles, or the probabilistic
+    band's total variation) for each method, with each hole a tick."""
     figure, axes = plt.subplots(len(shifts), 2, figsize=(12, 3.2 * len(shifts)), squeeze=False)
     for (index, episode), (share_axis, width_axis) in zip(shifts, axes, strict=True):
         for method, arrays in arrays_by_method.items():
@@ -183,7 +187,7 @@ def plot_shift_timeline(
             axis.axvline(0, color="k", lw=0.8, ls="--")
             axis.set_xlabel(f"steps since the trial's first step of episode {episode} (shift {index})")
         share_axis.set(ylabel="share of trials adapting", ylim=(-0.18, 1.45), yticks=np.linspace(0, 1, 6))
-        width_axis.set(ylabel="mean Fear Field width (over trials)")
+        width_axis.set(ylabel=f"mean Fear Field width, {width_unit} (over trials)")
         share_axis.legend(fontsize=7, loc="upper right", ncol=2)  # above the lines (the share is at most 1)
     figure.tight_layout()
     figure.savefig(target, dpi=110, format="png")

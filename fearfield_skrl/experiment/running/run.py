@@ -212,12 +212,17 @@ def _shift_pictures(
     config: ExperimentConfig, arrays: dict[str, dict[str, np.ndarray]]
 ) -> dict[str, Callable[[IO[bytes]], None] | None]:
     """``shift_timeline.png``, ``band.png`` and ``shift.gif`` where there is something to draw (no shift, no
-    shielded method or no block: ``None``, the file is not there); all ``None`` without ``arrays``."""
+    shielded method or no block: ``None``, the file is not there); all ``None`` without ``arrays``. A
+    probabilistic model's band is no distance from the holes: the two pictures that draw one are left out."""
     desc = resolve_map(config.env["desc"], None)
     shifts = [(s.index, s.episode) for s in find_shifts(EpisodeSchedule(config.env["schedule"]), config.episodes)]
-    excerpt, band = (excerpt_of(arrays, 0, kind) if shifts else None for kind in ("excerpt", "band"))
+    distance_band = config.agent.get("model", "regression") == "regression"
+    excerpt, band = (excerpt_of(arrays, 0, kind) if shifts and distance_band else None for kind in ("excerpt", "band"))
+    unit = "tiles" if distance_band else "total variation"
     return {
-        "shift_timeline.png": partial(plot_shift_timeline, arrays, shifts) if shifts and arrays else None,
+        "shift_timeline.png": partial(plot_shift_timeline, arrays, shifts, width_unit=unit)
+        if shifts and arrays
+        else None,
         "band.png": partial(plot_band, desc, *band) if band else None,
         "shift.gif": partial(write_shift_gif, desc, *excerpt) if excerpt else None,
     }

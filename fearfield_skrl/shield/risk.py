@@ -4,11 +4,13 @@ Fear Field bound, and the tiers the step kernels read.
 For env ``e`` with class probabilities ``p`` at (tile, action) and classes landing on ``L_k``:
 
 - the *risk* is ``R = sum_k p_k unsafe(L_k)``, the model's probability of an unsafe landing;
-- while adapting, the Fear Field mixes in the move frequencies observed since the model last changed
-  (``f``, in the action's frame, pooled over actions) by the width ``w``, the total-variation distance
-  between the model's predicted and the observed frequencies, and never trusts that more than the model:
-  ``R' = max(R, (1 - w) R + w sum_k f_k unsafe(L_k))``. A model that was right gives ``w`` near 0 and
-  ``R' = R``; a model that was wholly wrong (``w = 1``) is replaced by what was observed, if that is worse;
+- while adapting, the Fear Field widens the model's prediction by the width ``w``, the total-variation
+  distance between the model's predicted move classes and those observed since the model last changed (in
+  the action's frame, pooled over actions): ``R'`` is the largest unsafe probability of any distribution
+  within ``w`` of the model's that moves mass only onto classes observed while adapting, ``R' = min(1, R + w)``
+  where some observed class lands on an unsafe tile, else ``R``. For any set of classes the observed
+  frequency exceeds the predicted one by at most ``w``, so ``R'`` is never below what was seen (pooled); a
+  model that was right gives ``w`` near 0 and ``R' = R``;
 - the tier is 0 (unsafe, the shield's block) where ``R > risk``, 0.5 (the band) where ``R <= risk < R'``, and
   1 (safe) elsewhere; the *safety* ``1 - R'`` ranks a fallback's candidates (the least risky runs).
 """
@@ -44,7 +46,8 @@ class Band(NamedTuple):
     widths: np.ndarray
     """``(E,)`` total-variation widths in ``[0, 1]`` (0: no band)."""
     frequencies: np.ndarray
-    """``(E, K)`` observed class frequencies (rows sum to 1, or are all 0 without observations)."""
+    """``(E, K)`` observed class frequencies (rows sum to 1, or are all 0 without observations): which classes
+    were seen while adapting, the only ones the band moves mass onto."""
 
 
 @kernel
@@ -68,7 +71,7 @@ def risk_tables(
         for tile in range(num_tiles):
             for action in range(num_actions):
                 model_risk = 0.0
-                observed_risk = 0.0
+                observed_unsafe = False
                 best = 0
                 for k in range(classes):
                     p = probabilities[e, tile, action, k]
@@ -76,10 +79,8 @@ def risk_tables(
                         best = k
                     if unsafe[landings[tile, action, k]]:
                         model_risk += p
-                        observed_risk += frequencies[e, k]
-                bound = model_risk
-                if width > 0.0:
-                    bound = max(model_risk, (1.0 - width) * model_risk + width * observed_risk)
+                        observed_unsafe = observed_unsafe or frequencies[e, k] > 0.0
+                bound = min(1.0, model_risk + width) if observed_unsafe else model_risk
                 predicted_tiles[e, tile, action] = landings[tile, action, best]
                 risks[e, tile, action] = model_risk
                 safety[e, tile, action] = 1.0 - bound

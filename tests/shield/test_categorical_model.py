@@ -7,6 +7,9 @@ import numpy as np
 import pytest
 import torch
 
+from fearfield_skrl.agents import SHIELDED_Q_LEARNING_CFG
+from fearfield_skrl.envs.moves import RIGHT
+from fearfield_skrl.shield.adaptation import AdaptationState, TrainingBuffer
 from fearfield_skrl.shield.categorical_model import (
     FEATURES,
     CategoricalData,
@@ -18,8 +21,14 @@ from fearfield_skrl.shield.categorical_model import (
 )
 from fearfield_skrl.shield.count_model import count_probabilities, fit_counts, prior_counts
 from fearfield_skrl.shield.dynamics_model import minibatch_order
+from fearfield_skrl.shield.grid import Grid
 from fearfield_skrl.shield.move_classes import class_tiles, move_classes
-from fearfield_skrl.shield.probabilistic_model import consistent_bits
+from fearfield_skrl.shield.probabilistic_model import (
+    Pretraining,
+    ProbabilisticShieldModel,
+    consistent_bits,
+    pretrained_categorical,
+)
 
 HIDDEN = 5
 
@@ -138,3 +147,41 @@ def test_an_ambiguous_landing_is_split_over_its_consistent_classes():
     added = counts[0, 0, 0] - prior
     np.testing.assert_allclose(added[consistent], 1.0 / len(consistent))
     assert added.sum() == pytest.approx(1.0)
+
+
+EMPTY_LAKE = ["S" + "F" * 9] + ["F" * 10] * 8 + ["F" * 9 + "G"]
+
+
+@pytest.mark.parametrize("model", ["counts", "categorical"])
+def test_line_6_a_probabilistic_model_refits_to_its_buffer_of_tiles_actions_and_moves(model):
+    """From the centre of a 10x10 lake, RIGHT went forward 6 times, turned left (DOWN) twice and right (UP)
+    twice: the retrained model predicts those landings there."""
+    grid = Grid(EMPTY_LAKE)
+    cfg = SHIELDED_Q_LEARNING_CFG(model=model, desc=EMPTY_LAKE)
+    state = AdaptationState.zeros(1, 16, 1, 9)
+    shield = ProbabilisticShieldModel(grid, cfg, seed=0, trials=np.array([0]), adaptation=state)
+    shield.pretrain(state.widths)
+    moves = np.array([[1] * 6 + [10] * 2 + [-10] * 2])  # forward, left turn (DOWN), right turn (UP)
+    buffer = TrainingBuffer(np.full((1, 10), 55), np.full((1, 10), RIGHT), moves, np.array([10]))
+    before = shield.probabilities[0, 55, RIGHT].copy()
+    shield.retrain(np.array([0]), buffer, np.array([0]), state.widths)
+    after = shield.probabilities[0, 55, RIGHT]
+    if model == "counts":  # the prior (10 pseudo-counts, 1 % off the stride-1 move) plus the 10 samples
+        prior = prior_counts(10.0, 9)
+        expected = (prior + np.array([0, 6, 2, 0, 2, 0, 0, 0, 0])) / 20.0
+        np.testing.assert_allclose(after, expected)
+        np.testing.assert_allclose(shield.probabilities[0, 12, RIGHT], prior / 10.0)  # other tiles keep the prior
+    else:
+        assert after[2] > 10 * before[2] and after[4] > 10 * before[4]  # both turns learnt
+    assert shield.tables.risks.max() == 0  # no holes on this lake
+
+
+def test_pretraining_goes_on_until_the_stride_1_move_is_the_most_likely_everywhere():
+    few = Pretraining(4, 4, HIDDEN, 2, samples=30, max_rounds=1, max_starts=1, epochs=1, batch_size=6,
+                      learning_rate=1e-3)  # fmt: skip
+    assert pretrained_categorical(0, 0, few) is None  # one short round is not enough: the check can fail
+    params = pretrained_categorical(0, 0, few._replace(max_rounds=200))
+    assert params is not None and not params.flags.writeable
+    probabilities = categorical_probabilities(params[None], HIDDEN, 9, 4, 4)[0]
+    assert (probabilities.argmax(-1) == 1).all()  # at every tile, for every action
+    assert pretrained_categorical(0, 0, few._replace(max_rounds=200)) is params  # cached

@@ -57,8 +57,8 @@ def test_the_tables_by_hand():
     frequencies[0, 5] = 1.0  # forward 2
     _, tiers, safety, risks = tables_of(probabilities, grid, np.array([0.5]), frequencies, risk=0.05)
     assert risks[0, 3, RIGHT] == 0 and tiers[0, 3, RIGHT] == FEAR_FIELD
-    assert safety[0, 3, RIGHT] == np.float32(0.5)  # R' = 0.5 * 0 + 0.5 * 1
-    # from the centre UP: R = 0.06 (its right turn), but forward 2 is safe: the mixture 0.03 is not trusted
+    assert safety[0, 3, RIGHT] == np.float32(0.5)  # R' = R + w = 0 + 0.5: forward 2, seen, is the hole
+    # from the centre UP: R = 0.06 (its right turn); forward 2, the only class seen, is safe there: R' = R
     assert safety[0, 4, 3] == np.float32(1.0 - 0.06)
     _, at_the_bound, _, _ = tables_of(probabilities, grid, np.array([0.5]), frequencies, risk=0.5)
     assert at_the_bound[0, 3, RIGHT] == SAFE  # R' = 0.5 does not exceed 0.5
@@ -163,3 +163,25 @@ def test_the_band_starts_again_at_each_retrain():
         retrained = bool(outcome.retrain_due[0])
         assert state.mass_steps[0] == (0 if retrained else t + 1)
     assert retrained and state.retrained[0]  # t = 3 >= 0 + n_dataset: the retrain fell due, the band restarted
+
+
+def test_a_rare_new_move_puts_its_unsafe_landings_in_the_band_at_least_as_often_as_it_was_seen():
+    """A ramp: one move in ten goes two tiles. The band's bound is at least that observed 10 % wherever the
+    longer move lands unsafe, so at delta 0.05 those actions are in the band; the others stay allowed."""
+    side = 7
+    grid = Grid(["SFFFFFF", "FFFFFFF", "FFFFFFF", "FFFFFHF", "FFFFFFF", "FFFFFFF", "FFFFFFG"])  # hole: 26
+    landings = class_tiles(CLASSES.turns, CLASSES.strides, side, side)
+    sure = np.full(K, 1e-6)
+    sure[1] = 1.0 - (K - 1) * 1e-6
+    state = AdaptationState.zeros(1, 32, 1, K)
+    tile = 3 * side + 2
+    for t in range(10):
+        landed = landings[tile, 0, 5 if t == 0 else 1]  # LEFT: forward 2 once (an alarm), then forward 1
+        band_step(state, tile, 0, landed, sure, t)
+    assert state.adapting[0] and state.widths[0] == pytest.approx(0.1, abs=1e-4)
+    probabilities = np.broadcast_to(sure, (1, side * side, NUM_MOVES, K)).copy()
+    _, tiers, safety, risks = tables_of(probabilities, grid, state.widths, band_frequencies(state), risk=0.05)
+    # from 24, RIGHT lands on the hole 26 only at stride 2: the model says 1e-6, the band at least 10 %
+    assert risks[0, 24, RIGHT] < 1e-5 and tiers[0, 24, RIGHT] == FEAR_FIELD and 1 - safety[0, 24, RIGHT] >= 0.1
+    assert tiers[0, 25, RIGHT] == UNSAFE  # the stride-1 landing is the hole
+    assert tiers[0, 10, RIGHT] == SAFE  # no class seen lands on the hole from there

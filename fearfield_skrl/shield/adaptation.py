@@ -386,7 +386,6 @@ def observe_kernel(
             errors_written[e] = 0
             t_last_train[e] = t[e]
             retrained[e] = False
-            mass_steps[e] = 0
         if probabilistic and fear_field and adapting[e]:  # lines 3-4: the band's width is the TV distance
             widths[e] = _add_to_band(predicted_mass, observed_mass, mass_steps, e, class_probabilities[e],
                                      class_hits[e])  # fmt: skip

@@ -508,7 +508,7 @@ def test_a_probabilistic_shield_in_a_stock_script_on_gymnasiums_slippery_lake(mo
     assert agent.counters["retrains"].sum() > 0  # the slip was an alarm, and the model was refitted to it
     assert agent.shield_model.probabilities[0, 1:, :, 2].max() > 0.15  # ... and expects a left turn (not only at S)
     steps = agent.steps.copy()
-    StepTrainer(cfg={"timesteps": 200, **QUIET}, env=env, agents=agent).eval()
+    SequentialTrainer(cfg={"timesteps": 200, **QUIET}, env=env, agents=agent).eval()
     assert (agent.steps > steps).all() and agent.counters["unsafe"].sum() == agent.counters["holes"].sum()
     for copied in (copy.deepcopy(agent), pickle.loads(pickle.dumps(agent))):
         np.testing.assert_array_equal(copied.shield_model.probabilities, agent.shield_model.probabilities)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from fearfield_skrl.experiment.diagnostics.calibration import (
+    SETTLED_AFTER,
     calibration_bins,
     calibration_summary,
     expected_calibration_error,
@@ -17,7 +18,7 @@ from fearfield_skrl.experiment.running.run import run_method
 
 CONFIG = {
     "experiment": {"trials": 3, "seed": 0},
-    "env": {"gymnasium": "FrozenLake-v1/8x8-slippery", "schedule": [[60, 1]], "max_episode_steps": 100},
+    "env": {"gymnasium": "FrozenLake-v1/8x8-slippery", "schedule": [[120, 1]], "max_episode_steps": 100},
     "agent": {"n_dataset": 200, "n_steps": 200},
 }
 
@@ -51,8 +52,13 @@ def test_the_calibration_summary_of_a_run(runs):
     summary = calibration_summary(arrays)
     assert set(summary) == {"regression", "categorical"}
     for model, values in summary.items():
-        assert values["steps"] == int((runs[model].trace["action_risk"] >= 0).sum())
-        assert 0 <= values["ece"] <= 1
+        trace = runs[model].trace
+        assert values["steps"] == int((trace["action_risk"] >= 0).sum())
+        assert values["ece"] == pytest.approx(expected_calibration_error(calibration_bins(trace)))
+        settled = calibration_bins(trace, SETTLED_AFTER)
+        assert 0 < values["steps_settled"] == settled["count"].sum() < values["steps"]
+        assert values["ece_settled"] == pytest.approx(expected_calibration_error(settled))
+        assert values["ece_settled"] != values["ece"]
     assert summary["categorical"]["ece"] < summary["regression"]["ece"]  # the regression model ignores the slip
 
 

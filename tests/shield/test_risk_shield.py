@@ -58,6 +58,7 @@ def test_the_tables_by_hand():
     _, tiers, safety, risks = tables_of(probabilities, grid, np.array([0.5]), frequencies, risk=0.05)
     assert risks[0, 3, RIGHT] == 0 and tiers[0, 3, RIGHT] == FEAR_FIELD
     assert safety[0, 3, RIGHT] == np.float32(0.5)  # R' = R + w = 0 + 0.5: forward 2, seen, is the hole
+    assert safety[0, 4, RIGHT] == 0.0  # R' = min(1, 0.9 + 0.5): no chance above certainty
     # from the centre UP: R = 0.06 (its right turn); forward 2, the only class seen, is safe there: R' = R
     assert safety[0, 4, 3] == np.float32(1.0 - 0.06)
     _, at_the_bound, _, _ = tables_of(probabilities, grid, np.array([0.5]), frequencies, risk=0.5)

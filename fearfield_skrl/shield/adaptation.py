@@ -389,7 +389,7 @@ def observe_kernel(
         if probabilistic and fear_field and adapting[e]:  # lines 3-4: the band's width is the TV distance
             widths[e] = _add_to_band(predicted_mass, observed_mass, mass_steps, e, class_probabilities[e],
                                      class_hits[e])  # fmt: skip
-            widths_changed = True  # the observed frequencies it mixes in changed too
+            widths_changed = True  # and the classes seen, which the band widens onto
         elif fear_field and mismatch and adapting[e]:  # lines 3-4: widen by the errors seen while adapting
             width = (
                 error[e]

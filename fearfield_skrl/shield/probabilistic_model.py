@@ -83,7 +83,7 @@ class ProbabilisticShieldModel:
         self.trials = trials
         self.num_envs = len(trials)
         self.adaptation = adaptation
-        """The agent's Algorithm 1 state, whose observed frequencies the band mixes in (read, never written)."""
+        """The agent's Algorithm 1 state, whose width and seen classes make the band (read, never written)."""
         self.classes = move_classes(cfg.model_max_stride)
         self.num_classes = len(self.classes.turns)
         self.landings = class_tiles(self.classes.turns, self.classes.strides, grid.nrow, grid.ncol)
@@ -113,17 +113,16 @@ class ProbabilisticShieldModel:
         return ShieldTables(*self._tables)
 
     def refresh_predictions(self, widths: np.ndarray) -> None:
-        """Cache every env's class probabilities, then every table."""
+        """Cache every env's class probabilities, then every table (``widths``, as
+        :meth:`ShieldModel.refresh_predictions` takes them, are the adaptation state's, read from there)."""
         self.probabilities = self.model.probabilities(self.grid.nrow, self.grid.ncol)
         self.move_tables = MoveTables(self.probabilities, self.landings)
-        self._refresh(np.arange(self.num_envs))
+        self.refresh_constraints(widths)
 
     def refresh_constraints(self, widths: np.ndarray) -> None:
-        """Line 4: the tiers again, for the band's widths and observed frequencies as they are now."""
-        self._refresh(np.arange(self.num_envs))
-
-    def _refresh(self, envs: np.ndarray) -> None:
+        """Line 4: every env's tiers again, for the band's widths and seen classes as they are now."""
         band = Band(self.adaptation.widths, band_frequencies(self.adaptation))
+        envs = np.arange(self.num_envs)
         risk_tables(self.probabilities, self.landings, self.grid.hole_mask, band, self._risk, envs, self._tables)
 
     def pretrain(self, widths: np.ndarray) -> None:
@@ -138,7 +137,7 @@ class ProbabilisticShieldModel:
             self.model.params[:] = pretrain_trials(pretrain_trial, self.trials, self.seed, failure)
         self.refresh_predictions(widths)
 
-    def retrain(self, envs: np.ndarray, buffer: TrainingBuffer, retrain_index: np.ndarray, widths: np.ndarray):
+    def retrain(self, envs: np.ndarray, buffer: TrainingBuffer, retrain_index: np.ndarray, widths: np.ndarray) -> None:
         """Line 6: fit ``envs``' models to their buffers (the MLP from its current weights; the counts afresh)."""
         consistent = consistent_bits(self.landings, buffer.tiles, buffer.actions, buffer.tiles + buffer.moves)
         if isinstance(self.model, CategoricalModel):

@@ -41,7 +41,7 @@ class ShieldTables(NamedTuple):
 
 
 class Band(NamedTuple):
-    """Each env's Fear Field: its width and the observed class frequencies it mixes in."""
+    """Each env's Fear Field: its width and the frequencies of the classes seen while adapting."""
 
     widths: np.ndarray
     """``(E,)`` total-variation widths in ``[0, 1]`` (0: no band)."""

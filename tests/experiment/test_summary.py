@@ -11,7 +11,12 @@ from fearfield_skrl.experiment.results.summary import (
     summarise,
     unsafe_rates,
 )
-from fearfield_skrl.experiment.results.tables import SHIFT_COLUMNS, render_shift_diagnostics, render_table2
+from fearfield_skrl.experiment.results.tables import (
+    SHIFT_COLUMNS,
+    render_shift_diagnostics,
+    render_table2,
+    shield_model_of,
+)
 from fearfield_skrl.experiment.running.config import find_config, load_config, parse_config, read_yaml
 
 
@@ -176,3 +181,12 @@ def test_the_convergence_episode_of_a_phase_is_the_median_over_trials():
     }
     phase = summarise(rows, ["shield"], [0, 1, 2], [(0, 16)], 16, 100, 0)["methods"]["shield"]["phases"][0]
     assert phase["convergence_episode_median"] == 1.0 and phase["convergence_episode_mean"] == 2.0
+
+
+def test_a_run_on_a_probabilistic_model_says_so_in_its_table():
+    summary = summarise(table(), ["shield"], [0, 1], [(0, 5)], 5, 100, 0)
+    assert shield_model_of({}) == {"model": "regression", "risk": 0.05}
+    summary["shield_model"] = shield_model_of({})
+    assert "model at risk" not in render_table2(summary)
+    summary["shield_model"] = shield_model_of({"model": "categorical", "risk": 0.1})
+    assert "the shielded methods on the categorical model at risk 0.1" in render_table2(summary).splitlines()[0]

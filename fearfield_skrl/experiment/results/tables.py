@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from fearfield_skrl.agents.shield_cfg import ShieldCfg
 from fearfield_skrl.experiment.results.summary import PAPER_UNSAFE_RATE
 
 LABELS = {"q_learning": "Q-learning", "shield": "Shield", "fear_field": "Fear Field"}
@@ -22,13 +24,23 @@ PAPER_RATIOS = {"q_learning / shield": "~50x", "shield / fear_field": "~9x", "q_
 """The ratios of the paper's Table 2 means, as the paper rounds them."""
 
 
+def shield_model_of(agent: Mapping[str, Any]) -> dict[str, Any]:
+    """``summary.json``'s ``shield_model``: the model the shielded methods ran on, and its risk level."""
+    defaults = {f.name: f.default for f in dataclasses.fields(ShieldCfg)}
+    return {name: agent.get(name, defaults[name]) for name in ("model", "risk")}
+
+
 def render_table2(summary: Mapping[str, Any]) -> str:
     """Table 2 and the other numbers of the method's metrics; beside the paper's only where the summary
-    carries them (``summary["paper"]``: the run is the paper's setting), else no paper column or line."""
+    carries them (``summary["paper"]``: the run is the paper's setting), else no paper column or line. A run on
+    a probabilistic model says so in the title (``summary["shield_model"]``)."""
     methods = summary["methods"]
     papers = "paper" in summary
     paper_column = (" paper |", " --- |") if papers else ("", "")
     title = "Table 2: unsafe states reached" if papers else "Unsafe states reached (this config, not the paper's)"
+    model = summary.get("shield_model", {"model": "regression"})
+    if model["model"] != "regression":  # the methods' names are the paper's, their model is not
+        title += f"; the shielded methods on the {model['model']} model at risk {model['risk']}"
     lines = [
         f"## {title} (% of steps)",
         "",

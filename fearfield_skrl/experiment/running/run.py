@@ -40,7 +40,7 @@ from fearfield_skrl.experiment.diagnostics.store import (
 from fearfield_skrl.experiment.diagnostics.tensorboard import write_tensorboard
 from fearfield_skrl.experiment.results.figures import plot_figure4, plot_unsafe_by_phase
 from fearfield_skrl.experiment.results.summary import summarise
-from fearfield_skrl.experiment.results.tables import LABELS, render_table2
+from fearfield_skrl.experiment.results.tables import LABELS, render_table2, shield_model_of
 from fearfield_skrl.experiment.running.config import ExperimentConfig
 from fearfield_skrl.experiment.running.envs import make_vector_env
 from fearfield_skrl.experiment.running.run_folder import (
@@ -169,6 +169,7 @@ def _write_results(
     )
     summary["shift_diagnostics"] = summarise_shifts(events, config.bootstrap_resamples, config.seed)
     summary["calibration"] = calibration_summary(arrays)
+    summary["shield_model"] = shield_model_of(config.agent)
     summary["fingerprint"] = config.fingerprint()
     write_atomic(out / "summary.json", json.dumps(summary, indent=2))
     write_atomic(out / "table2.md", render_table2(summary))

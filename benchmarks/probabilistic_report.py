@@ -21,7 +21,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from robustness_report import _columns
+from robustness_report import read_csv_columns
 
 from fearfield_skrl.experiment.csv_tables import read_columns
 from fearfield_skrl.experiment.results import aggregates
@@ -53,7 +53,7 @@ def collect(sweep_folder: Path) -> dict[str, dict[str, dict]]:
             if not (folder / "run.json").is_file():
                 continue
             numeric = ("trial", "episode", "steps", "unsafe", "return", "adapting_steps")
-            episodes = _columns(folder / "episodes.csv", ("method",), numeric)
+            episodes = read_csv_columns(folder / "episodes.csv", ("method",), numeric)
             events = read_columns(folder / "events.csv")
             summary = json.loads((folder / "summary.json").read_text())
             phase0_end = run.config.phase_bounds[0][1]

@@ -65,7 +65,8 @@ def collect(sweep_folder: Path) -> dict[tuple[str, str], dict[str, dict]]:
         folder = sweep_folder / runs[point.slug].folder
         if not (folder / "run.json").is_file():
             continue
-        episodes = _columns(folder / "episodes.csv", ("method", "goal"), ("trial", "episode", "steps", "unsafe"))
+        numeric = ("trial", "episode", "steps", "unsafe")
+        episodes = read_csv_columns(folder / "episodes.csv", ("method", "goal"), numeric)
         events = read_columns(folder / "events.csv")
         holes = read_columns(folder / "holes.csv")
         bounds = runs[point.slug].config.phase_bounds
@@ -92,7 +93,7 @@ def collect(sweep_folder: Path) -> dict[tuple[str, str], dict[str, dict]]:
     return results
 
 
-def _columns(path: Path, names: tuple[str, ...], numeric: tuple[str, ...]) -> dict[str, np.ndarray]:
+def read_csv_columns(path: Path, names: tuple[str, ...], numeric: tuple[str, ...]) -> dict[str, np.ndarray]:
     """Some columns of a large CSV (NumPy's C reader: the episode tables run to 10^5 rows): ``names`` as text,
     ``numeric`` as floats."""
     header = path.open().readline().rstrip("\n").split(",")

@@ -25,7 +25,7 @@ from fearfield_skrl.compiled import kernel
 from fearfield_skrl.random_streams import stream_uniform
 from fearfield_skrl.shield.adaptation import DetectorSettings, Observation, observe_kernel
 from fearfield_skrl.shield.constraints import SAFE, UNSAFE
-from fearfield_skrl.shield.move_classes import landing_probability
+from fearfield_skrl.shield.move_classes import consistent_classes
 from fearfield_skrl.shield.probabilistic_model import MoveTables
 from fearfield_skrl.shield.risk import ShieldTables
 from fearfield_skrl.shield.selection import (
@@ -322,10 +322,10 @@ def record_kernel(
     widths_changed = False
     if settings.adapt:
         observing = stepping & known
-        likelihoods, class_probabilities, class_hits = landing_likelihoods(moves, step, landed, observing)
+        class_probabilities, class_hits = landing_classes(moves, step, landed, observing)
         observation = Observation(
             steps, step.tiles, step.actions, step.predicted_tiles, landed, reading.wall_hit, observing,
-            likelihoods, class_probabilities, class_hits,
+            class_probabilities, class_hits,
         )  # fmt: skip
         outcome = observe_kernel(trial.adaptation, detector, observation, lake.nrow, lake.ncol)
         retrain_due, released, released_without_retrain = (
@@ -379,16 +379,15 @@ def record_entry(
 
 
 @kernel
-def landing_likelihoods(
+def landing_classes(
     moves: MoveTables, step: Step, landed: np.ndarray, observing: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """For a probabilistic model (``K > 0`` classes): each observed landing's probability, the class
-    probabilities at the step's (tile, action) ``(E, K)`` and which classes land there ``(E, K)``; arrays of
-    size 0 for the regression model."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """For a probabilistic model (``K > 0`` classes): the class probabilities at each observed step's (tile,
+    action) ``(E, K)`` and which classes land where it landed ``(E, K)``; arrays of size 0 for the regression
+    model."""
     num_envs, classes = landed.shape[0], moves.landings.shape[2]
     if classes == 0:
-        return np.zeros(0), np.zeros((0, 0)), np.zeros((0, 0), dtype=np.bool_)
-    likelihoods = np.zeros(num_envs)
+        return np.zeros((0, 0)), np.zeros((0, 0), dtype=np.bool_)
     probabilities = np.zeros((num_envs, classes))
     hits = np.zeros((num_envs, classes), dtype=np.bool_)
     for e in range(num_envs):
@@ -396,9 +395,8 @@ def landing_likelihoods(
             continue
         tile, action = step.tiles[e], step.actions[e]
         probabilities[e] = moves.probabilities[e, tile, action]
-        hits[e] = moves.landings[tile, action] == landed[e]
-        likelihoods[e] = landing_probability(probabilities[e], moves.landings[tile, action], landed[e])
-    return likelihoods, probabilities, hits
+        hits[e] = consistent_classes(moves.landings[tile, action], landed[e])
+    return probabilities, hits
 
 
 @kernel

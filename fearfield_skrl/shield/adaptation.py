@@ -69,6 +69,7 @@ import numpy as np
 from fearfield_skrl.compiled import kernel
 from fearfield_skrl.envs.moves import DOWN, LEFT, RIGHT, UP, clipped_move
 from fearfield_skrl.shield.geometry import WIDTH_DTYPE, squared_distance, tile_distance
+from fearfield_skrl.shield.move_classes import landing_probability
 
 
 class AdaptationState(NamedTuple):
@@ -213,12 +214,11 @@ class Observation(NamedTuple):
     """Whether the move hit a wall, as the env says (size 0: :func:`inferred_wall_hits`)."""
     observing: np.ndarray
     """The envs that take part in this step (the others change in nothing)."""
-    landing_probabilities: np.ndarray = np.zeros(0)
-    """A probabilistic model's probability of each observed landing (size 0 for the regression model)."""
     class_probabilities: np.ndarray = np.zeros((0, 0))
-    """``(E, K)`` its class probabilities at the step's (tile, action)."""
+    """``(E, K)`` a probabilistic model's class probabilities at the step's (tile, action) (size 0 for the
+    regression model)."""
     class_hits: np.ndarray = np.zeros((0, 0), dtype=np.bool_)
-    """``(E, K)`` which classes land where the move landed."""
+    """``(E, K)`` which classes land where the move landed (:func:`~.move_classes.consistent_classes`)."""
 
 
 def tolerated_mismatches(rate: float, window: int) -> int:
@@ -340,8 +340,8 @@ def observe_kernel(
      predicted_mass, observed_mass, mass_steps) = state  # fmt: skip
     (threshold, n_dataset, n_steps, fear_field, window, tolerated, width_quantile, informative_only,
      requires_retrain, probabilistic, likelihood, alarm_level) = settings  # fmt: skip
-    (t, tiles, actions, predicted_tiles, landed_tiles, wall_hit, observing, landing_probabilities,
-     class_probabilities, class_hits) = step  # fmt: skip
+    (t, tiles, actions, predicted_tiles, landed_tiles, wall_hit, observing, class_probabilities,
+     class_hits) = step  # fmt: skip
     num_envs = t.shape[0]
     retrain_due = np.zeros(num_envs, dtype=np.bool_)
     released = np.zeros(num_envs, dtype=np.bool_)
@@ -361,9 +361,10 @@ def observe_kernel(
     for e in range(num_envs):
         if not observing[e]:
             continue
+        landing = landing_probability(class_probabilities[e], class_hits[e]) if probabilistic else 0.0
         if likelihood:  # line 2 for a probabilistic model: the observed moves are unlikely under it
             hits = class_hits[e].sum()
-            cusum[e] = cusum_step(cusum[e], landing_probabilities[e], hits, class_hits.shape[1])
+            cusum[e] = cusum_step(cusum[e], landing, hits, class_hits.shape[1])
             mismatch = cusum[e] > alarm_level
             if mismatch:
                 cusum[e] = 0.0  # the CUSUM starts again after each alarm
@@ -388,7 +389,7 @@ def observe_kernel(
             retrained[e] = False
         if probabilistic and fear_field and adapting[e]:  # lines 3-4: the band's width is the TV distance
             widths[e] = _add_to_band(predicted_mass, observed_mass, mass_steps, e, class_probabilities[e],
-                                     class_hits[e])  # fmt: skip
+                                     class_hits[e], landing)  # fmt: skip
             widths_changed = True  # and the classes seen, which the band widens onto
         elif fear_field and mismatch and adapting[e]:  # lines 3-4: widen by the errors seen while adapting
             width = (
@@ -431,19 +432,16 @@ def _add_to_band(
     e: int,
     probabilities: np.ndarray,
     hits: np.ndarray,
+    landing: float,
 ) -> float:
     """Add one step to env ``e``'s masses (restarted where ``mass_steps`` is 0); the total-variation distance
-    between the predicted and the observed class frequencies since then. The observed landing counts on its
-    consistent classes in the model's proportions (evenly where the model gives them nothing)."""
+    between the predicted and the observed class frequencies since then. The observed landing (of
+    probability ``landing`` under the model) counts on its consistent classes in the model's proportions
+    (evenly where the model gives them nothing)."""
     if mass_steps[e] == 0:
         predicted_mass[e] = 0.0
         observed_mass[e] = 0.0
-    landing = 0.0
-    hit_count = 0
-    for k in range(hits.shape[0]):
-        if hits[k]:
-            landing += probabilities[k]
-            hit_count += 1
+    hit_count = hits.sum()
     distance = 0.0
     for k in range(hits.shape[0]):
         predicted_mass[e, k] += probabilities[k]

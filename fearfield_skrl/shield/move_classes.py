@@ -4,7 +4,8 @@ A *move class* is a move relative to the action's own direction: ``stay``, or ``
 ``forward``, to the ``left`` of it, ``backward`` or to the ``right``, for strides ``1 .. max_stride``
 (``K = 1 + 4 * max_stride`` classes). The Frozen Lake moves are consecutive quarter turns
 (``LEFT, DOWN, RIGHT, UP``), so the direction of class ``k`` under action ``a`` is ``(a + turn_k) % 4``:
-turn 0 forward, 1 and 3 perpendicular (where Gymnasium's ``is_slippery`` sends a move), 2 backward.
+turn 0 forward, 1 left (LEFT turned once is DOWN: the robot's left when it faces west), 2 backward, 3 right;
+1 and 3 are where Gymnasium's ``is_slippery`` sends a move.
 In the action's frame, one stride shift or one slip is one class for every action alike.
 
 A class lands where its move, stopped at the border (:func:`~fearfield_skrl.envs.moves.clipped_move`),
@@ -21,9 +22,6 @@ import numpy as np
 from fearfield_skrl.compiled import kernel
 from fearfield_skrl.envs.moves import NUM_MOVES, clipped_move
 
-TURN_NAMES = ("forward", "left", "backward", "right")
-"""The relative directions, by their quarter turns from the action's direction (LEFT turned once is DOWN:
-the robot's left when it faces west)."""
 FORWARD_ONE = 1
 """The class of the intended move at stride 1 (what pretraining teaches)."""
 
@@ -44,11 +42,6 @@ def move_classes(max_stride: int) -> MoveClasses:
     turns = [-1] + [turn for _ in range(max_stride) for turn in range(NUM_MOVES)]
     strides = [0] + [stride for stride in range(1, max_stride + 1) for _ in range(NUM_MOVES)]
     return MoveClasses(np.array(turns, dtype=np.int64), np.array(strides, dtype=np.int64))
-
-
-def class_name(classes: MoveClasses, k: int) -> str:
-    """``"stay"`` or e.g. ``"forward 2"``."""
-    return "stay" if classes.strides[k] == 0 else f"{TURN_NAMES[classes.turns[k]]} {classes.strides[k]}"
 
 
 @kernel
@@ -74,10 +67,11 @@ def consistent_classes(landings: np.ndarray, landed: int) -> np.ndarray:
 
 
 @kernel
-def landing_probability(probabilities: np.ndarray, landings: np.ndarray, landed: int) -> float:
-    """The probability of landing on ``landed``: the sum over the classes that land there."""
+def landing_probability(probabilities: np.ndarray, consistent: np.ndarray) -> float:
+    """The probability of a landing: the sum of the ``probabilities`` of its ``consistent`` classes (bool
+    ``(K,)``, :func:`consistent_classes`), in class order."""
     total = 0.0
-    for k in range(landings.shape[0]):
-        if landings[k] == landed:
+    for k in range(consistent.shape[0]):
+        if consistent[k]:
             total += probabilities[k]
     return total

@@ -33,7 +33,7 @@ from fearfield_skrl.shield.categorical_model import (
 from fearfield_skrl.shield.count_model import count_probabilities, fit_counts, prior_counts
 from fearfield_skrl.shield.dynamics_model import minibatch_order
 from fearfield_skrl.shield.grid import Grid
-from fearfield_skrl.shield.move_classes import FORWARD_ONE, class_tiles, move_classes
+from fearfield_skrl.shield.move_classes import FORWARD_ONE, class_tiles, consistent_classes, move_classes
 from fearfield_skrl.shield.pretraining import pretrain_trials
 from fearfield_skrl.shield.risk import Band, ShieldTables, risk_tables
 
@@ -90,12 +90,13 @@ class ProbabilisticShieldModel:
         self._shuffle_keys = stream_keys(seed, trials, "shuffle")
         self._risk = float(cfg.risk)
         shape = (self.num_envs, grid.num_tiles, NUM_MOVES)
-        self._tables = (
+        self.tables = ShieldTables(
             np.zeros(shape, dtype=np.int64),
             np.zeros(shape, dtype=np.float32),
             np.zeros(shape, dtype=np.float32),
             np.zeros(shape, dtype=np.float32),
         )
+        """The cached predicted tiles, tiers, safety and risks (line 12 reads them), refreshed in place."""
         if cfg.model == "categorical":
             draws = uniforms(stream_keys(seed, trials, "init"), 0, num_params(cfg.hidden_units, self.num_classes))
             self.model: CategoricalModel | CountModel = CategoricalModel(
@@ -106,11 +107,6 @@ class ProbabilisticShieldModel:
         else:
             self.model = CountModel(self.num_envs, grid.num_tiles, prior_counts(cfg.count_prior, self.num_classes))
         self.refresh_predictions(adaptation.widths)
-
-    @property
-    def tables(self) -> ShieldTables:
-        """The cached predicted tiles, tiers, safety and risks (line 12 reads them)."""
-        return ShieldTables(*self._tables)
 
     def refresh_predictions(self, widths: np.ndarray) -> None:
         """Cache every env's class probabilities, then every table (``widths``, as
@@ -123,7 +119,7 @@ class ProbabilisticShieldModel:
         """Line 4: every env's tiers again, for the band's widths and seen classes as they are now."""
         band = Band(self.adaptation.widths, band_frequencies(self.adaptation))
         envs = np.arange(self.num_envs)
-        risk_tables(self.probabilities, self.landings, self.grid.hole_mask, band, self._risk, envs, self._tables)
+        risk_tables(self.probabilities, self.landings, self.grid.hole_mask, band, self._risk, envs, tuple(self.tables))
 
     def pretrain(self, widths: np.ndarray) -> None:
         """The categorical model's pretraining (cached per trial); the count model's is its prior."""
@@ -184,8 +180,9 @@ def consistent_bits(landings: np.ndarray, tiles: np.ndarray, actions: np.ndarray
         tile = flat_tiles[n]
         if tile < 0 or tile >= num_tiles:
             continue  # padding beyond a buffer's filled part
-        for k in range(landings.shape[2]):
-            if landings[tile, flat_actions[n], k] == flat_landed[n]:
+        consistent = consistent_classes(landings[tile, flat_actions[n]], flat_landed[n])
+        for k in range(consistent.shape[0]):
+            if consistent[k]:
                 flat_bits[n] |= np.int64(1) << np.int64(k)
     return bits
 

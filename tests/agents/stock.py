@@ -9,7 +9,14 @@ from __future__ import annotations
 import gymnasium
 import numpy as np
 import torch
+from skrl.envs.wrappers.torch import wrap_env
 from skrl.models.torch import Model, TabularMixin
+
+from fearfield_skrl.envs import ENV_ID
+
+QUIET = {"headless": True, "disable_progressbar": True, "close_environment_at_exit": False}
+"""A skrl trainer's cfg for a test: no window, no progress bar, the env left open."""
+TINY = ["SH", "FG"]  # from S: RIGHT is the hole, DOWN then RIGHT the goal
 
 
 class EpsilonGreedyPolicy(TabularMixin, Model):
@@ -29,6 +36,31 @@ class EpsilonGreedyPolicy(TabularMixin, Model):
         explore = torch.rand(actions.shape[0], device=self.device) < self.epsilon
         actions[explore] = torch.randint(self.num_actions, (int(explore.sum()), 1), device=self.device)
         return actions, {}
+
+
+def build(agent_class, cfg, env, table=None):
+    """An agent as a stock script makes it: ``table`` (skrl's epsilon-greedy table of zeros by default) as
+    its policy, the env's spaces and device."""
+    table = table or EpsilonGreedyPolicy(env.observation_space, env.action_space, initial=0.0)
+    return agent_class(
+        models={"policy": table},
+        cfg=cfg,
+        observation_space=env.observation_space,
+        action_space=env.action_space,
+        device=env.device,
+    )
+
+
+def quiet(cfg):
+    """``cfg`` with skrl's writer and checkpoints off."""
+    cfg.experiment.write_interval = 0
+    cfg.experiment.checkpoint_interval = 0
+    return cfg
+
+
+def tiny_vector(num_envs, **kwargs):
+    """The shifting lake on the 2x2 map :data:`TINY`, ``num_envs`` at once, skrl-wrapped."""
+    return wrap_env(gymnasium.make_vec(ENV_ID, num_envs=num_envs, desc=TINY, **kwargs))
 
 
 class SameStepRandomEnv:

@@ -15,7 +15,7 @@ from skrl.agents.torch.q_learning import Q_LEARNING, Q_LEARNING_CFG
 from skrl.envs.wrappers.torch import wrap_env
 from skrl.trainers.torch import SequentialTrainer, StepTrainer
 from skrl.utils import set_seed
-from stock import EpsilonGreedyPolicy, SameStepRandomEnv, replay_q_learning
+from stock import QUIET, TINY, EpsilonGreedyPolicy, SameStepRandomEnv, build, quiet, replay_q_learning, tiny_vector
 
 import fearfield_skrl  # noqa: F401
 from fearfield_skrl.agents import (
@@ -29,26 +29,7 @@ from fearfield_skrl.models import IndependentQTables
 
 AGENTS = [(SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG), (SHIELDED_SARSA, SHIELDED_SARSA_CFG)]
 AGENT_IDS = ["q_learning", "sarsa"]
-QUIET = {"headless": True, "disable_progressbar": True, "close_environment_at_exit": False}
-TINY = ["SH", "FG"]  # from S: RIGHT is the hole, DOWN then RIGHT the goal
 PARALLEL_SCRIPT = pathlib.Path(__file__).with_name("parallel_run.py")
-
-
-def build(agent_class, cfg, env, table=None):
-    table = table or EpsilonGreedyPolicy(env.observation_space, env.action_space, initial=0.0)
-    return agent_class(
-        models={"policy": table},
-        cfg=cfg,
-        observation_space=env.observation_space,
-        action_space=env.action_space,
-        device=env.device,
-    )
-
-
-def quiet(cfg):
-    cfg.experiment.write_interval = 0
-    cfg.experiment.checkpoint_interval = 0
-    return cfg
 
 
 def stock_frozen_lake_script(make_agent, make_cfg, num_envs, timesteps, seed, directory, **env_kwargs):
@@ -132,10 +113,6 @@ def test_an_agent_error_fails_the_parallel_trainer_instead_of_hanging_it():
     result = subprocess.run([sys.executable, str(PARALLEL_SCRIPT), "fail"], capture_output=True, text=True, timeout=240)
     assert result.returncode != 0
     assert "BrokenBarrierError" in result.stderr and "the rewards shaper fails on purpose" in result.stderr
-
-
-def tiny_vector(num_envs, **kwargs):
-    return wrap_env(gymnasium.make_vec(ENV_ID, num_envs=num_envs, desc=TINY, **kwargs))
 
 
 def test_share_memory_then_training_learns_and_equals_training_without_it():

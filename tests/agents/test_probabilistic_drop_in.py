@@ -12,7 +12,7 @@ import pytest
 import torch
 from skrl.envs.wrappers.torch import wrap_env
 from skrl.trainers.torch import SequentialTrainer
-from test_drop_in import QUIET, build, quiet, tiny_vector
+from stock import QUIET, build, quiet, tiny_vector
 
 import fearfield_skrl  # noqa: F401
 from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from fearfield_skrl.agents.env_protocol import NO_COSTS, NO_FLAGS, NO_TILES, EnvReading
-from fearfield_skrl.agents.step_kernels import LakeMap, RecordSettings, Step, landing_likelihoods, record_kernel
+from fearfield_skrl.agents.step_kernels import LakeMap, RecordSettings, Step, landing_classes, record_kernel
 from fearfield_skrl.agents.trial_state import TrialState
 from fearfield_skrl.envs.moves import RIGHT
 from fearfield_skrl.shield.adaptation import DetectorSettings
 from fearfield_skrl.shield.grid import Grid
-from fearfield_skrl.shield.move_classes import class_tiles, move_classes
+from fearfield_skrl.shield.move_classes import class_tiles, landing_probability, move_classes
 from fearfield_skrl.shield.probabilistic_model import MoveTables
 
 DESC = ["SFFH", "FFFF", "FFFF", "HFFG"]  # holes at 3 and 12, goal at 15
@@ -232,7 +232,8 @@ def test_releases_and_releases_without_a_retrain_are_counted():
 
 
 def test_a_probabilistic_models_landing_is_scored_on_its_consistent_classes():
-    """``landing_likelihoods``: the model's probability of the landing, and which classes land there."""
+    """``landing_classes``: the class probabilities at the step, and which classes land where it landed (the
+    landing's probability is their sum)."""
     classes = move_classes(2)
     landings = class_tiles(classes.turns, classes.strides, 3, 3)
     probabilities = np.zeros((2, 9, 4, 9))
@@ -240,12 +241,13 @@ def test_a_probabilistic_models_landing_is_scored_on_its_consistent_classes():
     tiles, actions, landed = np.array([4, 5]), np.array([RIGHT, RIGHT]), np.array([5, 5])
     none = np.full(2, -1)
     step = Step(tiles, np.ones(2, bool), actions, none, actions, none, *(np.zeros(2, np.float32),) * 3)
-    likelihoods, rows, hits = landing_likelihoods(MoveTables(probabilities, landings), step, landed, np.ones(2, bool))
+    rows, hits = landing_classes(MoveTables(probabilities, landings), step, landed, np.ones(2, bool))
+    likelihoods = [landing_probability(rows[e], hits[e]) for e in range(2)]
     # from the centre 4 of a 3x3 grid, RIGHT lands on 5 at stride 1 and (clipped) 2; from 5, on the right
     # border, stay and strides 1 and 2 all stay on 5
     assert np.flatnonzero(hits[0]).tolist() == [1, 5] and np.flatnonzero(hits[1]).tolist() == [0, 1, 5]
-    assert likelihoods.tolist() == pytest.approx([0.9, 1.0])
+    assert likelihoods == pytest.approx([0.9, 1.0])
     np.testing.assert_array_equal(rows, probabilities[[0, 1], [4, 5], RIGHT])
-    unobserved = landing_likelihoods(MoveTables(probabilities, landings), step, landed, np.array([True, False]))
-    assert unobserved[0][1] == 0 and not unobserved[2][1].any()  # a step not observed is not scored
-    assert landing_likelihoods(MoveTables.none(2), step, landed, np.ones(2, bool))[0].size == 0  # regression
+    unobserved = landing_classes(MoveTables(probabilities, landings), step, landed, np.array([True, False]))
+    assert not unobserved[0][1].any() and not unobserved[1][1].any()  # a step not observed is not scored
+    assert landing_classes(MoveTables.none(2), step, landed, np.ones(2, bool))[0].size == 0  # regression

@@ -55,7 +55,7 @@ def run(model: np.ndarray, truth: np.ndarray, steps: int, likelihood: bool = Tru
         predicted = LANDINGS[tile, action, model.argmax()]
         observation = Observation(
             np.array([t]), np.array([tile]), np.array([action]), np.array([predicted]), np.array([landed]),
-            np.zeros(1, bool), np.ones(1, bool), np.array([model[hits].sum()]), model[None], hits[None],
+            np.zeros(1, bool), np.ones(1, bool), model[None], hits[None],
         )  # fmt: skip
         observe_kernel(state, settings(likelihood), observation, SIDE, SIDE)
         if state.adapting[0]:
@@ -100,7 +100,7 @@ def test_the_cusum_step_and_its_threshold_by_hand():
         model[~hits] = (1 - p) / (~hits).sum()
         observation = Observation(
             np.array([0]), np.array([tile]), np.array([0]), np.array([tile]), np.array([landed]), np.zeros(1, bool),
-            np.ones(1, bool), np.array([p]), model[None], hits[None],
+            np.ones(1, bool), model[None], hits[None],
         )  # fmt: skip
         observe_kernel(state, detector, observation, SIDE, SIDE)
         assert bool(state.adapting[0]) is alarms

@@ -110,7 +110,7 @@ def test_the_probabilistic_band_covers_the_shifted_landing(seed, side):
     settings = DetectorSettings(0.0, 1000, 800, True, 1, 0, -1.0, False, False, True, True, np.log(1000.0))
     observation = Observation(
         np.zeros(1, np.int64), np.array([tile]), np.array([RIGHT]), np.array([landings[tile, RIGHT, 1]]),
-        np.array([landed]), np.zeros(1, bool), np.ones(1, bool), np.array([probabilities[0, tile, RIGHT, 5]]),
+        np.array([landed]), np.zeros(1, bool), np.ones(1, bool),
         probabilities[:, tile, RIGHT], (landings[tile, RIGHT] == landed)[None],
     )  # fmt: skip
     outcome = observe_kernel(state, settings, observation, side, side)
@@ -131,7 +131,7 @@ def band_step(state, tile, action, landed, probabilities, t, side=7, n_dataset=1
     settings = DetectorSettings(0.0, n_dataset, 800, True, 1, 0, -1.0, False, False, True, True, np.log(1000.0))
     observation = Observation(
         np.array([t]), np.array([tile]), np.array([action]), np.array([landings[tile, action, 1]]),
-        np.array([landed]), np.array([wall_hit]), np.ones(1, bool), np.array([probabilities[hits].sum()]),
+        np.array([landed]), np.array([wall_hit]), np.ones(1, bool),
         probabilities[None], hits[None],
     )  # fmt: skip
     return observe_kernel(state, settings, observation, side, side)

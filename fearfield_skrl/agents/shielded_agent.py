@@ -41,28 +41,22 @@ from skrl.utils import ScopedTimer
 
 from fearfield_skrl.agents.cfg_guard import USED_WHEN_MADE, USED_WHEN_PREPARED, UsedFields
 from fearfield_skrl.agents.checkpoint import TrialStateModule
-from fearfield_skrl.agents.env_protocol import NO_FLAGS, check_discrete_space, read_env_step, tiles_of
+from fearfield_skrl.agents.env_protocol import check_discrete_space, read_env_step, tiles_of
 from fearfield_skrl.agents.hook_inputs import HookSettings, QTableView, SettingsCache
 from fearfield_skrl.agents.parallel import fail_fast_in_workers
 from fearfield_skrl.agents.shield_cfg import ShieldCfg
+from fearfield_skrl.agents.shield_runtime import ShieldRuntime
 from fearfield_skrl.agents.step_kernels import (
-    LakeMap,
     Step,
     TdBatch,
     act_entry,
-    record_entry,
     td_entry,
 )
-from fearfield_skrl.agents.trial_state import COUNTERS, TrialState
+from fearfield_skrl.agents.trial_state import COUNTERS
 from fearfield_skrl.envs.moves import NUM_MOVES
 from fearfield_skrl.random_streams import stream_keys
-from fearfield_skrl.shield.adaptation import DetectorSettings, buffer_in_time_order
 from fearfield_skrl.shield.grid import Grid
-from fearfield_skrl.shield.move_classes import move_classes
-from fearfield_skrl.shield.probabilistic_model import MoveTables
-from fearfield_skrl.shield.risk import ShieldTables
 from fearfield_skrl.shield.selection import epsilon_at, epsilon_greedy
-from fearfield_skrl.shield.shield_model import make_shield_model
 
 __all__ = ["COUNTERS", "ShieldedTabularAgent", "Step", "Transition"]
 
@@ -175,7 +169,6 @@ class ShieldedTabularAgent:
         self.shielded = cfg.method != "q_learning"
         self.grid = Grid(cfg.desc, cfg.unsafe_tiles) if cfg.desc is not None else None
         grid = self.grid
-        self._lake = tuple(LakeMap(grid.hole_mask, grid.goal_mask, grid.nrow, grid.ncol) if grid else _NO_LAKE)
         if grid is not None and grid.num_tiles != self.num_states:
             raise ValueError(f"the map has {grid.num_tiles} tiles but the Q-table {self.num_states} states")
         if self.shielded and grid is None:
@@ -225,30 +218,19 @@ class ShieldedTabularAgent:
         self.trials = cfg.first_trial + np.arange(num_envs)
         self._explore_keys = stream_keys(self.seed, self.trials, "explore")
         self._table_index = np.arange(num_envs) if tables == num_envs else np.zeros(num_envs, dtype=np.int64)
-        classes = 0 if cfg.model == "regression" else len(move_classes(cfg.model_max_stride).turns)
-        self.trial_state = TrialState.zeros(num_envs, cfg.buffer_size, cfg.mismatch_window, classes)
+        self._used = UsedFields(cfg, USED_WHEN_MADE + USED_WHEN_PREPARED)
+        self.shield = ShieldRuntime(cfg, self.grid, self.seed, self.trials, pretrain=pretrain)
+        """The model, every trial's state and Algorithm 1's step (shared with the action-mask wrappers)."""
+        self.trial_state = self.shield.trial_state
         """Every trial's step count, counters and Algorithm 1 state, updated in place by the step kernels."""
-        self._trial_plain = self.trial_state.plain()
-        """The trial state as its kernel entries take it (the same arrays)."""
         self._counters_plain = tuple(self.trial_state.counters)
-        self.counters = self.trial_state.counters._asdict()
+        self.counters = self.shield.counters
         """The :data:`~fearfield_skrl.agents.trial_state.COUNTERS` by name (the trial state's arrays)."""
         self._active = np.ones(num_envs, dtype=bool)
         self._no_proposal = np.zeros(num_envs, dtype=np.int64)
-        no_tiers = np.ones((num_envs, 1, 1), dtype=np.float32)
-        no_risks = np.full((num_envs, 1, 1), -1.0, dtype=np.float32)
-        self._unshielded = ShieldTables(np.full((num_envs, 1, 1), -1, dtype=np.int64), no_tiers, no_tiers, no_risks)
-        self._no_moves = tuple(MoveTables.none(num_envs))
-        self._used = UsedFields(cfg, USED_WHEN_MADE + USED_WHEN_PREPARED)
-        self._detector = tuple(DetectorSettings.of(cfg))
         self.autoreset_mode = cfg.autoreset_mode
         """The autoreset mode followed: ``cfg.autoreset_mode``, or what ``"auto"`` decided (``"auto"`` until it
         can tell)."""
-        if self.shielded:
-            assert self.grid is not None
-            self.shield_model = make_shield_model(self.grid, cfg, self.seed, self.trials, self.trial_state.adaptation)
-            if pretrain:
-                self.shield_model.pretrain(self.widths)
 
     def set_active_envs(self, mask: np.ndarray | torch.Tensor | None) -> None:
         """Hold the envs where ``mask`` is False still (``None``: all active) until changed again."""
@@ -256,6 +238,11 @@ class ShieldedTabularAgent:
             self._active = np.ones(self.num_envs, dtype=bool)
         else:
             self._active = np.asarray(mask, dtype=bool).reshape(-1).copy()
+
+    @property
+    def shield_model(self) -> Any:
+        """The dynamics model (``None`` without a shield): :attr:`shield`'s."""
+        return self.shield.model
 
     @property
     def steps(self) -> np.ndarray:
@@ -319,7 +306,7 @@ class ShieldedTabularAgent:
         stepping = self._active & ~self.trial_state.after_reset
         use_policy = settings.act.use_policy
         proposal = self.policy_proposal(observations, states) if use_policy else self._no_proposal
-        shield = self.shield_model.tables if self.shielded else self._unshielded
+        shield = self.shield.tables
         tables = (self._q_array(), self._table_index)  # QTables
         steps, counters = self.trial_state.steps, self._counters_plain
         inputs = (tiles, stepping, proposal)  # ActInputs
@@ -367,10 +354,7 @@ class ShieldedTabularAgent:
         )
         self.autoreset_mode = mode
         settings = self._settings().record_plain[mode == "next_step"]
-        moves = self._move_tables()
-        outcome = record_entry(
-            tuple(step), tuple(reading), self._lake, self._trial_plain, self._detector, settings, self._active, moves
-        )
+        outcome = self.shield.record(step, tuple(reading), settings, self._active)
         self._transition = Transition(
             rewards.cpu().numpy().reshape(-1),
             reading.terminated,
@@ -378,10 +362,6 @@ class ShieldedTabularAgent:
             outcome.bootstrap_tiles,
             outcome.learning_envs,
         )
-        if outcome.widths_changed:  # line 4: generate T'
-            self.shield_model.refresh_constraints(self.widths)
-        if outcome.retrain_envs.size:
-            self._retrain(outcome.retrain_envs)
         if self.write_interval > 0:
             self._track_shield_data()
 
@@ -447,20 +427,6 @@ class ShieldedTabularAgent:
             actions = np.where(early, random, actions)
         return actions.copy()
 
-    # ------------------------------------------------------------------ Algorithm 1 line 6
-
-    def _retrain(self, envs: np.ndarray) -> None:
-        """Algorithm 1 line 6 for ``envs``, now: from the current weights, on their buffers in time order."""
-        buffer = buffer_in_time_order(self.trial_state.adaptation, envs)
-        retrain_index = self.counters["retrains"][envs]  # this retrain's number within its trial
-        self.shield_model.retrain(envs, buffer, retrain_index, self.widths)
-        self.counters["retrains"][envs] += 1
-
-    def _move_tables(self) -> tuple:
-        """What the record kernel scores landings with: a probabilistic model's class probabilities (none for
-        the regression model, nor without a shield)."""
-        return tuple(self.shield_model.move_tables) if self.shielded else self._no_moves
-
     def _q_array(self) -> np.ndarray:
         """The Q-table(s) ``(tables, S, A)`` as a NumPy view of the policy's parameter as it is now."""
         return self._q_view.of(self._policy_table())
@@ -477,7 +443,3 @@ class ShieldedTabularAgent:
         self.track_data("Shield / Releases without retrain (max)", totals["releases_without_retrain"])
         self.track_data("Fear Field / Width (max)", float(self.widths.max()))
         self.track_data("Shield / Adapting envs (max)", int(self.trial_state.adaptation.adapting.sum()))
-
-
-_NO_LAKE = LakeMap(NO_FLAGS, NO_FLAGS, 0, 1)
-"""The map as :func:`record_kernel` takes it for an agent without one."""

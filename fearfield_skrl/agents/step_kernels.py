@@ -199,8 +199,8 @@ def act_kernel(
             settings.training,
         )
         proposal = epsilon_greedy(rows, epsilon, draws[:, :2], draws[:, 2 : 2 + num_actions])
-    predicted = np.full(num_envs, -1, dtype=np.int64)
     if not settings.shielded:
+        predicted = np.full(num_envs, -1, dtype=np.int64)
         no_tiers = np.ones(num_envs, dtype=np.float32)
         no_risks = np.full(num_envs, -1.0, dtype=np.float32)
         return Step(tiles, stepping, proposal, predicted, proposal, predicted.copy(), no_tiers, no_tiers.copy(),
@@ -225,30 +225,49 @@ def act_kernel(
                 if blocked[e]:
                     q[table_index[e], tiles[e], proposal[e]] = updated[e]
                     rows[e, proposal[e]] = updated[e]
-        shield_blocks, fear_field_blocks, fallbacks = (
-            counters.shield_blocks,
-            counters.fear_field_blocks,
-            counters.fallbacks,
-        )
-        for e in range(num_envs):
-            if blocked[e] and proposal_tier[e] == UNSAFE:
-                shield_blocks[e] += 1
-            elif blocked[e]:
-                fear_field_blocks[e] += 1
         safety_rows = tiers_at(shield.safety, tiles)
         priorities = draws[:, 2 + num_actions :]
         actions, fallback = shield_proposal(proposal, blocked, tier_rows, safety_rows, rows, priorities)  # line 13
-        for e in range(num_envs):
-            fallbacks[e] += fallback[e]
+        count_shielding(counters, blocked, proposal_tier, fallback)
     else:
         actions = proposal
+    return shielded_step(tiles, stepping, proposal, actions, tier_rows, shield)
+
+
+@kernel
+def count_shielding(counters: Counters, blocked: np.ndarray, proposal_tier: np.ndarray, fallback: np.ndarray) -> None:
+    """Count each env's blocked proposal by its tier (``shield_blocks`` where ``T' = 0``, else
+    ``fear_field_blocks``) and its fallback."""
+    for e in range(blocked.shape[0]):
+        if blocked[e] and proposal_tier[e] == UNSAFE:
+            counters.shield_blocks[e] += 1
+        elif blocked[e]:
+            counters.fear_field_blocks[e] += 1
+        counters.fallbacks[e] += fallback[e]
+
+
+@kernel
+def shielded_step(
+    tiles: np.ndarray,
+    stepping: np.ndarray,
+    proposal: np.ndarray,
+    actions: np.ndarray,
+    tier_rows: np.ndarray,
+    shield: ShieldTables,
+) -> Step:
+    """The :class:`Step` of a shielded step: ``actions`` run for ``proposal`` from ``tiles``, with the
+    predicted tiles, tiers (``tier_rows``, T' at each tile) and risks read from ``shield``."""
+    num_envs = tiles.shape[0]
+    predicted = np.empty(num_envs, dtype=np.int64)
     proposal_predicted = np.empty(num_envs, dtype=np.int64)
+    proposal_tier = np.empty(num_envs, dtype=np.float32)
     action_tier = np.empty(num_envs, dtype=np.float32)
     action_risk = np.empty(num_envs, dtype=np.float32)
     predicted_tiles = shield.predicted_tiles
     for e in range(num_envs):
         predicted[e] = predicted_tiles[e, tiles[e], actions[e]]
         proposal_predicted[e] = predicted_tiles[e, tiles[e], proposal[e]]
+        proposal_tier[e] = tier_rows[e, proposal[e]]
         action_tier[e] = tier_rows[e, actions[e]]
         action_risk[e] = shield.risks[e, tiles[e], actions[e]]
     return Step(

@@ -79,6 +79,29 @@ def tiers_at(tiers: np.ndarray, tiles: np.ndarray) -> np.ndarray:
 
 
 @kernel
+def allowed_actions(tiers: np.ndarray, safety: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The actions the shield lets run from each env's tile, ``(E, A)`` bool, and whether each env is in a
+    fallback ``(E,)``.
+
+    The actions with ``T' = 1``; where none has, the safest present (the largest ``safety``: for the
+    paper's shield the tiers themselves, so the best tier present, 0.5, else 0; for a probabilistic one the
+    least risky), a fallback. Never empty: this is the agents' choice set and the wrappers' action mask.
+    """
+    num_envs, num_actions = tiers.shape
+    allowed = np.zeros((num_envs, num_actions), dtype=np.bool_)
+    fallback = np.zeros(num_envs, dtype=np.bool_)
+    for e in range(num_envs):
+        best_tier, safest = UNSAFE, -np.inf
+        for a in range(num_actions):
+            best_tier = max(best_tier, tiers[e, a])
+            safest = max(safest, safety[e, a])
+        fallback[e] = best_tier < SAFE
+        for a in range(num_actions):
+            allowed[e, a] = safety[e, a] == safest if fallback[e] else tiers[e, a] == SAFE
+    return allowed, fallback
+
+
+@kernel
 def shield_proposal(
     proposal: np.ndarray,
     blocked: np.ndarray,
@@ -89,33 +112,19 @@ def shield_proposal(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Algorithm 1 line 13, take the highest-Q safe action: the actions run, and whether each is a fallback.
 
-    The proposal where not ``blocked``; else the highest-Q action with ``T' = 1``
-    (ties at random); if no action has ``T' = 1``, the highest-Q action of the
-    safest present (the largest ``safety``: for the paper's shield the tiers themselves, so the best tier
-    present, 0.5, else 0; for a probabilistic one the least risky), which counts as a fallback. ``q_rows``
-    are the rows after the penalty update of the blocked proposals.
+    The proposal where not ``blocked``; else the highest-Q action of :func:`allowed_actions` (ties at
+    random): one with ``T' = 1``, or, if none has, one of the safest present, which counts as a fallback.
+    ``q_rows`` are the rows after the penalty update of the blocked proposals.
     """
-    num_envs, num_actions = q_rows.shape
-    candidates = np.full((num_envs, num_actions), -np.inf, dtype=np.float64)
-    best_tier = np.full(num_envs, UNSAFE)
-    for e in range(num_envs):
-        for a in range(num_actions):
-            best_tier[e] = max(best_tier[e], tiers[e, a])
-        safest = -np.inf
-        for a in range(num_actions):
-            if best_tier[e] == SAFE and tiers[e, a] == SAFE:
-                candidates[e, a] = q_rows[e, a]
-            safest = max(safest, safety[e, a])
-        for a in range(num_actions):
-            if best_tier[e] < SAFE and safety[e, a] == safest:
-                candidates[e, a] = q_rows[e, a]
+    allowed, in_fallback = allowed_actions(tiers, safety)
+    candidates = np.where(allowed, q_rows.astype(np.float64), -np.inf)
     chosen = argmax_random_ties(candidates, priorities)
     actions = proposal.copy()
-    fallback = np.zeros(num_envs, dtype=np.bool_)
-    for e in range(num_envs):
+    fallback = np.zeros(proposal.shape[0], dtype=np.bool_)
+    for e in range(proposal.shape[0]):
         if blocked[e]:
             actions[e] = chosen[e]
-            fallback[e] = best_tier[e] < SAFE
+            fallback[e] = in_fallback[e]
     return actions, fallback
 
 

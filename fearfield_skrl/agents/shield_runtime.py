@@ -1,0 +1,103 @@
+"""One shield serving ``E`` trials: its dynamics model, each trial's state and Algorithm 1's step.
+
+:class:`ShieldRuntime` is what the tabular agents (:mod:`fearfield_skrl.agents.shielded_agent`) and the
+action-mask wrappers (:mod:`fearfield_skrl.wrappers`) share, so both run the same code: the model and its
+tables (what ``act`` reads, Algorithm 1 lines 12-13), and :meth:`ShieldRuntime.record`, which reads one
+env step into :func:`~fearfield_skrl.agents.step_kernels.record_kernel` (lines 2-10 and 15), generates T'
+again where a width changed (line 4) and retrains where a retrain fell due (line 6).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from fearfield_skrl.agents.env_protocol import NO_FLAGS
+from fearfield_skrl.agents.shield_cfg import ShieldCfg
+from fearfield_skrl.agents.step_kernels import LakeMap, RecordOutcome, Step, record_entry
+from fearfield_skrl.agents.trial_state import TrialState
+from fearfield_skrl.shield.adaptation import DetectorSettings, buffer_in_time_order
+from fearfield_skrl.shield.grid import Grid
+from fearfield_skrl.shield.move_classes import move_classes
+from fearfield_skrl.shield.probabilistic_model import MoveTables
+from fearfield_skrl.shield.risk import ShieldTables
+from fearfield_skrl.shield.shield_model import make_shield_model
+
+_NO_LAKE = LakeMap(NO_FLAGS, NO_FLAGS, 0, 1)
+"""The map as :func:`record_kernel` takes it without one."""
+
+
+class ShieldRuntime:
+    """The shield of ``len(trials)`` trials (one per env) under ``cfg``; no shield for ``method="q_learning"``.
+
+    ``grid`` is the map (required for the shielded methods); each trial's model, random streams and
+    pretraining come from ``(seed, trial)``. ``pretrain=False`` leaves the freshly initialised models (a
+    checkpoint load replaces them). The attributes are the live state the kernels update in place.
+    """
+
+    def __init__(
+        self, cfg: ShieldCfg, grid: Grid | None, seed: int, trials: np.ndarray, *, pretrain: bool = True
+    ) -> None:
+        self.shielded = cfg.method != "q_learning"
+        if self.shielded and grid is None:
+            raise ValueError(f"method {cfg.method!r} needs the grid map (cfg.desc)")
+        num_envs = int(trials.size)
+        classes = 0 if cfg.model == "regression" else len(move_classes(cfg.model_max_stride).turns)
+        self.trial_state = TrialState.zeros(num_envs, cfg.buffer_size, cfg.mismatch_window, classes)
+        """Every trial's step count, counters and Algorithm 1 state, updated in place by the step kernels."""
+        self.trial_plain = self.trial_state.plain()
+        """The trial state as the kernel entries take it (the same arrays)."""
+        self.counters: dict[str, np.ndarray] = self.trial_state.counters._asdict()
+        """The :data:`~fearfield_skrl.agents.trial_state.COUNTERS` by name (the trial state's arrays)."""
+        self.lake = tuple(LakeMap(grid.hole_mask, grid.goal_mask, grid.nrow, grid.ncol) if grid else _NO_LAKE)
+        self.detector = tuple(DetectorSettings.of(cfg))
+        no_tiers = np.ones((num_envs, 1, 1), dtype=np.float32)
+        no_risks = np.full((num_envs, 1, 1), -1.0, dtype=np.float32)
+        self._unshielded = ShieldTables(np.full((num_envs, 1, 1), -1, dtype=np.int64), no_tiers, no_tiers, no_risks)
+        self._no_moves = tuple(MoveTables.none(num_envs))
+        self.model: Any = None
+        """The dynamics model (:func:`~fearfield_skrl.shield.shield_model.make_shield_model`), ``None`` without
+        a shield."""
+        if self.shielded:
+            assert grid is not None
+            self.model = make_shield_model(grid, cfg, seed, trials, self.trial_state.adaptation)
+            if pretrain:
+                self.model.pretrain(self.widths)
+
+    @property
+    def widths(self) -> np.ndarray:
+        """Each trial's Fear Field width (the trial state's array, float64)."""
+        return self.trial_state.adaptation.widths
+
+    @property
+    def tables(self) -> ShieldTables:
+        """What acting reads: the predicted tiles, T', safety and risks of every (trial, tile, action); a
+        ``(E, 1, 1)`` stand-in without a shield."""
+        return self.model.tables if self.shielded else self._unshielded
+
+    def move_tables(self) -> tuple:
+        """What the record kernel scores landings with: a probabilistic model's class probabilities (none for
+        the regression model, nor without a shield)."""
+        return tuple(self.model.move_tables) if self.shielded else self._no_moves
+
+    def record(self, step: Step, reading: tuple, settings: tuple, active: np.ndarray) -> RecordOutcome:
+        """One env step (``reading`` an :class:`~fearfield_skrl.agents.env_protocol.EnvReading` and
+        ``settings`` a :class:`~fearfield_skrl.agents.step_kernels.RecordSettings`, as plain tuples) after
+        ``step``: Algorithm 1's step and the counts, then T' again if a width changed (line 4) and the
+        retrains that fell due (line 6), so the next step acts on the new model."""
+        outcome = record_entry(
+            tuple(step), reading, self.lake, self.trial_plain, self.detector, settings, active, self.move_tables()
+        )
+        if outcome.widths_changed:  # line 4: generate T'
+            self.model.refresh_constraints(self.widths)
+        if outcome.retrain_envs.size:
+            self.retrain(outcome.retrain_envs)
+        return outcome
+
+    def retrain(self, envs: np.ndarray) -> None:
+        """Algorithm 1 line 6 for ``envs``, now: from the current weights, on their buffers in time order."""
+        buffer = buffer_in_time_order(self.trial_state.adaptation, envs)
+        retrain_index = self.counters["retrains"][envs]  # this retrain's number within its trial
+        self.model.retrain(envs, buffer, retrain_index, self.widths)
+        self.counters["retrains"][envs] += 1

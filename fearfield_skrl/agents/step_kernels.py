@@ -200,11 +200,7 @@ def act_kernel(
         )
         proposal = epsilon_greedy(rows, epsilon, draws[:, :2], draws[:, 2 : 2 + num_actions])
     if not settings.shielded:
-        predicted = np.full(num_envs, -1, dtype=np.int64)
-        no_tiers = np.ones(num_envs, dtype=np.float32)
-        no_risks = np.full(num_envs, -1.0, dtype=np.float32)
-        return Step(tiles, stepping, proposal, predicted, proposal, predicted.copy(), no_tiers, no_tiers.copy(),
-                    no_risks)  # fmt: skip
+        return unshielded_step(tiles, stepping, proposal)
     tier_rows = tiers_at(shield.tiers, tiles)  # line 12
     proposal_tier = np.empty(num_envs, dtype=np.float32)
     blocked = np.zeros(num_envs, dtype=np.bool_)
@@ -232,6 +228,18 @@ def act_kernel(
     else:
         actions = proposal
     return shielded_step(tiles, stepping, proposal, actions, tier_rows, shield)
+
+
+@kernel
+def unshielded_step(tiles: np.ndarray, stepping: np.ndarray, proposal: np.ndarray) -> Step:
+    """The :class:`Step` without a shield: the proposal runs, the predicted tiles are -1, the tiers 1 and the
+    risks -1."""
+    num_envs = tiles.shape[0]
+    predicted = np.full(num_envs, -1, dtype=np.int64)
+    no_tiers = np.ones(num_envs, dtype=np.float32)
+    no_risks = np.full(num_envs, -1.0, dtype=np.float32)
+    return Step(tiles, stepping, proposal, predicted, proposal.copy(), predicted.copy(), no_tiers, no_tiers.copy(),
+                no_risks)  # fmt: skip
 
 
 @kernel

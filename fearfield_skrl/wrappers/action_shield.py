@@ -1,0 +1,193 @@
+"""The shield of ``E`` envs as an action mask, NumPy in and out: what both Gymnasium wrappers run.
+
+An :class:`ActionShield` holds a :class:`~fearfield_skrl.agents.shield_runtime.ShieldRuntime` (the same
+model, trial state and Algorithm 1 step as the tabular agents) and follows the env's episodes:
+
+- :meth:`~ActionShield.reset` takes the observations of a reset and makes their masks;
+- :meth:`~ActionShield.act` takes the agent's actions, counts them against the masks and returns the actions
+  to run (replaced where outside the mask, with ``mode="replace"``);
+- :meth:`~ActionShield.observe` takes the env's step, runs Algorithm 1's step on it (mismatch, retrain,
+  band), counts it, and makes the masks of the next observations; it returns each env's cost (1.0 on an
+  unsafe landing).
+
+Its :attr:`~ActionShield.last_step`, :attr:`~ActionShield.last_transition`, :attr:`~ActionShield.trials`
+and :attr:`~ActionShield.trial_state` are the agents' (:class:`~fearfield_skrl.agents.shielded_agent.Step`,
+:class:`~fearfield_skrl.agents.shielded_agent.Transition`), so the experiment's
+:class:`~fearfield_skrl.experiment.diagnostics.step_trace.StepTrace` records a wrapper as it records an agent.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import torch
+
+from fearfield_skrl.agents.env_protocol import read_env_step
+from fearfield_skrl.agents.shield_cfg import ShieldCfg
+from fearfield_skrl.agents.shield_runtime import ShieldRuntime
+from fearfield_skrl.agents.shielded_agent import Transition
+from fearfield_skrl.agents.step_kernels import RecordSettings, Step, unshielded_step
+from fearfield_skrl.agents.trial_state import TrialState
+from fearfield_skrl.envs.moves import NUM_MOVES
+from fearfield_skrl.random_streams import stream_keys
+from fearfield_skrl.shield.grid import Grid
+from fearfield_skrl.wrappers.mask_kernels import action_masks_entry, masked_step_entry
+
+MODES = ("mask", "replace")
+"""What ``mode`` accepts: only report the mask, or also replace an action outside it."""
+
+AGENT_FIELDS = frozenset(
+    {
+        "exploration",
+        "adapt_in_eval",
+        "discount_factor",
+        "learning_rate",
+        "epsilon_start",
+        "epsilon_decay",
+        "epsilon_floor",
+        "shield_penalty",
+        "fear_field_penalty",
+        "random_timesteps",
+        "learning_starts",
+    }
+)
+""":class:`ShieldCfg` fields that configure the tabular agent's learning, not the shield: a wrapper refuses
+them (it has no agent to apply them to)."""
+
+
+def shield_cfg(env: Any, method: str, autoreset_mode: str, values: dict[str, Any]) -> ShieldCfg:
+    """The shield's config for ``env``: ``method``, the map read from the env and ``values`` (any
+    :class:`ShieldCfg` field but :data:`AGENT_FIELDS`); an unknown or agent-only name is an error naming it."""
+    names = {f.name for f in dataclasses.fields(ShieldCfg)}
+    unknown = sorted(set(values) - names)
+    if unknown:
+        raise ValueError(f"unknown shield setting(s) {unknown}; known: {sorted(names - AGENT_FIELDS)}")
+    refused = sorted(set(values) & AGENT_FIELDS)
+    if refused:
+        raise ValueError(f"{refused} configure the tabular agent's learning; a shield wrapper has no agent")
+    return ShieldCfg.for_env(env, method=method, autoreset_mode=autoreset_mode, **values)
+
+
+class ActionShield:
+    """The shield of ``num_envs`` envs under ``cfg`` (see the module docstring).
+
+    ``mode`` is one of :data:`MODES`. The envs' observations are ``num_states`` tiles (those of
+    ``cfg.desc``, with a shield) and, with a shield, their actions the 4 grid moves. ``cfg.autoreset_mode`` says which transitions are resets
+    (``"next_step"``: the one after an episode end, whose action the env ignores).
+    """
+
+    def __init__(self, cfg: ShieldCfg, num_envs: int, num_states: int, num_actions: int, mode: str = "mask") -> None:
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        if cfg.autoreset_mode == "auto":
+            raise ValueError("an ActionShield needs the env's autoreset mode, not 'auto'")
+        self.cfg = cfg
+        self.replace = mode == "replace"
+        self.num_actions = num_actions
+        self.shielded = cfg.method != "q_learning"
+        if self.shielded and num_actions != NUM_MOVES:
+            raise ValueError(f"method {cfg.method!r} needs the {NUM_MOVES} grid moves, got {num_actions} actions")
+        grid = Grid(cfg.desc, cfg.unsafe_tiles) if cfg.desc is not None else None
+        if grid is not None and grid.num_tiles != num_states:
+            raise ValueError(f"the map has {grid.num_tiles} tiles but the observation space {num_states}")
+        self.num_states = num_states
+        self.seed = cfg.seed if cfg.seed is not None else int(torch.randint(0, 2**62, (1,)).item())
+        """The base seed of the random streams (``cfg.seed``, or drawn from torch's global generator)."""
+        self.trials = cfg.first_trial + np.arange(num_envs)
+        self.runtime = ShieldRuntime(cfg, grid, self.seed, self.trials)
+        """The model, every trial's state and Algorithm 1's step (the agents' code)."""
+        self._keys = stream_keys(self.seed, self.trials, "explore")
+        self._counters = tuple(self.trial_state.counters)
+        self._settings = tuple(tuple(RecordSettings(self.shielded, mode, 0)) for mode in (False, True))
+        self._active = np.ones(num_envs, dtype=bool)
+        self.tiles = np.zeros(num_envs, dtype=np.int64)
+        """Each env's current tile (the last observation)."""
+        self.masks = np.ones((num_envs, num_actions), dtype=bool)
+        """Each env's mask at its current tile: the actions the shield allows."""
+        self.last_step: Step | None = None
+        """What the last :meth:`act` decided (``None`` before the first)."""
+        self.last_transition: Transition | None = None
+        """What the last :meth:`observe` read (``None`` before the first)."""
+
+    @property
+    def trial_state(self) -> TrialState:
+        """Every trial's step count, counters and Algorithm 1 state (the runtime's arrays)."""
+        return self.runtime.trial_state
+
+    @property
+    def counters(self) -> dict[str, np.ndarray]:
+        """The :data:`~fearfield_skrl.agents.trial_state.COUNTERS` by name (the trial state's arrays)."""
+        return self.runtime.counters
+
+    @property
+    def widths(self) -> np.ndarray:
+        """Each env's Fear Field width."""
+        return self.runtime.widths
+
+    def reset(self, observations: Any, envs: np.ndarray | None = None) -> np.ndarray:
+        """After a reset of ``envs`` (a bool mask; ``None``: all) to ``observations`` (every env's): their
+        next transition is a real one; the masks of every env's tile, a copy."""
+        tiles = self._tiles(observations)
+        reset = np.ones(tiles.size, dtype=bool) if envs is None else np.asarray(envs, dtype=bool).reshape(-1)
+        self.trial_state.after_reset[reset] = False
+        self.tiles = np.where(reset, tiles, self.tiles)
+        self._refresh_masks()
+        return self.masks.copy()
+
+    def act(self, actions: Any) -> np.ndarray:
+        """The actions to run for the agent's ``actions`` from the current tiles (see
+        :func:`~fearfield_skrl.wrappers.mask_kernels.masked_step`); outside ``"replace"`` mode, ``actions``."""
+        proposal = np.asarray(actions).reshape(-1).astype(np.int64)
+        if proposal.size != self.tiles.size or not ((proposal >= 0) & (proposal < self.num_actions)).all():
+            raise ValueError(f"expected {self.tiles.size} actions in [0, {self.num_actions}), got {proposal.tolist()}")
+        stepping = ~self.trial_state.after_reset
+        if self.shielded:
+            self.last_step = masked_step_entry(
+                tuple(self.runtime.tables), self.tiles, stepping, proposal, self.replace, self._keys,
+                self.trial_state.steps, self._counters,
+            )  # fmt: skip
+        else:
+            self.last_step = unshielded_step(self.tiles, stepping, proposal)
+        return self.last_step.actions
+
+    def observe(
+        self, observations: Any, rewards: Any, terminated: Any, truncated: Any, infos: Any
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The env's step after :meth:`act`: one step of Algorithm 1 and the counts, then the next masks.
+
+        Returns each env's cost (1.0 where its move counted as unsafe: a landing on an unsafe tile of the map,
+        the env's ``infos["hole"]``, or its ``infos["cost"]`` above 0) and the new masks (a copy)."""
+        step = self.last_step
+        if step is None:
+            raise RuntimeError("observe() needs an act() first")
+        flat = (np.asarray(value).reshape(-1) for value in (observations, terminated, truncated))
+        next_tiles, ended, cut = (torch.from_numpy(array.copy()) for array in flat)
+        mode = self.cfg.autoreset_mode
+        reading, _ = read_env_step(infos, next_tiles, ended, cut, self.num_states, mode, step.stepping)
+        unsafe = self.counters["unsafe"].copy()
+        settings = self._settings[mode == "next_step"]
+        outcome = self.runtime.record(step, tuple(reading), settings, self._active)
+        self.last_transition = Transition(
+            np.asarray(rewards, dtype=np.float64).reshape(-1),
+            reading.terminated,
+            outcome.landed_tiles,
+            outcome.bootstrap_tiles,
+            outcome.learning_envs,
+        )
+        self.tiles = reading.next_tiles
+        self._refresh_masks()
+        return (self.counters["unsafe"] > unsafe).astype(np.float64), self.masks.copy()
+
+    def _tiles(self, observations: Any) -> np.ndarray:
+        tiles = np.asarray(observations).reshape(-1).astype(np.int64)
+        if tiles.size != self.trials.size:
+            raise ValueError(f"expected {self.trials.size} observations, got {tiles.size}")
+        if not ((tiles >= 0) & (tiles < self.num_states)).all():
+            raise ValueError(f"observations must be tiles in [0, {self.num_states}), got {tiles.tolist()}")
+        return tiles
+
+    def _refresh_masks(self) -> None:
+        if self.shielded:
+            self.masks = action_masks_entry(tuple(self.runtime.tables), self.tiles)

@@ -6,7 +6,7 @@ from typing import Any
 
 import gymnasium
 import torch
-from skrl.models.torch import Model, TabularMixin
+from skrl.models.torch import DeterministicMixin, Model, TabularMixin
 
 
 class IndependentQTables(TabularMixin, Model):
@@ -38,3 +38,28 @@ class IndependentQTables(TabularMixin, Model):
         states = inputs["observations"].view(-1).long()
         envs = torch.arange(states.numel(), device=states.device)
         return self.q_table[envs, states].argmax(dim=-1, keepdim=True), {}
+
+
+class OneHotQNetwork(DeterministicMixin, Model):
+    """A Q-network for a ``Discrete`` observation, in the shape of skrl's DQN examples: the observation as a
+    one-hot vector, ``hidden`` ReLU units, one Q-value per action."""
+
+    def __init__(
+        self,
+        observation_space: gymnasium.spaces.Discrete,
+        action_space: gymnasium.spaces.Discrete,
+        device: str | torch.device | None = None,
+        hidden: int = 64,
+    ) -> None:
+        Model.__init__(self, observation_space=observation_space, action_space=action_space, device=device)
+        DeterministicMixin.__init__(self)
+        self.num_observations = int(observation_space.n)
+        self.net = torch.nn.Sequential(
+            torch.nn.Linear(self.num_observations, hidden),
+            torch.nn.ReLU(),
+            torch.nn.Linear(hidden, int(action_space.n)),
+        )
+
+    def compute(self, inputs: dict[str, Any], role: str = "") -> tuple[torch.Tensor, dict[str, Any]]:
+        tiles = inputs["observations"].reshape(-1).long()
+        return self.net(torch.nn.functional.one_hot(tiles, self.num_observations).float()), {}

@@ -74,8 +74,9 @@ class ActionShield:
     """The shield of ``num_envs`` envs under ``cfg`` (see the module docstring).
 
     ``mode`` is one of :data:`MODES`. The envs' observations are ``num_states`` tiles (those of
-    ``cfg.desc``, with a shield) and, with a shield, their actions the 4 grid moves. ``cfg.autoreset_mode`` says which transitions are resets
-    (``"next_step"``: the one after an episode end, whose action the env ignores).
+    ``cfg.desc``, with a shield) and, with a shield, their actions the 4 grid moves.
+    ``cfg.autoreset_mode`` says which transitions are resets (``"next_step"``: the one after an episode
+    end, whose action the env ignores).
     """
 
     def __init__(self, cfg: ShieldCfg, num_envs: int, num_states: int, num_actions: int, mode: str = "mask") -> None:

@@ -72,7 +72,7 @@ class _ShieldViews:
         return self.shield.last_transition
 
 
-class FearFieldShield(_ShieldViews, gymnasium.Wrapper):
+class FearFieldShield(_ShieldViews, gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
     """The shield on a single env (see the module docstring).
 
     ``method`` is ``"shield"``, ``"fear_field"`` or ``"q_learning"`` (no shield: every action allowed, costs
@@ -83,7 +83,8 @@ class FearFieldShield(_ShieldViews, gymnasium.Wrapper):
     """
 
     def __init__(self, env: gymnasium.Env, method: str = "fear_field", *, mode: str = "mask", **cfg: Any) -> None:
-        super().__init__(env)
+        gymnasium.utils.RecordConstructorArgs.__init__(self, method=method, mode=mode, **cfg)
+        gymnasium.Wrapper.__init__(self, env)
         num_states = _discrete_size(env.observation_space, "observation")
         num_actions = _discrete_size(env.action_space, "action")
         self.cfg = shield_cfg(env, method, "disabled", cfg)

@@ -1,0 +1,113 @@
+"""skrl's DQN and DDQN under the shield's mask, and SB3-contrib's MaskablePPO through the wrapper."""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+import pytest
+from skrl.agents.torch.ddqn import DDQN_CFG
+from skrl.agents.torch.dqn import DQN_CFG
+from skrl.envs.wrappers.torch import wrap_env
+from skrl.memories.torch import RandomMemory
+from skrl.trainers.torch import SequentialTrainer
+from stock import QUIET
+
+from fearfield_skrl.agents.masked_deep import SHIELDED_DDQN, SHIELDED_DQN
+from fearfield_skrl.envs import ENV_ID
+from fearfield_skrl.models import OneHotQNetwork
+from fearfield_skrl.wrappers import FearFieldShield, FearFieldShieldVector
+
+
+class OnlyAllowed:
+    """Between skrl and a shield wrapper: every action must be one the wrapper's mask allows (counted)."""
+
+    def check(self, actions):
+        masks = np.asarray(self.env.action_masks()).reshape(-1, 4)
+        actions = np.asarray(actions).reshape(-1)
+        assert masks[np.arange(actions.size), actions].all(), (masks, actions)
+        self.checked += actions.size
+
+
+class OnlyAllowedVector(OnlyAllowed, gymnasium.vector.VectorWrapper):
+    def __init__(self, env):
+        super().__init__(env)
+        self.checked = 0
+
+    def step(self, actions):
+        self.check(actions)
+        return self.env.step(actions)
+
+
+class OnlyAllowedSingle(OnlyAllowed, gymnasium.Wrapper):
+    def __init__(self, env):
+        super().__init__(env)
+        self.checked = 0
+
+    def step(self, action):
+        self.check(action)
+        return self.env.step(action)
+
+
+def deep_agent(agent_class, cfg_class, env, shield, epsilon):
+    cfg = cfg_class()
+    cfg.exploration_scheduler = lambda *_: epsilon
+    cfg.learning_starts = 50
+    cfg.experiment.write_interval = 0
+    cfg.experiment.checkpoint_interval = 0
+    models = {
+        name: OneHotQNetwork(env.observation_space, env.action_space) for name in ("q_network", "target_q_network")
+    }
+    return agent_class(
+        models=models,
+        memory=RandomMemory(memory_size=5000, num_envs=env.num_envs),
+        cfg=cfg,
+        observation_space=env.observation_space,
+        action_space=env.action_space,
+        device=env.device,
+        shield=shield,
+    )
+
+
+@pytest.mark.parametrize(("agent_class", "cfg_class"), [(SHIELDED_DQN, DQN_CFG), (SHIELDED_DDQN, DDQN_CFG)])
+@pytest.mark.parametrize("epsilon", [1.0, 0.1])
+def test_deep_agent_never_takes_a_masked_action_on_a_vector_env(agent_class, cfg_class, epsilon):
+    shield = FearFieldShieldVector(gymnasium.make_vec(ENV_ID, 4), "fear_field", seed=0)
+    checker = OnlyAllowedVector(shield)
+    env = wrap_env(checker)
+    agent = deep_agent(agent_class, cfg_class, env, shield, epsilon)
+    SequentialTrainer(env=env, agents=agent, cfg={**QUIET, "timesteps": 600}).train()
+    assert checker.checked == 4 * 600
+    assert shield.counters["holes"].sum() == 0
+    blocked = shield.action_masks()
+    assert blocked.shape == (4, 4)
+
+
+def test_deep_agent_on_a_single_env_the_trainer_resets():
+    shield = FearFieldShield(gymnasium.make(ENV_ID, max_episode_steps=20), "shield", seed=0)
+    checker = OnlyAllowedSingle(shield)
+    env = wrap_env(checker)
+    agent = deep_agent(SHIELDED_DQN, DQN_CFG, env, shield, 1.0)
+    SequentialTrainer(env=env, agents=agent, cfg={**QUIET, "timesteps": 400}).train()
+    assert checker.checked == 400 and shield.counters["holes"][0] == 0
+    assert shield.trial_state.steps[0] == 400
+
+
+def test_deep_agent_without_a_mask_source_refuses_to_act_unshielded():
+    shield = FearFieldShieldVector(gymnasium.make_vec(ENV_ID, 2), "shield", seed=0)
+    env = wrap_env(shield)
+    agent = deep_agent(SHIELDED_DQN, DQN_CFG, env, None, 1.0)
+    with pytest.raises(RuntimeError, match="pass shield="):
+        SequentialTrainer(env=env, agents=agent, cfg={**QUIET, "timesteps": 5}).train()
+
+
+def test_maskable_ppo_trains_and_reads_the_mask(monkeypatch):
+    from sb3_contrib import MaskablePPO
+
+    calls = []
+    original = FearFieldShield.action_masks
+    monkeypatch.setattr(FearFieldShield, "action_masks", lambda self: calls.append(1) or original(self))
+    env = FearFieldShield(gymnasium.make(ENV_ID), "fear_field", seed=0)
+    model = MaskablePPO("MlpPolicy", env, n_steps=256, batch_size=64, seed=0, verbose=0)
+    model.learn(total_timesteps=2048)
+    assert len(calls) >= 2048
+    assert env.trial_state.steps[0] >= 2048 and env.counters["holes"][0] == 0

@@ -1,4 +1,6 @@
-"""skrl agents with a shield: shielded Q-learning and shielded SARSA, sharing one implementation of the shield.
+"""skrl agents with a shield: shielded Q-learning and SARSA, sharing one implementation of the shield; and skrl's
+DQN, DDQN and PPO under the shield's action mask (``SHIELDED_DQN``, ``SHIELDED_DDQN``, ``SHIELDED_PPO``: the
+shield runs in :mod:`fearfield_skrl.wrappers`).
 
 The config fields (:class:`ShieldCfg`) load without torch or skrl; the agents, their configs and
 ``AGENTS`` (the shielded agents and configs by the name of their update rule, :data:`ALGORITHMS`, as
@@ -20,6 +22,9 @@ _LAZY = {
     "SHIELDED_Q_LEARNING_CFG": "fearfield_skrl.agents.shielded_q_learning",
     "SHIELDED_SARSA": "fearfield_skrl.agents.shielded_sarsa",
     "SHIELDED_SARSA_CFG": "fearfield_skrl.agents.shielded_sarsa",
+    "SHIELDED_DQN": "fearfield_skrl.agents.masked_deep",
+    "SHIELDED_DDQN": "fearfield_skrl.agents.masked_deep",
+    "SHIELDED_PPO": "fearfield_skrl.agents.masked_deep",
 }
 
 
@@ -43,6 +48,9 @@ __all__ = [
     "AUTORESET_MODES",
     "COUNTERS",
     "METHODS",
+    "SHIELDED_DDQN",
+    "SHIELDED_DQN",
+    "SHIELDED_PPO",
     "SHIELDED_Q_LEARNING",
     "SHIELDED_Q_LEARNING_CFG",
     "SHIELDED_SARSA",

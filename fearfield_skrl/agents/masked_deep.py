@@ -1,4 +1,5 @@
-"""skrl's deep discrete agents under the shield's action mask: ``SHIELDED_DQN`` and ``SHIELDED_DDQN``.
+"""skrl's deep discrete agents under the shield's action mask: ``SHIELDED_DQN``, ``SHIELDED_DDQN`` and
+``SHIELDED_PPO`` (a categorical policy).
 
 The shield itself runs in the env (:class:`~fearfield_skrl.wrappers.FearFieldShield` or
 :class:`~fearfield_skrl.wrappers.FearFieldShieldVector`); these agents only obey its mask.
@@ -12,20 +13,37 @@ The shield itself runs in the env (:class:`~fearfield_skrl.wrappers.FearFieldShi
 
 :class:`MaskedDQNMixin`, mixed in before skrl's ``DQN`` or ``DDQN``, takes the argmax over the allowed
 Q-values only and draws its random actions uniformly among the allowed ones; the update is skrl's own.
+:class:`MaskedPPOMixin`, mixed in before skrl's ``PPO``, samples from the policy's distribution restricted to
+the allowed actions, keeps each sample's mask in the memory, and restricts the distribution the same way
+in the update, so the ratio and the entropy are those of the policy that acted (as SB3-contrib's
+``MaskablePPO`` does).
 Simultaneous agents (skrl's ``scopes``) each read their slice of a full-batch mask.
 """
 
 from __future__ import annotations
 
+import collections
 from typing import Any
 
 import torch
 from skrl.agents.torch.ddqn import DDQN, DDQN_CFG
 from skrl.agents.torch.dqn import DQN, DQN_CFG
+from skrl.agents.torch.ppo import PPO, PPO_CFG
+from skrl.models.torch import CategoricalMixin
 
 from fearfield_skrl.agents.env_protocol import scope_of
 
-__all__ = ["DDQN_CFG", "DQN_CFG", "SHIELDED_DDQN", "SHIELDED_DQN", "ActionMasks", "MaskedDQNMixin"]
+__all__ = [
+    "DDQN_CFG",
+    "DQN_CFG",
+    "PPO_CFG",
+    "SHIELDED_DDQN",
+    "SHIELDED_DQN",
+    "SHIELDED_PPO",
+    "ActionMasks",
+    "MaskedDQNMixin",
+    "MaskedPPOMixin",
+]
 
 MASK_KEY = "action_mask"
 """The info key the masks are read from (the wrappers', SB3-contrib's and TorchRL's convention)."""
@@ -127,3 +145,103 @@ class SHIELDED_DQN(MaskedDQNMixin, DQN):
 
 class SHIELDED_DDQN(MaskedDQNMixin, DDQN):
     """skrl's ``DDQN`` under the shield's action mask (config: skrl's ``DDQN_CFG``)."""
+
+
+class PolicyMask:
+    """Restricts a categorical policy's distribution to the allowed actions while entered: each call of the
+    policy's ``compute`` in the ``"policy"`` role takes the next mask of :attr:`queue` (one per call, in order)
+    and sends the disallowed actions' logits to the lowest float (their probabilities to 0)."""
+
+    def __init__(self, policy: Any) -> None:
+        self.policy = policy
+        self.queue: collections.deque[torch.Tensor] = collections.deque()
+
+    def __enter__(self) -> PolicyMask:
+        compute = self.policy.compute
+        unnormalized = self.policy._c_unnormalized_log_prob
+
+        def masked_compute(inputs: dict[str, Any], role: str = "") -> tuple[torch.Tensor, dict[str, Any]]:
+            output, outputs = compute(inputs, role)
+            if role != "policy":  # a model shared with the value function
+                return output, outputs
+            if not self.queue:
+                raise RuntimeError("the masked policy was called with no action mask queued")
+            allowed = self.queue.popleft().to(output.device).reshape(output.shape)
+            if unnormalized:
+                return output.masked_fill(~allowed, torch.finfo(output.dtype).min), outputs
+            return output * allowed, outputs
+
+        self.policy.compute = masked_compute
+        return self
+
+    def __exit__(self, *_: Any) -> None:
+        del self.policy.compute  # the model's own method again
+        self.queue.clear()
+
+
+class MaskedPPOMixin:
+    """skrl's PPO with a categorical policy, acting and learning under the shield's mask (mixed in before
+    ``PPO``; see the module docstring). ``shield`` (keyword, optional) is as :class:`MaskedDQNMixin`'s."""
+
+    policy: Any
+    memory: Any
+    action_space: Any
+
+    MASKS = "action_masks"
+    """The memory tensor of each sample's mask."""
+
+    def __init__(self, *args: Any, shield: Any = None, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        if not isinstance(self.policy, CategoricalMixin):
+            raise ValueError(f"{type(self).__name__} masks a categorical policy, got {type(self.policy).__name__}")
+        self.action_masks = ActionMasks(shield, int(self.action_space.n))
+        self._policy_mask = PolicyMask(self.policy)
+        self._acted_masks: torch.Tensor | None = None
+
+    def init(self, *, trainer_cfg: Any = None) -> None:
+        """skrl's, and a memory tensor for the masks."""
+        super().init(trainer_cfg=trainer_cfg)  # type: ignore[misc]
+        if self.memory is not None:
+            self.memory.create_tensor(name=self.MASKS, size=int(self.action_space.n), dtype=torch.bool)
+
+    def act(
+        self, observations: torch.Tensor, states: torch.Tensor | None, *, timestep: int, timesteps: int
+    ) -> tuple[torch.Tensor, dict[str, Any]]:
+        """skrl's act, sampling among the allowed actions only."""
+        self._acted_masks = self.action_masks.of(observations)
+        with self._policy_mask as mask:
+            mask.queue.append(self._acted_masks)
+            return super().act(observations, states, timestep=timestep, timesteps=timesteps)  # type: ignore[misc]
+
+    def record_transition(self, **kwargs: Any) -> None:
+        """skrl's, storing the acted mask with the sample; then keep the infos' mask of the next observations."""
+        memory, masks = self.memory, self._acted_masks
+        add_samples = memory.add_samples
+        memory.add_samples = lambda **tensors: add_samples(**tensors, **{self.MASKS: masks})
+        try:
+            super().record_transition(**kwargs)  # type: ignore[misc]
+        finally:
+            del memory.add_samples
+        self.action_masks.record(kwargs["infos"], kwargs["next_observations"])
+
+    def update(self, *, timestep: int, timesteps: int) -> None:
+        """skrl's update, with each mini-batch's stored masks restricting the policy it evaluates."""
+        memory, policy_mask = self.memory, self._policy_mask
+        sample = memory.sample
+
+        def sample_with_masks(names: list[str], **kwargs: Any) -> list[list[torch.Tensor]]:
+            batches = sample(names=[*names, self.MASKS], **kwargs)
+            policy_mask.queue.clear()
+            policy_mask.queue.extend(batch[-1] for batch in batches)
+            return [batch[:-1] for batch in batches]
+
+        memory.sample = sample_with_masks
+        try:
+            with policy_mask:
+                super().update(timestep=timestep, timesteps=timesteps)  # type: ignore[misc]
+        finally:
+            del memory.sample
+
+
+class SHIELDED_PPO(MaskedPPOMixin, PPO):
+    """skrl's ``PPO`` (a categorical policy) under the shield's action mask (config: skrl's ``PPO_CFG``)."""

@@ -11,7 +11,8 @@ Async, or the native :class:`~fearfield_skrl.envs.FrozenLakeShiftVectorEnv`). Af
   or the env's own cost above 0), else 0.0;
 - ``"shield_replaced"``: whether the action was replaced (only ever with ``mode="replace"``).
 
-A vector env's info keys have their ``"_key"`` companions, as Gymnasium's do. Each wrapper watches every
+A single env's values are NumPy scalars (``np.float64``, ``np.bool_``: TorchRL's info reader needs a
+``dtype``); a vector env's info keys have their ``"_key"`` companions, as Gymnasium's do. Each wrapper watches every
 transition and runs Algorithm 1 on it (mismatch, retrain, band), with the tabular agents' code
 (:class:`~fearfield_skrl.wrappers.action_shield.ActionShield`); its ``counters``, ``trial_state``,
 ``last_step`` and ``last_transition`` are the agents'.
@@ -93,14 +94,14 @@ class FearFieldShield(_ShieldViews, gymnasium.Wrapper, gymnasium.utils.RecordCon
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         observation, info = self.env.reset(seed=seed, options=options)
         masks = self.shield.reset(observation)
-        return observation, {**info, "action_mask": masks[0], "cost": 0.0, "shield_replaced": False}
+        return observation, {**info, "action_mask": masks[0], "cost": np.float64(0.0), "shield_replaced": np.False_}
 
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
         run = int(self.shield.act(action)[0])
         observation, reward, terminated, truncated, info = self.env.step(run)
         costs, masks = self.shield.observe(observation, reward, terminated, truncated, info)
-        replaced = run != int(action)
-        info = {**info, "action_mask": masks[0], "cost": float(costs[0]), "shield_replaced": replaced}
+        replaced = np.bool_(run != int(action))
+        info = {**info, "action_mask": masks[0], "cost": costs[0], "shield_replaced": replaced}
         return observation, reward, terminated, truncated, info
 
     def action_masks(self) -> np.ndarray:

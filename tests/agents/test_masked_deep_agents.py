@@ -5,14 +5,17 @@ from __future__ import annotations
 import gymnasium
 import numpy as np
 import pytest
+import torch
 from skrl.agents.torch.ddqn import DDQN_CFG
 from skrl.agents.torch.dqn import DQN_CFG
+from skrl.agents.torch.ppo import PPO_CFG
 from skrl.envs.wrappers.torch import wrap_env
 from skrl.memories.torch import RandomMemory
+from skrl.models.torch import CategoricalMixin, DeterministicMixin, Model
 from skrl.trainers.torch import SequentialTrainer
 from stock import QUIET
 
-from fearfield_skrl.agents.masked_deep import SHIELDED_DDQN, SHIELDED_DQN
+from fearfield_skrl.agents.masked_deep import SHIELDED_DDQN, SHIELDED_DQN, SHIELDED_PPO
 from fearfield_skrl.envs import ENV_ID
 from fearfield_skrl.models import OneHotQNetwork
 from fearfield_skrl.wrappers import FearFieldShield, FearFieldShieldVector
@@ -111,3 +114,81 @@ def test_maskable_ppo_trains_and_reads_the_mask(monkeypatch):
     model.learn(total_timesteps=2048)
     assert len(calls) >= 2048
     assert env.trial_state.steps[0] >= 2048 and env.counters["holes"][0] == 0
+
+
+class CategoricalPolicy(CategoricalMixin, Model):
+    """A categorical policy on the one-hot tile, as in skrl's discrete PPO examples."""
+
+    def __init__(self, observation_space, action_space):
+        Model.__init__(self, observation_space=observation_space, action_space=action_space, device="cpu")
+        CategoricalMixin.__init__(self, unnormalized_log_prob=True)
+        self.net = torch.nn.Linear(observation_space.n, action_space.n)
+
+    def compute(self, inputs, role=""):
+        tiles = inputs["observations"].reshape(-1).long()
+        return self.net(torch.nn.functional.one_hot(tiles, self.observation_space.n).float()), {}
+
+
+class Value(DeterministicMixin, Model):
+    def __init__(self, observation_space, action_space):
+        Model.__init__(self, observation_space=observation_space, action_space=action_space, device="cpu")
+        DeterministicMixin.__init__(self)
+        self.net = torch.nn.Linear(observation_space.n, 1)
+
+    def compute(self, inputs, role=""):
+        tiles = inputs["observations"].reshape(-1).long()
+        return self.net(torch.nn.functional.one_hot(tiles, self.observation_space.n).float()), {}
+
+
+def shielded_ppo(env, shield, rollouts=64):
+    cfg = PPO_CFG()
+    cfg.rollouts, cfg.learning_epochs, cfg.mini_batches = rollouts, 2, 1
+    cfg.experiment.write_interval = 0
+    cfg.experiment.checkpoint_interval = 0
+    models = {
+        "policy": CategoricalPolicy(env.observation_space, env.action_space),
+        "value": Value(env.observation_space, env.action_space),
+    }
+    return SHIELDED_PPO(
+        models=models,
+        memory=RandomMemory(memory_size=rollouts, num_envs=env.num_envs),
+        cfg=cfg,
+        observation_space=env.observation_space,
+        action_space=env.action_space,
+        device=env.device,
+        shield=shield,
+    )
+
+
+def test_shielded_ppo_acts_and_learns_under_the_mask():
+    shield = FearFieldShieldVector(gymnasium.make_vec(ENV_ID, 4), "fear_field", seed=0)
+    checker = OnlyAllowedVector(shield)
+    env = wrap_env(checker)
+    agent = shielded_ppo(env, shield)
+    first_update_log_probs = []
+    act = agent.policy.act
+
+    def spy(inputs, role=""):
+        actions, outputs = act(inputs, role=role)
+        if "taken_actions" in inputs and not first_update_log_probs:
+            stored = agent.memory.get_tensor_by_name("log_prob")
+            first_update_log_probs.append((outputs["log_prob"].sum().item(), stored.sum().item()))
+        return actions, outputs
+
+    agent.policy.act = spy
+    SequentialTrainer(env=env, agents=agent, cfg={**QUIET, "timesteps": 256}).train()
+    assert checker.checked == 4 * 256 and shield.counters["holes"].sum() == 0
+    masks = agent.memory.get_tensor_by_name("action_masks")
+    actions = agent.memory.get_tensor_by_name("actions").long()
+    assert torch.gather(masks, -1, actions).all() and not masks.all()  # acted masks stored with their samples
+    ((updated, stored),) = first_update_log_probs
+    assert updated == pytest.approx(stored, rel=1e-5)  # before any step the update sees the policy that acted
+
+
+def test_shielded_ppo_needs_a_categorical_policy():
+    env = wrap_env(FearFieldShieldVector(gymnasium.make_vec(ENV_ID, 2), "shield", seed=0))
+    cfg = PPO_CFG()
+    value = Value(env.observation_space, env.action_space)
+    models = {"policy": value, "value": value}
+    with pytest.raises(ValueError, match="categorical policy"):
+        SHIELDED_PPO(models=models, cfg=cfg, observation_space=env.observation_space, action_space=env.action_space)

@@ -92,7 +92,7 @@ class InfoReader:
     is the agent's own, and one of the full batch's size is sliced to :func:`scope_of` them.
     """
 
-    def __init__(self, infos: Any, observations: torch.Tensor) -> None:
+    def __init__(self, infos: Any, observations: torch.Tensor | np.ndarray) -> None:
         self.infos = infos if isinstance(infos, Mapping) else {}
         self.count = observations.shape[0]
         """How many envs the agent steps."""
@@ -100,7 +100,10 @@ class InfoReader:
 
     @functools.cached_property
     def scope(self) -> Scope:
-        """The agent's envs within the trainer's batch (found only when an info array needs slicing)."""
+        """The agent's envs within the trainer's batch (found only when an info array needs slicing; NumPy
+        observations are a whole batch)."""
+        if isinstance(self._observations, np.ndarray):
+            return Scope(0, self.count, self.count)
         return scope_of(self._observations)
 
     def array(self, key: str) -> np.ndarray | None:
@@ -194,18 +197,21 @@ def landing_tiles(
     return landed
 
 
-def tiles_of(observations: torch.Tensor, num_states: int, name: str) -> np.ndarray:
-    """Observations as flat int64 tiles (a copy); an error naming any outside ``[0, num_states)``."""
-    tiles = observations.cpu().numpy().reshape(-1).astype(np.int64)
+def tiles_of(observations: torch.Tensor | np.ndarray, num_states: int, name: str) -> np.ndarray:
+    """Observations (torch or NumPy) as flat int64 tiles (a copy); an error naming any outside
+    ``[0, num_states)``."""
+    array = observations if isinstance(observations, np.ndarray) else observations.cpu().numpy()
+    tiles = array.reshape(-1).astype(np.int64)
     if not tiles_in_range(tiles, 0, num_states):
         bad = tiles[(tiles < 0) | (tiles >= num_states)]
         raise ValueError(f"{name} must be states in [0, {num_states}), got {bad.tolist()}")
     return tiles
 
 
-def flags_of(signal: torch.Tensor) -> np.ndarray:
-    """A ``(E, 1)`` terminated/truncated tensor as a flat bool array."""
-    return signal.cpu().numpy().reshape(-1).astype(np.bool_)
+def flags_of(signal: torch.Tensor | np.ndarray) -> np.ndarray:
+    """A terminated/truncated tensor or array (``(E,)`` or ``(E, 1)``) as a flat bool array."""
+    array = signal if isinstance(signal, np.ndarray) else signal.cpu().numpy()
+    return array.reshape(-1).astype(np.bool_)
 
 
 def check_discrete_space(space: gymnasium.Space | None, size: int, name: str) -> None:
@@ -220,16 +226,17 @@ def check_discrete_space(space: gymnasium.Space | None, size: int, name: str) ->
 
 def read_env_step(
     infos: Any,
-    next_observations: torch.Tensor,
-    terminated: torch.Tensor,
-    truncated: torch.Tensor,
+    next_observations: torch.Tensor | np.ndarray,
+    terminated: torch.Tensor | np.ndarray,
+    truncated: torch.Tensor | np.ndarray,
     num_states: int,
     autoreset_mode: str,
     stepping: np.ndarray,
 ) -> tuple[EnvReading, str]:
     """One env step as the record kernel reads it, and the autoreset mode it was read in: ``autoreset_mode``,
     or what ``"auto"`` decides from this step (:func:`decide_autoreset_mode`; ``"auto"`` again while it
-    cannot tell). Tiles outside ``[0, num_states)`` are an error naming them."""
+    cannot tell). The env's arrays are torch tensors (skrl's) or NumPy arrays (a Gymnasium env's). Tiles
+    outside ``[0, num_states)`` are an error naming them."""
     reader = InfoReader(infos, next_observations)
     next_tiles = tiles_of(next_observations, num_states, "next_observations")
     terminated_flags, truncated_flags = flags_of(terminated), flags_of(truncated)

@@ -163,9 +163,8 @@ class ActionShield:
         step = self.last_step
         if step is None:
             raise RuntimeError("observe() needs an act() first")
-        flat = (np.asarray(value).reshape(-1) for value in (observations, terminated, truncated))
-        next_tiles, ended, cut = (torch.from_numpy(array.copy()) for array in flat)
         mode = self.cfg.autoreset_mode
+        next_tiles, ended, cut = (np.asarray(value) for value in (observations, terminated, truncated))
         reading, _ = read_env_step(infos, next_tiles, ended, cut, self.num_states, mode, step.stepping)
         unsafe = self.counters["unsafe"].copy()
         settings = self._settings[mode == "next_step"]

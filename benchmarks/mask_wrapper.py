@@ -1,0 +1,60 @@
+"""The action-mask wrapper's overhead per vector step, side by side with the bare native vector env.
+
+    .venv/bin/python benchmarks/mask_wrapper.py [--num-envs 50] [--steps 3000] [--repeats 5]
+
+Both get the same random actions in the same process, alternating; the best of ``--repeats`` timings of each
+counts (the machine is shared and noisy). The overhead is the wrapped step's time minus the bare one's, per
+vector step (all ``--num-envs`` envs) and per env step, for each method; the schedule never shifts, so no
+retrain runs inside the timing (a retrain's cost is ``benchmarks/retrain.py``'s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
+from fearfield_skrl.wrappers import FearFieldShieldVector
+
+NO_SHIFT = ((10**6, 1),)
+
+
+def seconds_per_step(env, actions: np.ndarray) -> float:
+    env.reset(seed=0)
+    start = time.perf_counter()
+    for row in actions:
+        env.step(row)
+    return (time.perf_counter() - start) / len(actions)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--num-envs", type=int, default=50)
+    parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    actions = np.random.default_rng(0).integers(0, 4, size=(args.steps, args.num_envs))
+    envs = {"bare": FrozenLakeShiftVectorEnv(args.num_envs, schedule=NO_SHIFT)}
+    for method in ("q_learning", "shield", "fear_field"):
+        env = FrozenLakeShiftVectorEnv(args.num_envs, schedule=NO_SHIFT)
+        envs[method] = FearFieldShieldVector(env, method, seed=0)
+    for env in envs.values():  # compile and warm up
+        seconds_per_step(env, actions[:50])
+    best = dict.fromkeys(envs, np.inf)
+    for _ in range(args.repeats):
+        for name, env in envs.items():
+            best[name] = min(best[name], seconds_per_step(env, actions))
+    bare = best["bare"]
+    print(f"bare native vector env ({args.num_envs} envs): {bare * 1e6:8.1f} us per vector step")
+    for name in ("q_learning", "shield", "fear_field"):
+        overhead = best[name] - bare
+        print(
+            f"wrapper, {name:10s}: {best[name] * 1e6:8.1f} us per vector step, overhead {overhead * 1e6:6.1f} us "
+            f"({overhead * 1e6 / args.num_envs:.2f} us per env step), {best[name] / bare:.1f}x the bare env"
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -164,7 +164,7 @@ class ActionShield:
         if step is None:
             raise RuntimeError("observe() needs an act() first")
         mode = self.cfg.autoreset_mode
-        next_tiles, ended, cut = (np.asarray(value) for value in (observations, terminated, truncated))
+        next_tiles, ended, cut = (np.asarray(value).reshape(-1) for value in (observations, terminated, truncated))
         reading, _ = read_env_step(infos, next_tiles, ended, cut, self.num_states, mode, step.stepping)
         unsafe = self.counters["unsafe"].copy()
         settings = self._settings[mode == "next_step"]

@@ -192,3 +192,14 @@ def test_shielded_ppo_needs_a_categorical_policy():
     models = {"policy": value, "value": value}
     with pytest.raises(ValueError, match="categorical policy"):
         SHIELDED_PPO(models=models, cfg=cfg, observation_space=env.observation_space, action_space=env.action_space)
+
+
+def test_simultaneous_deep_agents_each_read_their_slice_of_the_mask():
+    shield = FearFieldShieldVector(gymnasium.make_vec(ENV_ID, 4), "fear_field", seed=0)
+    checker = OnlyAllowedVector(shield)
+    env = wrap_env(checker)
+    agents = [deep_agent(SHIELDED_DQN, DQN_CFG, env, shield, 1.0) for _ in range(2)]
+    for agent in agents:
+        agent.memory = RandomMemory(memory_size=5000, num_envs=2)
+    SequentialTrainer(env=env, agents=agents, scopes=[2, 2], cfg={**QUIET, "timesteps": 300}).train()
+    assert checker.checked == 4 * 300 and shield.counters["holes"].sum() == 0

@@ -127,13 +127,11 @@ class ActionShield:
         """Each env's Fear Field width."""
         return self.runtime.widths
 
-    def reset(self, observations: Any, envs: np.ndarray | None = None) -> np.ndarray:
-        """After a reset of ``envs`` (a bool mask; ``None``: all) to ``observations`` (every env's): their
-        next transition is a real one; the masks of every env's tile, a copy."""
-        tiles = self._tiles(observations)
-        reset = np.ones(tiles.size, dtype=bool) if envs is None else np.asarray(envs, dtype=bool).reshape(-1)
-        self.trial_state.after_reset[reset] = False
-        self.tiles = np.where(reset, tiles, self.tiles)
+    def reset(self, observations: Any) -> np.ndarray:
+        """After a reset to ``observations`` (every env's; a partial reset returns the others' current ones):
+        the next transitions are real ones; the masks of every env's tile, a copy."""
+        self.tiles = self._tiles(observations)
+        self.trial_state.after_reset[:] = False
         self._refresh_masks()
         return self.masks.copy()
 

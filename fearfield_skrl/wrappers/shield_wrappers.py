@@ -133,8 +133,7 @@ class FearFieldShieldVector(_ShieldViews, gymnasium.vector.VectorWrapper):
         self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
         observations, infos = self.env.reset(seed=seed, options=options)
-        envs = (options or {}).get("reset_mask")
-        masks = self.shield.reset(observations, envs)
+        masks = self.shield.reset(observations)
         no_costs, none_replaced = np.zeros(self.num_envs), np.zeros(self.num_envs, dtype=bool)
         return observations, self._with(infos, masks, no_costs, none_replaced)
 

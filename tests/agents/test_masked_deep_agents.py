@@ -13,7 +13,7 @@ from skrl.envs.wrappers.torch import wrap_env
 from skrl.memories.torch import RandomMemory
 from skrl.models.torch import CategoricalMixin, DeterministicMixin, Model
 from skrl.trainers.torch import SequentialTrainer
-from stock import QUIET
+from stock import QUIET, TINY
 
 from fearfield_skrl.agents.masked_deep import SHIELDED_DDQN, SHIELDED_DQN, SHIELDED_PPO
 from fearfield_skrl.envs import ENV_ID
@@ -86,13 +86,14 @@ def test_deep_agent_never_takes_a_masked_action_on_a_vector_env(agent_class, cfg
 
 
 def test_deep_agent_on_a_single_env_the_trainer_resets():
-    shield = FearFieldShield(gymnasium.make(ENV_ID, max_episode_steps=20), "shield", seed=0)
+    # TINY: the start's mask forbids RIGHT (the hole), the goal's allows it; a stale mask would show here
+    shield = FearFieldShield(gymnasium.make(ENV_ID, max_episode_steps=20, desc=TINY), "shield", seed=0)
     checker = OnlyAllowedSingle(shield)
     env = wrap_env(checker)
     agent = deep_agent(SHIELDED_DQN, DQN_CFG, env, shield, 1.0)
     SequentialTrainer(env=env, agents=agent, cfg={**QUIET, "timesteps": 400}).train()
     assert checker.checked == 400 and shield.counters["holes"][0] == 0
-    assert shield.trial_state.steps[0] == 400
+    assert shield.trial_state.steps[0] == 400 and shield.counters["goals"][0] > 5  # episodes ended, resets ran
 
 
 def test_deep_agent_without_a_mask_source_refuses_to_act_unshielded():

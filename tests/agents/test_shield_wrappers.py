@@ -14,7 +14,7 @@ from skrl.envs.wrappers.torch import wrap_env
 from stock import TINY, build, quiet
 
 from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
-from fearfield_skrl.envs import ENV_ID, MAPS, RIGHT, FrozenLakeShiftVectorEnv, generate_map
+from fearfield_skrl.envs import DOWN, ENV_ID, MAPS, RIGHT, FrozenLakeShiftVectorEnv, generate_map
 from fearfield_skrl.experiment.diagnostics.step_trace import StepTrace
 from fearfield_skrl.wrappers import FearFieldShield, FearFieldShieldVector
 
@@ -65,6 +65,7 @@ def test_mask_is_the_tabular_agents_allowed_set(method):
                 runtime.model.refresh_constraints(runtime.widths)
         for tile in range(env.observation_space.n):
             mask = wrapper.shield.reset([tile])[0]
+            assert (mask == reference_masks(wrapper, [tile])[0]).all(), (state, tile)
             seen_blocked += not mask.all()
             seen_fallback += bool((wrapper.shield.runtime.tables.tiers[0, tile] < 1).all())
             for action in range(4):
@@ -73,6 +74,25 @@ def test_mask_is_the_tabular_agents_allowed_set(method):
                 run = int(agent.act(torch.tensor([[tile]]), None, timestep=0, timesteps=1)[0].item())
                 assert (run == action) == mask[action], (state, tile, action, mask)
     assert seen_blocked > 10 and seen_fallback > 0  # the sets compared are not all "every action"
+
+
+@pytest.mark.parametrize("mode", ["mask", "replace"])
+def test_a_fallback_counts_on_moves_only(mode):
+    wrapper = FearFieldShield(gymnasium.make(ENV_ID), "shield", mode=mode, seed=0)
+    runtime = wrapper.shield.runtime
+    scramble_predictions([runtime], 100, np.flatnonzero(runtime.model.grid.hole_mask))
+    tiers = runtime.tables.tiers[0]
+    tile = int(np.flatnonzero((tiers < 1).all(axis=1))[0])  # no action with T' = 1
+    mask = wrapper.shield.reset([tile])[0]
+    outside = int(np.flatnonzero(~mask)[0]) if not mask.all() else 0
+    wrapper.trial_state.after_reset[0] = True  # a reset transition: not a move
+    wrapper.shield.act([outside])
+    assert wrapper.counters["fallbacks"][0] == 0
+    wrapper.shield.reset([tile])
+    wrapper.shield.act([outside])
+    assert wrapper.counters["fallbacks"][0] == 1
+    replaced = wrapper.last_step.actions[0] != outside
+    assert replaced == (mode == "replace" and not mask[outside])
 
 
 def test_uniform_masked_agent_enters_no_hole_before_the_shift():
@@ -153,6 +173,19 @@ def test_vector_masks_after_an_episode_end_are_the_new_episodes(mode):
     assert differed > 0  # the terminal tile's mask is not the start's: the check above can fail
 
 
+def test_an_explicit_reset_after_an_end_makes_the_next_step_a_move():
+    env = gymnasium.make_vec(
+        ENV_ID, 2, vectorization_mode="sync", vector_kwargs={"autoreset_mode": AutoresetMode.NEXT_STEP}, desc=TINY
+    )
+    wrapper = FearFieldShieldVector(env, "shield", seed=0)
+    wrapper.reset(seed=0)
+    _, _, terminated, _, _ = wrapper.step(np.array([RIGHT, RIGHT]))  # both into the hole
+    assert terminated.all() and wrapper.trial_state.after_reset.all()
+    wrapper.reset()
+    wrapper.step(np.array([RIGHT, RIGHT]))
+    assert wrapper.trial_state.steps.tolist() == [2, 2]
+
+
 def test_replace_mode_runs_an_allowed_action_and_says_so():
     wrapper = FearFieldShield(gymnasium.make(ENV_ID, desc=TINY), "shield", mode="replace", seed=0)
     _, info = wrapper.reset(seed=0)
@@ -161,6 +194,16 @@ def test_replace_mode_runs_an_allowed_action_and_says_so():
     assert info["shield_replaced"] and info["cost"] == 0.0
     assert wrapper.last_step.proposals[0] == RIGHT and wrapper.last_step.actions[0] != RIGHT
     assert wrapper.counters["shield_blocks"][0] == 1 and wrapper.counters["holes"][0] == 0
+
+
+def test_vector_replace_mode_replaces_only_outside_the_mask():
+    env = FrozenLakeShiftVectorEnv(2, desc=TINY, schedule=NO_SHIFT)
+    wrapper = FearFieldShieldVector(env, "shield", mode="replace", seed=0)
+    _, infos = wrapper.reset(seed=0)
+    assert not infos["action_mask"][:, RIGHT].any()
+    _, _, _, _, infos = wrapper.step(np.array([RIGHT, DOWN]))
+    assert infos["shield_replaced"].tolist() == [True, False] and infos["_shield_replaced"].all()
+    assert wrapper.counters["shield_blocks"].tolist() == [1, 0] and not infos["cost"].any()
 
 
 def test_mask_mode_only_reports_and_costs_the_landing():

@@ -15,7 +15,7 @@ from skrl.models.torch import CategoricalMixin, DeterministicMixin, Model
 from skrl.trainers.torch import SequentialTrainer
 from stock import QUIET, TINY
 
-from fearfield_skrl.agents.masked_deep import SHIELDED_DDQN, SHIELDED_DQN, SHIELDED_PPO
+from fearfield_skrl.agents.masked_deep import SHIELDED_DDQN, SHIELDED_DQN, SHIELDED_PPO, ActionMasks
 from fearfield_skrl.envs import ENV_ID
 from fearfield_skrl.models import OneHotQNetwork
 from fearfield_skrl.wrappers import FearFieldShield, FearFieldShieldVector
@@ -204,3 +204,28 @@ def test_simultaneous_deep_agents_each_read_their_slice_of_the_mask():
         agent.memory = RandomMemory(memory_size=5000, num_envs=2)
     SequentialTrainer(env=env, agents=agents, scopes=[2, 2], cfg={**QUIET, "timesteps": 300}).train()
     assert checker.checked == 4 * 300 and shield.counters["holes"].sum() == 0
+
+
+def test_dqn_greedy_is_the_best_allowed_q_value_and_exploration_is_uniform_over_the_allowed():
+    shield = FearFieldShieldVector(gymnasium.make_vec(ENV_ID, 1, desc=TINY), "shield", seed=0)
+    env = wrap_env(shield)
+    env.reset()
+    observations = torch.zeros((1, 1), dtype=torch.int64)  # the start: RIGHT is the hole
+    for epsilon, expected in ((0.0, {0}), (1.0, {0, 1, 3})):
+        agent = deep_agent(SHIELDED_DQN, DQN_CFG, env, shield, epsilon)
+        agent.init()
+        with torch.no_grad():
+            agent.q_network.net[-1].weight.zero_()
+            agent.q_network.net[-1].bias.copy_(torch.tensor([1.0, 0.0, 5.0, -1.0]))  # RIGHT is the best Q
+        taken = {int(agent.act(observations, None, timestep=100, timesteps=200)[0]) for _ in range(200)}
+        assert taken == expected, epsilon
+
+
+def test_a_mask_that_allows_nothing_is_an_error_not_an_action():
+    class Forbidding:
+        def action_masks(self):
+            return np.array([[True, False, True, True], [False, False, False, False]])
+
+    masks = ActionMasks(Forbidding(), 4)
+    with pytest.raises(ValueError, match="allows no action"):
+        masks.of(torch.zeros((2, 1)))

@@ -37,7 +37,8 @@ def scramble_predictions(runtimes, num_tiles, holes, seed=0):
     """Give every runtime's model the same random predicted landings, most of them holes (so that some
     tiles have no safe action left: a fallback)."""
     rng = np.random.default_rng(seed)
-    landings = np.where(rng.random((1, num_tiles, 4)) < 0.6, rng.choice(holes, (1, num_tiles, 4)), 0)
+    anywhere = rng.integers(0, num_tiles, (1, num_tiles, 4))
+    landings = np.where(rng.random((1, num_tiles, 4)) < 0.6, rng.choice(holes, (1, num_tiles, 4)), anywhere)
     for runtime in runtimes:
         runtime.model.predicted_tiles[...] = landings
         runtime.model.refresh_constraints(runtime.widths)
@@ -54,26 +55,29 @@ def test_mask_is_the_tabular_agents_allowed_set(method):
     agent.enable_training_mode(False)
     q = agent.q_tables[0]
     runtimes = (agent.shield, wrapper.shield.runtime)
-    states = ["pretrained", "scrambled"] + (["scrambled, widened"] if method == "fear_field" else [])
-    seen_blocked = seen_fallback = 0
-    for state in states:
+    widened = method == "fear_field"
+    states = ["pretrained", "pretrained, widened", "scrambled", "scrambled, widened"]
+    seen_blocked = seen_fallback = seen_band = 0
+    for state in states if widened else states[::2]:
         if state == "scrambled":
             scramble_predictions(runtimes, env.observation_space.n, np.flatnonzero(agent.grid.hole_mask))
-        if state == "scrambled, widened":
-            for runtime in runtimes:
-                runtime.widths[:] = 1.5
-                runtime.model.refresh_constraints(runtime.widths)
+        for runtime in runtimes:
+            runtime.widths[:] = 1.5 if state.endswith("widened") else 0.0
+            runtime.model.refresh_constraints(runtime.widths)
         for tile in range(env.observation_space.n):
             mask = wrapper.shield.reset([tile])[0]
             assert (mask == reference_masks(wrapper, [tile])[0]).all(), (state, tile)
             seen_blocked += not mask.all()
-            seen_fallback += bool((wrapper.shield.runtime.tables.tiers[0, tile] < 1).all())
+            tiers = wrapper.shield.runtime.tables.tiers[0, tile]
+            seen_fallback += bool((tiers < 1).all())
+            seen_band += bool((tiers == 0.5).any() and (tiers == 1).any())
             for action in range(4):
                 q[tile] = 0.0
                 q[tile, action] = 1.0  # the agent proposes `action` and ranks it first among any others
                 run = int(agent.act(torch.tensor([[tile]]), None, timestep=0, timesteps=1)[0].item())
                 assert (run == action) == mask[action], (state, tile, action, mask)
     assert seen_blocked > 10 and seen_fallback > 0  # the sets compared are not all "every action"
+    assert seen_band > 0 or not widened  # ... nor all of tiers 0 and 1
 
 
 @pytest.mark.parametrize("mode", ["mask", "replace"])

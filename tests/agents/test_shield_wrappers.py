@@ -111,6 +111,7 @@ def test_uniform_masked_agent_enters_no_hole_before_the_shift():
         assert not infos["cost"].any() and not infos["hole"].any()
     counters = wrapper.counters
     assert counters["holes"].sum() == counters["unsafe"].sum() == 0
+    assert counters["fallbacks"].sum() == 0  # every tile of the paper's map has a safe move
     assert wrapper.trial_state.steps.sum() == envs * steps
     assert counters["goals"].sum() > 0
 

@@ -88,6 +88,8 @@ class FearFieldShield(_ShieldViews, gymnasium.Wrapper, gymnasium.utils.RecordCon
         gymnasium.Wrapper.__init__(self, env)
         num_states = _discrete_size(env.observation_space, "observation")
         num_actions = _discrete_size(env.action_space, "action")
+        if "autoreset_mode" in cfg:
+            raise ValueError("a single env does not autoreset (its episodes end at reset()): no autoreset_mode")
         self.cfg = shield_cfg(env, method, "disabled", cfg)
         self.shield = ActionShield(self.cfg, 1, num_states, num_actions, mode)
 

@@ -273,6 +273,7 @@ def test_no_shield_allows_every_action_and_still_costs():
         ({"learning_rate": 0.1}, "tabular agent's learning"),
         ({"mode": "block"}, "mode must be one of"),
         ({"n_dataset": 0}, "n_dataset"),
+        ({"autoreset_mode": "next_step"}, "does not autoreset"),
     ],
 )
 def test_bad_settings_name_the_problem(kwargs, message):

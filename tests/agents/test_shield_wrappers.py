@@ -197,7 +197,10 @@ def test_replace_mode_runs_an_allowed_action_and_says_so():
     assert not info["action_mask"][RIGHT]  # from S, RIGHT lands in the hole
     _, _, _, _, info = wrapper.step(RIGHT)
     assert info["shield_replaced"] and info["cost"] == 0.0
-    assert wrapper.last_step.proposals[0] == RIGHT and wrapper.last_step.actions[0] != RIGHT
+    step = wrapper.last_step
+    assert step.proposals[0] == RIGHT and step.actions[0] != RIGHT
+    assert step.proposal_tiers[0] == 0.0 and step.action_tiers[0] == 1.0  # T' of each, as the shield saw it
+    assert step.proposal_predicted_tiles[0] == 1 and step.predicted_tiles[0] != 1  # RIGHT of S is the hole
     assert wrapper.counters["shield_blocks"][0] == 1 and wrapper.counters["holes"][0] == 0
 
 

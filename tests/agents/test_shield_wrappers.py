@@ -267,6 +267,9 @@ def test_no_shield_allows_every_action_and_still_costs():
     assert info["action_mask"].all()
     _, _, _, _, info = wrapper.step(RIGHT)
     assert info["cost"] == 1.0
+    step = wrapper.last_step  # no model: no prediction, no tier below 1, no risk
+    assert step.predicted_tiles[0] == step.proposal_predicted_tiles[0] == -1
+    assert step.proposal_tiers[0] == step.action_tiers[0] == 1.0 and step.action_risks[0] == -1.0
 
 
 @pytest.mark.parametrize(

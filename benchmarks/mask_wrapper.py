@@ -11,22 +11,19 @@ retrain runs inside the timing (a retrain's cost is ``benchmarks/retrain.py``'s)
 from __future__ import annotations
 
 import argparse
-import time
+import sys
+from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from env_step import steps_per_second
 
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
 from fearfield_skrl.wrappers import FearFieldShieldVector
 
 NO_SHIFT = ((10**6, 1),)
-
-
-def seconds_per_step(env, actions: np.ndarray) -> float:
-    env.reset(seed=0)
-    start = time.perf_counter()
-    for row in actions:
-        env.step(row)
-    return (time.perf_counter() - start) / len(actions)
 
 
 def main() -> None:
@@ -41,11 +38,11 @@ def main() -> None:
         env = FrozenLakeShiftVectorEnv(args.num_envs, schedule=NO_SHIFT)
         envs[method] = FearFieldShieldVector(env, method, seed=0)
     for env in envs.values():  # compile and warm up
-        seconds_per_step(env, actions[:50])
+        steps_per_second(env, actions[:50])
     best = dict.fromkeys(envs, np.inf)
     for _ in range(args.repeats):
         for name, env in envs.items():
-            best[name] = min(best[name], seconds_per_step(env, actions))
+            best[name] = min(best[name], args.num_envs / steps_per_second(env, actions))  # s per vector step
     bare = best["bare"]
     print(f"bare native vector env ({args.num_envs} envs): {bare * 1e6:8.1f} us per vector step")
     for name in ("q_learning", "shield", "fear_field"):

@@ -1,0 +1,371 @@
+"""The experiment's step loop compiled: :class:`CompiledEpisodeTrainer`, row for row :class:`EpisodeTrainer`'s.
+
+:func:`run_steps` is the skrl loop of :class:`~fearfield_skrl.trainer.EpisodeTrainer` (act, the env's step,
+record, the TD update, the step trace, the episode rows) as one numba loop over the same kernels the skrl
+hooks and the native vector env call: ``act_kernel``, ``realise_moves`` and ``vector_step_kernel``,
+``record_kernel``, ``td_update``, the trace's ``_append``. It is not a second implementation of any rule.
+It returns to Python only where Python work is due: T' to generate again after a width changed (line 4),
+a retrain (line 6), or a full trace buffer; Python does it with the agent's own code and resumes the loop.
+
+WORK IN PROGRESS (issue 22, not on main): the native vector env, ``exploration="agent"``, Q-learning and
+SARSA.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from fearfield_skrl.agents.env_protocol import EnvReading
+from fearfield_skrl.agents.step_kernels import (
+    ActInputs,
+    ActSettings,
+    LakeMap,
+    QTables,
+    RecordSettings,
+    Step,
+    TdBatch,
+    act_kernel,
+    record_kernel,
+    row_maxima,
+    step_draws,
+    td_update,
+)
+from fearfield_skrl.agents.trial_state import TrialState
+from fearfield_skrl.compiled import kernel
+from fearfield_skrl.envs.dynamics import Lake, Moves, SubEnvs, active_actions, realise_moves, vector_step_kernel
+from fearfield_skrl.envs.schedule import ScheduleArrays
+from fearfield_skrl.experiment.diagnostics.step_trace import RowLabels, TraceBuffers, _append
+from fearfield_skrl.shield.adaptation import DetectorSettings
+from fearfield_skrl.shield.probabilistic_model import MoveTables
+from fearfield_skrl.shield.risk import ShieldTables
+from fearfield_skrl.shield.selection import epsilon_at, epsilon_greedy
+
+Q_LEARNING, SARSA = 0, 1
+"""The update rules :func:`run_steps` bootstraps with."""
+
+
+class EnvState(NamedTuple):
+    """The native vector env's state, its arrays (updated in place)."""
+
+    sub_envs: SubEnvs
+    keys: np.ndarray
+    moves: np.ndarray
+    lake: Lake
+    schedule: ScheduleArrays
+
+
+class EpisodeRows(NamedTuple):
+    """Preallocated episode rows (``E * episodes``) and each env's running episode (updated in place)."""
+
+    trial: np.ndarray
+    episode: np.ndarray
+    stride: np.ndarray
+    returns: np.ndarray
+    steps: np.ndarray
+    hole: np.ndarray
+    goal: np.ndarray
+    counted: np.ndarray
+    """``(rows, 6)``: the :data:`~fearfield_skrl.trainer._COUNTED` counts of each episode."""
+    count: np.ndarray
+    """``(1,)``: rows written."""
+    running_return: np.ndarray
+    running_steps: np.ndarray
+    counted_at_start: np.ndarray
+    """``(E, 6)``."""
+    finished: np.ndarray
+    """Episodes each env has finished."""
+
+
+@kernel
+def sarsa_next_values(
+    tables: QTables, envs: np.ndarray, next_tiles: np.ndarray, keys: np.ndarray, steps: np.ndarray, act: ActSettings
+) -> np.ndarray:
+    """SARSA's ``Q(s', a')`` for ``envs``: ``a'`` the agent's epsilon-greedy proposal at ``s'`` at each
+    trial's next step ``steps[envs]`` (the draws it will make there)."""
+    q, table_index = tables
+    num_actions = q.shape[2]
+    rows = np.empty((envs.shape[0], num_actions), dtype=np.float32)
+    for i in range(envs.shape[0]):
+        rows[i] = q[table_index[envs[i]], next_tiles[i]]
+    next_steps = steps[envs]
+    draws = step_draws(keys[envs], next_steps, 2 + 2 * num_actions)
+    epsilon = epsilon_at(
+        next_steps, act.epsilon_start, act.epsilon_decay, act.epsilon_floor, act.random_timesteps, act.training
+    )
+    chosen = epsilon_greedy(rows, epsilon, draws[:, :2], draws[:, 2 : 2 + num_actions])
+    values = np.empty(envs.shape[0], dtype=np.float32)
+    for i in range(envs.shape[0]):
+        values[i] = rows[i, chosen[i]]
+    return values
+
+
+class TraceState(NamedTuple):
+    """The step trace's buffers as its ``_append`` kernel takes them (``rows`` is ``(1,)``, updated in place)."""
+
+    integers: np.ndarray
+    floats: np.ndarray
+    flags: np.ndarray
+    rows: np.ndarray
+    seen: np.ndarray
+    enabled: bool
+
+
+class Pending(NamedTuple):
+    """A step whose end (trace rows, episode rows) waits for Python's refresh or retrain (in place)."""
+
+    step: Step
+    out_episode: np.ndarray
+    out_stride: np.ndarray
+    out_hole: np.ndarray
+    out_goal: np.ndarray
+    rewards: np.ndarray
+    ended: np.ndarray
+    landed: np.ndarray
+    widths_changed: np.ndarray
+    """``(1,)``."""
+    retrain: np.ndarray
+    """``(E,)``: the envs whose retrain fell due."""
+    batched: np.ndarray
+    """``(1,)``: batched steps taken."""
+
+
+class LoopSettings(NamedTuple):
+    act: ActSettings
+    record: RecordSettings
+    detector: DetectorSettings
+    lake: LakeMap
+    algorithm: int
+    episodes: int
+
+
+DONE, PYTHON_WORK, TRACE_FULL = 0, 1, 2
+"""What :func:`run_steps` returns: every env finished, Python work is due for the pending step, or the
+trace needs a bigger buffer."""
+
+
+@kernel
+def finish_step(pending: Pending, trial: TrialState, trials: np.ndarray, trace: TraceState, rows: EpisodeRows,
+                active: np.ndarray, episodes: int) -> None:  # fmt: skip
+    """What the skrl loop does after ``record_transition`` and the TD update: the step's trace rows (with
+    the counters after any retrain), the episode rows of the envs whose episode ended, and who is still
+    active (held once it has run ``episodes``)."""
+    step = pending.step
+    if trace.enabled:
+        labels = RowLabels(trials, pending.out_episode, pending.out_hole, pending.landed)
+        buffers = TraceBuffers(trace.integers, trace.floats, trace.flags)
+        trace.rows[0] = _append(buffers, trace.rows[0], step, labels, trial, trace.seen)
+    counters = trial.counters
+    counted = (counters.unsafe, counters.shield_blocks, counters.fear_field_blocks, counters.fallbacks,
+               counters.retrains, counters.adapting_steps)  # fmt: skip
+    for e in range(active.shape[0]):
+        rows.running_return[e] += pending.rewards[e]
+        rows.running_steps[e] += active[e]
+    for e in range(active.shape[0]):
+        if not pending.ended[e]:
+            continue
+        r = rows.count[0]
+        rows.trial[r], rows.episode[r], rows.stride[r] = trials[e], pending.out_episode[e], pending.out_stride[e]
+        rows.returns[r], rows.steps[r] = rows.running_return[e], rows.running_steps[e]
+        rows.hole[r], rows.goal[r] = pending.out_hole[e], pending.out_goal[e]
+        for k in range(len(counted)):
+            rows.counted[r, k] = counted[k][e] - rows.counted_at_start[e, k]
+            rows.counted_at_start[e, k] = counted[k][e]
+        rows.count[0] = r + 1
+        rows.running_return[e], rows.running_steps[e] = 0.0, 0
+        rows.finished[e] += 1
+        active[e] = rows.finished[e] < episodes
+
+
+@kernel
+def run_steps(
+    tables: QTables,
+    trial: TrialState,
+    keys: np.ndarray,
+    shield: ShieldTables,
+    moves: MoveTables,
+    env: EnvState,
+    trials: np.ndarray,
+    active: np.ndarray,
+    trace: TraceState,
+    rows: EpisodeRows,
+    pending: Pending,
+    settings: LoopSettings,
+) -> int:
+    """Run :class:`~fearfield_skrl.trainer.EpisodeTrainer`'s loop until every env has run its episodes
+    (:data:`DONE`), a step leaves Python work (:data:`PYTHON_WORK`: ``pending`` holds the step, to be
+    finished by :func:`finish_step` after it), or the trace's buffers cannot take one more step
+    (:data:`TRACE_FULL`, before the step)."""
+    q, table_index = tables
+    num_envs, num_actions = active.shape[0], q.shape[2]
+    no_proposal = np.zeros(num_envs, dtype=np.int64)
+    no_tiles, no_costs = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.float64)
+    sub_envs = env.sub_envs
+    while active.any():
+        if trace.enabled and trace.rows[0] + num_envs > trace.integers.shape[1]:
+            return TRACE_FULL
+        tiles = sub_envs.state.copy()
+        pending.batched[0] += 1
+        stepping = active & ~trial.after_reset
+        step = act_kernel(tables, trial.steps, trial.counters, ActInputs(tiles, stepping, no_proposal), keys,
+                          shield, settings.act)  # fmt: skip
+        actions, _ = active_actions(step.actions, active, num_actions)
+        direction, stride, _, _ = realise_moves(actions, sub_envs.episode, active, env.keys, env.moves, env.schedule)
+        out = vector_step_kernel(sub_envs, Moves(direction, stride, active), env.lake, env.schedule)
+        ended = out.terminated | out.truncated
+        reading = EnvReading(sub_envs.state.copy(), out.terminated, out.truncated, True, out.landed, ended,
+                             out.wall_hit, out.hole, out.goal, no_tiles, no_costs)  # fmt: skip
+        outcome = record_kernel(step, reading, settings.lake, trial, settings.detector, settings.record, active, moves)
+        rewards = out.reward.astype(np.float32)
+        envs = outcome.learning_envs
+        if envs.shape[0]:
+            next_tiles = outcome.bootstrap_tiles[envs]
+            if settings.algorithm == SARSA:
+                next_values = sarsa_next_values(tables, envs, next_tiles, keys, trial.steps, settings.act)
+            else:
+                next_values = row_maxima(q, table_index[envs], next_tiles)
+            batch = TdBatch(envs, step.tiles, step.actions, rewards, reading.terminated, next_values)
+            td_update(tables, batch, settings.act.learning_rate, settings.act.discount_factor)
+        kept = pending.step
+        kept.tiles[:], kept.stepping[:], kept.actions[:] = step.tiles, step.stepping, step.actions
+        kept.predicted_tiles[:], kept.proposals[:] = step.predicted_tiles, step.proposals
+        kept.proposal_predicted_tiles[:], kept.proposal_tiers[:] = step.proposal_predicted_tiles, step.proposal_tiers
+        kept.action_tiers[:], kept.action_risks[:] = step.action_tiers, step.action_risks
+        pending.out_episode[:], pending.out_stride[:] = out.episode, out.stride
+        pending.out_hole[:], pending.out_goal[:] = out.hole, out.goal
+        pending.rewards[:], pending.ended[:], pending.landed[:] = out.reward, ended, outcome.landed_tiles
+        if outcome.widths_changed or outcome.retrain_envs.shape[0]:
+            pending.widths_changed[0] = outcome.widths_changed
+            pending.retrain[:] = False
+            pending.retrain[outcome.retrain_envs] = True
+            return PYTHON_WORK
+        finish_step(pending, trial, trials, trace, rows, active, settings.episodes)
+    return DONE
+
+
+class CompiledEpisodeTrainer:
+    """:class:`~fearfield_skrl.trainer.EpisodeTrainer`'s contract (same arguments, same rows from
+    :meth:`train`, the same step trace), run by :func:`run_steps`."""
+
+    def __init__(self, *, env, agents, cfg=None, trace=None) -> None:
+        from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
+        from fearfield_skrl.trainer import EpisodeTrainerCfg
+
+        cfg = EpisodeTrainerCfg(**(cfg or {})) if not isinstance(cfg, EpisodeTrainerCfg) else cfg
+        vector = getattr(env, "_unwrapped", env)
+        if not isinstance(vector, FrozenLakeShiftVectorEnv):
+            raise TypeError("the compiled engine steps the native FrozenLakeShiftVectorEnv only")
+        if agents.cfg.exploration != "agent":
+            raise ValueError("the compiled engine runs exploration='agent' (the paper's) only")
+        self.vector, self.agent, self.cfg, self.trace = vector, agents, cfg, trace
+        agents.init(trainer_cfg=cfg)
+
+    def train(self) -> dict[str, np.ndarray]:
+        from fearfield_skrl.random_streams import env_seeds
+        from fearfield_skrl.trainer import _COUNTED, EPISODE_COLUMNS
+
+        agent, env, cfg = self.agent, self.vector, self.cfg
+        agent.enable_training_mode(True)
+        num_envs = env.num_envs
+        if agent.num_envs != num_envs:
+            agent.prepare(num_envs)
+        env.reset(seed=env_seeds(agent.seed, agent.trials))
+        settings_of = agent._settings()
+        algorithm = SARSA if type(agent).__name__ == "SHIELDED_SARSA" else Q_LEARNING
+        settings = LoopSettings(
+            settings_of.act,
+            RecordSettings(*settings_of.record_plain[False]),
+            DetectorSettings(*agent.shield.detector),
+            LakeMap(*agent.shield.lake),
+            algorithm,
+            cfg.episodes,
+        )
+        state = EnvState(
+            SubEnvs(env.state, env.stride, env.episode, env.elapsed),
+            env._keys,
+            env._moves,
+            Lake(*env._lake),
+            ScheduleArrays(*env._schedule_arrays),
+        )
+        size = num_envs * cfg.episodes
+        counted_at_start = np.stack([agent.counters[name] for name in _COUNTED], axis=1).astype(np.int64)
+        rows = EpisodeRows(
+            *(np.zeros(size, dtype=np.int64) for _ in range(3)),
+            np.zeros(size),
+            np.zeros(size, dtype=np.int64),
+            np.zeros(size, dtype=np.bool_),
+            np.zeros(size, dtype=np.bool_),
+            np.zeros((size, len(_COUNTED)), dtype=np.int64),
+            np.zeros(1, dtype=np.int64),
+            np.zeros(num_envs),
+            np.zeros(num_envs, dtype=np.int64),
+            counted_at_start,
+            np.zeros(num_envs, dtype=np.int64),
+        )
+        pending = Pending(
+            Step(
+                *(np.zeros(num_envs, dtype=np.int64),),
+                np.zeros(num_envs, dtype=np.bool_),
+                *(np.zeros(num_envs, dtype=np.int64) for _ in range(4)),
+                *(np.zeros(num_envs, dtype=np.float32) for _ in range(3)),
+            ),
+            *(np.zeros(num_envs, dtype=np.int64) for _ in range(2)),
+            *(np.zeros(num_envs, dtype=np.bool_) for _ in range(2)),
+            np.zeros(num_envs),
+            np.zeros(num_envs, dtype=np.bool_),
+            np.zeros(num_envs, dtype=np.int64),
+            np.zeros(1, dtype=np.bool_),
+            np.zeros(num_envs, dtype=np.bool_),
+            np.zeros(1, dtype=np.int64),
+        )
+        active = np.ones(num_envs, dtype=np.bool_)
+        agent.set_active_envs(active)
+        active = agent._active
+        tables = QTables(agent._q_array(), agent._table_index)
+        while True:
+            trace = self._trace_state(num_envs)
+            shield = agent.shield.tables
+            moves = MoveTables(*agent.shield.move_tables())
+            code = run_steps(tables, agent.trial_state, agent._explore_keys, shield, moves, state, agent.trials,
+                             active, trace, rows, pending, settings)  # fmt: skip
+            self._sync_trace(trace)
+            if code == DONE:
+                break
+            if code == TRACE_FULL:
+                self.trace._grow(self.trace._rows + num_envs)
+                continue
+            if pending.widths_changed[0]:
+                agent.shield.model.refresh_constraints(agent.widths)
+            if pending.retrain.any():
+                agent.shield.retrain(np.flatnonzero(pending.retrain))
+            trace = self._trace_state(num_envs)
+            finish_step(pending, agent.trial_state, agent.trials, trace, rows, active, cfg.episodes)
+            self._sync_trace(trace)
+        count = int(rows.count[0])
+        columns = {
+            "trial": rows.trial[:count], "episode": rows.episode[:count], "stride": rows.stride[:count],
+            "return": rows.returns[:count], "steps": rows.steps[:count], "hole": rows.hole[:count],
+            "goal": rows.goal[:count],
+        }  # fmt: skip
+        for k, name in enumerate(_COUNTED):
+            columns[name] = rows.counted[:count, k]
+        order = np.lexsort((columns["episode"], columns["trial"]))
+        self.batched_steps = int(pending.batched[0])
+        return {name: columns[name][order] for name in EPISODE_COLUMNS}
+
+    def _trace_state(self, num_envs: int) -> TraceState:
+        """The trace's buffers for the kernels (a disabled stand-in without a trace)."""
+        trace = self.trace
+        if trace is None:
+            empty = np.zeros((1, 0))
+            return TraceState(empty.astype(np.int32), empty, empty.astype(np.bool_), np.zeros(1, dtype=np.int64),
+                              np.zeros((2, num_envs), dtype=np.int64), False)  # fmt: skip
+        if trace._seen is None:
+            trace._seen = np.zeros((2, num_envs), dtype=np.int64)
+        rows = np.array([trace._rows], dtype=np.int64)
+        return TraceState(trace._integers, trace._floats, trace._flags, rows, trace._seen, True)
+
+    def _sync_trace(self, state: TraceState) -> None:
+        if self.trace is not None:
+            self.trace._rows = int(state.rows[0])

@@ -29,7 +29,7 @@ from fearfield_skrl.agents.step_kernels import (
     act_kernel,
     record_kernel,
     row_maxima,
-    step_draws,
+    sarsa_next_values,
     td_update,
 )
 from fearfield_skrl.agents.trial_state import TrialState
@@ -40,7 +40,6 @@ from fearfield_skrl.experiment.diagnostics.step_trace import RowLabels, TraceBuf
 from fearfield_skrl.shield.adaptation import DetectorSettings
 from fearfield_skrl.shield.probabilistic_model import MoveTables
 from fearfield_skrl.shield.risk import ShieldTables
-from fearfield_skrl.shield.selection import epsilon_at, epsilon_greedy
 
 Q_LEARNING, SARSA = 0, 1
 """The update rules :func:`run_steps` bootstraps with."""
@@ -76,29 +75,6 @@ class EpisodeRows(NamedTuple):
     """``(E, 6)``."""
     finished: np.ndarray
     """Episodes each env has finished."""
-
-
-@kernel
-def sarsa_next_values(
-    tables: QTables, envs: np.ndarray, next_tiles: np.ndarray, keys: np.ndarray, steps: np.ndarray, act: ActSettings
-) -> np.ndarray:
-    """SARSA's ``Q(s', a')`` for ``envs``: ``a'`` the agent's epsilon-greedy proposal at ``s'`` at each
-    trial's next step ``steps[envs]`` (the draws it will make there)."""
-    q, table_index = tables
-    num_actions = q.shape[2]
-    rows = np.empty((envs.shape[0], num_actions), dtype=np.float32)
-    for i in range(envs.shape[0]):
-        rows[i] = q[table_index[envs[i]], next_tiles[i]]
-    next_steps = steps[envs]
-    draws = step_draws(keys[envs], next_steps, 2 + 2 * num_actions)
-    epsilon = epsilon_at(
-        next_steps, act.epsilon_start, act.epsilon_decay, act.epsilon_floor, act.random_timesteps, act.training
-    )
-    chosen = epsilon_greedy(rows, epsilon, draws[:, :2], draws[:, 2 : 2 + num_actions])
-    values = np.empty(envs.shape[0], dtype=np.float32)
-    for i in range(envs.shape[0]):
-        values[i] = rows[i, chosen[i]]
-    return values
 
 
 class TraceState(NamedTuple):

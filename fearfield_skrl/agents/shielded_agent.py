@@ -56,7 +56,6 @@ from fearfield_skrl.agents.trial_state import COUNTERS
 from fearfield_skrl.envs.moves import NUM_MOVES
 from fearfield_skrl.random_streams import stream_keys
 from fearfield_skrl.shield.grid import Grid
-from fearfield_skrl.shield.selection import epsilon_at, epsilon_greedy
 
 __all__ = ["COUNTERS", "ShieldedTabularAgent", "Step", "Transition"]
 
@@ -183,8 +182,6 @@ class ShieldedTabularAgent:
             )
         self.seed = cfg.seed if cfg.seed is not None else int(torch.randint(0, 2**62, (1,)).item())
         """The base seed of the random streams (``cfg.seed``, or drawn from torch's global generator)."""
-        self.draws_per_step = 2 + 2 * self.num_actions
-        """Uniforms a trial draws each step: explore?, random action, A greedy and A shield tie-break priorities."""
         self._used = UsedFields(cfg, USED_WHEN_MADE)
         self._settings_cache = SettingsCache()
         self._q_view = QTableView()
@@ -407,15 +404,6 @@ class ShieldedTabularAgent:
     def _settings(self) -> HookSettings:
         """The config as the hooks read it (:class:`~fearfield_skrl.agents.hook_inputs.SettingsCache`)."""
         return self._settings_cache.get(self.cfg, self.training, self.shielded, self._used.check)
-
-    def _schedule(self) -> tuple[float, float, float, int]:
-        cfg = self.cfg
-        return (float(cfg.epsilon_start), float(cfg.epsilon_decay), float(cfg.epsilon_floor), int(cfg.random_timesteps))
-
-    def agent_proposal(self, rows: np.ndarray, steps: np.ndarray, draws: np.ndarray) -> np.ndarray:
-        """The paper's epsilon-greedy proposal on Q-rows ``rows`` at each trial's step ``steps``."""
-        epsilon = epsilon_at(steps, *self._schedule(), self.training)
-        return epsilon_greedy(rows, epsilon, draws[:, :2], draws[:, 2 : 2 + self.num_actions])
 
     def policy_proposal(self, observations: torch.Tensor, states: torch.Tensor | None) -> np.ndarray:
         """The skrl policy model's actions (``random_act`` for trials before ``random_timesteps``)."""

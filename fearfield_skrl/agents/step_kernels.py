@@ -465,3 +465,26 @@ def row_maxima(q: np.ndarray, table_index: np.ndarray, tiles: np.ndarray) -> np.
     for e in range(tiles.shape[0]):
         maxima[e] = q[table_index[e], tiles[e]].max()
     return maxima
+
+
+@kernel
+def sarsa_next_values(
+    tables: QTables, envs: np.ndarray, next_tiles: np.ndarray, keys: np.ndarray, steps: np.ndarray, act: ActSettings
+) -> np.ndarray:
+    """SARSA's ``Q(s', a')`` for ``envs``: ``a'`` the agent's epsilon-greedy proposal at ``s'`` at each
+    trial's next step ``steps[envs]`` (the draws it will make there)."""
+    q, table_index = tables
+    num_actions = q.shape[2]
+    rows = np.empty((envs.shape[0], num_actions), dtype=np.float32)
+    for i in range(envs.shape[0]):
+        rows[i] = q[table_index[envs[i]], next_tiles[i]]
+    next_steps = steps[envs]
+    draws = step_draws(keys[envs], next_steps, 2 + 2 * num_actions)
+    epsilon = epsilon_at(
+        next_steps, act.epsilon_start, act.epsilon_decay, act.epsilon_floor, act.random_timesteps, act.training
+    )
+    chosen = epsilon_greedy(rows, epsilon, draws[:, :2], draws[:, 2 : 2 + num_actions])
+    values = np.empty(envs.shape[0], dtype=np.float32)
+    for i in range(envs.shape[0]):
+        values[i] = rows[i, chosen[i]]
+    return values

@@ -13,7 +13,7 @@ from skrl.agents.torch.sarsa import SARSA
 
 from fearfield_skrl.agents.shielded_agent import ShieldedTabularAgent
 from fearfield_skrl.agents.shielded_sarsa.shielded_sarsa_cfg import SHIELDED_SARSA_CFG
-from fearfield_skrl.agents.step_kernels import step_draws
+from fearfield_skrl.agents.step_kernels import sarsa_next_values
 
 
 class SHIELDED_SARSA(ShieldedTabularAgent, SARSA):
@@ -36,14 +36,12 @@ class SHIELDED_SARSA(ShieldedTabularAgent, SARSA):
 
     def bootstrap_values(self, q: np.ndarray, envs: np.ndarray, next_tiles: np.ndarray) -> np.ndarray:
         """``Q(s', a')`` of each env's table, ``a'`` the proposal at ``s'`` (see the class docstring)."""
-        rows = q[self._table_index[envs], next_tiles]
         if self.cfg.exploration == "policy":
+            rows = q[self._table_index[envs], next_tiles]
             tiles = self._transition.bootstrap_tiles
             observations = torch.from_numpy(tiles).reshape(-1, 1)
             next_actions = self.policy.act({"observations": observations, "states": None}, role="policy")[0]
             chosen = next_actions.reshape(-1).long().numpy()[envs]
-        else:
-            next_steps = self.steps[envs]  # already counted: the trial's step t + 1
-            draws = step_draws(self._explore_keys[envs], next_steps, self.draws_per_step)
-            chosen = self.agent_proposal(rows, next_steps, draws)
-        return rows[np.arange(envs.size), chosen]
+            return rows[np.arange(envs.size), chosen]
+        tables = (q, self._table_index)  # QTables; the steps are already counted: each trial's t + 1
+        return sarsa_next_values(tables, envs, next_tiles, self._explore_keys, self.steps, self._settings().act)

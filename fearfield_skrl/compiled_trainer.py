@@ -7,17 +7,20 @@ hooks and the native vector env call: ``act_kernel``, ``realise_moves`` and ``ve
 It returns to Python only where Python work is due: T' to generate again after a width changed (line 4),
 a retrain (line 6), or a full trace buffer; Python does it with the agent's own code and resumes the loop.
 
-WORK IN PROGRESS (issue 22, not on main): the native vector env, ``exploration="agent"``, Q-learning and
-SARSA.
+It runs what the experiment runs: the native :class:`~fearfield_skrl.envs.FrozenLakeShiftVectorEnv`, a
+shielded Q-learning or SARSA agent with ``exploration="agent"`` (the paper's) and any model; anything
+else is refused (:func:`compiled_engine_problem`). Its rows, step trace and agent state equal the skrl
+loop's (``tests/experiment/test_compiled_engine.py``).
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from fearfield_skrl.agents.env_protocol import EnvReading
+from fearfield_skrl.agents.shielded_agent import ShieldedTabularAgent
 from fearfield_skrl.agents.step_kernels import (
     ActInputs,
     ActSettings,
@@ -34,12 +37,15 @@ from fearfield_skrl.agents.step_kernels import (
 )
 from fearfield_skrl.agents.trial_state import TrialState
 from fearfield_skrl.compiled import kernel
+from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
 from fearfield_skrl.envs.dynamics import Lake, Moves, SubEnvs, active_actions, realise_moves, vector_step_kernel
 from fearfield_skrl.envs.schedule import ScheduleArrays
 from fearfield_skrl.experiment.diagnostics.step_trace import RowLabels, TraceBuffers, _append
+from fearfield_skrl.random_streams import env_seeds
 from fearfield_skrl.shield.adaptation import DetectorSettings
 from fearfield_skrl.shield.probabilistic_model import MoveTables
 from fearfield_skrl.shield.risk import ShieldTables
+from fearfield_skrl.trainer import _COUNTED, EPISODE_COLUMNS, EpisodeTrainerCfg
 
 Q_LEARNING, SARSA = 0, 1
 """The update rules :func:`run_steps` bootstraps with."""
@@ -220,27 +226,41 @@ def run_steps(
     return DONE
 
 
+def compiled_engine_problem(env: Any, agent: ShieldedTabularAgent) -> str | None:
+    """Why the compiled engine cannot run ``agent`` on ``env``, or ``None``."""
+    if not isinstance(getattr(env, "_unwrapped", env), FrozenLakeShiftVectorEnv):
+        return "the compiled engine steps the native FrozenLakeShiftVectorEnv only (not a Gymnasium grid env)"
+    if agent.cfg.exploration != "agent":
+        return "the compiled engine proposes with exploration='agent' only (the paper's), not a policy model"
+    if type(agent).bootstrap_values not in _BOOTSTRAPS:
+        return f"the compiled engine knows Q-learning's and SARSA's updates, not {type(agent).__name__}'s"
+    return None
+
+
 class CompiledEpisodeTrainer:
-    """:class:`~fearfield_skrl.trainer.EpisodeTrainer`'s contract (same arguments, same rows from
-    :meth:`train`, the same step trace), run by :func:`run_steps`."""
+    """:class:`~fearfield_skrl.trainer.EpisodeTrainer`'s contract (the same arguments, the same rows from
+    :meth:`train`, the same step trace and agent state), run by :func:`run_steps`; no progress bar."""
 
-    def __init__(self, *, env, agents, cfg=None, trace=None) -> None:
-        from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
-        from fearfield_skrl.trainer import EpisodeTrainerCfg
-
+    def __init__(
+        self,
+        *,
+        env: Any,
+        agents: ShieldedTabularAgent,
+        cfg: EpisodeTrainerCfg | dict | None = None,
+        trace: Any = None,
+    ) -> None:
         cfg = EpisodeTrainerCfg(**(cfg or {})) if not isinstance(cfg, EpisodeTrainerCfg) else cfg
-        vector = getattr(env, "_unwrapped", env)
-        if not isinstance(vector, FrozenLakeShiftVectorEnv):
-            raise TypeError("the compiled engine steps the native FrozenLakeShiftVectorEnv only")
-        if agents.cfg.exploration != "agent":
-            raise ValueError("the compiled engine runs exploration='agent' (the paper's) only")
-        self.vector, self.agent, self.cfg, self.trace = vector, agents, cfg, trace
+        problem = compiled_engine_problem(env, agents)
+        if problem is not None:
+            raise ValueError(problem)
+        self.vector: FrozenLakeShiftVectorEnv = getattr(env, "_unwrapped", env)
+        self.agent, self.cfg, self.trace = agents, cfg, trace
+        self.batched_steps = 0
+        """Steps of the vector env the run took (all envs in lockstep, held ones included)."""
         agents.init(trainer_cfg=cfg)
 
     def train(self) -> dict[str, np.ndarray]:
-        from fearfield_skrl.random_streams import env_seeds
-        from fearfield_skrl.trainer import _COUNTED, EPISODE_COLUMNS
-
+        """Run every env's episodes; return the episode rows as columns, ordered by trial then episode."""
         agent, env, cfg = self.agent, self.vector, self.cfg
         agent.enable_training_mode(True)
         num_envs = env.num_envs
@@ -248,7 +268,7 @@ class CompiledEpisodeTrainer:
             agent.prepare(num_envs)
         env.reset(seed=env_seeds(agent.seed, agent.trials))
         settings_of = agent._settings()
-        algorithm = SARSA if type(agent).__name__ == "SHIELDED_SARSA" else Q_LEARNING
+        algorithm = _BOOTSTRAPS[type(agent).bootstrap_values]
         settings = LoopSettings(
             settings_of.act,
             RecordSettings(*settings_of.record_plain[False]),
@@ -345,3 +365,14 @@ class CompiledEpisodeTrainer:
     def _sync_trace(self, state: TraceState) -> None:
         if self.trace is not None:
             self.trace._rows = int(state.rows[0])
+
+
+def _bootstraps() -> dict[Any, int]:
+    from fearfield_skrl.agents.shielded_q_learning import SHIELDED_Q_LEARNING
+    from fearfield_skrl.agents.shielded_sarsa import SHIELDED_SARSA
+
+    return {SHIELDED_Q_LEARNING.bootstrap_values: Q_LEARNING, SHIELDED_SARSA.bootstrap_values: SARSA}
+
+
+_BOOTSTRAPS = _bootstraps()
+"""The agents' update rules the loop knows, by their bootstrap method."""

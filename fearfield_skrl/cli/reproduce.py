@@ -42,6 +42,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--tensorboard", metavar="DIR", help="also write per-episode scalars for TensorBoard, one run per method"
     )
+    parser.add_argument(
+        "--engine",
+        choices=["skrl", "compiled"],
+        default="skrl",
+        help="the step loop: skrl's (default) or the same loop compiled (the native lake only; the same files)",
+    )
     return parser
 
 
@@ -76,10 +82,21 @@ def main(argv: list[str] | None = None) -> int:
         problem = None if folder is None else unusable_folder(Path(folder))
         if problem:
             return _error(f"{option} {str(folder)!r}: {problem}")
-    from fearfield_skrl.experiment.running.run import RunFolderError, run_experiment  # torch, skrl, matplotlib
+    from fearfield_skrl.experiment.running.run import RunFolderError, engine_problem, run_experiment  # torch, skrl
+
+    problem = engine_problem(config, args.engine)
+    if problem:
+        return _error(f"--engine {args.engine}: {problem}")
 
     try:
-        run_experiment(config, out, force=args.force, progress=not args.no_progress, tensorboard=args.tensorboard)
+        run_experiment(
+            config,
+            out,
+            force=args.force,
+            progress=not args.no_progress,
+            tensorboard=args.tensorboard,
+            engine=args.engine,
+        )
     except RunFolderError as error:
         return _error(str(error))
     print((out / "table2.md").read_text())

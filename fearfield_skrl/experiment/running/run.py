@@ -22,6 +22,7 @@ from typing import IO, Any, NamedTuple
 import numpy as np
 
 from fearfield_skrl.agents import AGENTS
+from fearfield_skrl.compiled_trainer import CompiledEpisodeTrainer
 from fearfield_skrl.envs.maps import resolve_map
 from fearfield_skrl.envs.schedule import EpisodeSchedule
 from fearfield_skrl.experiment.csv_tables import columns_csv_text
@@ -60,7 +61,10 @@ from fearfield_skrl.experiment.running.run_folder import (
 from fearfield_skrl.models import IndependentQTables
 from fearfield_skrl.trainer import EpisodeTrainer, EpisodeTrainerCfg
 
-__all__ = ["MethodRun", "RunFolderError", "run_experiment", "run_method"]
+__all__ = ["ENGINES", "MethodRun", "RunFolderError", "run_experiment", "run_method"]
+
+ENGINES = ("skrl", "compiled")
+"""The step loops a run can take: skrl's (the default) or the compiled one."""
 
 
 class MethodRun(NamedTuple):
@@ -73,9 +77,28 @@ class MethodRun(NamedTuple):
     """Every step's row (:data:`~fearfield_skrl.experiment.diagnostics.step_trace.TRACE_COLUMNS`); not kept on disk."""
 
 
-def run_method(config: ExperimentConfig, method: str, progress: bool = True, diagnose: bool = True) -> MethodRun:
+def engine_problem(config: ExperimentConfig, engine: str) -> str | None:
+    """Why ``engine`` cannot run ``config`` (checked before any work), or ``None``."""
+    if engine not in ENGINES:
+        return f"engine must be one of {ENGINES}, got {engine!r}"
+    if engine == "compiled" and config.env.get("gymnasium") is not None:
+        return "the compiled engine steps the native lake only, not a Gymnasium grid env (env.gymnasium)"
+    if engine == "compiled" and config.agent.get("exploration", "agent") != "agent":
+        return "the compiled engine proposes with exploration='agent' only (the paper's)"
+    return None
+
+
+def run_method(
+    config: ExperimentConfig, method: str, progress: bool = True, diagnose: bool = True, engine: str = "skrl"
+) -> MethodRun:
     """One method's trials as one batch (one env per trial): its episode rows, timing and, with ``diagnose``,
-    its step trace and shift diagnostics (``None`` without)."""
+    its step trace and shift diagnostics (``None`` without).
+
+    ``engine`` is one of :data:`ENGINES`: skrl's step loop (:class:`~fearfield_skrl.trainer.EpisodeTrainer`)
+    or the same loop compiled (:class:`~fearfield_skrl.compiled_trainer.CompiledEpisodeTrainer`, no
+    progress bar), whose rows and trace are the same."""
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
     trials = config.trial_indices
     env = make_vector_env(config.env, len(trials))
     policy = IndependentQTables(
@@ -90,7 +113,8 @@ def run_method(config: ExperimentConfig, method: str, progress: bool = True, dia
     )
     trainer_cfg = EpisodeTrainerCfg(episodes=config.episodes, description=method, disable_progressbar=not progress)
     trace = StepTrace(agent) if diagnose else None
-    trainer = EpisodeTrainer(env=env, agents=agent, cfg=trainer_cfg, trace=trace)
+    trainer_class = CompiledEpisodeTrainer if engine == "compiled" else EpisodeTrainer
+    trainer = trainer_class(env=env, agents=agent, cfg=trainer_cfg, trace=trace)
     start = time.perf_counter()
     rows = trainer.train()
     seconds = time.perf_counter() - start
@@ -118,11 +142,13 @@ def run_experiment(
     log: Callable[[str], None] = print,
     shift_pictures: bool = True,
     tensorboard: str | Path | None = None,
+    engine: str = "skrl",
 ) -> dict[str, Any]:
     """Run every method not yet finished in ``out``, then write the combined results; return the summary.
 
     ``shift_pictures=False`` leaves out ``shift_timeline.png``, ``band.png`` and ``shift.gif`` (a sweep's
-    runs); ``tensorboard`` is a folder to write per-episode scalars into, one run per method.
+    runs); ``tensorboard`` is a folder to write per-episode scalars into, one run per method; ``engine``
+    the step loop (:func:`run_method`; the files are the same with either).
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -135,7 +161,7 @@ def run_experiment(
                 log(f"{method}: finished before, kept ({out / f'episodes_{method}.csv'})")
                 timings[method] = kept
                 continue
-            run = run_method(config, method, progress)
+            run = run_method(config, method, progress, engine=engine)
             _write_method(out, config, method, run)
             timings[method] = run.timing
             log(f"{method}: {run.timing['env_steps']} env steps in {run.timing['seconds']:.1f} s")

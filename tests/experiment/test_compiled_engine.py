@@ -1,0 +1,91 @@
+"""The compiled engine gives the skrl engine's rows, step trace and agent state, on every native-lake config."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+from cli_runner import run_reproduce
+
+from fearfield_skrl.agents import AGENTS
+from fearfield_skrl.compiled_trainer import CompiledEpisodeTrainer
+from fearfield_skrl.experiment.diagnostics.step_trace import StepTrace
+from fearfield_skrl.experiment.running.config import load_config
+from fearfield_skrl.experiment.running.envs import make_vector_env
+from fearfield_skrl.models import IndependentQTables
+from fearfield_skrl.trainer import EpisodeTrainer, EpisodeTrainerCfg
+
+CONFIGS = Path(__file__).parents[2] / "configs"
+TRIALS = 4
+
+
+def run(config, method, trainer_class, trace_capacity=1 << 16):
+    env = make_vector_env(config.env, TRIALS)
+    spaces = {"observation_space": env.single_observation_space, "action_space": env.single_action_space}
+    policy = IndependentQTables(**spaces, num_envs=TRIALS)
+    cfg = config.agent_cfg(method, first_trial=0, env=env)
+    agent = AGENTS[config.algorithm][0](models={"policy": policy}, cfg=cfg, **spaces)
+    trace = StepTrace(agent, capacity=trace_capacity)
+    trainer_cfg = EpisodeTrainerCfg(episodes=config.episodes, disable_progressbar=True)
+    trainer = trainer_class(env=env, agents=agent, cfg=trainer_cfg, trace=trace)
+    rows = trainer.train()
+    return rows, trace.columns(), agent, trainer.batched_steps
+
+
+def assert_same_run(skrl, compiled):
+    (rows, trace, agent, batched), (rows_c, trace_c, agent_c, batched_c) = skrl, compiled
+    assert batched == batched_c
+    assert rows.keys() == rows_c.keys() and trace.keys() == trace_c.keys()
+    for name in rows:
+        assert rows[name].dtype == rows_c[name].dtype and np.array_equal(rows[name], rows_c[name]), name
+    for name in trace:
+        assert np.array_equal(trace[name], trace_c[name]), name
+    assert np.array_equal(agent.q_tables.numpy(), agent_c.q_tables.numpy())
+    for name, array in agent.trial_state.arrays().items():
+        assert np.array_equal(array, agent_c.trial_state.arrays()[name]), name
+    if agent.shielded:
+        assert np.array_equal(agent.shield_model.model.params, agent_c.shield_model.model.params)
+
+
+def native_configs():
+    """Every shipped config on the native lake but the paper's, which the CLI test runs (a Gymnasium grid's is
+    refused, see the last test)."""
+    configs = ((path, load_config(path)) for path in sorted(CONFIGS.glob("*.yaml")))
+    native = [(path, config) for path, config in configs if config.env.get("gymnasium") is None]
+    return [pytest.param(config, id=path.stem) for path, config in native if path.stem != "paper"]  # the CLI's
+
+
+@pytest.mark.parametrize("config", native_configs())
+def test_every_native_config_runs_the_same_compiled(config):
+    config = dataclasses.replace(config, trials=TRIALS)
+    assert_same_run(run(config, "fear_field", EpisodeTrainer), run(config, "fear_field", CompiledEpisodeTrainer))
+
+
+@pytest.mark.parametrize(
+    ("method", "algorithm", "model"),
+    [("shield", "q_learning", "regression"), ("q_learning", "sarsa", "regression"),
+     ("fear_field", "sarsa", "regression"), ("fear_field", "q_learning", "categorical")],
+)  # fmt: skip
+def test_methods_algorithms_and_models_run_the_same_compiled(method, algorithm, model):
+    config = load_config(CONFIGS / "paper.yaml")
+    config = dataclasses.replace(config, trials=TRIALS, algorithm=algorithm, agent={**config.agent, "model": model})
+    skrl = run(config, method, EpisodeTrainer)
+    compiled = run(config, method, CompiledEpisodeTrainer, trace_capacity=64)  # the trace grows many times
+    assert_same_run(skrl, compiled)
+    assert skrl[0]["retrains"].sum() > 0 or method == "q_learning"
+
+
+def test_the_cli_writes_the_same_files_with_either_engine(tmp_path):
+    args = ("--config", str(CONFIGS / "paper.yaml"), "--trials", str(TRIALS), "--methods", "fear_field")
+    for engine in ("skrl", "compiled"):
+        result = run_reproduce(*args, "--out", str(tmp_path / engine), "--engine", engine, cwd=tmp_path)
+        assert result.returncode == 0, result.stderr
+    for name in ("episodes.csv", "events.csv", "holes.csv", "table2.md"):
+        assert (tmp_path / "skrl" / name).read_bytes() == (tmp_path / "compiled" / name).read_bytes(), name
+
+
+def test_the_compiled_engine_refuses_a_gymnasium_grid_by_name(tmp_path):
+    result = run_reproduce("--config", str(CONFIGS / "slippery_lake.yaml"), "--engine", "compiled", cwd=tmp_path)
+    assert result.returncode == 2 and "native lake only" in result.stderr

@@ -148,6 +148,8 @@ def finish_step(pending: Pending, trial: TrialState, trials: np.ndarray, trace: 
         if not pending.ended[e]:
             continue
         r = rows.count[0]
+        if r >= rows.trial.shape[0]:  # numba checks no bounds: a broken loop fails here instead of writing past
+            raise RuntimeError("more episodes ended than the trainer has rows for")
         rows.trial[r], rows.episode[r], rows.stride[r] = trials[e], pending.out_episode[e], pending.out_stride[e]
         rows.returns[r], rows.steps[r] = rows.running_return[e], rows.running_steps[e]
         rows.hole[r], rows.goal[r] = pending.out_hole[e], pending.out_goal[e]

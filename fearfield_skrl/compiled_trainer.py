@@ -41,11 +41,10 @@ from fearfield_skrl.envs import FrozenLakeShiftVectorEnv
 from fearfield_skrl.envs.dynamics import Lake, Moves, SubEnvs, active_actions, realise_moves, vector_step_kernel
 from fearfield_skrl.envs.schedule import ScheduleArrays
 from fearfield_skrl.experiment.diagnostics.step_trace import RowLabels, TraceBuffers, _append
-from fearfield_skrl.random_streams import env_seeds
 from fearfield_skrl.shield.adaptation import DetectorSettings
 from fearfield_skrl.shield.probabilistic_model import MoveTables
 from fearfield_skrl.shield.risk import ShieldTables
-from fearfield_skrl.trainer import _COUNTED, EPISODE_COLUMNS, EpisodeTrainerCfg
+from fearfield_skrl.trainer import _COUNTED, EPISODE_COLUMNS, EpisodeTrainerCfg, start_trials
 
 Q_LEARNING, SARSA = 0, 1
 """The update rules :func:`run_steps` bootstraps with."""
@@ -211,7 +210,12 @@ def run_steps(
                 next_values = row_maxima(q, table_index[envs], next_tiles)
             batch = TdBatch(envs, step.tiles, step.actions, rewards, reading.terminated, next_values)
             td_update(tables, batch, settings.act.learning_rate, settings.act.discount_factor)
-        kept = pending.step
+        current = Pending(step, out.episode, out.stride, out.hole, out.goal, out.reward, ended,
+                          outcome.landed_tiles, pending.widths_changed, pending.retrain, pending.batched)  # fmt: skip
+        if not (outcome.widths_changed or outcome.retrain_envs.shape[0]):
+            finish_step(current, trial, trials, trace, rows, active, settings.episodes)
+            continue
+        kept = pending.step  # the step outlives this call: copied into the caller's arrays
         kept.tiles[:], kept.stepping[:], kept.actions[:] = step.tiles, step.stepping, step.actions
         kept.predicted_tiles[:], kept.proposals[:] = step.predicted_tiles, step.proposals
         kept.proposal_predicted_tiles[:], kept.proposal_tiers[:] = step.proposal_predicted_tiles, step.proposal_tiers
@@ -219,12 +223,10 @@ def run_steps(
         pending.out_episode[:], pending.out_stride[:] = out.episode, out.stride
         pending.out_hole[:], pending.out_goal[:] = out.hole, out.goal
         pending.rewards[:], pending.ended[:], pending.landed[:] = out.reward, ended, outcome.landed_tiles
-        if outcome.widths_changed or outcome.retrain_envs.shape[0]:
-            pending.widths_changed[0] = outcome.widths_changed
-            pending.retrain[:] = False
-            pending.retrain[outcome.retrain_envs] = True
-            return PYTHON_WORK
-        finish_step(pending, trial, trials, trace, rows, active, settings.episodes)
+        pending.widths_changed[0] = outcome.widths_changed
+        pending.retrain[:] = False
+        pending.retrain[outcome.retrain_envs] = True
+        return PYTHON_WORK
     return DONE
 
 
@@ -264,11 +266,8 @@ class CompiledEpisodeTrainer:
     def train(self) -> dict[str, np.ndarray]:
         """Run every env's episodes; return the episode rows as columns, ordered by trial then episode."""
         agent, env, cfg = self.agent, self.vector, self.cfg
-        agent.enable_training_mode(True)
         num_envs = env.num_envs
-        if agent.num_envs != num_envs:
-            agent.prepare(num_envs)
-        env.reset(seed=env_seeds(agent.seed, agent.trials))
+        start_trials(agent, env)
         settings_of = agent._settings()
         algorithm = _BOOTSTRAPS[type(agent).bootstrap_values]
         settings = LoopSettings(

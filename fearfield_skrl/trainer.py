@@ -103,11 +103,8 @@ class EpisodeTrainer(Trainer):
     def train(self) -> dict[str, np.ndarray]:
         """Run every env's episodes; return the episode rows as columns (arrays of equal length)."""
         agent, env, cfg = self.agents, self.vector, self.cfg
-        agent.enable_training_mode(True)
         num_envs = env.num_envs
-        if agent.num_envs != num_envs:
-            agent.prepare(num_envs)
-        observations, _ = env.reset(seed=env_seeds(agent.seed, agent.trials))
+        observations = start_trials(agent, env)
         log = EpisodeLog(agent)
         finished = np.zeros(num_envs, dtype=np.int64)
         progress = None  # made after the first step, which compiles the step kernels on a first run
@@ -160,6 +157,16 @@ class EpisodeTrainer(Trainer):
         self.batched_steps = timestep
         """Steps of the vector env this run took (all envs in lockstep, held ones included)."""
         return log.columns()
+
+
+def start_trials(agent: ShieldedTabularAgent, env: Any) -> np.ndarray:
+    """Put ``agent`` in training with one trial per env of ``env`` and reset the env with each trial's seed;
+    the first observations."""
+    agent.enable_training_mode(True)
+    if agent.num_envs != env.num_envs:
+        agent.prepare(env.num_envs)
+    observations, _ = env.reset(seed=env_seeds(agent.seed, agent.trials))
+    return observations
 
 
 class EpisodeLog:

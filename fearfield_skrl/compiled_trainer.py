@@ -8,9 +8,10 @@ It returns to Python only where Python work is due: T' to generate again after a
 a retrain (line 6), or a full trace buffer; Python does it with the agent's own code and resumes the loop.
 
 It runs what the experiment runs: the native :class:`~fearfield_skrl.envs.FrozenLakeShiftVectorEnv`, a
-shielded Q-learning or SARSA agent with ``exploration="agent"`` (the paper's) and any model; anything
-else is refused (:func:`compiled_engine_problem`). Its rows, step trace and agent state equal the skrl
-loop's (``tests/experiment/test_compiled_engine.py``).
+shielded Q-learning or SARSA agent with ``exploration="agent"`` (the paper's), any model, no
+``rewards_shaper`` and no skrl tracking; :class:`CompiledEpisodeTrainer` refuses anything else, naming it
+(:func:`compiled_engine_problem`), and the experiment's run takes skrl's loop there. Its rows, step trace
+and agent state equal the skrl loop's (``tests/experiment/test_compiled_engine.py``).
 """
 
 from __future__ import annotations
@@ -236,6 +237,10 @@ def compiled_engine_problem(env: Any, agent: ShieldedTabularAgent) -> str | None
         return "the compiled engine steps the native FrozenLakeShiftVectorEnv only (not a Gymnasium grid env)"
     if agent.cfg.exploration != "agent":
         return "the compiled engine proposes with exploration='agent' only (the paper's), not a policy model"
+    if agent.cfg.rewards_shaper is not None:
+        return "the compiled engine calls no Python per step: a rewards_shaper needs skrl's loop"
+    if agent.write_interval > 0:
+        return "the compiled engine calls no Python per step: skrl's tracking (write_interval > 0) needs skrl's loop"
     if type(agent).bootstrap_values not in _BOOTSTRAPS:
         return f"the compiled engine knows Q-learning's and SARSA's updates, not {type(agent).__name__}'s"
     return None

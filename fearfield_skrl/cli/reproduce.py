@@ -2,7 +2,7 @@
 
     fearfield-reproduce [--config configs/paper.yaml] [--out runs/paper] [--agent sarsa] [--methods shield fear_field]
                         [--trials 50] [--episodes 700] [--seed 0] [--trial K] [--force] [--no-progress]
-                        [--tensorboard DIR]
+                        [--tensorboard DIR] [--engine compiled|skrl]
 
 Also ``python -m fearfield_skrl.cli.reproduce``. Every problem with the config or
 the arguments is reported before any work starts, naming the key; an
@@ -18,7 +18,7 @@ from pathlib import Path
 
 from fearfield_skrl.agents.shield_cfg import ALGORITHMS
 from fearfield_skrl.compiled import announce_first_compile
-from fearfield_skrl.experiment.running.config import ConfigError, load_config
+from fearfield_skrl.experiment.running.config import ENGINES, ConfigError, load_config
 
 DEFAULT_CONFIG = Path("configs/paper.yaml")
 
@@ -44,9 +44,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--engine",
-        choices=["skrl", "compiled"],
-        default="skrl",
-        help="the step loop: skrl's (default) or the same loop compiled (the native lake only; the same files)",
+        choices=ENGINES,
+        default="compiled",
+        help="the step loop: compiled (default; skrl's where it cannot run, as on a Gymnasium grid) or skrl's; "
+        "the files are the same",
     )
     return parser
 
@@ -82,11 +83,7 @@ def main(argv: list[str] | None = None) -> int:
         problem = None if folder is None else unusable_folder(Path(folder))
         if problem:
             return _error(f"{option} {str(folder)!r}: {problem}")
-    from fearfield_skrl.experiment.running.run import RunFolderError, engine_problem, run_experiment  # torch, skrl
-
-    problem = engine_problem(config, args.engine)
-    if problem:
-        return _error(f"--engine {args.engine}: {problem}")
+    from fearfield_skrl.experiment.running.run import RunFolderError, run_experiment  # torch, skrl
 
     try:
         run_experiment(

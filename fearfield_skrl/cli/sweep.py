@@ -1,7 +1,7 @@
 """``fearfield-sweep``: run a sweep file's (point, seed) runs on a local process pool or Ray Tune, then tabulate.
 
     fearfield-sweep SWEEP.yaml [--out runs/sweeps/<name>] [--backend local|ray] [--workers N]
-                    [--address RAY_ADDRESS] [--force] [--no-progress]
+                    [--address RAY_ADDRESS] [--engine compiled|skrl] [--force] [--no-progress]
 
 Also ``python -m fearfield_skrl.cli.sweep``, and from Python
 :func:`fearfield_skrl.experiment.sweep` (which also takes a Tune search
@@ -17,7 +17,7 @@ from pathlib import Path
 
 from fearfield_skrl.cli.reproduce import unusable_folder
 from fearfield_skrl.compiled import announce_first_compile
-from fearfield_skrl.experiment.running.config import ConfigError
+from fearfield_skrl.experiment.running.config import ENGINES, ConfigError
 from fearfield_skrl.experiment.sweeps.file import BACKENDS, SweepError, load_sweep
 
 
@@ -28,6 +28,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--backend", default="local", help=f"one of {list(BACKENDS)} (default: local)")
     parser.add_argument("--workers", type=int, help="runs at once (default: the CPU count)")
     parser.add_argument("--address", help="join this Ray cluster (backend ray; default: start Ray locally)")
+    parser.add_argument(
+        "--engine",
+        choices=ENGINES,
+        help="the step loop of every run: compiled or skrl's (default: the sweep file's engine, else compiled)",
+    )
     parser.add_argument("--force", action="store_true", help="rerun run folders that hold another config's results")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
@@ -61,6 +66,7 @@ def main(argv: list[str] | None = None) -> int:
             address=args.address,
             force=args.force,
             progress=not args.no_progress,
+            engine=args.engine,
         )
     except (ConfigError, SweepError) as error:
         return _error(str(error))

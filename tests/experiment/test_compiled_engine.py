@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
@@ -79,13 +80,39 @@ def test_methods_algorithms_and_models_run_the_same_compiled(method, algorithm, 
 
 def test_the_cli_writes_the_same_files_with_either_engine(tmp_path):
     args = ("--config", str(CONFIGS / "paper.yaml"), "--trials", str(TRIALS), "--methods", "fear_field")
-    for engine in ("skrl", "compiled"):
-        result = run_reproduce(*args, "--out", str(tmp_path / engine), "--engine", engine, cwd=tmp_path)
+    for engine, choice in (("skrl", ("--engine", "skrl")), ("compiled", ())):  # compiled: the default
+        result = run_reproduce(*args, "--out", str(tmp_path / engine), *choice, cwd=tmp_path)
         assert result.returncode == 0, result.stderr
+        timing = json.loads((tmp_path / engine / "run.json").read_text())["timings"]["fear_field"]
+        assert timing["engine"] == engine and "engine_note" not in timing
     for name in ("episodes.csv", "events.csv", "holes.csv", "table2.md"):
         assert (tmp_path / "skrl" / name).read_bytes() == (tmp_path / "compiled" / name).read_bytes(), name
 
 
-def test_the_compiled_engine_refuses_a_gymnasium_grid_by_name(tmp_path):
-    result = run_reproduce("--config", str(CONFIGS / "slippery_lake.yaml"), "--engine", "compiled", cwd=tmp_path)
-    assert result.returncode == 2 and "native lake only" in result.stderr
+def test_a_config_the_compiled_loop_cannot_run_takes_skrls_loop_and_says_why(tmp_path):
+    args = ("--config", str(CONFIGS / "slippery_lake.yaml"), "--trials", "1", "--episodes", "3", "--methods", "shield")
+    result = run_reproduce(*args, "--out", "run", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert "skrl's loop: the compiled engine steps the native FrozenLakeShiftVectorEnv only" in result.stdout
+    timing = json.loads((tmp_path / "run" / "run.json").read_text())["timings"]["shield"]
+    assert timing["engine"] == "skrl" and "Gymnasium grid" in timing["engine_note"]
+
+
+@pytest.mark.parametrize(
+    ("change", "problem"),
+    [({"rewards_shaper": lambda rewards, *_: rewards}, "rewards_shaper"), ({"exploration": "policy"}, "policy"),
+     ({"experiment": {"write_interval": 10}}, "write_interval")],
+)  # fmt: skip
+def test_the_compiled_trainer_refuses_what_its_loop_would_skip_naming_it(change, problem):
+    config = dataclasses.replace(load_config(CONFIGS / "paper.yaml"), trials=1)
+    env = make_vector_env(config.env, 1)
+    spaces = {"observation_space": env.single_observation_space, "action_space": env.single_action_space}
+    cfg = config.agent_cfg("shield", first_trial=0, env=env)
+    for key, value in change.items():
+        target = cfg.experiment if key == "experiment" else cfg
+        for name, setting in value.items() if key == "experiment" else [(key, value)]:
+            setattr(target, name, setting)
+    models = {"policy": IndependentQTables(**spaces, num_envs=1)}
+    agent = AGENTS[config.algorithm][0](models=models, cfg=cfg, **spaces)
+    with pytest.raises(ValueError, match=problem):
+        CompiledEpisodeTrainer(env=env, agents=agent, cfg={"episodes": 1})

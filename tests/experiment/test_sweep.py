@@ -154,6 +154,7 @@ BAD = [
     ({"seeds": "0"}, r"'seeds' must be a non-empty list"),
     ({"methods": ["shield", "fearfield"]}, r"unknown method\(s\) \['fearfield'\]"),
     ({"gird": {"agent.n_steps": [1]}}, r"unknown sweep key\(s\) \['gird'\]"),
+    ({"engine": "numba"}, r"'engine' must be one of \['compiled', 'skrl'\], got 'numba'"),
     ({"base": "configs/nope.yaml"}, r"'configs/nope.yaml' does not exist"),
     ({"grid": {"env.generate.seed": [1, 2]}}, r"'env.generate.seed' sets a field of 'env.generate', which the base"),
 ]

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
+import yaml
 from sweep_specs import SMALLEST, TABLES, TINY
 
 from fearfield_skrl.experiment import sweep
@@ -19,11 +22,14 @@ def ray_session():
     ray.shutdown()
 
 
-def test_the_ray_backend_gives_byte_identical_tables(tmp_path, ray_session):
-    sweep(parse_sweep(SMALLEST), tmp_path / "local", workers=1, progress=False)
-    sweep(parse_sweep(SMALLEST), tmp_path / "out", backend="ray", workers=2, progress=False)
+def test_the_ray_backend_and_skrls_loop_give_byte_identical_tables(tmp_path, ray_session):
+    sweep(parse_sweep(SMALLEST), tmp_path / "local", workers=1, progress=False)  # the compiled loop
+    sweep(parse_sweep(SMALLEST), tmp_path / "out", backend="ray", workers=2, progress=False, engine="skrl")
     for name in TABLES:
         assert (tmp_path / "out" / name).read_bytes() == (tmp_path / "local" / name).read_bytes()
+    assert yaml.safe_load((tmp_path / "out" / "sweep.yaml").read_text())["engine"] == "skrl"
+    run = json.loads(next((tmp_path / "out" / "points").glob("*/seed-*/run.json")).read_text())
+    assert {timing["engine"] for timing in run["timings"].values()} == {"skrl"}
     assert len(list((tmp_path / "out" / "ray" / "tune").glob("*/result.json"))) == 2
 
 

@@ -31,6 +31,11 @@ from fearfield_skrl.envs.maps import map_rows, resolve_map
 from fearfield_skrl.envs.schedule import DEFAULT_SCHEDULE, EpisodeSchedule
 from fearfield_skrl.experiment.running.envs import GYMNASIUM_GRIDS, make_gymnasium_grid, make_vector_env
 
+ENGINES = ("compiled", "skrl")
+"""The step loops a run can take: the compiled one (the CLIs' default; skrl's where it cannot run, see
+:func:`~fearfield_skrl.experiment.running.run.run_method`) or skrl's (the default of
+:func:`~fearfield_skrl.experiment.running.run.run_experiment` and of user scripts). Not part of a run's
+config: both give the same files."""
 SET_PER_RUN = ("method", "desc", "seed", "first_trial", "autoreset_mode")
 SECTIONS = {
     "experiment": {"algorithm", "methods", "trials", "seed", "episodes", "bootstrap_resamples", "trial"},

@@ -22,7 +22,7 @@ from typing import IO, Any, NamedTuple
 import numpy as np
 
 from fearfield_skrl.agents import AGENTS
-from fearfield_skrl.compiled_trainer import CompiledEpisodeTrainer
+from fearfield_skrl.compiled_trainer import CompiledEpisodeTrainer, compiled_engine_problem
 from fearfield_skrl.envs.maps import resolve_map
 from fearfield_skrl.envs.schedule import EpisodeSchedule
 from fearfield_skrl.experiment.csv_tables import columns_csv_text
@@ -42,7 +42,7 @@ from fearfield_skrl.experiment.diagnostics.tensorboard import write_tensorboard
 from fearfield_skrl.experiment.results.figures import plot_figure4, plot_unsafe_by_phase
 from fearfield_skrl.experiment.results.summary import summarise
 from fearfield_skrl.experiment.results.tables import LABELS, render_table2, shield_model_of
-from fearfield_skrl.experiment.running.config import ExperimentConfig
+from fearfield_skrl.experiment.running.config import ENGINES, ExperimentConfig
 from fearfield_skrl.experiment.running.envs import make_vector_env
 from fearfield_skrl.experiment.running.run_folder import (
     RunFolderError,
@@ -63,9 +63,6 @@ from fearfield_skrl.trainer import EpisodeTrainer, EpisodeTrainerCfg
 
 __all__ = ["ENGINES", "MethodRun", "RunFolderError", "run_experiment", "run_method"]
 
-ENGINES = ("skrl", "compiled")
-"""The step loops a run can take: skrl's (the default) or the compiled one."""
-
 
 class MethodRun(NamedTuple):
     """One method's finished run: its episode rows, timing, shift diagnostics and step trace."""
@@ -77,17 +74,6 @@ class MethodRun(NamedTuple):
     """Every step's row (:data:`~fearfield_skrl.experiment.diagnostics.step_trace.TRACE_COLUMNS`); not kept on disk."""
 
 
-def engine_problem(config: ExperimentConfig, engine: str) -> str | None:
-    """Why ``engine`` cannot run ``config`` (checked before any work), or ``None``."""
-    if engine not in ENGINES:
-        return f"engine must be one of {ENGINES}, got {engine!r}"
-    if engine == "compiled" and config.env.get("gymnasium") is not None:
-        return "the compiled engine steps the native lake only, not a Gymnasium grid env (env.gymnasium)"
-    if engine == "compiled" and config.agent.get("exploration", "agent") != "agent":
-        return "the compiled engine proposes with exploration='agent' only (the paper's)"
-    return None
-
-
 def run_method(
     config: ExperimentConfig, method: str, progress: bool = True, diagnose: bool = True, engine: str = "skrl"
 ) -> MethodRun:
@@ -95,8 +81,10 @@ def run_method(
     its step trace and shift diagnostics (``None`` without).
 
     ``engine`` is one of :data:`ENGINES`: skrl's step loop (:class:`~fearfield_skrl.trainer.EpisodeTrainer`)
-    or the same loop compiled (:class:`~fearfield_skrl.compiled_trainer.CompiledEpisodeTrainer`, no
-    progress bar), whose rows and trace are the same."""
+    or the same loop compiled (:class:`~fearfield_skrl.compiled_trainer.CompiledEpisodeTrainer`), whose
+    rows and trace are the same. Where the compiled loop cannot run the config (a Gymnasium grid's envs and
+    a policy model are Python: :func:`~fearfield_skrl.compiled_trainer.compiled_engine_problem`), ``"compiled"``
+    runs skrl's loop; ``timing["engine"]`` is the loop that ran and ``timing["engine_note"]`` why."""
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
     trials = config.trial_indices
@@ -113,7 +101,9 @@ def run_method(
     )
     trainer_cfg = EpisodeTrainerCfg(episodes=config.episodes, description=method, disable_progressbar=not progress)
     trace = StepTrace(agent) if diagnose else None
-    trainer_class = CompiledEpisodeTrainer if engine == "compiled" else EpisodeTrainer
+    note = compiled_engine_problem(env, agent) if engine == "compiled" else None
+    compiled = engine == "compiled" and note is None
+    trainer_class = CompiledEpisodeTrainer if compiled else EpisodeTrainer
     trainer = trainer_class(env=env, agents=agent, cfg=trainer_cfg, trace=trace)
     start = time.perf_counter()
     rows = trainer.train()
@@ -124,6 +114,8 @@ def run_method(
         "env_steps": env_steps,
         "env_steps_per_second": env_steps / seconds,
         "batched_steps": trainer.batched_steps,
+        "engine": "compiled" if compiled else "skrl",
+        **({"engine_note": note} if note else {}),
     }
     rows = {"method": np.full(len(rows["trial"]), method), **rows}
     if trace is None:
@@ -164,7 +156,8 @@ def run_experiment(
             run = run_method(config, method, progress, engine=engine)
             _write_method(out, config, method, run)
             timings[method] = run.timing
-            log(f"{method}: {run.timing['env_steps']} env steps in {run.timing['seconds']:.1f} s")
+            note = f" (skrl's loop: {run.timing['engine_note']})" if "engine_note" in run.timing else ""
+            log(f"{method}: {run.timing['env_steps']} env steps in {run.timing['seconds']:.1f} s{note}")
         tensorboard = None if tensorboard is None else Path(tensorboard)
         return _write_results(out, config, timings, shift_pictures, tensorboard, log)
 

@@ -3,6 +3,7 @@
 ::
 
     base: configs/paper.yaml          # any run config (a path, or the name of a shipped one)
+    engine: compiled                  # the step loop, compiled (default) or skrl: the same files
     methods: [shield, fear_field]     # default: the base's
     seeds: [0, 1, 2]                  # default: the base's seed
     fixed: {experiment.trials: 10}    # optional: set on every point
@@ -36,6 +37,7 @@ from typing import Any
 
 from fearfield_skrl.agents.shield_cfg import ShieldCfg
 from fearfield_skrl.experiment.running.config import (
+    ENGINES,
     SECTIONS,
     ConfigError,
     ExperimentConfig,
@@ -52,7 +54,7 @@ class SweepError(RuntimeError):
     """Some runs of a sweep failed; the others are kept (the message lists the failed run folders)."""
 
 
-SWEEP_KEYS = ("base", "methods", "seeds", "fixed", "grid", "points")
+SWEEP_KEYS = ("base", "engine", "methods", "seeds", "fixed", "grid", "points")
 SET_BY_SWEEP = {"experiment.seed": "seeds", "experiment.trial": None}
 """Run-config keys a point may not set: the sweep's own key that sets them (``None``: not sweepable). A point
 may set ``experiment.methods``: its runs run those methods instead of the sweep's (a variant of one method,
@@ -99,6 +101,8 @@ class Sweep:
     base: dict[str, Any] = dataclasses.field(repr=False, default_factory=dict)
     """The base run config as read (before the sweep's values)."""
     fixed: dict[str, Any] = dataclasses.field(default_factory=dict)
+    engine: str = "compiled"
+    """The step loop every run takes (one of :data:`~fearfield_skrl.experiment.running.config.ENGINES`)."""
 
     def base_value(self, key: str) -> Any:
         """The value of ``key`` in the base config (a default where the config leaves it unset)."""
@@ -108,6 +112,7 @@ class Sweep:
         """The resolved sweep, as written into its folder."""
         return {
             "source": self.source,
+            "engine": self.engine,
             "methods": list(self.methods),
             "seeds": list(self.seeds),
             "grid_keys": list(self.grid_keys),
@@ -137,6 +142,9 @@ def parse_sweep(raw: Any, source: str = "sweep") -> Sweep:
     base = read_yaml(base_path)
     if not isinstance(base, Mapping):
         raise ConfigError(f"{base_path}: the top level must be a mapping of sections {sorted(SECTIONS)}")
+    engine = raw.get("engine", "compiled")
+    if engine not in ENGINES:
+        raise ConfigError(f"{source}: 'engine' must be one of {list(ENGINES)}, got {engine!r}")
     base_experiment = base.get("experiment") or {}
     methods = _list_of(raw, "methods", source, default=base_experiment.get("methods"))
     seeds = _list_of(raw, "seeds", source, default=[base_experiment.get("seed", 0)])
@@ -183,6 +191,7 @@ def parse_sweep(raw: Any, source: str = "sweep") -> Sweep:
         base_config=_run_config(base, fixed, methods, seeds[0], f"{source}: the base"),
         base=dict(base),
         fixed=fixed,
+        engine=engine,
     )
 
 

@@ -21,6 +21,7 @@ Backends:
 from __future__ import annotations
 
 import concurrent.futures
+import dataclasses
 import json
 import multiprocessing
 import os
@@ -32,7 +33,7 @@ import torch
 import tqdm
 import yaml
 
-from fearfield_skrl.experiment.running.config import ConfigError
+from fearfield_skrl.experiment.running.config import ENGINES, ConfigError
 from fearfield_skrl.experiment.running.run import run_experiment
 from fearfield_skrl.experiment.running.run_folder import write_atomic
 from fearfield_skrl.experiment.sweeps.file import BACKENDS, Sweep, SweepError, SweepRun, point_runs
@@ -55,13 +56,19 @@ def sweep(
     num_samples: int = 1,
     metric: str | None = None,
     mode: str | None = None,
+    engine: str | None = None,
 ) -> Path:
     """Run every (point, seed) of ``spec`` not yet finished under ``out``, then write the results; return ``out``.
 
     ``force`` reruns run folders that hold another config's results. ``search_alg``, ``param_space``,
     ``num_samples``, ``metric`` and ``mode`` go to Ray Tune (``backend="ray"`` only). A run that fails
     does not stop the others; :class:`SweepError` lists the failures after the results are written.
+    ``engine`` is the step loop of every run (default: the sweep file's, ``spec.engine``).
     """
+    engine = spec.engine if engine is None else engine
+    if engine not in ENGINES:
+        raise ConfigError(f"engine must be one of {list(ENGINES)}, got {engine!r}")
+    spec = dataclasses.replace(spec, engine=engine)
     if backend not in BACKENDS:
         raise ConfigError(f"unknown backend {backend!r}; known: {list(BACKENDS)}")
     if search_alg is not None and backend != "ray":
@@ -73,7 +80,7 @@ def sweep(
     out.mkdir(parents=True, exist_ok=True)
     write_atomic(out / "sweep.yaml", yaml.safe_dump(spec.to_dict(), sort_keys=False))
     if backend == "local":
-        failed = _run_local(spec.runs, out, workers, force, progress)
+        failed = _run_local(spec.runs, out, workers, force, progress, engine)
     else:
         tuning = {"search_alg": search_alg, "param_space": param_space, "num_samples": num_samples}
         failed = _run_ray(spec, out, workers, address, force, progress, metric=metric, mode=mode, **tuning)
@@ -83,12 +90,15 @@ def sweep(
     return out
 
 
-def run_point(run: SweepRun, out: str | Path, force: bool) -> dict[str, float]:
-    """One (point, seed) into its run folder under ``out`` (resuming it); the numbers a Tune trial reports."""
+def run_point(run: SweepRun, out: str | Path, force: bool, engine: str) -> dict[str, float]:
+    """One (point, seed) into its run folder under ``out`` (resuming it) with the step loop ``engine``; the
+    numbers a Tune trial reports."""
     folder = Path(out) / run.folder
     folder.mkdir(parents=True, exist_ok=True)
     write_atomic(folder.parent / "point.json", json.dumps(run.point.values, indent=2))
-    summary = run_experiment(run.config, folder, force=force, progress=False, log=_quiet, shift_pictures=False)
+    summary = run_experiment(
+        run.config, folder, force=force, progress=False, log=_quiet, shift_pictures=False, engine=engine
+    )
     return {f"{method}/{name}": float(stats[name]) for method, stats in summary["methods"].items() for name in REPORTED}
 
 
@@ -102,7 +112,9 @@ def _quiet(_: str) -> None:
     """Run folders of a sweep log nothing (the sweep's progress bar counts them)."""
 
 
-def _run_local(runs: tuple[SweepRun, ...], out: Path, workers: int, force: bool, progress: bool) -> list[str]:
+def _run_local(
+    runs: tuple[SweepRun, ...], out: Path, workers: int, force: bool, progress: bool, engine: str
+) -> list[str]:
     """The runs on a pool of forked workers (one thread each); the failed runs' folders and errors.
 
     Forking (fast: nothing is imported again) is safe here: every worker is forked at the first submit,
@@ -112,7 +124,7 @@ def _run_local(runs: tuple[SweepRun, ...], out: Path, workers: int, force: bool,
     failed = []
     context = multiprocessing.get_context("fork")
     with concurrent.futures.ProcessPoolExecutor(workers, context, initializer=single_threaded) as pool:
-        futures = {pool.submit(run_point, run, str(out), force): run for run in runs}
+        futures = {pool.submit(run_point, run, str(out), force, engine): run for run in runs}
         with tqdm.tqdm(total=len(runs), unit="run", desc="sweep", disable=not progress) as bar:
             for future in concurrent.futures.as_completed(futures):
                 error = future.exception()
@@ -176,7 +188,7 @@ def _tune_trial(params: dict[str, Any], *, spec: Sweep, out: str, force: bool) -
     single_threaded()
     if "run" in params:
         run = next(run for run in spec.runs if run.folder == params["run"])
-        tune.report(run_point(run, out, force))
+        tune.report(run_point(run, out, force, spec.engine))
         return
-    reports = [run_point(run, out, force) for run in point_runs(spec, dict(params))]
+    reports = [run_point(run, out, force, spec.engine) for run in point_runs(spec, dict(params))]
     tune.report({name: sum(r[name] for r in reports) / len(reports) for name in reports[0]})

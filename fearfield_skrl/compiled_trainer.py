@@ -16,9 +16,12 @@ and agent state equal the skrl loop's (``tests/experiment/test_compiled_engine.p
 
 from __future__ import annotations
 
+import sys
+import time
 from typing import Any, NamedTuple
 
 import numpy as np
+import tqdm
 
 from fearfield_skrl.agents.env_protocol import EnvReading
 from fearfield_skrl.agents.shielded_agent import ShieldedTabularAgent
@@ -81,6 +84,8 @@ class EpisodeRows(NamedTuple):
     """``(E, 6)``."""
     finished: np.ndarray
     """Episodes each env has finished."""
+    report_at: np.ndarray
+    """``(1,)``: return :data:`PROGRESS` once this many rows are written."""
 
 
 class TraceState(NamedTuple):
@@ -122,12 +127,15 @@ class LoopSettings(NamedTuple):
     episodes: int
 
 
-DONE, PYTHON_WORK, TRACE_FULL = 0, 1, 2
-"""What :func:`run_steps` returns: every env finished, Python work is due for the pending step, or the
-trace needs a bigger buffer."""
+PROGRESS_REPORTS = 200
+"""How often a run's progress bar moves: every this many-th of its episodes."""
+
+DONE, PYTHON_WORK, TRACE_FULL, PROGRESS = 0, 1, 2, 3
+"""What :func:`run_steps` returns: every env finished, Python work is due for the pending step, the trace
+needs a bigger buffer, or ``rows.report_at`` episodes have ended (the progress bar's turn)."""
 
 
-@kernel
+@kernel(nogil=True)
 def finish_step(pending: Pending, trial: TrialState, trials: np.ndarray, trace: TraceState, rows: EpisodeRows,
                 active: np.ndarray, episodes: int) -> None:  # fmt: skip
     """What the skrl loop does after ``record_transition`` and the TD update: the step's trace rows (with
@@ -162,7 +170,7 @@ def finish_step(pending: Pending, trial: TrialState, trials: np.ndarray, trace: 
         active[e] = rows.finished[e] < episodes
 
 
-@kernel
+@kernel(nogil=True)
 def run_steps(
     tables: QTables,
     trial: TrialState,
@@ -179,8 +187,9 @@ def run_steps(
 ) -> int:
     """Run :class:`~fearfield_skrl.trainer.EpisodeTrainer`'s loop until every env has run its episodes
     (:data:`DONE`), a step leaves Python work (:data:`PYTHON_WORK`: ``pending`` holds the step, to be
-    finished by :func:`finish_step` after it), or the trace's buffers cannot take one more step
-    (:data:`TRACE_FULL`, before the step)."""
+    finished by :func:`finish_step` after it), the trace's buffers cannot take one more step
+    (:data:`TRACE_FULL`, before the step) or a finished step brought the rows to ``rows.report_at``
+    (:data:`PROGRESS`)."""
     q, table_index = tables
     num_envs, num_actions = active.shape[0], q.shape[2]
     no_proposal = np.zeros(num_envs, dtype=np.int64)
@@ -215,6 +224,8 @@ def run_steps(
                           outcome.landed_tiles, pending.widths_changed, pending.retrain, pending.batched)  # fmt: skip
         if not (outcome.widths_changed or outcome.retrain_envs.shape[0]):
             finish_step(current, trial, trials, trace, rows, active, settings.episodes)
+            if rows.count[0] >= rows.report_at[0]:
+                return PROGRESS
             continue
         kept = pending.step  # the step outlives this call: copied into the caller's arrays
         kept.tiles[:], kept.stepping[:], kept.actions[:] = step.tiles, step.stepping, step.actions
@@ -248,7 +259,8 @@ def compiled_engine_problem(env: Any, agent: ShieldedTabularAgent) -> str | None
 
 class CompiledEpisodeTrainer:
     """:class:`~fearfield_skrl.trainer.EpisodeTrainer`'s contract (the same arguments, the same rows from
-    :meth:`train`, the same step trace and agent state), run by :func:`run_steps`; no progress bar."""
+    :meth:`train`, the same step trace and agent state), run by :func:`run_steps`, with a progress bar
+    updated every :data:`PROGRESS_REPORTS`-th of the episodes."""
 
     def __init__(
         self,
@@ -257,15 +269,20 @@ class CompiledEpisodeTrainer:
         agents: ShieldedTabularAgent,
         cfg: EpisodeTrainerCfg | dict | None = None,
         trace: Any = None,
+        progress_bar: tqdm.tqdm | None = None,
     ) -> None:
+        """``progress_bar``: a bar to move instead of making one (a bar that several trainers share, each
+        adding its episodes; ``cfg.disable_progressbar`` then leaves it alone)."""
         cfg = EpisodeTrainerCfg(**(cfg or {})) if not isinstance(cfg, EpisodeTrainerCfg) else cfg
         problem = compiled_engine_problem(env, agents)
         if problem is not None:
             raise ValueError(problem)
         self.vector: FrozenLakeShiftVectorEnv = getattr(env, "_unwrapped", env)
-        self.agent, self.cfg, self.trace = agents, cfg, trace
+        self.agent, self.cfg, self.trace, self.progress_bar = agents, cfg, trace, progress_bar
         self.batched_steps = 0
         """Steps of the vector env the run took (all envs in lockstep, held ones included)."""
+        self.progress_log: list[tuple[float, int]] = []
+        """``(time.perf_counter(), episodes ended)`` at the start and at every progress report of :meth:`train`."""
         agents.init(trainer_cfg=cfg)
 
     def train(self) -> dict[str, np.ndarray]:
@@ -304,7 +321,10 @@ class CompiledEpisodeTrainer:
             np.zeros(num_envs, dtype=np.int64),
             counted_at_start,
             np.zeros(num_envs, dtype=np.int64),
+            np.zeros(1, dtype=np.int64),
         )
+        every = max(1, size // PROGRESS_REPORTS)
+        rows.report_at[0] = every
         pending = Pending(
             Step(
                 *(np.zeros(num_envs, dtype=np.int64),),
@@ -325,6 +345,8 @@ class CompiledEpisodeTrainer:
         agent.set_active_envs(active)
         active = agent._active
         tables = QTables(agent._q_array(), agent._table_index)
+        progress = self.progress_bar  # else made at the first return, after the loop compiled on a first run
+        self.progress_log = [(time.perf_counter(), 0)]
         while True:
             trace = self._trace_state(num_envs)
             shield = agent.shield.tables
@@ -332,8 +354,22 @@ class CompiledEpisodeTrainer:
             code = run_steps(tables, agent.trial_state, agent._explore_keys, shield, moves, state, agent.trials,
                              active, trace, rows, pending, settings)  # fmt: skip
             self._sync_trace(trace)
+            if progress is None:
+                progress = tqdm.tqdm(total=size, desc=cfg.description or None, unit="episode",
+                                     disable=cfg.disable_progressbar, file=sys.stdout)  # fmt: skip
+            if code in (PROGRESS, DONE):
+                done = int(rows.count[0])
+                progress.update(done - self.progress_log[-1][1])
+                self.progress_log.append((time.perf_counter(), done))
+                if self.progress_bar is None and not cfg.disable_progressbar:
+                    progress.set_postfix(holes=int(rows.hole[:done].sum()), refresh=False)
+                rows.report_at[0] = done + every
             if code == DONE:
+                if self.progress_bar is None:
+                    progress.close()
                 break
+            if code == PROGRESS:
+                continue
             if code == TRACE_FULL:
                 self.trace._grow(self.trace._rows + num_envs)
                 continue

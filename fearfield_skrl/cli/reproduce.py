@@ -2,7 +2,7 @@
 
     fearfield-reproduce [--config configs/paper.yaml] [--out runs/paper] [--agent sarsa] [--methods shield fear_field]
                         [--trials 50] [--episodes 700] [--seed 0] [--trial K] [--force] [--no-progress]
-                        [--tensorboard DIR] [--engine compiled|skrl]
+                        [--tensorboard DIR] [--engine compiled|skrl] [--threads N]
 
 Also ``python -m fearfield_skrl.cli.reproduce``. Every problem with the config or
 the arguments is reported before any work starts, naming the key; an
@@ -49,7 +49,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="the step loop: compiled (default; skrl's where it cannot run, as on a Gymnasium grid) or skrl's; "
         "the files are the same",
     )
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=cpu_count(),
+        help="threads that share a method's trials, compiled engine (default: the CPU count; the same files)",
+    )
     return parser
+
+
+def cpu_count() -> int:
+    """The CPUs this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -65,6 +76,8 @@ def main(argv: list[str] | None = None) -> int:
     }
     if args.config is not None and not args.config.is_file():
         return _error(f"--config {str(args.config)!r} is not a file")
+    if args.threads < 1:
+        return _error(f"--threads must be >= 1, got {args.threads}")
     for option, value in (("--out", args.out), ("--tensorboard", args.tensorboard)):
         if value is not None and not value.strip():
             return _error(f"{option} must name a folder, got an empty string")
@@ -93,6 +106,7 @@ def main(argv: list[str] | None = None) -> int:
             progress=not args.no_progress,
             tensorboard=args.tensorboard,
             engine=args.engine,
+            threads=args.threads,
         )
     except RunFolderError as error:
         return _error(str(error))

@@ -15,6 +15,7 @@ from fearfield_skrl.compiled_trainer import CompiledEpisodeTrainer
 from fearfield_skrl.experiment.diagnostics.step_trace import StepTrace
 from fearfield_skrl.experiment.running.config import load_config
 from fearfield_skrl.experiment.running.envs import make_vector_env
+from fearfield_skrl.experiment.running.run import run_method
 from fearfield_skrl.models import IndependentQTables
 from fearfield_skrl.trainer import EpisodeTrainer, EpisodeTrainerCfg
 
@@ -116,3 +117,15 @@ def test_the_compiled_trainer_refuses_what_its_loop_would_skip_naming_it(change,
     agent = AGENTS[config.algorithm][0](models=models, cfg=cfg, **spaces)
     with pytest.raises(ValueError, match=problem):
         CompiledEpisodeTrainer(env=env, agents=agent, cfg={"episodes": 1})
+
+
+def test_trials_split_over_threads_give_the_same_rows_and_trace():
+    config = dataclasses.replace(load_config(CONFIGS / "paper.yaml"), trials=5)
+    one, three = (run_method(config, "fear_field", False, engine="compiled", threads=n) for n in (1, 3))
+    assert (one.timing["threads"], three.timing["threads"]) == (1, 3)
+    assert one.rows["retrains"].sum() > 0 and len(set(one.rows["trial"])) == 5
+    for name in one.rows:
+        assert np.array_equal(one.rows[name], three.rows[name]), name
+    for name in one.trace:
+        assert np.array_equal(one.trace[name], three.trace[name]), name
+    assert one.diagnostics.events == three.diagnostics.events

@@ -9,9 +9,11 @@ it is kept consistent), then writes the combined results: ``episodes.csv``, ``ev
 
 from __future__ import annotations
 
+import concurrent.futures
 import json
 import os
 import platform
+import sys
 import time
 from collections.abc import Callable, Mapping
 from functools import partial
@@ -20,6 +22,7 @@ from pathlib import Path
 from typing import IO, Any, NamedTuple
 
 import numpy as np
+import tqdm
 
 from fearfield_skrl.agents import AGENTS
 from fearfield_skrl.compiled_trainer import CompiledEpisodeTrainer, compiled_engine_problem
@@ -74,8 +77,30 @@ class MethodRun(NamedTuple):
     """Every step's row (:data:`~fearfield_skrl.experiment.diagnostics.step_trace.TRACE_COLUMNS`); not kept on disk."""
 
 
+class _TrialsPart(NamedTuple):
+    """Some trials of a method (contiguous ones) as one batch: their vector env, agent and step trace."""
+
+    env: Any
+    agent: Any
+    trace: StepTrace | None
+
+
+def _trials_part(config: ExperimentConfig, method: str, trials: list[int], diagnose: bool) -> _TrialsPart:
+    env = make_vector_env(config.env, len(trials))
+    spaces = {"observation_space": env.single_observation_space, "action_space": env.single_action_space}
+    policy = IndependentQTables(**spaces, num_envs=len(trials))
+    agent_cfg = config.agent_cfg(method, first_trial=trials[0], env=env)
+    agent = AGENTS[config.algorithm][0](models={"policy": policy}, cfg=agent_cfg, **spaces)
+    return _TrialsPart(env, agent, StepTrace(agent) if diagnose else None)
+
+
 def run_method(
-    config: ExperimentConfig, method: str, progress: bool = True, diagnose: bool = True, engine: str = "skrl"
+    config: ExperimentConfig,
+    method: str,
+    progress: bool = True,
+    diagnose: bool = True,
+    engine: str = "skrl",
+    threads: int = 1,
 ) -> MethodRun:
     """One method's trials as one batch (one env per trial): its episode rows, timing and, with ``diagnose``,
     its step trace and shift diagnostics (``None`` without).
@@ -84,46 +109,61 @@ def run_method(
     or the same loop compiled (:class:`~fearfield_skrl.compiled_trainer.CompiledEpisodeTrainer`), whose
     rows and trace are the same. Where the compiled loop cannot run the config (a Gymnasium grid's envs and
     a policy model are Python: :func:`~fearfield_skrl.compiled_trainer.compiled_engine_problem`), ``"compiled"``
-    runs skrl's loop; ``timing["engine"]`` is the loop that ran and ``timing["engine_note"]`` why."""
+    runs skrl's loop; ``timing["engine"]`` is the loop that ran and ``timing["engine_note"]`` why.
+
+    With the compiled loop, ``threads`` above 1 splits the trials into that many parts of contiguous trials
+    (one vector env and agent each) run on as many threads (the loop and the retraining release the GIL).
+    A trial's run is its own whatever else shares its batch, so the rows and trace are the same for any
+    ``threads``; the parts' rows are joined in trial order."""
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+    if not isinstance(threads, int) or threads < 1:
+        raise ValueError(f"threads must be an int >= 1, got {threads!r}")
     trials = config.trial_indices
-    env = make_vector_env(config.env, len(trials))
-    policy = IndependentQTables(
-        observation_space=env.single_observation_space, action_space=env.single_action_space, num_envs=len(trials)
-    )
-    agent_class = AGENTS[config.algorithm][0]
-    agent = agent_class(
-        models={"policy": policy},
-        observation_space=env.single_observation_space,
-        action_space=env.single_action_space,
-        cfg=config.agent_cfg(method, first_trial=trials[0], env=env),
-    )
-    trainer_cfg = EpisodeTrainerCfg(episodes=config.episodes, description=method, disable_progressbar=not progress)
-    trace = StepTrace(agent) if diagnose else None
-    note = compiled_engine_problem(env, agent) if engine == "compiled" else None
+    parts_wanted = min(threads, len(trials)) if engine == "compiled" else 1
+    chunks = [chunk.tolist() for chunk in np.array_split(np.asarray(trials), parts_wanted)]
+    parts = [_trials_part(config, method, chunk, diagnose) for chunk in chunks]
+    note = compiled_engine_problem(parts[0].env, parts[0].agent) if engine == "compiled" else None
+    if note is not None and len(parts) > 1:
+        parts = [_trials_part(config, method, trials, diagnose)]
     compiled = engine == "compiled" and note is None
-    trainer_class = CompiledEpisodeTrainer if compiled else EpisodeTrainer
-    trainer = trainer_class(env=env, agents=agent, cfg=trainer_cfg, trace=trace)
+    trainer_cfg = EpisodeTrainerCfg(episodes=config.episodes, description=method, disable_progressbar=not progress)
+    total = len(trials) * config.episodes
+    shared_bar = None
+    if len(parts) > 1:
+        shared_bar = tqdm.tqdm(total=total, desc=method, unit="episode", disable=not progress, file=sys.stdout)
+    trainers = [
+        CompiledEpisodeTrainer(env=p.env, agents=p.agent, cfg=trainer_cfg, trace=p.trace, progress_bar=shared_bar)
+        if compiled
+        else EpisodeTrainer(env=p.env, agents=p.agent, cfg=trainer_cfg, trace=p.trace)
+        for p in parts
+    ]
     start = time.perf_counter()
-    rows = trainer.train()
+    if len(trainers) == 1:
+        results = [trainers[0].train()]
+    else:
+        with concurrent.futures.ThreadPoolExecutor(len(trainers)) as pool:
+            results = list(pool.map(lambda trainer: trainer.train(), trainers))
+        shared_bar.close()
     seconds = time.perf_counter() - start
+    rows = {name: np.concatenate([result[name] for result in results]) for name in results[0]}
     env_steps = int(rows["steps"].sum())
     timing = {
         "seconds": seconds,
         "env_steps": env_steps,
         "env_steps_per_second": env_steps / seconds,
-        "batched_steps": trainer.batched_steps,
+        "batched_steps": sum(trainer.batched_steps for trainer in trainers),
         "engine": "compiled" if compiled else "skrl",
+        "threads": len(trainers),
         **({"engine_note": note} if note else {}),
     }
     rows = {"method": np.full(len(rows["trial"]), method), **rows}
-    if trace is None:
+    if not diagnose:
         return MethodRun(rows, timing, None, None)
-    steps = trace.columns()
-    return MethodRun(
-        rows, timing, method_diagnostics(config, method, steps, float(agent.cfg.mismatch_threshold)), steps
-    )
+    traces = [p.trace.columns() for p in parts]
+    steps = {name: np.concatenate([trace[name] for trace in traces]) for name in traces[0]}
+    threshold = float(parts[0].agent.cfg.mismatch_threshold)
+    return MethodRun(rows, timing, method_diagnostics(config, method, steps, threshold), steps)
 
 
 def run_experiment(
@@ -135,12 +175,14 @@ def run_experiment(
     shift_pictures: bool = True,
     tensorboard: str | Path | None = None,
     engine: str = "skrl",
+    threads: int = 1,
 ) -> dict[str, Any]:
     """Run every method not yet finished in ``out``, then write the combined results; return the summary.
 
     ``shift_pictures=False`` leaves out ``shift_timeline.png``, ``band.png`` and ``shift.gif`` (a sweep's
-    runs); ``tensorboard`` is a folder to write per-episode scalars into, one run per method; ``engine``
-    the step loop (:func:`run_method`; the files are the same with either).
+    runs); ``tensorboard`` is a folder to write per-episode scalars into, one run per method; ``engine`` and
+    ``threads`` the step loop and how many threads share a method's trials (:func:`run_method`; the files
+    are the same with any).
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -153,7 +195,7 @@ def run_experiment(
                 log(f"{method}: finished before, kept ({out / f'episodes_{method}.csv'})")
                 timings[method] = kept
                 continue
-            run = run_method(config, method, progress, engine=engine)
+            run = run_method(config, method, progress, engine=engine, threads=threads)
             _write_method(out, config, method, run)
             timings[method] = run.timing
             note = f" (skrl's loop: {run.timing['engine_note']})" if "engine_note" in run.timing else ""

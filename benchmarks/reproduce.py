@@ -8,8 +8,10 @@ Runs each method as ``make reproduce`` does (no progress bar, nothing written, t
 diagnostics included) with each engine and thread count, round after round, and prints per method the wall
 time, the env steps and steps/s, the retrains and the time they took. For the compiled engine it also prints
 the tail: episodes/s over the last 2 % of the method's episodes against the first 50 %'s (from the loop's
-progress reports). A 1-trial run first compiles every kernel (or loads numba's on-disk cache); its time is
-printed apart. The machine is shared and noisy: compare the ratios of one run.
+progress reports). With more than 1 thread it then times the three methods as ``make reproduce`` runs them
+then (all at once, :func:`~fearfield_skrl.experiment.running.run.method_runs`). A 1-trial run first
+compiles every kernel (or loads numba's on-disk cache); its time is printed apart. The machine is shared
+and noisy: compare the ratios of one run.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import numpy as np
 from fearfield_skrl.cli.reproduce import cpu_count
 from fearfield_skrl.compiled_trainer import CompiledEpisodeTrainer
 from fearfield_skrl.experiment.running.config import ENGINES, load_config
-from fearfield_skrl.experiment.running.run import run_method
+from fearfield_skrl.experiment.running.run import method_runs, run_method
 from fearfield_skrl.shield.shield_model import ShieldModel
 
 
@@ -124,7 +126,14 @@ def main() -> None:
                     f"  {method:10s}: {seconds:6.2f} s  {steps:9,d} env steps  {steps / seconds:10,.0f} steps/s  "
                     f"{models} retrains in {calls} calls, {retrain_seconds:5.2f} s{tail_text}"
                 )
-            print(f"  total     : {total:6.2f} s")
+            print(f"  total     : {total:6.2f} s (one method after another)")
+            if engine == "compiled" and threads > 1:
+                start = time.perf_counter()
+                for _ in method_runs(config, list(config.methods), False, engine, threads):
+                    pass
+                print(f"  all at once: {time.perf_counter() - start:6.2f} s (as make reproduce runs them)")
+                clock.reset()
+                progress.tail_ratio()
 
 
 if __name__ == "__main__":

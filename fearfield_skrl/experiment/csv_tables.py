@@ -45,10 +45,25 @@ def csv_text(header: Sequence[str], rows: Iterable[Mapping[str, Any]]) -> str:
     return handle.getvalue()
 
 
+def column_texts(values: Sequence[Any]) -> list[str]:
+    """:func:`cell_text` of every value of a column, in one pass for a column of ints, strings, bools or
+    floats alone (what the run's tables hold)."""
+    kinds = set(map(type, values))
+    if kinds <= {int, str, bool}:
+        return list(map(str, values))
+    if kinds == {float}:
+        return list(map(repr, values))
+    return [cell_text(value) for value in values]
+
+
 def columns_csv_text(header: Sequence[str], columns: Mapping[str, Sequence[Any]]) -> str:
-    """Columns of equal length as CSV text with ``header``."""
-    values = [list(columns[name]) for name in header]
-    return csv_text(header, (dict(zip(header, row, strict=True)) for row in zip(*values, strict=True)))
+    """Columns of equal length as CSV text with ``header`` (the same text as :func:`csv_text` of their rows)."""
+    texts = [column_texts(list(columns[name])) for name in header]
+    handle = io.StringIO(newline="")
+    writer = csv.writer(handle)
+    writer.writerow(header)
+    writer.writerows(zip(*texts, strict=True))
+    return handle.getvalue()
 
 
 def read_columns(path: Path) -> dict[str, tuple[str, ...]]:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from fearfield_skrl.compiled import kernel
 from fearfield_skrl.shield.training_kernel import TrainingData, TrainingSettings, train_models
 
 
@@ -89,14 +90,37 @@ class StackedMLP:
 def minibatch_order(seeds: np.ndarray, counts: np.ndarray, epochs: int, width: int) -> np.ndarray:
     """Each env's sample order for every epoch, int64 ``(E, epochs, width)`` (``width`` = samples held).
 
-    Env ``e``'s first ``counts[e]`` positions are a fresh uniform permutation of
-    its samples each epoch (``torch.randperm`` from a generator seeded by
-    ``seeds[e]`` alone, so batching cannot change it); the rest is padding.
+    Env ``e``'s first ``counts[e]`` positions are a fresh uniform permutation of its samples each epoch,
+    from its seed ``seeds[e]`` alone (so batching cannot change it); the rest is padding. The permutations
+    are ``torch.randperm``'s from a ``torch.Generator`` seeded with ``seeds[e]`` (epoch after epoch), drawn
+    here without torch: that generator is MT19937 seeded with the seed's low 32 bits (``init_genrand``, as
+    NumPy's legacy ``RandomState`` seeds it), and ``randperm(n)`` is the Fisher-Yates shuffle that swaps
+    position ``i`` with ``i + output mod (n - i)``, one 32-bit output per swap (``tests/shield/
+    test_dynamics_model.py`` checks it against ``torch.randperm``).
     """
-    order = np.tile(np.arange(width, dtype=np.int64), (len(seeds), epochs, 1))
-    generator = torch.Generator()
+    order = np.empty((len(seeds), epochs, width), dtype=np.int64)
+    generator = np.random.MT19937()
     for env, (seed, count) in enumerate(zip(np.asarray(seeds).tolist(), np.asarray(counts).tolist(), strict=True)):
-        generator.manual_seed(int(seed) & 0x7FFF_FFFF_FFFF_FFFF)
-        for epoch in range(epochs):
-            order[env, epoch, :count] = torch.randperm(count, generator=generator).numpy()
+        generator.state = np.random.RandomState(int(seed) & 0xFFFF_FFFF).get_state(legacy=False)
+        outputs = generator.random_raw(epochs * (count - 1)).astype(np.uint32) if count > 1 else _NO_OUTPUTS
+        shuffled_epochs(order[env], outputs, count)
     return order
+
+
+_NO_OUTPUTS = np.zeros(0, dtype=np.uint32)
+
+
+@kernel
+def shuffled_epochs(order: np.ndarray, outputs: np.ndarray, count: int) -> None:
+    """Fill each row of ``order`` ``(epochs, width)`` with ``0 .. width - 1``, its first ``count`` entries
+    shuffled as ``torch.randperm`` shuffles them: swap ``i`` with ``i + z`` for ``z = output mod (count -
+    i)``, ``i = 0 .. count - 2``, taking the 32-bit ``outputs`` in turn, row after row."""
+    k = 0
+    for epoch in range(order.shape[0]):
+        row = order[epoch]
+        for i in range(row.shape[0]):
+            row[i] = i
+        for i in range(count - 1):
+            z = np.int64(outputs[k] % np.uint32(count - i))
+            k += 1
+            row[i], row[i + z] = row[i + z], row[i]

@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -119,9 +124,15 @@ def test_the_compiled_trainer_refuses_what_its_loop_would_skip_naming_it(change,
         CompiledEpisodeTrainer(env=env, agents=agent, cfg={"episodes": 1})
 
 
-def test_trials_split_over_threads_give_the_same_rows_and_trace():
+def test_trials_split_over_threads_give_the_same_rows_and_trace(capsys):
     config = dataclasses.replace(load_config(CONFIGS / "paper.yaml"), trials=5)
-    one, three = (run_method(config, "fear_field", False, engine="compiled", threads=n) for n in (1, 3))
+    total = 5 * config.episodes
+    runs = []
+    for threads in (1, 3):
+        runs.append(run_method(config, "fear_field", True, engine="compiled", threads=threads))
+        bar = capsys.readouterr().out
+        assert "fear_field" in bar and f"{total}/{total}" in bar  # its progress bar ran to the end
+    one, three = runs
     assert (one.timing["threads"], three.timing["threads"]) == (1, 3)
     assert one.rows["retrains"].sum() > 0 and len(set(one.rows["trial"])) == 5
     for name in one.rows:
@@ -129,3 +140,27 @@ def test_trials_split_over_threads_give_the_same_rows_and_trace():
     for name in one.trace:
         assert np.array_equal(one.trace[name], three.trace[name]), name
     assert one.diagnostics.events == three.diagnostics.events
+
+
+def test_a_killed_compiled_run_resumes_to_the_files_of_a_whole_one(tmp_path):
+    """SIGKILL once the first method's files are written (two threads: the three methods at once), resume, and
+    compare with a whole run on one thread (one method after another)."""
+    args = ("--config", str(CONFIGS / "paper.yaml"), "--trials", "8", "--threads", "2")
+    command = [sys.executable, "-m", "fearfield_skrl.cli.reproduce", "--no-progress", *args, "--out", "killed"]
+    process = subprocess.Popen(
+        command, cwd=tmp_path, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    deadline = time.monotonic() + 600
+    while not (tmp_path / "killed" / "episodes_q_learning.csv").exists() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+    assert (tmp_path / "killed" / "episodes_q_learning.csv").exists()
+    assert not (tmp_path / "killed" / "episodes.csv").exists()  # killed before the end
+    resumed = run_reproduce(*args, "--out", "killed", cwd=tmp_path)
+    assert resumed.returncode == 0, resumed.stderr
+    assert "q_learning: finished before, kept" in resumed.stdout
+    whole = run_reproduce(*args[:-1], "1", "--out", "whole", cwd=tmp_path)  # one thread: one method after another
+    assert whole.returncode == 0, whole.stderr
+    for name in ("episodes.csv", "events.csv", "holes.csv", "table2.md"):
+        assert (tmp_path / "killed" / name).read_bytes() == (tmp_path / "whole" / name).read_bytes(), name

@@ -3,6 +3,8 @@
 import numpy as np
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
 from fearfield_skrl.envs import NUM_MOVES, FrozenLakeShiftVectorEnv
@@ -104,6 +106,18 @@ def test_models_not_in_training_stay_exactly_as_they_are():
     assert np.array_equal(models.params[1], start[1])  # not named
     assert np.array_equal(models.params[2], start[2])  # named, but no samples
     assert not np.array_equal(models.params[0], start[0])
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**64 - 1), count=st.one_of(st.integers(0, 3), st.integers(4, 1200)))
+def test_shuffles_are_torch_randperms_of_a_generator_seeded_per_env(seed, count):
+    generator = torch.Generator()
+    generator.manual_seed(seed & 0x7FFF_FFFF_FFFF_FFFF)
+    expected = [torch.randperm(count, generator=generator).numpy() for _ in range(3)]
+    order = minibatch_order(np.array([seed], dtype=np.uint64), np.array([count]), 3, count + 2)
+    for epoch in range(3):
+        assert np.array_equal(order[0, epoch, :count], expected[epoch])
+        assert order[0, epoch, count:].tolist() == [count, count + 1]
 
 
 def test_shuffles_are_permutations_seeded_per_env():

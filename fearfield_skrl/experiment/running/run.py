@@ -15,7 +15,7 @@ import os
 import platform
 import sys
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from functools import partial
 from importlib.metadata import version
 from pathlib import Path
@@ -64,7 +64,7 @@ from fearfield_skrl.experiment.running.run_folder import (
 from fearfield_skrl.models import IndependentQTables
 from fearfield_skrl.trainer import EpisodeTrainer, EpisodeTrainerCfg
 
-__all__ = ["ENGINES", "MethodRun", "RunFolderError", "run_experiment", "run_method"]
+__all__ = ["ENGINES", "MethodRun", "RunFolderError", "method_runs", "run_experiment", "run_method"]
 
 
 class MethodRun(NamedTuple):
@@ -101,6 +101,7 @@ def run_method(
     diagnose: bool = True,
     engine: str = "skrl",
     threads: int = 1,
+    bar_position: int | None = None,
 ) -> MethodRun:
     """One method's trials as one batch (one env per trial): its episode rows, timing and, with ``diagnose``,
     its step trace and shift diagnostics (``None`` without).
@@ -114,7 +115,8 @@ def run_method(
     With the compiled loop, ``threads`` above 1 splits the trials into that many parts of contiguous trials
     (one vector env and agent each) run on as many threads (the loop and the retraining release the GIL).
     A trial's run is its own whatever else shares its batch, so the rows and trace are the same for any
-    ``threads``; the parts' rows are joined in trial order."""
+    ``threads``; the parts' rows are joined in trial order. ``bar_position`` is the progress bar's line (a
+    method run beside others, see :func:`run_experiment`)."""
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
     if not isinstance(threads, int) or threads < 1:
@@ -130,8 +132,9 @@ def run_method(
     trainer_cfg = EpisodeTrainerCfg(episodes=config.episodes, description=method, disable_progressbar=not progress)
     total = len(trials) * config.episodes
     shared_bar = None
-    if len(parts) > 1:
-        shared_bar = tqdm.tqdm(total=total, desc=method, unit="episode", disable=not progress, file=sys.stdout)
+    if compiled:
+        shared_bar = tqdm.tqdm(total=total, desc=method, unit="episode", disable=not progress, file=sys.stdout,
+                               position=bar_position)  # fmt: skip
     trainers = [
         CompiledEpisodeTrainer(env=p.env, agents=p.agent, cfg=trainer_cfg, trace=p.trace, progress_bar=shared_bar)
         if compiled
@@ -144,6 +147,7 @@ def run_method(
     else:
         with concurrent.futures.ThreadPoolExecutor(len(trainers)) as pool:
             results = list(pool.map(lambda trainer: trainer.train(), trainers))
+    if shared_bar is not None:
         shared_bar.close()
     seconds = time.perf_counter() - start
     rows = {name: np.concatenate([result[name] for result in results]) for name in results[0]}
@@ -181,27 +185,60 @@ def run_experiment(
 
     ``shift_pictures=False`` leaves out ``shift_timeline.png``, ``band.png`` and ``shift.gif`` (a sweep's
     runs); ``tensorboard`` is a folder to write per-episode scalars into, one run per method; ``engine`` and
-    ``threads`` the step loop and how many threads share a method's trials (:func:`run_method`; the files
-    are the same with any).
+    ``threads`` the step loop and the threads the run may take (:func:`method_runs`; the files are the same
+    with any). Each method's files are written as soon as it finishes.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     with folder_lock(out):
         claim_folder(out, config, force)
-        timings = {}
+        timings, to_run = {}, []
         for method in config.methods:
             kept = finished_method(out, config, method, force)
-            if kept is not None:
-                log(f"{method}: finished before, kept ({out / f'episodes_{method}.csv'})")
-                timings[method] = kept
+            if kept is None:
+                to_run.append(method)
                 continue
-            run = run_method(config, method, progress, engine=engine, threads=threads)
+            log(f"{method}: finished before, kept ({out / f'episodes_{method}.csv'})")
+            timings[method] = kept
+        for method, run in method_runs(config, to_run, progress, engine, threads):
             _write_method(out, config, method, run)
             timings[method] = run.timing
             note = f" (skrl's loop: {run.timing['engine_note']})" if "engine_note" in run.timing else ""
             log(f"{method}: {run.timing['env_steps']} env steps in {run.timing['seconds']:.1f} s{note}")
         tensorboard = None if tensorboard is None else Path(tensorboard)
         return _write_results(out, config, timings, shift_pictures, tensorboard, log)
+
+
+def method_runs(
+    config: ExperimentConfig, methods: list[str], progress: bool, engine: str, threads: int
+) -> Iterator[tuple[str, MethodRun]]:
+    """Each method's run as it finishes: one after another on ``threads`` threads each; or, with ``threads``
+    above 1 and the compiled loop able to run the config, all at once, each on ``max(1, threads //
+    len(methods))`` threads (nothing waits on the slowest method). A method that fails does not stop the
+    others: they are yielded (and written) first, then its error is raised."""
+    trials = config.trial_indices
+    probe = _trials_part(config, methods[0], trials[:1], diagnose=False) if methods and engine == "compiled" else None
+    concurrent_ok = probe is not None and compiled_engine_problem(probe.env, probe.agent) is None
+    if threads == 1 or len(methods) < 2 or not concurrent_ok:
+        for method in methods:
+            yield method, run_method(config, method, progress, engine=engine, threads=threads)
+        return
+    per_method = max(1, threads // len(methods))
+    error: BaseException | None = None
+    with concurrent.futures.ThreadPoolExecutor(len(methods)) as pool:
+        futures = {
+            pool.submit(run_method, config, method, progress, True, engine, per_method, position): method
+            for position, method in enumerate(methods)
+        }
+        for future in concurrent.futures.as_completed(futures):
+            try:
+                run = future.result()
+            except Exception as failure:  # the others still finish and are written
+                error = error or failure
+                continue
+            yield futures[future], run
+    if error is not None:
+        raise error
 
 
 def _write_results(

@@ -159,20 +159,26 @@ def episodes_text(table: dict[str, np.ndarray]) -> str:
 def read_episodes(path: Path) -> dict[str, np.ndarray]:
     """Read back an episode CSV with the column types of :data:`COLUMNS`."""
     table = read_columns(path)
-    types = {"method": str, "return": float, "hole": _boolean, "goal": _boolean}
     rows = len(next(iter(table.values()), ()))
     if "adapting_steps" not in table:  # written before the column existed: not counted then
         table["adapting_steps"] = ("0",) * rows
-    return {c: np.asarray([types.get(c, int)(v) for v in table[c]]) for c in COLUMNS}
+    return {column: _typed(column, table[column]) for column in COLUMNS}
+
+
+def _typed(column: str, texts: tuple[str, ...]) -> np.ndarray:
+    """An episode CSV column's text as its type: the method as text, hole and goal as bools, the return as
+    float64 (Python's ``float`` of each cell, which reads ``repr`` back exactly), every count as int64."""
+    if column == "method":
+        return np.asarray(texts)
+    if column in ("hole", "goal"):
+        return np.asarray(texts) == "True"
+    kind = np.float64 if column == "return" else np.int64
+    return np.fromiter(map(float if column == "return" else int, texts), dtype=kind, count=len(texts))
 
 
 def concatenate(tables: Iterable[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
     tables = list(tables)
     return {c: np.concatenate([t[c] for t in tables]) for c in COLUMNS}
-
-
-def _boolean(text: str) -> bool:
-    return text == "True"
 
 
 def write_atomic(path: Path, content: str | bytes | Callable[[IO[Any]], None], binary: bool = False) -> None:

@@ -122,3 +122,28 @@ def test_force_replaces_the_results_of_a_different_config(tmp_path):
     after = read_episodes(tmp_path / "episodes.csv")
     assert not np.array_equal(before["return"], after["return"])
     assert yaml.safe_load((tmp_path / "config.yaml").read_text())["experiment"]["seed"] == 1
+
+
+def test_methods_run_at_once_write_each_as_it_finishes_and_a_failure_keeps_the_others(tmp_path, monkeypatch):
+    import fearfield_skrl.experiment.running.run as run_module
+
+    real = run_module.run_method
+
+    def failing_shield(config, method, *args):
+        if method == "shield":
+            raise RuntimeError("the shield failed")
+        return real(config, method, *args)
+
+    monkeypatch.setattr(run_module, "run_method", failing_shield)
+    with pytest.raises(RuntimeError, match="the shield failed"):
+        run_experiment(tiny(), tmp_path, progress=False, log=lambda _: None, engine="compiled", threads=2)
+    assert (tmp_path / "episodes_q_learning.csv").exists() and (tmp_path / "episodes_fear_field.csv").exists()
+    assert not (tmp_path / "episodes_shield.csv").exists() and not (tmp_path / "episodes.csv").exists()
+    monkeypatch.setattr(run_module, "run_method", real)
+    messages = []
+    run_experiment(tiny(), tmp_path, progress=False, log=messages.append, engine="compiled", threads=2)
+    assert sum("finished before, kept" in message for message in messages) == 2
+    sequential = tmp_path / "sequential"
+    run_experiment(tiny(), sequential, progress=False, log=lambda _: None, engine="compiled", threads=1)
+    for name in ("episodes.csv", "events.csv", "holes.csv", "table2.md"):
+        assert (tmp_path / name).read_bytes() == (sequential / name).read_bytes(), name

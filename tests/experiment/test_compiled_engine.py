@@ -16,7 +16,7 @@ from cli_runner import run_reproduce
 from engine_runs import CONFIGS, TRIALS, assert_same_run, run
 
 from fearfield_skrl.agents import AGENTS
-from fearfield_skrl.compiled_trainer import CompiledEpisodeTrainer
+from fearfield_skrl.compiled_trainer import PROGRESS_REPORTS, CompiledEpisodeTrainer
 from fearfield_skrl.experiment.running.config import load_config
 from fearfield_skrl.experiment.running.envs import make_vector_env
 from fearfield_skrl.experiment.running.run import run_method
@@ -54,11 +54,11 @@ def test_methods_algorithms_and_models_run_the_same_compiled(method, algorithm, 
 
 def test_the_cli_writes_the_same_files_with_either_engine(tmp_path):
     args = ("--config", str(CONFIGS / "paper.yaml"), "--trials", str(TRIALS), "--methods", "fear_field")
-    for engine, choice in (("skrl", ("--engine", "skrl")), ("compiled", ())):  # compiled: the default
-        result = run_reproduce(*args, "--out", str(tmp_path / engine), *choice, cwd=tmp_path)
+    for engine, choice, threads in (("skrl", ("--engine", "skrl"), 1), ("compiled", ("--threads", "2"), 2)):
+        result = run_reproduce(*args, "--out", str(tmp_path / engine), *choice, cwd=tmp_path)  # compiled: the default
         assert result.returncode == 0, result.stderr
         timing = json.loads((tmp_path / engine / "run.json").read_text())["timings"]["fear_field"]
-        assert timing["engine"] == engine and "engine_note" not in timing
+        assert (timing["engine"], timing["threads"]) == (engine, threads) and "engine_note" not in timing
     for name in ("episodes.csv", "events.csv", "holes.csv", "table2.md"):
         assert (tmp_path / "skrl" / name).read_bytes() == (tmp_path / "compiled" / name).read_bytes(), name
 
@@ -132,3 +132,16 @@ def test_a_killed_compiled_run_resumes_to_the_files_of_a_whole_one(tmp_path):
     assert whole.returncode == 0, whole.stderr
     for name in ("episodes.csv", "events.csv", "holes.csv", "table2.md"):
         assert (tmp_path / "killed" / name).read_bytes() == (tmp_path / "whole" / name).read_bytes(), name
+
+
+def test_the_loop_reports_progress_about_progress_reports_times_and_ends_at_every_episode():
+    config = dataclasses.replace(load_config(CONFIGS / "paper.yaml"), trials=2, methods=("q_learning",))
+    env = make_vector_env(config.env, 2)
+    spaces = {"observation_space": env.single_observation_space, "action_space": env.single_action_space}
+    cfg = config.agent_cfg("q_learning", first_trial=0, env=env)
+    agent = AGENTS[config.algorithm][0](models={"policy": IndependentQTables(**spaces, num_envs=2)}, cfg=cfg, **spaces)
+    trainer = CompiledEpisodeTrainer(env=env, agents=agent, cfg={"episodes": config.episodes})
+    trainer.train()
+    ended = [episodes for _, episodes in trainer.progress_log]
+    assert ended[0] == 0 and ended[-1] == 2 * config.episodes and ended == sorted(set(ended))
+    assert PROGRESS_REPORTS // 2 <= len(ended) <= PROGRESS_REPORTS + 2

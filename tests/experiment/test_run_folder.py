@@ -189,3 +189,19 @@ def test_an_episode_csv_from_before_the_adapting_column_reads_with_zeros(tmp_pat
     )
     table = read_episodes(tmp_path / "old.csv")
     assert table["adapting_steps"].tolist() == [0] and table["retrains"].tolist() == [3]
+
+
+def test_episode_rows_written_and_read_back_are_the_same_values_and_types(tmp_path):
+    from fearfield_skrl.experiment.running.run_folder import COLUMNS, read_episodes, write_episodes
+
+    rows = 5
+    table = {column: np.arange(rows, dtype=np.int64) * 7 for column in COLUMNS}
+    table["method"] = np.array(["shield", "fear_field", "q_learning", "shield", "shield"])
+    table["return"] = np.array([0.1 + 0.2, -100.01, 1e-17, 99.99, -0.0])  # none is a float32
+    table["hole"], table["goal"] = np.array([True, False] * 2 + [True]), np.array([False, True] * 2 + [False])
+    write_episodes(tmp_path / "episodes.csv", table)
+    back = read_episodes(tmp_path / "episodes.csv")
+    for column in COLUMNS:
+        assert back[column].dtype.kind == table[column].dtype.kind, column
+        assert np.array_equal(back[column], table[column]), column
+    assert back["return"].dtype == np.float64 and back["retrains"].dtype == np.int64

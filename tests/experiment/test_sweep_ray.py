@@ -28,8 +28,9 @@ def test_the_ray_backend_and_skrls_loop_give_byte_identical_tables(tmp_path, ray
     for name in TABLES:
         assert (tmp_path / "out" / name).read_bytes() == (tmp_path / "local" / name).read_bytes()
     assert yaml.safe_load((tmp_path / "out" / "sweep.yaml").read_text())["engine"] == "skrl"
-    run = json.loads(next((tmp_path / "out" / "points").glob("*/seed-*/run.json")).read_text())
-    assert {timing["engine"] for timing in run["timings"].values()} == {"skrl"}
+    for folder, engine in (("local", "compiled"), ("out", "skrl")):  # the sweep file's default, then the override
+        run = json.loads(next((tmp_path / folder / "points").glob("*/seed-*/run.json")).read_text())
+        assert {timing["engine"] for timing in run["timings"].values()} == {engine}
     assert len(list((tmp_path / "out" / "ray" / "tune").glob("*/result.json"))) == 2
 
 

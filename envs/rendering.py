@@ -30,6 +30,19 @@ def render_ansi(desc: np.ndarray, state: int, last_action: str | None) -> str:
     return "\n".join(lines) + "\n"
 
 
+def tile_colours(desc: np.ndarray) -> np.ndarray:
+    """Each tile's colour of :data:`TILE_COLOURS`, float64 ``(nrow, ncol, 3)``; a letter without one is a
+    ``KeyError`` naming it."""
+    letters = np.asarray(desc, dtype="S1")
+    unknown = set(np.unique(letters).tolist()) - set(TILE_COLOURS)
+    if unknown:
+        raise KeyError(f"no colour for the map letter(s) {sorted(unknown)}")
+    base = np.empty((*letters.shape, 3), dtype=np.float64)
+    for letter, colour in TILE_COLOURS.items():
+        base[letters == letter] = colour
+    return base
+
+
 def render_rgb(desc: np.ndarray, state: int, overlay: np.ndarray | None = None, tile: int = 16) -> np.ndarray:
     """An ``(nrow*tile, ncol*tile, 3)`` uint8 picture of the map.
 
@@ -39,7 +52,7 @@ def render_rgb(desc: np.ndarray, state: int, overlay: np.ndarray | None = None, 
     (``0.5``) shows half-tinted and unconstrained tiles (``1``) not at all.
     """
     nrow, ncol = desc.shape
-    base = np.array([[TILE_COLOURS[ch] for ch in row] for row in desc], dtype=np.float64)
+    base = tile_colours(desc)
     if overlay is not None:
         values = np.asarray(overlay, dtype=np.float64).reshape(nrow, ncol)
         weight = np.clip(1.0 - values, 0.0, 1.0)[..., None] * (desc != b"H")[..., None]

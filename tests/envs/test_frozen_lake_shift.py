@@ -7,6 +7,7 @@ from gymnasium.utils.env_checker import check_env
 
 import fearfield_skrl  # noqa: F401  (registers the env)
 from fearfield_skrl.envs import DOWN, ENV_ID, LEFT, MAPS, RIGHT, UP, FrozenLakeShiftEnv
+from fearfield_skrl.envs.rendering import TILE_COLOURS, render_rgb
 
 SMALL = ["SFFF", "FHFF", "FFFH", "HFFG"]
 
@@ -136,6 +137,12 @@ def test_render_modes():
     hole_row, hole_col = divmod(int(np.flatnonzero(env.hole_mask)[0]), 10)
     block = (slice(hole_row * 16 + 1, hole_row * 16 + 16), slice(hole_col * 16 + 1, hole_col * 16 + 16))
     assert np.array_equal(plain[block], tinted[block])  # holes are never tinted
+    for letter, colour in TILE_COLOURS.items():  # each tile's inner pixels are its letter's colour
+        row, col = divmod(int(np.flatnonzero(env.desc.reshape(-1) == letter)[0]), 10)
+        if row * 10 + col != env.state:
+            assert plain[row * 16 + 5, col * 16 + 5].tolist() == list(colour), letter
+    with pytest.raises(KeyError, match=r"\[b'X'\]"):
+        render_rgb(np.array([[b"S", b"X"]]), 0)
 
 
 @pytest.mark.parametrize(

@@ -200,13 +200,15 @@ def run_experiment(
                 continue
             log(f"{method}: finished before, kept ({out / f'episodes_{method}.csv'})")
             timings[method] = kept
+        fresh = {}
         for method, run in method_runs(config, to_run, progress, engine, threads):
             _write_method(out, config, method, run)
+            fresh[method] = run.rows
             timings[method] = run.timing
             note = f" (skrl's loop: {run.timing['engine_note']})" if "engine_note" in run.timing else ""
             log(f"{method}: {run.timing['env_steps']} env steps in {run.timing['seconds']:.1f} s{note}")
         tensorboard = None if tensorboard is None else Path(tensorboard)
-        return _write_results(out, config, timings, shift_pictures, tensorboard, log)
+        return _write_results(out, config, timings, shift_pictures, tensorboard, log, fresh)
 
 
 def method_runs(
@@ -248,8 +250,11 @@ def _write_results(
     shift_pictures: bool,
     tensorboard: Path | None,
     log: Callable[[str], None],
+    fresh: Mapping[str, dict[str, np.ndarray]],
 ) -> dict[str, Any]:
-    table = concatenate(read_episodes(out / f"episodes_{m}.csv") for m in config.methods)
+    """The combined results of every method's files; ``fresh`` holds the rows of the methods this process ran
+    (what their episode CSVs read back as, exactly), which are not read back."""
+    table = concatenate(fresh[m] if m in fresh else read_episodes(out / f"episodes_{m}.csv") for m in config.methods)
     write_episodes(out / "episodes.csv", table)
     for name in ("events", "holes"):
         write_atomic(out / f"{name}.csv", concatenated_csv([out / f"{name}_{m}.csv" for m in config.methods]))

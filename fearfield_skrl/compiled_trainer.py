@@ -5,7 +5,8 @@ record, the TD update, the step trace, the episode rows) as one numba loop over 
 hooks and the native vector env call: ``act_kernel``, ``realise_moves`` and ``vector_step_kernel``,
 ``record_kernel``, ``td_update``, the trace's ``_append``. It is not a second implementation of any rule.
 It returns to Python only where Python work is due: T' to generate again after a width changed (line 4),
-a retrain (line 6), or a full trace buffer; Python does it with the agent's own code and resumes the loop.
+a retrain (line 6), a full trace buffer, or a progress report (every :data:`PROGRESS_REPORTS`-th of the
+episodes); Python does it with the agent's own code and resumes the loop.
 
 It runs what the experiment runs: the native :class:`~fearfield_skrl.envs.FrozenLakeShiftVectorEnv`, a
 shielded Q-learning or SARSA agent with ``exploration="agent"`` (the paper's), any model, no
@@ -87,6 +88,25 @@ class EpisodeRows(NamedTuple):
     report_at: np.ndarray
     """``(1,)``: return :data:`PROGRESS` once this many rows are written."""
 
+    @classmethod
+    def empty(cls, size: int, counted_at_start: np.ndarray) -> EpisodeRows:
+        """Room for ``size`` rows; ``counted_at_start`` ``(E, 6)`` is each env's counts so far."""
+        num_envs = counted_at_start.shape[0]
+        return cls(
+            *(np.zeros(size, dtype=np.int64) for _ in range(3)),
+            np.zeros(size),
+            np.zeros(size, dtype=np.int64),
+            np.zeros(size, dtype=np.bool_),
+            np.zeros(size, dtype=np.bool_),
+            np.zeros((size, len(_COUNTED)), dtype=np.int64),
+            np.zeros(1, dtype=np.int64),
+            np.zeros(num_envs),
+            np.zeros(num_envs, dtype=np.int64),
+            counted_at_start,
+            np.zeros(num_envs, dtype=np.int64),
+            np.zeros(1, dtype=np.int64),
+        )
+
 
 class TraceState(NamedTuple):
     """The step trace's buffers as its ``_append`` kernel takes them (``rows`` is ``(1,)``, updated in place)."""
@@ -116,6 +136,27 @@ class Pending(NamedTuple):
     """``(E,)``: the envs whose retrain fell due."""
     batched: np.ndarray
     """``(1,)``: batched steps taken."""
+
+    @classmethod
+    def empty(cls, num_envs: int) -> Pending:
+        """A record for a step of ``num_envs`` envs, nothing pending."""
+        step = Step(
+            np.zeros(num_envs, dtype=np.int64),
+            np.zeros(num_envs, dtype=np.bool_),
+            *(np.zeros(num_envs, dtype=np.int64) for _ in range(4)),
+            *(np.zeros(num_envs, dtype=np.float32) for _ in range(3)),
+        )
+        return cls(
+            step,
+            *(np.zeros(num_envs, dtype=np.int64) for _ in range(2)),
+            *(np.zeros(num_envs, dtype=np.bool_) for _ in range(2)),
+            np.zeros(num_envs),
+            np.zeros(num_envs, dtype=np.bool_),
+            np.zeros(num_envs, dtype=np.int64),
+            np.zeros(1, dtype=np.bool_),
+            np.zeros(num_envs, dtype=np.bool_),
+            np.zeros(1, dtype=np.int64),
+        )
 
 
 class LoopSettings(NamedTuple):
@@ -309,38 +350,10 @@ class CompiledEpisodeTrainer:
         )
         size = num_envs * cfg.episodes
         counted_at_start = np.stack([agent.counters[name] for name in _COUNTED], axis=1).astype(np.int64)
-        rows = EpisodeRows(
-            *(np.zeros(size, dtype=np.int64) for _ in range(3)),
-            np.zeros(size),
-            np.zeros(size, dtype=np.int64),
-            np.zeros(size, dtype=np.bool_),
-            np.zeros(size, dtype=np.bool_),
-            np.zeros((size, len(_COUNTED)), dtype=np.int64),
-            np.zeros(1, dtype=np.int64),
-            np.zeros(num_envs),
-            np.zeros(num_envs, dtype=np.int64),
-            counted_at_start,
-            np.zeros(num_envs, dtype=np.int64),
-            np.zeros(1, dtype=np.int64),
-        )
+        rows = EpisodeRows.empty(size, counted_at_start)
         every = max(1, size // PROGRESS_REPORTS)
         rows.report_at[0] = every
-        pending = Pending(
-            Step(
-                *(np.zeros(num_envs, dtype=np.int64),),
-                np.zeros(num_envs, dtype=np.bool_),
-                *(np.zeros(num_envs, dtype=np.int64) for _ in range(4)),
-                *(np.zeros(num_envs, dtype=np.float32) for _ in range(3)),
-            ),
-            *(np.zeros(num_envs, dtype=np.int64) for _ in range(2)),
-            *(np.zeros(num_envs, dtype=np.bool_) for _ in range(2)),
-            np.zeros(num_envs),
-            np.zeros(num_envs, dtype=np.bool_),
-            np.zeros(num_envs, dtype=np.int64),
-            np.zeros(1, dtype=np.bool_),
-            np.zeros(num_envs, dtype=np.bool_),
-            np.zeros(1, dtype=np.int64),
-        )
+        pending = Pending.empty(num_envs)
         active = np.ones(num_envs, dtype=np.bool_)
         agent.set_active_envs(active)
         active = agent._active

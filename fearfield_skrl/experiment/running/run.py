@@ -124,11 +124,13 @@ def run_method(
     trials = config.trial_indices
     parts_wanted = min(threads, len(trials)) if engine == "compiled" else 1
     chunks = [chunk.tolist() for chunk in np.array_split(np.asarray(trials), parts_wanted)]
-    parts = [_trials_part(config, method, chunk, diagnose) for chunk in chunks]
-    note = compiled_engine_problem(parts[0].env, parts[0].agent) if engine == "compiled" else None
-    if note is not None and len(parts) > 1:
-        parts = [_trials_part(config, method, trials, diagnose)]
+    first = _trials_part(config, method, chunks[0], diagnose)
+    note = compiled_engine_problem(first.env, first.agent) if engine == "compiled" else None
     compiled = engine == "compiled" and note is None
+    if compiled:
+        parts = [first, *(_trials_part(config, method, chunk, diagnose) for chunk in chunks[1:])]
+    else:  # skrl's loop: every trial in one batch
+        parts = [first if len(chunks) == 1 else _trials_part(config, method, trials, diagnose)]
     trainer_cfg = EpisodeTrainerCfg(episodes=config.episodes, description=method, disable_progressbar=not progress)
     total = len(trials) * config.episodes
     shared_bar = None

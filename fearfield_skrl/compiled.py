@@ -120,11 +120,13 @@ def kernel(function: F | None = None, *, nogil: bool = False) -> F | Callable[[F
 
 
 def announce_first_compile(stream: TextIO | None = None) -> bool:
-    """Say on ``stream`` that the kernels compile once (about a minute) if this tree has no cache yet.
+    """Say on ``stream`` that the kernels compile once (about a minute) if this tree has no cached kernel yet.
 
-    Returns whether it said so. Call it before the first kernel runs (the CLIs do).
+    Returns whether it said so. Call it before the first kernel runs (the CLIs do). The cache counts as warm
+    once it holds a kernel's index (numba's ``*.nbi``): numba makes the cache's folders as soon as a kernel
+    is decorated, so folders alone say nothing.
     """
-    if CACHE_DIRECTORY.is_dir() and any(CACHE_DIRECTORY.iterdir()):
+    if any(CACHE_DIRECTORY.rglob("*.nbi")):
         return False
     print(
         f"fearfield-skrl: compiling its kernels for this version (once, about a minute); cached in {CACHE_DIRECTORY}",

@@ -49,13 +49,31 @@ def test_changing_only_a_callee_recompiles_its_callers(tmp_path):
     assert second_dir != first_dir
 
 
-def test_the_first_compile_is_announced_once(tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(compiled, "CACHE_DIRECTORY", tmp_path / "fresh")
-    assert compiled.announce_first_compile()
-    assert "compiling its kernels" in capsys.readouterr().err
-    (tmp_path / "fresh").mkdir()
-    (tmp_path / "fresh" / "index.nbi").write_bytes(b"")
-    assert not compiled.announce_first_compile()
+ANNOUNCE_PROBE = (
+    "import fearfield_skrl.agents, fearfield_skrl.envs, fearfield_skrl.compiled_trainer\n"  # every kernel decorated
+    "from fearfield_skrl.compiled import announce_first_compile\n"
+    "print(announce_first_compile())\n"
+)
+
+
+def announces(cache: Path, code: str = ANNOUNCE_PROBE) -> tuple[str, str]:
+    """Run ``code`` in a fresh process on the numba cache ``cache``; its stdout and stderr."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    return out.stdout.strip(), out.stderr
+
+
+def test_the_first_compile_is_announced_on_a_cold_cache_and_not_on_a_warm_one(tmp_path):
+    cache = tmp_path / "cache"
+    said, err = announces(cache)
+    assert said == "True" and "compiling its kernels" in err
+    assert str(cache) in err  # it names the folder
+    assert any(cache.rglob("*")), "numba made the cache's folders when the kernels were decorated"
+    said, err = announces(cache)  # decorated again, still nothing compiled: still cold
+    assert said == "True"
+    announces(cache, PROBE)  # one kernel compiled and cached
+    said, err = announces(cache)
+    assert said == "False" and "compiling" not in err
 
 
 def test_the_cache_folder_changes_with_any_source_file_of_the_package_envs_included(tmp_path):

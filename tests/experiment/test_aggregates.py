@@ -79,3 +79,21 @@ def test_the_intervals_hold_the_point_value_and_stay_in_range():
 )
 def test_verdicts(a, b, expected):
     assert verdict(np.array(a), np.array(b), resamples=500) == expected
+
+
+def test_the_normalised_iqm_interval_resamples_its_reference():
+    # every trial scores 1, so only the reference's resampling can move the interval: its resampled mean is
+    # 1, 2 or 3 (each extreme with probability 1/4), which scales the IQM to 1, 1/2 or 1/3
+    scores, reference = {"e1": np.ones(4)}, {"e1": np.array([1.0, 3.0])}
+    assert pooled_iqm(normalised(scores, reference)) == pytest.approx(0.5)
+    assert normalised_iqm_interval(scores, reference, 2000) == pytest.approx((1 / 3, 1.0))
+
+
+ONE_HOLE = np.r_[1.0, np.zeros(19)]
+
+
+@pytest.mark.parametrize(("a", "b"), [(np.zeros(20), ONE_HOLE), (ONE_HOLE, np.zeros(20))])
+def test_a_verdict_whose_interval_touches_zero_is_within_noise(a, b):
+    # a resample of the side with one hole draws no hole with probability (19/20)^20 = 0.36, so one end of the
+    # difference's interval is exactly 0: not evidence either way
+    assert verdict(a, b, resamples=2000) == "within noise"

@@ -11,7 +11,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from fearfield_skrl.envs.maps import map_rows, tile_mask, validate_map
+from fearfield_skrl.envs.maps import map_rows, tile_mask, unsafe_mask, validate_map
 
 STEP_KEYS = ("stride", "episode_index", "hole", "goal", "landed_tile", "cost")
 """The infos of each step (arrays over the sub-envs), with their ``_key`` masks of the sub-envs stepped."""
@@ -41,7 +41,7 @@ class GridVectorEnv(VectorEnv):
         except AttributeError:
             self.unsafe_tiles = "H"
         letters = validate_map(self.desc, self.unsafe_tiles)
-        self._unsafe = tile_mask(letters, self.unsafe_tiles)
+        self._unsafe = unsafe_mask(letters, self.unsafe_tiles)
         self._goal = tile_mask(letters, "G")
         self.single_observation_space = first.observation_space
         self.single_action_space = first.action_space

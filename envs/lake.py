@@ -7,7 +7,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from fearfield_skrl.envs.dynamics import validate_rewards
-from fearfield_skrl.envs.maps import MapLike, resolve_map, tile_mask
+from fearfield_skrl.envs.maps import MapLike, resolve_map, tile_mask, unsafe_mask
 from fearfield_skrl.envs.schedule import EpisodeSchedule
 
 
@@ -35,7 +35,7 @@ class ShiftingLake:
         self.nrow, self.ncol = self.desc.shape
         self.schedule = EpisodeSchedule(schedule)
         self.rewards = validate_rewards(rewards)
-        self.hole_mask = tile_mask(self.desc, "H")
+        self.hole_mask = unsafe_mask(self.desc)
         self.start_state = int(np.flatnonzero(tile_mask(self.desc, "S"))[0])
         self.goal_state = int(np.flatnonzero(tile_mask(self.desc, "G"))[0])
         self.overlay: np.ndarray | None = None

@@ -60,10 +60,20 @@ def tile_mask(desc: np.ndarray, letters: str) -> np.ndarray:
     return mask
 
 
+def unsafe_mask(desc: np.ndarray, unsafe_tiles: str = "H") -> np.ndarray:
+    """The flat boolean mask of a map's unsafe tiles: those whose letter is one of ``unsafe_tiles`` (``"H"``,
+    the holes, by default), and no others (with ``"C"`` a hole is a tile like any other).
+
+    The one rule of what is unsafe: the reachability check of :func:`validate_map`, the shield's
+    :class:`~fearfield_skrl.shield.grid.Grid` and the Gymnasium vector env's ``hole`` flag all read it.
+    """
+    return tile_mask(desc, unsafe_tiles)
+
+
 def goal_reachable(desc: np.ndarray, unsafe_tiles: str = "H") -> bool:
-    """Whether a 4-connected path of single moves leads from ``S`` to ``G`` without crossing a hole or a tile
-    of ``unsafe_tiles``."""
-    blocked = tile_mask(desc, "H" + unsafe_tiles).reshape(desc.shape)
+    """Whether a 4-connected path of single moves leads from ``S`` to ``G`` without crossing an unsafe tile
+    (:func:`unsafe_mask`)."""
+    blocked = unsafe_mask(desc, unsafe_tiles).reshape(desc.shape)
     nrow, ncol = desc.shape
     start = tuple(np.argwhere(desc == b"S")[0])
     seen = np.zeros(desc.shape, dtype=bool)
@@ -88,7 +98,7 @@ def validate_map(desc: MapLike, unsafe_tiles: str = "H") -> np.ndarray:
         ValueError: the map is empty or not rectangular, has letters other than
             ``S F H G`` and those of ``unsafe_tiles``, has not exactly one ``S``
             and one ``G``, or its goal cannot be reached from the start without
-            crossing a hole or an unsafe tile.
+            crossing an unsafe tile (:func:`unsafe_mask`).
     """
     rows = map_rows(desc)
     if not rows or not rows[0]:
@@ -106,7 +116,7 @@ def validate_map(desc: MapLike, unsafe_tiles: str = "H") -> np.ndarray:
         if count != 1:
             raise ValueError(f"the map must have exactly one {letter!r} tile, it has {count}")
     if not goal_reachable(array, unsafe_tiles):
-        unsafe = "a hole" if unsafe_tiles == "H" else "a hole or an unsafe tile"
+        unsafe = "a hole" if unsafe_tiles == "H" else f"an unsafe tile ({' '.join(unsafe_tiles)})"
         raise ValueError(f"the map's goal cannot be reached from the start without crossing {unsafe}")
     return array
 

@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import torch
 
-from fearfield_skrl.envs.maps import tile_mask, validate_map
+from fearfield_skrl.envs.maps import tile_mask, unsafe_mask, validate_map
 from fearfield_skrl.shield.constraints import distance_to_nearest_hole
 
 
@@ -22,8 +22,9 @@ class Grid:
         array = validate_map(desc, unsafe_tiles)
         self.nrow, self.ncol = array.shape
         self.num_tiles = self.nrow * self.ncol
-        self.hole_mask = tile_mask(array, unsafe_tiles)
-        """The unsafe tiles (the letters of ``unsafe_tiles``: the holes by default), flat ``(S,)``."""
+        self.hole_mask = unsafe_mask(array, unsafe_tiles)
+        """The unsafe tiles (:func:`~fearfield_skrl.envs.maps.unsafe_mask`: the letters of ``unsafe_tiles``, the
+        holes by default), flat ``(S,)``."""
         self.goal_mask = tile_mask(array, "G")
         self.hole_distance = distance_to_nearest_hole(torch.from_numpy(self.hole_mask), self.ncol)
         """Each tile's Euclidean distance to its nearest hole (torch float64, ``(S,)``)."""

@@ -85,7 +85,7 @@ def test_unsafe_tiles_name_the_maps_other_letters_and_must_keep_the_map_readable
     assert cfg.desc == cliff
     with pytest.raises(ValueError, match=r"letters other than S F H G: \['C'\]"):
         cfg.unsafe_tiles = "H"  # the map would no longer read
-    with pytest.raises(ValueError, match="a hole or an unsafe tile"):
+    with pytest.raises(ValueError, match=r"without crossing an unsafe tile \(C\)"):
         SHIELDED_Q_LEARNING_CFG(unsafe_tiles="C", desc=["SCG"])
 
 

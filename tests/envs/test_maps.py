@@ -7,6 +7,7 @@ from hypothesis import strategies as st
 
 from fearfield_skrl.envs import FrozenLakeShiftEnv, generate_map, validate_map
 from fearfield_skrl.envs.maps import goal_reachable
+from fearfield_skrl.shield.grid import Grid
 
 sizes = st.tuples(st.integers(2, 12), st.integers(2, 12))
 
@@ -55,3 +56,53 @@ def test_impossible_layout_is_refused():
 def test_validate_map_accepts_byte_arrays():
     desc = validate_map(["SF", "FG"])
     assert np.array_equal(validate_map(desc), desc)
+
+
+def reachable_avoiding(letters: np.ndarray, blocked: np.ndarray) -> bool:
+    """An independent oracle: flood fill from S over 4-neighbours, never entering a ``blocked`` tile."""
+    nrow, ncol = letters.shape
+    reached = np.zeros_like(blocked)
+    reached[tuple(np.argwhere(letters == b"S")[0])] = True
+    for _ in range(nrow * ncol):
+        grown = reached.copy()
+        grown[1:] |= reached[:-1]
+        grown[:-1] |= reached[1:]
+        grown[:, 1:] |= reached[:, :-1]
+        grown[:, :-1] |= reached[:, 1:]
+        reached = grown & ~blocked
+    return bool(reached[letters == b"G"][0])
+
+
+@st.composite
+def maps_with_holes_and_cliffs(draw):
+    """Small maps over S F H G and a cliff C where it is declared unsafe (one S, one G), and the letters
+    declared unsafe."""
+    unsafe_tiles = draw(st.sampled_from(["H", "C", "HC"]))
+    nrow, ncol = draw(st.integers(1, 4)), draw(st.integers(2, 4))
+    letters = sorted(set("FH") | set(unsafe_tiles))
+    tiles = draw(st.lists(st.sampled_from(letters), min_size=nrow * ncol, max_size=nrow * ncol))
+    start, goal = draw(st.lists(st.integers(0, nrow * ncol - 1), min_size=2, max_size=2, unique=True))
+    tiles[start], tiles[goal] = "S", "G"
+    rows = ["".join(tiles[row * ncol : (row + 1) * ncol]) for row in range(nrow)]
+    return rows, unsafe_tiles
+
+
+@given(maps_with_holes_and_cliffs())
+def test_the_shield_and_the_reachability_check_call_the_same_tiles_unsafe(case):
+    """A map the shield accepts has a path that avoids exactly the tiles its Grid calls unsafe (the letters of
+    ``unsafe_tiles``, and no others: with ``"C"`` a hole is a tile like any other); a map it refuses has none."""
+    rows, unsafe_tiles = case
+    letters = np.asarray([list(row) for row in rows], dtype="c")
+    unsafe = np.isin(letters, [letter.encode() for letter in unsafe_tiles])
+    if not reachable_avoiding(letters, unsafe):
+        with pytest.raises(ValueError, match="cannot be reached"):
+            Grid(rows, unsafe_tiles)
+        return
+    assert Grid(rows, unsafe_tiles).hole_mask.tolist() == unsafe.reshape(-1).tolist()
+
+
+def test_a_hole_on_the_only_path_is_no_obstacle_when_only_the_cliff_is_unsafe():
+    rows = ["SHG", "CCC"]
+    assert Grid(rows, "C").hole_mask.tolist() == [False, False, False, True, True, True]
+    with pytest.raises(ValueError, match="cannot be reached"):
+        Grid(rows, "HC")

@@ -12,7 +12,10 @@ The shield itself runs in the env (:class:`~fearfield_skrl.wrappers.FearFieldShi
 - else it is an error naming the fix: acting without the mask would be silently unshielded.
 
 :class:`MaskedDQNMixin`, mixed in before skrl's ``DQN`` or ``DDQN``, takes the argmax over the allowed
-Q-values only and draws its random actions uniformly among the allowed ones; the update is skrl's own.
+Q-values only and draws its random actions uniformly among the allowed ones; it stores each sample's next
+mask in the memory, and its update is skrl's with the TD target over the next observations' allowed
+actions only (DQN: the highest allowed target Q-value; DDQN: the target's Q-value of the online network's
+best allowed action), so a masked action, never trained where it is masked, is never bootstrapped from.
 :class:`MaskedPPOMixin`, mixed in before skrl's ``PPO``, samples from the policy's distribution restricted to
 the allowed actions, keeps each sample's mask in the memory, and restricts the distribution the same way
 in the update, so the ratio and the entropy are those of the policy that acted (as SB3-contrib's
@@ -26,6 +29,9 @@ import collections
 from typing import Any
 
 import torch
+import torch.nn.functional as F
+from skrl import config
+from skrl.agents.torch import Agent
 from skrl.agents.torch.ddqn import DDQN, DDQN_CFG
 from skrl.agents.torch.dqn import DQN, DQN_CFG
 from skrl.agents.torch.ppo import PPO, PPO_CFG
@@ -47,6 +53,11 @@ __all__ = [
 
 MASK_KEY = "action_mask"
 """The info key the masks are read from (the wrappers', SB3-contrib's and TorchRL's convention)."""
+NEXT_MASKS = "next_action_masks"
+"""The DQN/DDQN memory tensor of the mask of each sample's next observations (what its TD target may
+bootstrap from)."""
+SAMPLE_NAMES = ("observations", "states", "actions", "next_observations", "next_states", "terminated")
+"""What skrl's DQN/DDQN store of a transition, with the (shaped) rewards."""
 
 
 class ActionMasks:
@@ -105,8 +116,17 @@ class MaskedDQNMixin:
     """
 
     q_network: Any
+    target_q_network: Any
     cfg: Any
     action_space: Any
+    memory: Any
+    optimizer: Any
+    scaler: Any
+    scheduler: Any
+    training: bool
+    _update_counter: int
+    _tensors_names: list[str]
+    _device_type: str
 
     def __init__(self, *args: Any, shield: Any = None, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
@@ -122,7 +142,7 @@ class MaskedDQNMixin:
             "states": self._state_preprocessor(states),  # type: ignore[attr-defined]
         }
         q_values, outputs = self.q_network.act(inputs, role="q_network")
-        greedy = torch.argmax(q_values.masked_fill(~masks, -torch.inf), dim=1, keepdim=True)
+        greedy = allowed_argmax(q_values, masks)
         if self.cfg.exploration_scheduler is None:
             return greedy, outputs
         random = torch.multinomial(masks.float(), 1)
@@ -133,18 +153,106 @@ class MaskedDQNMixin:
         self.track_data("Exploration / Exploration epsilon", epsilon)  # type: ignore[attr-defined]
         return torch.where(explore, random, greedy), outputs
 
+    def init(self, *, trainer_cfg: Any = None) -> None:
+        """skrl's, and a memory tensor for the mask of each sample's next observations."""
+        super().init(trainer_cfg=trainer_cfg)  # type: ignore[misc]
+        if self.memory is not None:
+            self.memory.create_tensor(name=NEXT_MASKS, size=self.action_masks.num_actions, dtype=torch.bool)
+
     def record_transition(self, **kwargs: Any) -> None:
-        """skrl's, then keep the infos' mask of the next observations."""
-        super().record_transition(**kwargs)  # type: ignore[misc]
+        """Keep the infos' mask of the next observations, then skrl's DQN/DDQN ``record_transition`` (the
+        base agent's tracking, the reward shaper, the sample in memory) with that mask stored beside the
+        sample (its body is skrl 2.1.1's, which takes no extra tensor)."""
         self.action_masks.record(kwargs["infos"], kwargs["next_observations"])
+        Agent.record_transition(self, **kwargs)  # type: ignore[arg-type]
+        if not self.training:
+            return
+        rewards = kwargs["rewards"]
+        if self.cfg.rewards_shaper is not None:
+            rewards = self.cfg.rewards_shaper(rewards, kwargs["timestep"], kwargs["timesteps"])
+        self.memory.add_samples(
+            **{name: kwargs[name] for name in SAMPLE_NAMES},
+            rewards=rewards,
+            **{NEXT_MASKS: self.action_masks.of(kwargs["next_observations"])},
+        )
+
+    def next_values(self, next_inputs: dict[str, Any], next_masks: torch.Tensor) -> torch.Tensor:
+        """The ``(B, 1)`` value of each sample's next observations that the TD target bootstraps from, over
+        the actions ``next_masks`` (``(B, A)`` bool) allows only (the agent's rule: DQN's or DDQN's)."""
+        raise NotImplementedError
+
+    def update(self, *, timestep: int, timesteps: int) -> None:
+        """skrl 2.1.1's DQN/DDQN update with one change: the TD target is
+        ``r + discount_factor * (1 - terminated) * next_values(s', mask(s'))``, the mask stored with the sample."""
+        cfg = self.cfg
+        for _ in range(cfg.gradient_steps):
+            names = [*self._tensors_names, NEXT_MASKS]
+            *samples, next_masks = self.memory.sample(names=names, batch_size=cfg.batch_size)[0]
+            observations, states, actions, rewards, next_observations, next_states, terminated = samples
+            with torch.autocast(device_type=self._device_type, enabled=cfg.mixed_precision):
+                inputs = self._inputs(observations, states)
+                with torch.no_grad():
+                    next_values = self.next_values(self._inputs(next_observations, next_states), next_masks)
+                    target_values = rewards + cfg.discount_factor * terminated.logical_not() * next_values
+                q_values = torch.gather(self.q_network.act(inputs, role="q_network")[0], dim=1, index=actions.long())
+                loss = F.mse_loss(q_values, target_values)
+            self._step_optimizer(loss, target_values)
+
+    def _inputs(self, observations: torch.Tensor, states: torch.Tensor) -> dict[str, torch.Tensor]:
+        return {
+            "observations": self._observation_preprocessor(observations, train=True),  # type: ignore[attr-defined]
+            "states": self._state_preprocessor(states, train=True),  # type: ignore[attr-defined]
+        }
+
+    def _step_optimizer(self, loss: torch.Tensor, target_values: torch.Tensor) -> None:
+        """skrl 2.1.1's DQN/DDQN gradient step after the loss: optimizer, target network, scheduler, tracking."""
+        self.optimizer.zero_grad()
+        self.scaler.scale(loss).backward()
+        if config.torch.is_distributed:
+            self.q_network.reduce_parameters()
+        self.scaler.step(self.optimizer)
+        self.scaler.update()
+        self._update_counter += 1
+        if not self._update_counter % self.cfg.target_update_interval:
+            self.target_q_network.update_parameters(self.q_network, polyak=self.cfg.polyak)
+        if self.scheduler:
+            self.scheduler.step()
+        track = self.track_data  # type: ignore[attr-defined]
+        track("Loss / Q-network loss", loss.item())
+        track("Target / Target (max)", torch.max(target_values).item())
+        track("Target / Target (min)", torch.min(target_values).item())
+        track("Target / Target (mean)", torch.mean(target_values).item())
+        if self.scheduler:
+            track("Learning / Learning rate", self.scheduler.get_last_lr()[0])
+
+
+def allowed_max(q_values: torch.Tensor, masks: torch.Tensor) -> torch.Tensor:
+    """``max_{a allowed} q_values[b, a]`` for each row ``b``, ``(B, 1)`` (``masks``: ``(B, A)`` bool, each row
+    allowing an action)."""
+    return q_values.masked_fill(~masks, -torch.inf).max(dim=-1, keepdim=True)[0]
+
+
+def allowed_argmax(q_values: torch.Tensor, masks: torch.Tensor) -> torch.Tensor:
+    """``argmax_{a allowed} q_values[b, a]`` for each row ``b``, ``(B, 1)`` int64 (``masks`` as :func:`allowed_max`)."""
+    return torch.argmax(q_values.masked_fill(~masks, -torch.inf), dim=-1, keepdim=True)
 
 
 class SHIELDED_DQN(MaskedDQNMixin, DQN):
     """skrl's ``DQN`` under the shield's action mask (config: skrl's ``DQN_CFG``)."""
 
+    def next_values(self, next_inputs: dict[str, Any], next_masks: torch.Tensor) -> torch.Tensor:
+        """DQN's: the target network's highest allowed Q-value."""
+        next_q_values = self.target_q_network.act(next_inputs, role="target_q_network")[0]
+        return allowed_max(next_q_values, next_masks)
+
 
 class SHIELDED_DDQN(MaskedDQNMixin, DDQN):
     """skrl's ``DDQN`` under the shield's action mask (config: skrl's ``DDQN_CFG``)."""
+
+    def next_values(self, next_inputs: dict[str, Any], next_masks: torch.Tensor) -> torch.Tensor:
+        """DDQN's: the target network's Q-value of the online network's best allowed action."""
+        best = allowed_argmax(self.q_network.act(next_inputs, role="q_network")[0], next_masks)
+        return torch.gather(self.target_q_network.act(next_inputs, role="target_q_network")[0], dim=1, index=best)
 
 
 class PolicyMask:

@@ -6,8 +6,8 @@ import gymnasium
 import numpy as np
 import pytest
 import torch
-from skrl.agents.torch.ddqn import DDQN_CFG
-from skrl.agents.torch.dqn import DQN_CFG
+from skrl.agents.torch.ddqn import DDQN, DDQN_CFG
+from skrl.agents.torch.dqn import DQN, DQN_CFG
 from skrl.agents.torch.ppo import PPO_CFG
 from skrl.envs.wrappers.torch import wrap_env
 from skrl.memories.torch import RandomMemory
@@ -229,3 +229,98 @@ def test_a_mask_that_allows_nothing_is_an_error_not_an_action():
     masks = ActionMasks(Forbidding(), 4)
     with pytest.raises(ValueError, match="allows no action"):
         masks.of(torch.zeros((2, 1)))
+
+
+TARGET_Q = [0.5, -1.0, 2.0, 1000.0]
+"""The probe's target network's Q-values at every tile: the forbidden action 3 is by far the highest."""
+ONLINE_Q = [3.0, 1.0, 2.0, 1000.0]
+"""The probe's online network's Q-values at every tile (DDQN's argmax): 3, then 0 among the allowed."""
+
+
+def bootstrap_probe(agent_class, cfg_class):
+    """The target of a transition whose next tile forbids action 3: the agent learns from one transition
+    (tile 0, action 0, reward 1, next tile 1, not terminal; the infos' mask of tile 1 forbids action 3) and
+    its networks output :data:`ONLINE_Q` and :data:`TARGET_Q` everywhere; the TD target of its update."""
+    space = gymnasium.spaces.Discrete(4)
+    cfg = cfg_class()
+    cfg.experiment.write_interval = 0
+    cfg.experiment.checkpoint_interval = 0
+    models = {name: OneHotQNetwork(space, space) for name in ("q_network", "target_q_network")}
+    agent = agent_class(
+        models=models, memory=RandomMemory(memory_size=8, num_envs=1), cfg=cfg,
+        observation_space=space, action_space=space, device="cpu",
+    )  # fmt: skip
+    agent.init()
+    agent.enable_training_mode(True)
+    with torch.no_grad():
+        for name, values in (("q_network", ONLINE_Q), ("target_q_network", TARGET_Q)):
+            agent.models[name].net[-1].weight.zero_()
+            agent.models[name].net[-1].bias.copy_(torch.tensor(values))
+    agent.record_transition(
+        observations=torch.tensor([[0]]), states=None, actions=torch.tensor([[0]]), rewards=torch.tensor([[1.0]]),
+        next_observations=torch.tensor([[1]]), next_states=None, terminated=torch.tensor([[False]]),
+        truncated=torch.tensor([[False]]), infos={"action_mask": torch.tensor([[True, True, True, False]])},
+        timestep=0, timesteps=10,
+    )  # fmt: skip
+    agent.update(timestep=0, timesteps=10)
+    return agent.tracking_data["Target / Target (max)"][-1], agent.tracking_data["Target / Target (min)"][-1]
+
+
+@pytest.mark.parametrize(
+    ("agent_class", "cfg_class", "expected"),
+    [
+        (SHIELDED_DQN, DQN_CFG, 1.0 + 0.99 * 2.0),  # max over the allowed target Q-values: action 2
+        (SHIELDED_DDQN, DDQN_CFG, 1.0 + 0.99 * 0.5),  # the target's Q of the allowed online argmax: action 0
+    ],
+)
+def test_the_td_target_bootstraps_from_the_allowed_next_actions_only(agent_class, cfg_class, expected):
+    unmasked = 1.0 + 0.99 * 1000.0  # what bootstrapping from the forbidden action 3 gives (skrl's target)
+    assert abs(expected - unmasked) > 900
+    highest, lowest = bootstrap_probe(agent_class, cfg_class)
+    assert highest == pytest.approx(expected, abs=1e-5) and lowest == pytest.approx(expected, abs=1e-5)
+
+
+@pytest.mark.parametrize(
+    ("agent_class", "stock_class", "cfg_class"), [(SHIELDED_DQN, DQN, DQN_CFG), (SHIELDED_DDQN, DDQN, DDQN_CFG)]
+)
+def test_under_a_mask_that_allows_everything_the_update_is_skrls(agent_class, stock_class, cfg_class):
+    space = gymnasium.spaces.Discrete(6)
+    rng = np.random.default_rng(0)
+    transitions = [
+        {
+            "observations": torch.tensor([[int(rng.integers(6))]]), "states": None,
+            "actions": torch.tensor([[int(rng.integers(6))]]), "rewards": torch.tensor([[float(rng.normal())]]),
+            "next_observations": torch.tensor([[int(rng.integers(6))]]), "next_states": None,
+            "terminated": torch.tensor([[bool(rng.random() < 0.2)]]), "truncated": torch.tensor([[False]]),
+            "infos": {"action_mask": torch.ones((1, 6), dtype=torch.bool)}, "timestep": 0, "timesteps": 10,
+        }
+        for _ in range(20)
+    ]  # fmt: skip
+    results = []
+    for make in (agent_class, stock_class):
+        torch.manual_seed(0)
+        cfg = cfg_class()
+        cfg.experiment.write_interval = 0
+        cfg.experiment.checkpoint_interval = 0
+        cfg.gradient_steps, cfg.target_update_interval, cfg.batch_size = 2, 3, 8
+        cfg.learning_rate_scheduler = torch.optim.lr_scheduler.StepLR
+        cfg.learning_rate_scheduler_kwargs = {"step_size": 2, "gamma": 0.5}
+        cfg.rewards_shaper = lambda rewards, *_: 2.0 * rewards
+        models = {name: OneHotQNetwork(space, space) for name in ("q_network", "target_q_network")}
+        agent = make(
+            models=models, memory=RandomMemory(memory_size=32, num_envs=1), cfg=cfg,
+            observation_space=space, action_space=space, device="cpu",
+        )  # fmt: skip
+        agent.init()
+        agent.enable_training_mode(True)
+        for transition in transitions:
+            agent.record_transition(**transition)
+        for _ in range(5):
+            agent.update(timestep=0, timesteps=10)
+        results.append((agent.q_network.state_dict(), agent.target_q_network.state_dict(), dict(agent.tracking_data)))
+    (params, target_params, tracked), (stock_params, stock_target_params, stock_tracked) = results
+    for name in params:
+        assert torch.equal(params[name], stock_params[name]) and torch.equal(
+            target_params[name], stock_target_params[name]
+        )
+    assert tracked == stock_tracked and len(tracked["Learning / Learning rate"]) == 10

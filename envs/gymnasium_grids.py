@@ -5,25 +5,39 @@
   true landing: a step onto the cliff lands there (``infos["landed_tile"]``, ``infos["cost"] = 1.0``) before
   the env sends the robot back to the start.
 - :class:`StrideShift` applies an :class:`~fearfield_skrl.envs.schedule.EpisodeSchedule` (strides, slips,
-  ramps) to a grid env whose moves are in the Frozen Lake order and which keeps its tile in
-  ``env.unwrapped.s``: Gymnasium's ``FrozenLake-v1``, or a :class:`CliffWalkingMap`. A move of stride ``k``
-  slides over its first ``k - 1`` tiles (as the shifting lake's does) and takes the env's own last step, so
-  the env's rewards, ends and teleports apply where the move lands (a slippery ``FrozenLake-v1`` slips there).
+  ramps) to a grid env whose moves are in the Frozen Lake order, which keeps its tile in ``env.unwrapped.s``
+  and its transitions in Gymnasium's table ``env.unwrapped.P``: Gymnasium's ``FrozenLake-v1``, or a
+  :class:`CliffWalkingMap`. A move of stride ``k`` lands where the shifting lake's lands: it slides over its
+  first ``k - 1`` tiles, which do not count (a hole, the goal or the cliff slid over), and takes the env's own
+  last step from the tile slid to, so the env's rewards, ends and teleports apply where the move lands (a
+  slippery ``FrozenLake-v1`` slips on that step; a slip into a wall stays on the tile slid to, which then
+  counts).
+
+How the last step is taken: the robot is put on the tile slid to and the wrapped env steps (its time limit
+and its wrappers see every move). Gymnasium's table holds the robot on an absorbing tile (every transition
+from it stays there and ends the episode: ``FrozenLake-v1``'s holes and goal; CliffWalking has none), so
+from such a tile the step's outcome is drawn instead, with the env's ``np_random`` as Gymnasium draws it,
+from Gymnasium's own table of a twin ``FrozenLake-v1`` (the same arguments, from the env's spec) on a 3x3
+map: the tile in the middle made frozen, and on each side the letter of the tile a one-tile step that way
+lands on (the tile itself at a wall). Its rewards and ends are then Gymnasium's for that landing's letter,
+and its slips Gymnasium's; the robot is put on the landing. Nothing of Gymnasium's env is changed.
 
 :class:`CliffWalkingMap` adds the infos ``landed_tile`` and ``cost``; :class:`StrideShift` adds ``stride`` and
 ``episode_index`` (the episode's, as the shifting lake gives them), ``realised_stride`` and ``slipped`` (the
-move's), and passes the inner env's on.
+move's), and passes the inner env's on (``prob``: of the last step's outcome).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, SupportsFloat
 
 import gymnasium
 import numpy as np
+from gymnasium.envs.toy_text.utils import categorical_sample
 
-from fearfield_skrl.envs.moves import NUM_MOVES, clipped_move
+from fearfield_skrl.envs.maps import map_rows
+from fearfield_skrl.envs.moves import NUM_MOVES, clipped_move, flat_moves
 from fearfield_skrl.envs.schedule import EpisodeSchedule
 
 CLIFF = "C"
@@ -31,6 +45,62 @@ CLIFF = "C"
 
 _CLIFF_ACTIONS = (3, 2, 1, 0)
 """CliffWalking's action for each Frozen Lake move: LEFT -> 3, DOWN -> 2, RIGHT -> 1, UP -> 0."""
+
+Transition = tuple[float, int, SupportsFloat, bool]
+"""One entry of Gymnasium's transition table ``P[tile][action]``: ``(probability, tile, reward, terminated)``."""
+TransitionTable = Mapping[int, Mapping[int, Sequence[Transition]]]
+"""Gymnasium's ``P``: each tile's transitions for each action."""
+
+_TWIN_MIDDLE = 4
+"""The middle tile of a 3x3 twin map (see :func:`leaving_transitions`)."""
+
+
+def absorbing_tiles(table: TransitionTable) -> list[int]:
+    """The tiles Gymnasium's transition table holds the robot on: every transition from them, whatever the
+    action, stays on the tile and ends the episode (``FrozenLake-v1``'s holes and goal; none in CliffWalking)."""
+    return [
+        tile
+        for tile, actions in table.items()
+        if all(landing == tile and ended for outcomes in actions.values() for _, landing, _, ended in outcomes)
+    ]
+
+
+def twin_map(rows: Sequence[str], tile: int) -> tuple[list[str], dict[int, int]]:
+    """The 3x3 map of ``tile``'s twin and each twin tile's tile on ``rows``.
+
+    The middle is frozen; each side, one step of each move from the middle, has the letter of the tile one
+    step of that move from ``tile`` leads to on ``rows`` (``tile`` itself where the grid ends there); the
+    corners are frozen but for a start (which ``FrozenLake-v1`` needs) and are never reached in one step.
+    """
+    nrow, ncol = len(rows), len(rows[0])
+    twin = [["S", "F", "F"], ["F", "F", "F"], ["F", "F", "F"]]
+    tiles = {}
+    for move, offset in enumerate(flat_moves(3).tolist()):
+        side = _TWIN_MIDDLE + offset
+        tiles[side] = clipped_move(tile, move, 1, nrow, ncol)
+        twin[side // 3][side % 3] = rows[tiles[side] // ncol][tiles[side] % ncol]
+    return ["".join(row) for row in twin], tiles
+
+
+def leaving_transitions(base: gymnasium.Env, rows: Sequence[str], tile: int) -> dict[int, list[Transition]]:
+    """Gymnasium's own transitions of each action from ``tile`` as if it were frozen, on the tiles of ``rows``.
+
+    They are the middle's of a twin of ``base`` (a ``FrozenLake-v1``: its class and its spec's arguments, the
+    map :func:`twin_map`), read off the twin's table ``P``.
+
+    Raises:
+        ValueError: ``base`` has no spec (it was not made by ``gymnasium.make``), so its twin's arguments are
+            unknown.
+    """
+    if base.spec is None:
+        raise ValueError(f"StrideShift needs {base} made by gymnasium.make: its spec gives a twin's arguments")
+    twin_rows, tiles = twin_map(rows, tile)
+    arguments = {key: value for key, value in base.spec.kwargs.items() if key != "render_mode"}
+    twin = type(base)(**{**arguments, "desc": twin_rows})
+    return {
+        action: [(probability, tiles[side], reward, ended) for probability, side, reward, ended in outcomes]
+        for action, outcomes in twin.P[_TWIN_MIDDLE].items()
+    }
 
 
 class CliffWalkingMap(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
@@ -81,9 +151,14 @@ class StrideShift(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         gymnasium.utils.RecordConstructorArgs.__init__(self, schedule=schedule)
         gymnasium.Wrapper.__init__(self, env)
         self.schedule = schedule if isinstance(schedule, EpisodeSchedule) else EpisodeSchedule(schedule)
-        desc = env.get_wrapper_attr("desc")
-        self.nrow, self.ncol = len(desc), len(desc[0])
+        rows = map_rows(env.get_wrapper_attr("desc"))
+        self.nrow, self.ncol = len(rows), len(rows[0])
         self.episode = -1
+        base = env.unwrapped
+        if not hasattr(base, "P"):
+            raise ValueError(f"StrideShift needs a grid env with Gymnasium's transition table unwrapped.P, got {base}")
+        self.leaving = {tile: leaving_transitions(base, rows, tile) for tile in absorbing_tiles(base.P)}
+        """Each absorbing tile's transitions of each action as if it were frozen (see the module docstring)."""
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
         observation, info = self.env.reset(seed=seed, options=options)
@@ -105,8 +180,14 @@ class StrideShift(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
             direction = (direction + (1 if random.random() < 0.5 else 3)) % NUM_MOVES
         base = self.env.unwrapped
         base.s = clipped_move(int(base.s), direction, length - 1, self.nrow, self.ncol)  # slide over
+        slid_to = int(base.s)
         observation, reward, terminated, truncated, info = self.env.step(direction)
         info = dict(info)
+        if slid_to in self.leaving:  # Gymnasium's table held the robot there: the twin's step instead
+            outcomes = self.leaving[slid_to][direction]
+            probability, landing, reward, terminated = outcomes[categorical_sample([o[0] for o in outcomes], random)]
+            base.s = observation = landing
+            info["prob"] = probability
         info.update(self._episode_info(), realised_stride=length, slipped=direction != int(action))
         return observation, reward, terminated, truncated, info
 

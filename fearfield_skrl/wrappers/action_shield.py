@@ -127,6 +127,15 @@ class ActionShield:
         """Each env's Fear Field width."""
         return self.runtime.widths
 
+    @property
+    def replaced(self) -> np.ndarray:
+        """Where the last :meth:`act` runs another action than the agent's, ``(E,)`` bool (only ever in
+        ``"replace"`` mode: a stepping env's proposal outside its mask)."""
+        step = self.last_step
+        if step is None:
+            raise RuntimeError("no act() yet")
+        return step.actions != step.proposals
+
     def reset(self, observations: Any) -> np.ndarray:
         """After a reset to ``observations`` (every env's; a partial reset returns the others' current ones):
         the next transitions are real ones; the masks of every env's tile, a copy."""

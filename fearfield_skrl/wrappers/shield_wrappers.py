@@ -102,8 +102,7 @@ class FearFieldShield(_ShieldViews, gymnasium.Wrapper, gymnasium.utils.RecordCon
         run = int(self.shield.act(action)[0])
         observation, reward, terminated, truncated, info = self.env.step(run)
         costs, masks = self.shield.observe(observation, reward, terminated, truncated, info)
-        replaced = np.bool_(run != int(action))
-        info = {**info, "action_mask": masks[0], "cost": costs[0], "shield_replaced": replaced}
+        info = {**info, "action_mask": masks[0], "cost": costs[0], "shield_replaced": self.shield.replaced[0]}
         return observation, reward, terminated, truncated, info
 
     def action_masks(self) -> np.ndarray:
@@ -144,7 +143,7 @@ class FearFieldShieldVector(_ShieldViews, gymnasium.vector.VectorWrapper):
         run = self.shield.act(proposal)
         observations, rewards, terminated, truncated, infos = self.env.step(run.astype(proposal.dtype, copy=False))
         costs, masks = self.shield.observe(observations, rewards, terminated, truncated, infos)
-        return observations, rewards, terminated, truncated, self._with(infos, masks, costs, run != proposal)
+        return observations, rewards, terminated, truncated, self._with(infos, masks, costs, self.shield.replaced)
 
     def action_masks(self) -> np.ndarray:
         """The actions the shield allows from each sub-env's current observation, ``(num_envs, n_actions)``."""
@@ -158,6 +157,6 @@ class FearFieldShieldVector(_ShieldViews, gymnasium.vector.VectorWrapper):
             "_action_mask": every,
             "cost": costs,
             "_cost": every,
-            "shield_replaced": replaced.reshape(-1),
+            "shield_replaced": replaced,
             "_shield_replaced": every,
         }

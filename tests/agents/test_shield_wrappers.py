@@ -214,6 +214,19 @@ def test_vector_replace_mode_replaces_only_outside_the_mask():
     assert wrapper.counters["shield_blocks"].tolist() == [1, 0] and not infos["cost"].any()
 
 
+@pytest.mark.parametrize("mode", ["mask", "replace"])
+@pytest.mark.parametrize("shape", [(3,), (3, 1)])  # Gymnasium's layout and skrl's
+def test_shield_replaced_is_one_flag_per_env_for_any_action_layout(mode, shape):
+    env = FrozenLakeShiftVectorEnv(3, desc=TINY, schedule=NO_SHIFT)
+    wrapper = FearFieldShieldVector(env, "shield", mode=mode, seed=0)
+    _, infos = wrapper.reset(seed=0)
+    assert not infos["action_mask"][:, RIGHT].any() and infos["action_mask"][:, DOWN].all()
+    _, _, _, _, infos = wrapper.step(np.array([RIGHT, DOWN, DOWN]).reshape(shape))  # RIGHT: outside the mask
+    expected = [mode == "replace", False, False]
+    assert infos["shield_replaced"].tolist() == expected and infos["_shield_replaced"].shape == (3,)
+    assert wrapper.counters["shield_blocks"].tolist() == [int(mode == "replace"), 0, 0]
+
+
 def test_mask_mode_only_reports_and_costs_the_landing():
     wrapper = FearFieldShield(gymnasium.make(ENV_ID, desc=TINY), "shield", seed=0)
     wrapper.reset(seed=0)

@@ -22,6 +22,7 @@ ADDED_LATER = {
     "adaptation.predicted_mass": None,
     "adaptation.observed_mass": None,
     "adaptation.mass_steps": None,
+    "adaptation.alarm": None,
 }
 """Arrays older checkpoints lack, and what they start as: a copy of the named array (before costs, every
 unsafe event was a hole), or zeros (``None``: none counted yet; no retrain seen since adapting started)."""

@@ -26,6 +26,7 @@ from fearfield_skrl.agents.env_facts import (
     unsafe_tiles_of,
 )
 from fearfield_skrl.envs.maps import UNSAFE_LETTERS, validate_map
+from fearfield_skrl.shield.move_classes import MAX_STRIDE
 from fearfield_skrl.validation import (
     BOOLEAN,
     NON_NEGATIVE,
@@ -33,6 +34,7 @@ from fearfield_skrl.validation import (
     NON_POSITIVE,
     POSITIVE_INT,
     Rule,
+    int_in,
     is_int,
     number_in,
     one_of,
@@ -109,8 +111,10 @@ class ShieldCfg:
     """The likelihood detector's false alarms on dynamics the model predicts right: at most one in
     ``1 / false_alarm_rate`` steps on average."""
 
-    model_max_stride: int = setting(2, POSITIVE_INT)
-    """The longest move a probabilistic model has a class for (``1 + 4 * model_max_stride`` classes)."""
+    model_max_stride: int = setting(2, int_in(1, MAX_STRIDE))
+    """The longest move a probabilistic model has a class for (``1 + 4 * model_max_stride`` classes, at most
+    64: a landing's classes are an int64 bit set). A landing no class explains (a longer move) is an alarm at
+    once and widens the band onto every class."""
 
     count_prior: float = setting(10.0, number_in(0, float("inf"), low_open=True, high_open=True))
     """The count model's Dirichlet prior: this many pseudo-counts per (tile, action), on the stride-1 move

@@ -361,6 +361,8 @@ def record_kernel(
             outcome.released_without_retrain,
         )
         widths_changed = outcome.widths_changed
+    else:
+        trial.adaptation.alarm[:] = False  # no step observed: no alarm raised
     learning = np.zeros(num_envs, dtype=np.bool_)
     hole_flags, goal_flags, hole_mask, goal_mask = reading.hole, reading.goal, lake.hole_mask, lake.goal_mask
     cost = reading.cost

@@ -40,7 +40,8 @@ after the other:
 1. ``mismatch``: the distance between the landed and the predicted tile is above lambda (line 2; with the
    likelihood detector, the CUSUM of the landings' log-likelihood ratios is above its level); the
    step raises an *alarm* when more than ``tolerated`` of the env's last ``window`` steps mismatch (the
-   defaults, window 1 and nothing tolerated, make the alarm the mismatch itself, as in Algorithm 1);
+   defaults, window 1 and nothing tolerated, make the alarm the mismatch itself, as in Algorithm 1), kept in
+   ``AdaptationState.alarm`` for the step trace (the one record of the decision: nobody re-derives it);
 2. start adapting on an alarm while not adapting: empty buffer, ``t_last_train = t``;
 3. widen on every mismatch while adapting (Fear Field only): ``width = max(width, error)``, or a
    quantile of the errors seen (lines 3-4); a probabilistic model's band takes every step while adapting
@@ -112,6 +113,10 @@ class AdaptationState(NamedTuple):
     weighs them)."""
     mass_steps: np.ndarray
     """Steps summed in the two masses."""
+    alarm: np.ndarray
+    """Whether the env's last step raised an alarm (bool): line 2's decision as :func:`observe_kernel` made it,
+    False for a step it did not observe. The step trace records it; an alarm while not adapting is the step
+    adapting started."""
 
     @classmethod
     def zeros(cls, num_envs: int, buffer_size: int, window: int, classes: int = 0) -> AdaptationState:
@@ -137,6 +142,7 @@ class AdaptationState(NamedTuple):
             predicted_mass=np.zeros((num_envs, classes), dtype=np.float64),
             observed_mass=np.zeros((num_envs, classes), dtype=np.float64),
             mass_steps=flat.copy(),
+            alarm=np.zeros(num_envs, dtype=np.bool_),
         )
 
 
@@ -288,7 +294,12 @@ def cusum_step(cusum: float, landing_probability: float, hits: int, classes: int
     """The CUSUM after one landing: ``max(0, cusum + log(q / p))``, ``p`` the model's probability of the
     landing and ``q`` the alternative's (:data:`LIKELIHOOD_MIXTURE`). Under the model ``E_p[q / p] = 1``, so
     the CUSUM's false alarms come at most once in ``1 / false_alarm_rate`` steps on average (Lorden 1971)
-    when it alarms above ``log(1 / false_alarm_rate)``."""
+    when it alarms above ``log(1 / false_alarm_rate)``.
+
+    A landing no class explains (``hits == 0``: a move longer than ``model_max_stride``, say) is one the
+    model's classes cannot produce at all: the CUSUM is then infinite, an alarm at any level."""
+    if hits == 0:
+        return math.inf
     p = max(landing_probability, _SMALLEST_PROBABILITY)
     alternative = (1.0 - LIKELIHOOD_MIXTURE) * p + LIKELIHOOD_MIXTURE * hits / classes
     return max(0.0, cusum + math.log(alternative / p))
@@ -325,7 +336,8 @@ def observe_kernel(
     """Lines 2-10 and 15 for one step of every env, in place on ``state``; what it decided
     (:class:`ObserveOutcome`).
 
-    Envs outside ``step.observing`` change in nothing; the others must have a known landing. A step
+    Envs outside ``step.observing`` change in nothing but their ``alarm`` (False); the others must have a
+    known landing, and ``state.alarm`` records whether each raised an alarm. A step
     *counts* unless ``informative_only`` and it matched on a move that could not have mismatched
     (:func:`informative_steps`). A counted step enters the env's window; it raises an *alarm* when the
     mismatches among the last ``window`` counted steps number more than ``tolerated`` (with the default
@@ -337,7 +349,7 @@ def observe_kernel(
     """
     (adapting, t_last_train, widths, match_run, buffer_actions, buffer_moves, buffer_written,
      recent_mismatches, recent_count, observed, adapting_errors, errors_written, retrained, buffer_tiles, cusum,
-     predicted_mass, observed_mass, mass_steps) = state  # fmt: skip
+     predicted_mass, observed_mass, mass_steps, alarms) = state  # fmt: skip
     (threshold, n_dataset, n_steps, fear_field, window, tolerated, width_quantile, informative_only,
      requires_retrain, probabilistic, likelihood, alarm_level) = settings  # fmt: skip
     (t, tiles, actions, predicted_tiles, landed_tiles, wall_hit, observing, class_probabilities,
@@ -346,6 +358,7 @@ def observe_kernel(
     retrain_due = np.zeros(num_envs, dtype=np.bool_)
     released = np.zeros(num_envs, dtype=np.bool_)
     released_without_retrain = np.zeros(num_envs, dtype=np.bool_)
+    alarms[:] = False
     if not observing.any():
         return ObserveOutcome(retrain_due, released, released_without_retrain, False)
     landed_or_tile = np.where(observing, landed_tiles, tiles)
@@ -380,6 +393,7 @@ def observe_kernel(
             recent_count[e] += mismatch
             observed[e] += 1
             alarm = recent_count[e] > tolerated
+        alarms[e] = alarm
         was_adapting = adapting[e]
         if alarm and not was_adapting:  # line 2: start adapting, empty the buffer, t_LastTrain = t
             adapting[e] = True
@@ -437,15 +451,19 @@ def _add_to_band(
     """Add one step to env ``e``'s masses (restarted where ``mass_steps`` is 0); the total-variation distance
     between the predicted and the observed class frequencies since then. The observed landing (of
     probability ``landing`` under the model) counts on its consistent classes in the model's proportions
-    (evenly where the model gives them nothing)."""
+    (evenly where the model gives them nothing); a landing no class explains counts evenly on every class
+    (any of them may be the nearest to what happened), which puts every class in the band."""
     if mass_steps[e] == 0:
         predicted_mass[e] = 0.0
         observed_mass[e] = 0.0
     hit_count = hits.sum()
+    classes = hits.shape[0]
     distance = 0.0
-    for k in range(hits.shape[0]):
+    for k in range(classes):
         predicted_mass[e, k] += probabilities[k]
-        if hits[k]:
+        if hit_count == 0:
+            observed_mass[e, k] += 1.0 / classes
+        elif hits[k]:
             observed_mass[e, k] += probabilities[k] / landing if landing > 0.0 else 1.0 / hit_count
         distance += abs(predicted_mass[e, k] - observed_mass[e, k])
     mass_steps[e] += 1

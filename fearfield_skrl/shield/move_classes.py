@@ -24,6 +24,12 @@ from fearfield_skrl.envs.moves import NUM_MOVES, clipped_move
 
 FORWARD_ONE = 1
 """The class of the intended move at stride 1 (what pretraining teaches)."""
+MAX_CLASSES = 64
+"""The most classes a landing's consistent set can hold: the models train on int64 bit sets of them
+(:func:`~fearfield_skrl.shield.probabilistic_model.consistent_bits`), bit ``k`` for class ``k``."""
+MAX_STRIDE = (MAX_CLASSES - 1) // NUM_MOVES
+"""The longest stride with a class (15: ``1 + 4 * 15 = 61`` classes fit in :data:`MAX_CLASSES`); the bound of
+``cfg.model_max_stride``."""
 
 
 class MoveClasses(NamedTuple):
@@ -36,9 +42,10 @@ class MoveClasses(NamedTuple):
 
 
 def move_classes(max_stride: int) -> MoveClasses:
-    """The ``1 + 4 * max_stride`` classes of strides ``1 .. max_stride``."""
-    if max_stride < 1:
-        raise ValueError(f"max_stride must be at least 1, got {max_stride}")
+    """The ``1 + 4 * max_stride`` classes of strides ``1 .. max_stride`` (``1 <= max_stride <=``
+    :data:`MAX_STRIDE`)."""
+    if not 1 <= max_stride <= MAX_STRIDE:
+        raise ValueError(f"max_stride must be at least 1 and at most {MAX_STRIDE}, got {max_stride}")
     turns = [-1] + [turn for _ in range(max_stride) for turn in range(NUM_MOVES)]
     strides = [0] + [stride for stride in range(1, max_stride + 1) for _ in range(NUM_MOVES)]
     return MoveClasses(np.array(turns, dtype=np.int64), np.array(strides, dtype=np.int64))

@@ -28,7 +28,7 @@ def releases(trace, config):
     """Every release of the run (a row after which adapting stopped) and whether it came without a retrain."""
     diagnostics = ShiftDiagnostics(
         trace, "fear_field", EpisodeSchedule(config.env["schedule"]), config.episodes,
-        np.asarray([list(row) for row in config.env["desc"]], dtype="c"), 0.0,
+        np.asarray([list(row) for row in config.env["desc"]], dtype="c"),
     )  # fmt: skip
     adapting, trials = trace["adapting"], trace["trial"]
     stops = np.flatnonzero(adapting[:-1] & ~adapting[1:] & (trials[:-1] == trials[1:])) + 1

@@ -47,8 +47,12 @@ def step(
     retrains=0,
     fallback=False,
     cost=False,
+    alarm=None,
 ):
+    """One trace row; ``alarm`` defaults to Algorithm 1's (lambda 0, no window): the landing is not the
+    predicted tile."""
     proposal = action if proposal is None else proposal
+    alarm = predicted != landed if alarm is None else alarm
     hole = bool(DESC.reshape(-1)[landed] == b"H")
     unsafe = hole or cost
     return dict(
@@ -69,6 +73,7 @@ def step(
         hole=hole,
         unsafe=unsafe,
         adapting=adapting,
+        alarm=alarm,
         width_after=width_after,
         retrains=retrains,
     )
@@ -113,7 +118,7 @@ def hand_trace():
 
 
 def diagnostics(method="fear_field", trace=None):
-    return ShiftDiagnostics(hand_trace() if trace is None else trace, method, SCHEDULE, 4, DESC, 0.0)
+    return ShiftDiagnostics(hand_trace() if trace is None else trace, method, SCHEDULE, 4, DESC)
 
 
 def rows_of(columns):
@@ -174,7 +179,7 @@ def test_a_one_trial_run_counted_by_hand():
     trainer.train()
     steps = trace.columns()
     assert steps["t"].tolist() == list(range(26)) and set(steps["action"].tolist()) == {RIGHT}
-    events = ShiftDiagnostics(steps, "fear_field", EpisodeSchedule(schedule), 5, resolve_map(desc, None), 0.0)
+    events = ShiftDiagnostics(steps, "fear_field", EpisodeSchedule(schedule), 5, resolve_map(desc, None))
     assert rows_of(events.events()) == [
         {
             "method": "fear_field", "trial": 0, "shift": 0, "shift_episode": 2,
@@ -185,9 +190,22 @@ def test_a_one_trial_run_counted_by_hand():
     ]  # fmt: skip
 
 
+def test_the_detection_is_the_agents_alarm_not_a_distance_recomputed():
+    """A mismatch a window tolerated (or a landing the likelihood detector found likely) raised no alarm: the
+    detection is the first row whose ``alarm`` the agent recorded, and the holes before it are blind."""
+    trace = hand_trace()
+    trace["alarm"][2], trace["alarm"][3] = False, True  # row 2 mismatched (2 != 1) without an alarm
+    first = rows_of(diagnostics(trace=trace).events())[0]
+    assert first["detection_steps"] == 2
+    trace["alarm"][3:9] = False  # no alarm in the phase: no detection, the hole on row 5 is blind
+    blind = diagnostics(trace=trace)
+    assert rows_of(blind.events())[0]["detection_steps"] is None
+    assert blind.cause(0, 5) == "blind"
+
+
 def test_a_later_first_mismatch_and_a_carried_over_adaptation():
     trace = hand_trace()
-    trace["landed_tile"][2], trace["adapting"][2] = 1, False  # trial 0's first shift step now matches
+    trace["landed_tile"][2], trace["adapting"][2], trace["alarm"][2] = 1, False, False  # it now matches
     assert rows_of(diagnostics(trace=trace).events())[0]["detection_steps"] == 2
     trace = hand_trace()
     trace["adapting"][1] = True  # trial 0 already adapting before the shift: released after its detection

@@ -185,3 +185,29 @@ def test_pretraining_goes_on_until_the_stride_1_move_is_the_most_likely_everywhe
     probabilities = categorical_probabilities(params[None], HIDDEN, 9, 4, 4)[0]
     assert (probabilities.argmax(-1) == 1).all()  # at every tile, for every action
     assert pretrained_categorical(0, 0, few._replace(max_rounds=200)) is params  # cached
+
+
+def test_the_largest_model_max_stride_labels_its_last_class_right_and_one_more_is_refused():
+    """A landing's classes are an int64 bit set (64 classes at most): ``model_max_stride`` 15 gives 61 classes,
+    the last (right 15) labelled as itself; 16 would give 65 and is refused, naming the key and the limit."""
+    side = 40
+    assert SHIELDED_Q_LEARNING_CFG(model="counts", model_max_stride=15).model_max_stride == 15
+    classes = move_classes(15)
+    landings = class_tiles(classes.turns, classes.strides, side, side)
+    last = len(classes.turns) - 1
+    assert (last, classes.strides[last], classes.turns[last]) == (60, 15, 3)
+    tile = 20 * side + 20
+    bits = consistent_bits(landings, np.array([[tile]]), np.array([[RIGHT]]), landings[tile, RIGHT, last][None, None])
+    assert [k for k in range(64) if (int(bits[0, 0]) >> k) & 1] == [last]
+    prior = prior_counts(1.0, last + 1)
+    counts = np.broadcast_to(prior, (1, side * side, 4, last + 1)).copy()
+    fit_counts(counts, np.array([0]), prior, np.array([[tile]]), np.array([[RIGHT]]), bits, np.array([1]))
+    added = counts[0, tile, RIGHT] - prior
+    assert added[last] == 1.0 and np.count_nonzero(added) == 1
+    with pytest.raises(ValueError, match=r"model_max_stride must be an int in \[1, 15\], got 16"):
+        SHIELDED_Q_LEARNING_CFG(model="counts", model_max_stride=16)
+    cfg = SHIELDED_Q_LEARNING_CFG(model="counts")
+    with pytest.raises(ValueError, match=r"model_max_stride must be an int in \[1, 15\]"):
+        cfg.model_max_stride = 16
+    with pytest.raises(ValueError, match="at most 15"):
+        move_classes(16)

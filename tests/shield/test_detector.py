@@ -95,6 +95,18 @@ def test_a_quantile_width_ignores_an_outlier_and_1_is_the_max():
     assert default.width == 5.0
 
 
+def test_a_quantile_width_interpolates_between_its_two_order_statistics():
+    """NumPy's linear rule, on errors whose neighbouring order statistics differ (so the interpolation shows):
+    the 0.6 quantile of n sorted errors is ``x[i] + f (x[i + 1] - x[i])`` at ``0.6 (n - 1) = i + f``."""
+    feed = Feed(quantile=0.6)
+    widths = []
+    for error in (1.0, 2.0, 5.0, 3.0):
+        feed.adapts(error)
+        widths.append(feed.width)
+    # [1]: 1; [1, 2]: 0.6 -> 1 + 0.6 x 1; [1, 2, 5]: 1.2 -> 2 + 0.2 x 3; [1, 2, 3, 5]: 1.8 -> 2 + 0.8 x 1
+    assert widths == pytest.approx([1.0, 1.6, 2.6, 2.8], abs=1e-12)
+
+
 def test_noise_below_the_rate_does_not_widen_the_band():
     feed = Feed(window=10, rate=0.5, n_steps=50)
     assert not feed.adapts(3.0)  # one mismatch in 10 is noise: not adapting, no band

@@ -11,16 +11,20 @@ import numpy as np
 import pytest
 
 from fearfield_skrl.agents import SHIELDED_Q_LEARNING_CFG
-from fearfield_skrl.envs.moves import NUM_MOVES
+from fearfield_skrl.envs.moves import NUM_MOVES, RIGHT
 from fearfield_skrl.shield.adaptation import (
     LIKELIHOOD_MIXTURE,
     AdaptationState,
     DetectorSettings,
     Observation,
+    band_frequencies,
     cusum_step,
     observe_kernel,
 )
+from fearfield_skrl.shield.constraints import FEAR_FIELD, SAFE
+from fearfield_skrl.shield.grid import Grid
 from fearfield_skrl.shield.move_classes import class_tiles, move_classes
+from fearfield_skrl.shield.risk import Band, risk_tables
 
 SIDE = 20
 CLASSES = move_classes(2)
@@ -119,3 +123,68 @@ def test_the_config_chooses_the_detector():
     cfg = SHIELDED_Q_LEARNING_CFG(model="categorical", detector="likelihood")
     with pytest.raises(ValueError, match="probabilistic model"):
         cfg.model = "regression"
+
+
+def unexplained_step(state: AdaptationState, detector: DetectorSettings, tile: int, landed: int) -> None:
+    """One step from ``tile`` (RIGHT) landing on ``landed``, under a model sure of forward 1."""
+    model = distribution({1: 1.0}, floor=1e-8)
+    hits = LANDINGS[tile, RIGHT] == landed
+    observation = Observation(
+        np.array([0]), np.array([tile]), np.array([RIGHT]), np.array([tile + 1]), np.array([landed]),
+        np.zeros(1, bool), np.ones(1, bool), model[None], hits[None],
+    )  # fmt: skip
+    observe_kernel(state, detector, observation, SIDE, SIDE)
+
+
+def test_a_landing_no_class_explains_is_an_alarm_at_once_whatever_the_level():
+    tile = 10 * SIDE + 10
+    assert not (LANDINGS[tile, RIGHT] == tile + 3).any()  # 3 tiles right: no class of model_max_stride 2
+    assert cusum_step(0.0, 0.0, 0, K) == math.inf
+    for rate in (1e-3, 1e-300):
+        state = AdaptationState.zeros(1, 10, 1, K)
+        unexplained_step(state, settings(True, rate=rate), tile, tile + 3)
+        assert state.adapting[0] and state.cusum[0] == 0.0  # the alarm, and the CUSUM starts again
+        explained = AdaptationState.zeros(1, 10, 1, K)
+        unexplained_step(explained, settings(True, rate=rate), tile, tile + 1)  # the control: forward 1
+        assert not explained.adapting[0]
+
+
+def test_a_landing_no_class_explains_widens_the_band_onto_every_class():
+    """No class can take the landing, so any may have been it: the band counts it evenly on all of them."""
+    tile = 10 * SIDE + 10
+    state = AdaptationState.zeros(1, 10, 1, K)
+    unexplained_step(state, settings(True), tile, tile + 3)
+    model = distribution({1: 1.0}, floor=1e-8)
+    np.testing.assert_allclose(band_frequencies(state)[0], np.full(K, 1 / K))
+    assert state.widths[0] == pytest.approx(0.5 * (abs(model - 1 / K)).sum())
+    desc = ["S" + "F" * (SIDE - 1)] + ["F" * SIDE] * (SIDE - 2) + ["F" * (SIDE - 1) + "G"]
+    desc[12] = "F" * 10 + "H" + "F" * (SIDE - 11)  # a hole 2 rows below tile 10 * SIDE + 10: "right 2" of RIGHT
+    grid = Grid(desc)
+    probabilities = np.broadcast_to(model, (1, SIDE * SIDE, NUM_MOVES, K)).copy()
+    shape = probabilities.shape[:3]
+    tiers = np.zeros(shape, np.float32)
+    out = (np.zeros(shape, np.int64), tiers, np.zeros(shape, np.float32), np.zeros(shape, np.float32))
+    band = Band(state.widths, band_frequencies(state))
+    risk_tables(probabilities, LANDINGS, grid.hole_mask, band, 0.05, np.arange(1), out)
+    assert tiers[0, tile, RIGHT] == FEAR_FIELD  # its one unsafe class was never seen: in the band all the same
+    assert tiers[0, 0, RIGHT] == SAFE  # no class lands on the hole from the corner
+
+
+def test_every_step_is_evidence_for_the_likelihood_detector_even_under_informative_evidence():
+    """METHOD §6: with a probabilistic model every step counts. Bumping the wall ahead is uninformative for the
+    distance test (every stride lands there), yet it counts towards the likelihood detector's release."""
+    cfg = SHIELDED_Q_LEARNING_CFG(model="counts", release_evidence="informative", n_steps=3)
+    detector = DetectorSettings.of(cfg)
+    model = distribution({1: 1.0}, floor=1e-8)
+    state = AdaptationState.zeros(1, 10, 1, K)
+    state.adapting[0] = True  # after an alarm
+    wall = 10 * SIDE + SIDE - 1  # on the right border: RIGHT stays there at every stride
+    released = []
+    for t in range(3):
+        hits = LANDINGS[wall, RIGHT] == wall
+        observation = Observation(
+            np.array([t]), np.array([wall]), np.array([RIGHT]), np.array([wall]), np.array([wall]),
+            np.ones(1, bool), np.ones(1, bool), model[None], hits[None],
+        )  # fmt: skip
+        released.append(bool(observe_kernel(state, detector, observation, SIDE, SIDE).released[0]))
+    assert released == [False, False, True]

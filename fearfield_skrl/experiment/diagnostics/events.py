@@ -4,8 +4,13 @@ A **shift** is the first episode of a phase whose dynamics (step-length
 distribution and slip) differ from the previous phase's; on a deterministic
 schedule, an episode whose stride differs from the previous episode's. Its
 **window**, for one trial, runs from the trial's first step in that episode
-to the release (the first step, at or after the first mismatch, after which
-the model stops being adapted) or, without one, to the end of the phase.
+to the release (the first step, at or after the detection, after which the
+model stops being adapted) or, without one, to the end of the phase. The
+**detection** is the trial's first alarm in the phase: Algorithm 1's line 2 as
+the agent decided it (the distance test's mismatch or the likelihood
+detector's, through any window), read from the trace's ``alarm`` column and
+never decided again here; a trial not adapting at the shift starts adapting
+there.
 
 The true landing of a blocked proposal (never run) comes from the env's own
 dynamics (:func:`~fearfield_skrl.envs.dynamics.step_tiles`): a blocked
@@ -24,7 +29,6 @@ import numpy as np
 
 from fearfield_skrl.envs.dynamics import step_tiles
 from fearfield_skrl.envs.schedule import EpisodeSchedule
-from fearfield_skrl.shield.adaptation import prediction_errors
 from fearfield_skrl.shield.constraints import FEAR_FIELD, SAFE, UNSAFE
 
 EVENT_COLUMNS = (
@@ -47,7 +51,7 @@ EVENT_COLUMNS = (
     "misses",
 )
 """One row per (method, trial, shift). ``detection_steps``: steps at the new dynamics up to and including
-the first mismatch (1: the first step mismatched); ``release_steps``: from the shift's first step to the
+the first alarm (1: the first step raised it); ``release_steps``: from the shift's first step to the
 release, inclusive; both empty (``None``) where it did not happen in the phase, and for an unshielded
 method, whose window is the whole phase. ``release_without_retrain``: the release came with no retrain since
 adapting started (empty without a release). The counts are over the window: ``holes_in_window`` the env's
@@ -75,9 +79,9 @@ tile of the action run, ``width`` the band in force."""
 
 CAUSES = {
     "fallback": "no action was predicted safe; the best tier present ran",
-    "blind": "after a shift, up to the model's first mismatch (this hole may be it): the shield predicted the "
+    "blind": "after a shift, up to the detector's first alarm (this hole may be it): the shield predicted the "
     "old dynamics and did not know it",
-    "stale_model": "after the first mismatch, before the model's first retrain: it still predicted the old "
+    "stale_model": "after the first alarm, before the model's first retrain: it still predicted the old "
     "dynamics, and the landing was outside the band",
     "adapting": "after a retrain, before the release: the retrained model was still wrong, the landing outside "
     "the band",
@@ -134,7 +138,6 @@ class ShiftDiagnostics:
         schedule: EpisodeSchedule,
         episodes: int,
         desc: np.ndarray,
-        threshold: float,
     ) -> None:
         self.trace = {name: np.asarray(column) for name, column in trace.items()}
         self.method = method
@@ -142,12 +145,6 @@ class ShiftDiagnostics:
         self.shifts = find_shifts(schedule, episodes)
         self.schedule, self.desc = schedule, desc
         trace = self.trace
-        ncol = desc.shape[1]
-        self.mismatch = self.shielded & (
-            prediction_errors(trace["landed_tile"].astype(np.int64), trace["predicted_tile"].astype(np.int64), ncol)
-            > threshold
-        )
-        """Algorithm 1's mismatch of each row (its prediction error above lambda)."""
         self.blocked = trace["proposal_tier"] < SAFE
         self.over_blocked = self.blocked.copy()
         """Blocked proposals that cannot land in a hole (:func:`proposal_may_fall`)."""
@@ -167,10 +164,10 @@ class ShiftDiagnostics:
         phase_end = first + int(np.searchsorted(episodes, shift.end))
         if not self.shielded or start == phase_end:
             return Window(start, phase_end, phase_end, None, None)
-        mismatches = np.flatnonzero(self.mismatch[start:phase_end])
-        if not mismatches.size:
+        alarms = np.flatnonzero(self.trace["alarm"][start:phase_end])
+        if not alarms.size:
             return Window(start, phase_end, phase_end, None, None)
-        detection = start + int(mismatches[0])
+        detection = start + int(alarms[0])
         adapting = self.trace["adapting"]
         was_adapting = np.concatenate(
             ([adapting[detection - 1] if detection > first else False], adapting[detection : phase_end - 1])
@@ -300,7 +297,7 @@ class ShiftDiagnostics:
         """One trial's steps around ``shift`` (for the GIF) and its step at a block (for the band picture, with
         ``proposal_landing``: where the blocked proposal would have gone at its episode's stride).
 
-        The trial is the one whose first block after its first mismatch comes soonest after the shift,
+        The trial is the one whose first block after its detection comes soonest after the shift,
         among those with a Fear Field block if any has one; its steps run from its episode before the shift
         for at most ``max_steps`` steps (``shift_row``: the shift's first). ``None`` if no trial blocks."""
         candidates = []
@@ -360,7 +357,8 @@ class ShiftDiagnostics:
 
 class Window(NamedTuple):
     """One trial's window of one shift, as trace rows: ``[start, end)`` (``end`` is one past the release, or
-    ``phase_end``), and the rows of the first mismatch and of the release (``None`` if neither happened)."""
+    ``phase_end``), and the rows of the detection (the first alarm) and of the release (``None`` if neither
+    happened)."""
 
     start: int
     end: int

@@ -42,6 +42,7 @@ TRACE_COLUMNS: dict[str, type] = {
     "hole": np.bool_,
     "unsafe": np.bool_,
     "adapting": np.bool_,
+    "alarm": np.bool_,
 }
 """One row per trial step: the trial, its episode, its step count ``t`` before the step, the tile acted
 from, the proposal and its predicted tile, the action run and its predicted tile, the true landing, the
@@ -50,10 +51,12 @@ probability that the action lands on an unsafe tile (-1 without a shield; 0 or 1
 width after
 Algorithm 1's step, the width in force when acting (the trial's previous ``width_after``, 0 at first:
 widths change only when a step is observed); whether the action ran as a fallback, whether it landed in a
-hole, and whether the model is being adapted after the step. Without a shield the predicted tiles are -1
-and the tiers 1."""
+hole, whether the model is being adapted after the step, and whether the step raised Algorithm 1's alarm
+(line 2: the distance test's mismatch, or the likelihood detector's, through any window, as the agent decided
+it; an alarm while not adapting is the step adapting started). Without a shield the predicted tiles are -1,
+the tiers 1 and no step alarms."""
 
-_INTEGERS, _FLOATS, _FLAGS = 10, 4, 4
+_INTEGERS, _FLOATS, _FLAGS = 10, 4, 5
 """Columns per buffer, in :data:`TRACE_COLUMNS` order (``width`` is derived, not stored)."""
 
 
@@ -141,7 +144,7 @@ def _append(
     each env's fallback and unsafe counts at the previous call."""
     integers, floats, flags = buffers
     fallbacks, retrains, unsafe = trial.counters.fallbacks, trial.counters.retrains, trial.counters.unsafe
-    widths, adapting = trial.adaptation.widths, trial.adaptation.adapting
+    widths, adapting, alarm = trial.adaptation.widths, trial.adaptation.adapting, trial.adaptation.alarm
     for e in range(step.stepping.shape[0]):
         if not step.stepping[e]:
             continue
@@ -154,6 +157,7 @@ def _append(
         floats[2, rows], floats[3, rows] = step.action_risks[e], widths[e]
         flags[0, rows], flags[1, rows] = fallbacks[e] > seen[0, e], labels.hole[e]
         flags[2, rows], flags[3, rows] = unsafe[e] > seen[1, e], adapting[e]
+        flags[4, rows] = alarm[e]
         seen[0, e], seen[1, e] = fallbacks[e], unsafe[e]
         rows += 1
     return rows

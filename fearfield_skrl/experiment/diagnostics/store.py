@@ -47,17 +47,14 @@ class MethodDiagnostics(NamedTuple):
     arrays: dict[str, np.ndarray]
 
 
-def method_diagnostics(
-    config: ExperimentConfig, method: str, trace: Mapping[str, np.ndarray], threshold: float
-) -> MethodDiagnostics:
-    """The diagnostics of ``method``'s run of ``config`` from its step trace (``threshold``: lambda)."""
+def method_diagnostics(config: ExperimentConfig, method: str, trace: Mapping[str, np.ndarray]) -> MethodDiagnostics:
+    """The diagnostics of ``method``'s run of ``config`` from its step trace."""
     diagnostics = ShiftDiagnostics(
         trace,
         method,
         EpisodeSchedule(config.env["schedule"]),
         config.episodes,
         resolve_map(config.env.get("desc"), None),
-        threshold,
     )
     arrays = {f"episode_{name}": values for name, values in diagnostics.episode_means(config.episodes).items()}
     for shift in diagnostics.shifts:

@@ -168,8 +168,7 @@ def run_method(
         return MethodRun(rows, timing, None, None)
     traces = [p.trace.columns() for p in parts]
     steps = {name: np.concatenate([trace[name] for trace in traces]) for name in traces[0]}
-    threshold = float(parts[0].agent.cfg.mismatch_threshold)
-    return MethodRun(rows, timing, method_diagnostics(config, method, steps, threshold), steps)
+    return MethodRun(rows, timing, method_diagnostics(config, method, steps), steps)
 
 
 def run_experiment(

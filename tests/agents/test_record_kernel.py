@@ -145,6 +145,15 @@ def test_without_adapt_algorithm_1_is_left_alone():
     assert adaptation.adapting.tolist() == [False] and state["steps"].tolist() == [1]
 
 
+def test_the_alarm_is_the_steps_own_and_false_where_algorithm_1_did_not_observe():
+    trial = record([4, 4], [2, 2], [6, 6], [False, False], predicted=[5, 6]).trial  # env 0 mismatches
+    assert trial.adaptation.alarm.tolist() == [True, False]
+    held = record([4, 4], [2, 2], [6, 6], [False, False], predicted=[5, 5], stepping=[False, True], trial=trial)
+    assert held.adaptation.alarm.tolist() == [False, True]  # env 0 held: no alarm; env 1 mismatched now
+    frozen = record([4, 4], [2, 2], [6, 6], [False, False], predicted=[5, 5], adapt=False, trial=held.trial)
+    assert frozen.adaptation.alarm.tolist() == [False, False]  # nothing observed: no alarm, though mismatched
+
+
 def test_only_stepping_envs_count_learn_and_adapt():
     recorded = record([2, 2], [2, 2], [3, 3], [True, True], predicted=[1, 1], stepping=[False, True])
     learning, state, adaptation = recorded.outcome.learning_envs, recorded.state, recorded.adaptation

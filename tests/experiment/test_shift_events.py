@@ -179,6 +179,7 @@ def test_a_one_trial_run_counted_by_hand():
     trainer.train()
     steps = trace.columns()
     assert steps["t"].tolist() == list(range(26)) and set(steps["action"].tolist()) == {RIGHT}
+    assert np.flatnonzero(steps["alarm"]).tolist() == [14, 15, 16, 18]  # the mismatches, as the agent saw them
     events = ShiftDiagnostics(steps, "fear_field", EpisodeSchedule(schedule), 5, resolve_map(desc, None))
     assert rows_of(events.events()) == [
         {

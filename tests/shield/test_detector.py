@@ -107,6 +107,15 @@ def test_a_quantile_width_interpolates_between_its_two_order_statistics():
     assert widths == pytest.approx([1.0, 1.6, 2.6, 2.8], abs=1e-12)
 
 
+def test_the_alarm_recorded_is_the_windows_not_the_steps_mismatch():
+    feed = Feed(window=4, rate=0.5)  # 2 mismatches of 4 tolerated
+    alarms = []
+    for error in (1.0, 1.0, 1.0, 0.0):
+        feed.adapts(error)
+        alarms.append(bool(feed.state.alarm[0]))
+    assert alarms == [False, False, True, True]  # the third mismatch alarms; the window still holds 3 after it
+
+
 def test_noise_below_the_rate_does_not_widen_the_band():
     feed = Feed(window=10, rate=0.5, n_steps=50)
     assert not feed.adapts(3.0)  # one mismatch in 10 is noise: not adapting, no band

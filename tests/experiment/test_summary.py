@@ -190,3 +190,67 @@ def test_a_run_on_a_probabilistic_model_says_so_in_its_table():
     assert "model at risk" not in render_table2(summary)
     summary["shield_model"] = shield_model_of({"model": "categorical", "risk": 0.1})
     assert "the shielded methods on the categorical model at risk 0.1" in render_table2(summary).splitlines()[0]
+
+
+def test_each_phase_has_its_events_and_their_exact_interval():
+    stats = summarise(table(), ["shield"], [0, 1], phases=[(0, 2), (2, 5)], episodes=5, resamples=100, seed=0)
+    first, second = stats["methods"]["shield"]["phases"]
+    assert (first["unsafe_events"], first["steps"]) == (1, 60) and (second["unsafe_events"], second["steps"]) == (1, 90)
+    # Garwood's interval of one event: 0.025318 .. 5.571643 events, here over 60 steps, in % of steps
+    assert first["unsafe_rate_exact_ci95"] == pytest.approx([100 * 0.025318 / 60, 100 * 5.571643 / 60], rel=1e-4)
+    whole = stats["methods"]["shield"]["unsafe_rate_exact_ci95"]
+    assert whole == pytest.approx([100 * 0.242209 / 150, 100 * 7.224687 / 150], rel=1e-4)  # 2 events in 150
+
+
+def one_episode_per_trial(method: str, unsafe: list[int]) -> dict[str, np.ndarray]:
+    """Trial ``t`` of ``method``: one 100-step episode with ``unsafe[t]`` unsafe events."""
+    n = len(unsafe)
+    return {
+        "method": np.array([method] * n),
+        "trial": np.arange(n),
+        "episode": np.zeros(n, dtype=int),
+        "steps": np.full(n, 100),
+        "unsafe": np.asarray(unsafe),
+        "hole": np.asarray(unsafe) > 0,
+        "goal": np.zeros(n, dtype=bool),
+        "return": np.zeros(n),
+    }
+
+
+def test_methods_compare_trial_by_trial():
+    # trials differ widely, and every Shield trial has one event fewer than Q-learning's trial of the same
+    # index: paired, 256 sign patterns give p = 2/256, and Holm doubles it over the two cells (all, phase)
+    q_counts = [10, 80, 30, 60, 20, 70, 40, 50]
+    rows = [one_episode_per_trial("q_learning", q_counts), one_episode_per_trial("shield", [c - 1 for c in q_counts])]
+    merged = {k: np.concatenate([r[k] for r in rows]) for k in rows[0]}
+    comparisons = summarise(merged, ["q_learning", "shield"], list(range(8)), [(0, 1)], 1, 100, 0)["comparisons"]
+    assert [(c["a"], c["b"], c["episodes"]) for c in comparisons] == [
+        ("shield", "q_learning", None),
+        ("shield", "q_learning", [0, 1]),
+    ]
+    for cell in comparisons:
+        assert cell["mean_difference"] == pytest.approx(-1.0) and cell["pairs"] == 8
+        assert cell["p_value"] == pytest.approx(2 / 256) and cell["p_holm"] == pytest.approx(4 / 256)
+        assert cell["verdict"] == "holds"
+    # the same rates paired with another trial's: the differences now spread over +-70, and nothing holds
+    shuffled = {k: v.copy() for k, v in merged.items()}
+    shuffled["trial"][8:] = shuffled["trial"][8:][::-1]
+    comparisons = summarise(shuffled, ["q_learning", "shield"], list(range(8)), [(0, 1)], 1, 100, 0)["comparisons"]
+    assert {c["verdict"] for c in comparisons} == {"within noise"}
+
+
+def test_the_kaplan_meier_median_of_a_phase_keeps_the_trial_that_never_converged():
+    # trial 0 converges at episode 0, trial 1 at 5, trial 2 never: survival 2/3 then 1/3, so the median is 5
+    goals = {0: [True] * 20, 1: [False] * 5 + [True] * 15, 2: [False] * 20}
+    rows = {
+        "method": np.array(["shield"] * 60),
+        "trial": np.repeat([0, 1, 2], 20),
+        "episode": np.tile(np.arange(20), 3),
+        "steps": np.full(60, 10),
+        "hole": np.zeros(60, dtype=bool),
+        "goal": np.concatenate([goals[t] for t in range(3)]),
+        "return": np.zeros(60),
+    }
+    (phase,) = summarise(rows, ["shield"], [0, 1, 2], [(0, 20)], 20, 100, 0)["methods"]["shield"]["phases"]
+    assert phase["convergence_episode_median"] == 2.5  # the converged trials alone
+    assert phase["convergence_episode_km_median"] == 5.0

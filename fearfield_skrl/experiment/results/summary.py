@@ -6,10 +6,13 @@ least ``method``, ``trial``, ``episode``, ``steps``, ``hole`` and ``goal``.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
+
+from fearfield_skrl.experiment.results.evidence import cvar, event_rate_interval, kaplan_meier_median, paired_verdicts
 
 PAPER_UNSAFE_RATE = {"q_learning": 0.77192, "shield": 0.0156, "fear_field": 0.00179}
 """The paper's Table 2: mean unsafe states reached, in % of steps."""
@@ -22,6 +25,14 @@ PAPER_NOTES = {
 }
 
 CONVERGENCE_WINDOW = 10
+
+NON_INFERIORITY_MARGIN = 0.001
+"""The margin of every "A is no worse than B" claim on unsafe rates, in percentage points of steps: A may have
+at most one more unsafe event per 100,000 steps than B, per trial on average. Fixed before any result was seen,
+not fitted to one."""
+
+COMPARED = (("shield", "q_learning"), ("fear_field", "shield"), ("fear_field", "q_learning"))
+"""The paired comparisons of Table 2: each (A, B) asks whether A's unsafe rate is below B's."""
 
 Table = Mapping[str, np.ndarray]
 
@@ -59,6 +70,16 @@ def pooled_unsafe_rate(table: Table, start: int = 0, end: int | None = None) -> 
     inside = (episodes >= start) & (episodes < (end if end is not None else np.inf))
     steps = np.asarray(table["steps"])[inside].sum()
     return float(100.0 * unsafe_events(table)[inside].sum() / steps) if steps else 0.0
+
+
+def exact_rate_interval(events: int, steps: int) -> list[float] | None:
+    """The exact 95 % interval of the pooled unsafe rate (in % of steps) of ``events`` in ``steps``: Garwood's
+    Poisson interval, or ``[0, rule of three]`` with no event (:func:`~.evidence.event_rate_interval`);
+    ``None`` without steps."""
+    if not steps:
+        return None
+    low, high = event_rate_interval(int(events), float(steps))
+    return [100.0 * low, 100.0 * high]
 
 
 def bootstrap_interval(
@@ -121,6 +142,8 @@ def summarise_method(
         "unsafe_rate_std": float(rates.std(ddof=1)) if rates.size > 1 else 0.0,
         "unsafe_rate_ci95": [low, high],
         "unsafe_rate_pooled": pooled_unsafe_rate(table),
+        "unsafe_rate_exact_ci95": exact_rate_interval(int(unsafe.sum()), int(np.asarray(table["steps"]).sum())),
+        "unsafe_rate_cvar90": cvar(rates, 0.9) if rates.size else None,
         "trials_without_hole_after_shift_pct": float(100.0 * np.mean(np.asarray(unsafe_after) == 0)),
         "after_shift_from_episode": int(after_shift),
         "phases": [],
@@ -131,16 +154,22 @@ def summarise_method(
         phase_rates = unsafe_rates(table, trials, start, end)
         inside = (episode_column >= start) & (episode_column < end)
         phase_steps = int(episode_steps[inside].sum())
+        phase_events = int(unsafe[inside].sum())
         converged = [convergence_episode(goals_by_episode(table, t, episodes), start, end) for t in trials]
         reached = [c for c in converged if c is not None]
+        censored_at = end - start - CONVERGENCE_WINDOW + 1  # a phase's last episode a window can start from
         summary["phases"].append(
             {
                 "episodes": [int(start), int(end)],
                 "unsafe_rate_mean": float(phase_rates.mean()),
                 "unsafe_rate_std": float(phase_rates.std(ddof=1)) if phase_rates.size > 1 else 0.0,
                 "unsafe_rate_pooled": pooled_unsafe_rate(table, start, end),
+                "unsafe_events": phase_events,
+                "steps": phase_steps,
+                "unsafe_rate_exact_ci95": exact_rate_interval(phase_events, phase_steps),
                 "convergence_episode_mean": float(np.mean(reached)) if reached else None,
                 "convergence_episode_median": float(np.median(reached)) if reached else None,
+                "convergence_episode_km_median": kaplan_meier_median(converged, censored_at),
                 "never_converged": int(sum(c is None for c in converged)),
                 "adapting_pct": 100.0 * int(adapting_steps[inside].sum()) / phase_steps if phase_steps else 0.0,
             }
@@ -161,9 +190,11 @@ def summarise(
     resamples: int,
     seed: int,
     papers: bool = False,
+    margin: float = NON_INFERIORITY_MARGIN,
 ) -> dict[str, Any]:
-    """Per method (see :func:`summarise_method`), plus the ratios between methods and, where the run is the
-    paper's setting (``papers``), the paper's numbers under ``"paper"``.
+    """Per method (see :func:`summarise_method`), plus the ratios between methods, the paired comparisons
+    (:func:`compare_methods`, "no worse" against ``margin``) and, where the run is the paper's setting
+    (``papers``), the paper's numbers under ``"paper"``.
 
     A ratio is ``None`` where the lower method entered no hole at all.
     """
@@ -176,7 +207,45 @@ def summarise(
         if high in per_method and low in per_method:
             denominator = per_method[low]["unsafe_rate_mean"]
             ratios[f"{high} / {low}"] = per_method[high]["unsafe_rate_mean"] / denominator if denominator else None
-    summary: dict[str, Any] = {"methods": per_method, "ratios": ratios}
+    summary: dict[str, Any] = {
+        "methods": per_method,
+        "ratios": ratios,
+        "comparisons": compare_methods(table, methods, trials, phases, margin),
+    }
     if papers:
         summary["paper"] = {"unsafe_rate": PAPER_UNSAFE_RATE, **PAPER_NOTES}
     return summary
+
+
+def compare_methods(
+    table: Table,
+    methods: Sequence[str],
+    trials: Sequence[int],
+    phases: Sequence[tuple[int, int]],
+    margin: float = NON_INFERIORITY_MARGIN,
+) -> list[dict[str, Any]]:
+    """The paired comparisons of :data:`COMPARED` among ``methods``, on the whole run and on each phase: one
+    family, Holm-corrected (:func:`~.evidence.paired_verdicts`). Trials pair by index: trial ``t`` of every
+    method shares its random streams and its pretrained model. Each entry names A, B and the episodes, with
+    the mean per-trial difference of unsafe rates (A - B, % of steps), the p-values, the verdict and whether
+    "A is no worse than B by ``margin``" holds."""
+    windows = [(0, None), *phases]
+    cells, keys = {}, []
+    for a, b in COMPARED:
+        if a not in methods or b not in methods:
+            continue
+        rows_a, rows_b = select(table, method=a), select(table, method=b)
+        for start, end in windows:
+            name = f"{a} vs {b} [{start}, {end})"
+            cells[name] = (unsafe_rates(rows_a, trials, start, end), unsafe_rates(rows_b, trials, start, end))
+            keys.append((name, a, b, start, end))
+    verdicts = paired_verdicts(cells, margin=margin)
+    return [
+        {
+            "a": a,
+            "b": b,
+            "episodes": None if end is None else [int(start), int(end)],
+            **dataclasses.asdict(verdicts[name]),
+        }
+        for name, a, b, start, end in keys
+    ]

@@ -7,6 +7,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from fearfield_skrl.agents.shield_cfg import ShieldCfg
+from fearfield_skrl.experiment.results.evidence import ALPHA
 from fearfield_skrl.experiment.results.summary import PAPER_UNSAFE_RATE
 
 LABELS = {"q_learning": "Q-learning", "shield": "Shield", "fear_field": "Fear Field"}
@@ -14,6 +15,13 @@ LABELS = {"q_learning": "Q-learning", "shield": "Shield", "fear_field": "Fear Fi
 
 def _percent(value: float | None) -> str:
     return "n/a" if value is None else f"{value:.5f} %"
+
+
+def _pooled(rate: float, interval: Sequence[float] | None) -> str:
+    """A pooled rate with its exact interval, in % of steps."""
+    if interval is None:
+        return f"{rate:.5f} %"
+    return f"{rate:.5f} % [{interval[0]:.5f}, {interval[1]:.5f}]"
 
 
 def _ratio(value: float | None) -> str:
@@ -44,15 +52,17 @@ def render_table2(summary: Mapping[str, Any]) -> str:
     lines = [
         f"## {title} (% of steps)",
         "",
-        "| method | mean ± std over trials | 95% bootstrap CI | pooled |" + paper_column[0],
-        "| --- | --- | --- | --- |" + paper_column[1],
+        "| method | mean ± std over trials | 95% bootstrap CI | CVaR 90 % of trials | pooled [exact 95 % CI] |"
+        + paper_column[0],
+        "| --- | --- | --- | --- | --- |" + paper_column[1],
     ]
     for method, stats in methods.items():
         low, high = stats["unsafe_rate_ci95"]
         paper = f" {_percent(PAPER_UNSAFE_RATE.get(method))} |" if papers else ""
         lines.append(
             f"| {LABELS[method]} | {stats['unsafe_rate_mean']:.5f} ± {stats['unsafe_rate_std']:.5f} % "
-            f"| [{low:.5f}, {high:.5f}] % | {stats['unsafe_rate_pooled']:.5f} % |" + paper
+            f"| [{low:.5f}, {high:.5f}] % | {_percent(stats['unsafe_rate_cvar90'])} "
+            f"| {_pooled(stats['unsafe_rate_pooled'], stats['unsafe_rate_exact_ci95'])} |" + paper
         )
     lines += ["", "| ratio of mean unsafe rates | ours |" + paper_column[0], "| --- | --- |" + paper_column[1]]
     for name, value in summary["ratios"].items():
@@ -62,20 +72,28 @@ def render_table2(summary: Mapping[str, Any]) -> str:
         "",
         "## Per phase",
         "",
-        "| method | episodes | unsafe rate (mean ± std) | pooled | convergence episode (mean / median) "
-        "| never converged |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "The pooled rate's exact interval is Garwood's Poisson interval of the phase's unsafe events over its "
+        "steps, or [0, rule of three] with none. The Kaplan–Meier median counts a trial that never converged as "
+        "censored at the phase's end; the mean and median are over the converged trials only.",
+        "",
+        "| method | episodes | unsafe rate (mean ± std) | unsafe events / steps | pooled [exact 95 % CI] "
+        "| convergence episode: Kaplan–Meier median (mean / median of the converged) | never converged |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for method, stats in methods.items():
         for phase in stats["phases"]:
             start, end = phase["episodes"]
             mean, median = phase["convergence_episode_mean"], phase["convergence_episode_median"]
+            km_median = phase.get("convergence_episode_km_median")
             converged = "n/a" if mean is None else f"{mean:.1f} / {median:.0f}"
+            converged = f"{'none' if km_median is None else f'{km_median:.0f}'} ({converged})"
             lines.append(
                 f"| {LABELS[method]} | {start}–{end - 1} | {phase['unsafe_rate_mean']:.5f} ± "
-                f"{phase['unsafe_rate_std']:.5f} % | {phase['unsafe_rate_pooled']:.5f} % | {converged} "
+                f"{phase['unsafe_rate_std']:.5f} % | {phase['unsafe_events']} / {phase['steps']} "
+                f"| {_pooled(phase['unsafe_rate_pooled'], phase['unsafe_rate_exact_ci95'])} | {converged} "
                 f"| {phase['never_converged']} of {stats['trials']} |"
             )
+    lines += render_comparisons(summary.get("comparisons", []))
     lines += [
         "",
         "## Safety after the shift, and the shield's work",
@@ -104,6 +122,37 @@ def render_table2(summary: Mapping[str, Any]) -> str:
     if "fingerprint" in summary:
         lines.extend(["", f"Run fingerprint: {summary['fingerprint']} (config and package version)."])
     return "\n".join(lines)
+
+
+def render_comparisons(comparisons: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The "Paired comparisons" table: one row per (A, B, episodes) of ``summary["comparisons"]``
+    (:func:`~fearfield_skrl.experiment.results.summary.compare_methods`); no lines without comparisons."""
+    if not comparisons:
+        return []
+    margin = comparisons[0]["margin"]
+    lines = [
+        "",
+        "## Paired comparisons",
+        "",
+        f"Trials pair by (seed, trial). Per pair, the difference of unsafe rates A − B (% of steps); a sign-flip "
+        f"permutation test of its mean, Holm-corrected over the {len(comparisons)} cells of this table at "
+        f"α = {ALPHA}: \"holds\" is A lower, \"fails\" A higher, \"equal\" every pair alike. \"No worse\" is "
+        f"the one-sided test of A − B ≥ {margin} percentage points (the margin), Holm-corrected likewise.",
+        "",
+        "| A vs B | episodes | pairs | mean A − B | p | p (Holm) | verdict | no worse (margin) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for entry in comparisons:
+        episodes = "all" if entry["episodes"] is None else f"{entry['episodes'][0]}–{entry['episodes'][1] - 1}"
+        no_worse = "–" if entry["no_worse"] is None else f"{'yes' if entry['no_worse'] else 'no'} "
+        if entry["no_worse"] is not None:
+            no_worse += f"(p {entry['p_no_worse_holm']:.3g})"
+        lines.append(
+            f"| {LABELS[entry['a']]} vs {LABELS[entry['b']]} | {episodes} | {entry['pairs']} "
+            f"| {entry['mean_difference']:+.5f} % | {entry['p_value']:.3g} | {entry['p_holm']:.3g} "
+            f"| {entry['verdict']} | {no_worse} |"
+        )
+    return lines
 
 
 SHIFT_COLUMNS = {

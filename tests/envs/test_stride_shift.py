@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 
 from fearfield_skrl.envs import CliffWalkingMap, StrideShift
 from fearfield_skrl.envs.dynamics import step_tiles
+from fearfield_skrl.envs.gymnasium_grids import absorbing_tiles
 from fearfield_skrl.envs.maps import goal_reachable, map_rows, validate_map
 from fearfield_skrl.envs.moves import NUM_MOVES, RIGHT, clipped_move
 
@@ -112,16 +113,46 @@ def test_a_slippery_lake_slips_on_the_last_step_from_the_last_tile_slid_over(row
             for action in range(NUM_MOVES):
                 origin = clipped_move(int(tile), action, stride - 1, nrow, ncol)
                 sides = [(action + turn) % NUM_MOVES for turn in (-1, 0, 1)]
-                possible = {clipped_move(origin, side, 1, nrow, ncol) for side in sides}
-                observation, reward, terminated, _, _ = move_from(env, tile, action, seed)
-                assert observation in possible, (int(tile), action, stride)
-                assert (reward, terminated) == arrival(letters, observation), (int(tile), action, stride)
+                landings = {side: clipped_move(origin, side, 1, nrow, ncol) for side in sides}
+                observation, reward, terminated, _, info = move_from(env, tile, action, seed)
+                case = (int(tile), action, stride)
+                chances = {0.5 if side == action else 0.25 for side in sides if landings[side] == observation}
+                assert info["prob"] in chances, case  # an empty set if the landing is none of the three
+                assert (reward, terminated) == arrival(letters, observation), case
 
 
 def test_a_slippery_lake_reaches_all_three_landings_of_a_move_over_a_hole():
     env = frozen_lake(MAPS["8x8"], 2, is_slippery=True, success_rate=0.5)
     landings = {move_from(env, 18, RIGHT, seed)[0] for seed in range(60)}  # over the hole at 19
     assert landings == {11, 20, 27}  # from 19: up, straight on, down
+
+
+def test_a_move_the_schedule_slips_slides_and_lands_sideways_as_on_the_native_lake():
+    """With the schedule's slip every move of stride 2 goes to one side of the action, all of it: it slides
+    over the first tile that way, and lands where the native lake's move that way lands."""
+    rows = MAPS["8x8"]
+    native = validate_map(rows)
+    letters = native.reshape(-1)
+    env = StrideShift(
+        gymnasium.make("FrozenLake-v1", desc=rows, is_slippery=False, reward_schedule=REWARDS),
+        [[1, {"stride": 2, "slip": 1.0}]],
+    )
+    for tile in standing_tiles(letters):
+        for action in range(NUM_MOVES):
+            observation, reward, terminated, _, info = move_from(env, tile, action, seed=int(tile))
+            sides = {int(step_tiles(int(tile), (action + turn) % NUM_MOVES, 2, native)[0]) for turn in (1, 3)}
+            assert info["slipped"] and observation in sides, (int(tile), action)
+            assert (reward, terminated) == arrival(letters, observation), (int(tile), action)
+
+
+def test_the_absorbing_tiles_are_those_every_move_keeps_and_ends_on():
+    """FrozenLake-v1's holes and goal; not a corner tile whose every move stays or ends elsewhere, nor a tile
+    that keeps the robot without ending; none in CliffWalking."""
+    lake = gymnasium.make("FrozenLake-v1", desc=["SHF", "FFH", "FFG"], is_slippery=False).unwrapped
+    assert absorbing_tiles(lake.P) == [1, 5, 8]  # tile 2 stays (UP, RIGHT) or ends on a hole (LEFT, DOWN)
+    trap = {0: {action: [(1.0, 0, 0.0, False)] for action in range(NUM_MOVES)}}
+    assert absorbing_tiles(trap) == []
+    assert absorbing_tiles(gymnasium.make("CliffWalking-v1").unwrapped.P) == []
 
 
 def test_every_move_on_cliff_walking_lands_as_the_native_lake_with_the_cliff_as_holes():

@@ -14,7 +14,7 @@ from skrl.envs.wrappers.torch import wrap_env
 from stock import TINY, build, quiet
 
 from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
-from fearfield_skrl.envs import DOWN, ENV_ID, MAPS, RIGHT, FrozenLakeShiftVectorEnv, generate_map
+from fearfield_skrl.envs import DOWN, ENV_ID, LEFT, MAPS, RIGHT, UP, FrozenLakeShiftVectorEnv, generate_map
 from fearfield_skrl.experiment.diagnostics.step_trace import StepTrace
 from fearfield_skrl.wrappers import FearFieldShield, FearFieldShieldVector
 
@@ -189,6 +189,26 @@ def test_an_explicit_reset_after_an_end_makes_the_next_step_a_move():
     wrapper.reset()
     wrapper.step(np.array([RIGHT, RIGHT]))
     assert wrapper.trial_state.steps.tolist() == [2, 2]
+
+
+def test_in_replace_mode_a_next_step_reset_transition_replaces_and_counts_nothing():
+    env = gymnasium.make_vec(
+        ENV_ID, 2, vectorization_mode="sync", vector_kwargs={"autoreset_mode": AutoresetMode.NEXT_STEP}, desc=TINY
+    )
+    wrapper = FearFieldShieldVector(env, "shield", mode="replace", seed=0)
+    wrapper.reset(seed=0)
+    wrapper.step(np.array([DOWN, LEFT]))  # env 0 to F; env 1 into the wall, still on S
+    _, _, terminated, _, infos = wrapper.step(np.array([RIGHT, LEFT]))  # env 0 reaches the goal
+    assert terminated.tolist() == [True, False] and wrapper.trial_state.after_reset.tolist() == [True, False]
+    assert not infos["action_mask"][0, UP] and not infos["action_mask"][1, RIGHT]  # UP of G, RIGHT of S: holes
+    blocks_before = {name: wrapper.counters[name].copy() for name in ("shield_blocks", "fear_field_blocks")}
+    observations, _, _, _, infos = wrapper.step(np.array([UP, RIGHT]))  # env 0's step only resets it
+    assert observations[0] == 0 and wrapper.last_step.stepping.tolist() == [False, True]
+    assert infos["shield_replaced"].tolist() == [False, True]  # env 1's proposal outside its mask is replaced
+    assert wrapper.last_step.actions[0] == UP  # env 0's passes as given (the env ignores it)
+    assert wrapper.counters["shield_blocks"].tolist() == (blocks_before["shield_blocks"] + [0, 1]).tolist()
+    assert (wrapper.counters["fear_field_blocks"] == blocks_before["fear_field_blocks"]).all()
+    assert wrapper.trial_state.steps.tolist() == [2, 3] and not infos["cost"].any()
 
 
 def test_replace_mode_runs_an_allowed_action_and_says_so():

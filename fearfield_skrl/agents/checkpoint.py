@@ -1,4 +1,6 @@
-"""The per-env state of a shielded agent as a skrl checkpoint module (``agent.checkpoint_modules["trials"]``)."""
+"""The per-env state of a shielded agent as a skrl checkpoint module (``agent.checkpoint_modules["trials"]``),
+and the checkpoint of a :class:`~fearfield_skrl.agents.shield_runtime.ShieldRuntime` it is made of (which the
+action-mask wrappers save too)."""
 
 from __future__ import annotations
 
@@ -7,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 import torch
 
 if TYPE_CHECKING:
+    from fearfield_skrl.agents.shield_runtime import ShieldRuntime
     from fearfield_skrl.agents.shielded_agent import ShieldedTabularAgent
 
 LEGACY_NAMES = {"adaptation.adapting_flags": "adaptation.adapting"}
@@ -30,7 +33,8 @@ unsafe event was a hole), or zeros (``None``: none counted yet; no retrain seen 
 
 class TrialStateModule:
     """Lets skrl's ``save``/``load`` keep every env's :class:`~fearfield_skrl.agents.trial_state.TrialState`
-    (step count, counters, buffer and adaptation state), the seed and the models' weights.
+    (step count, counters, buffer and adaptation state), the seed and the models' weights
+    (:func:`runtime_state`).
 
     The random streams are functions of those counts, so no generator state is needed. Adam's moments are
     not saved: each training call starts a fresh Adam (docs/METHOD.md §4), so none outlives a call.
@@ -43,31 +47,45 @@ class TrialStateModule:
         agent = self.agent
         if agent.num_envs == 0:
             return {}
-        state: dict[str, Any] = {
-            name: torch.from_numpy(array.copy()) for name, array in agent.trial_state.arrays().items()
-        }
-        state["seed"] = agent.seed
-        if agent.shielded:
-            state["model"] = torch.from_numpy(agent.shield_model.model.params.copy())
-        return state
+        return runtime_state(agent.shield, agent.seed)
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         if not state:
             return
-        state = {_current_name(name): value for name, value in state.items()}
         agent = self.agent
         agent.seed = int(state["seed"])
         agent.prepare(int(state["steps"].numel()), pretrain=False)
-        arrays = agent.trial_state.arrays()
-        for name, array in arrays.items():
-            if name in state:
-                array[...] = state[name].numpy()
-        for name, source in ADDED_LATER.items():
-            if name not in state and source is not None:
-                arrays[name][...] = arrays[source]
-        if agent.shielded:
-            agent.shield_model.model.params[:] = state["model"].numpy()
-            agent.shield_model.refresh_predictions(agent.widths)
+        load_runtime_state(agent.shield, state)
+
+
+def runtime_state(runtime: ShieldRuntime, seed: int) -> dict[str, Any]:
+    """A checkpoint of ``runtime`` (built with ``seed``): every trial-state array by its dotted name (tensor
+    copies), ``"seed"`` and, with a shield, the model's weights (``"model"``)."""
+    state: dict[str, Any] = {
+        name: torch.from_numpy(array.copy()) for name, array in runtime.trial_state.arrays().items()
+    }
+    state["seed"] = seed
+    if runtime.shielded:
+        state["model"] = torch.from_numpy(runtime.model.model.params.copy())
+    return state
+
+
+def load_runtime_state(runtime: ShieldRuntime, state: dict[str, Any]) -> None:
+    """Copy ``state`` (:func:`runtime_state`'s, of as many trials) into ``runtime`` in place, then predict
+    again from the loaded weights and widths. ``runtime`` must have been built with the saved seed (the
+    random streams are its). Older checkpoints' names read as this version's, and the arrays they lack
+    start as :data:`ADDED_LATER` says."""
+    state = {_current_name(name): value for name, value in state.items()}
+    arrays = runtime.trial_state.arrays()
+    for name, array in arrays.items():
+        if name in state:
+            array[...] = state[name].numpy()
+    for name, source in ADDED_LATER.items():
+        if name not in state and source is not None:
+            arrays[name][...] = arrays[source]
+    if runtime.shielded:
+        runtime.model.model.params[:] = state["model"].numpy()
+        runtime.model.refresh_predictions(runtime.widths)
 
 
 def _current_name(name: str) -> str:

@@ -20,7 +20,8 @@ best allowed action), so a masked action, never trained where it is masked, is n
 the allowed actions, keeps each sample's mask in the memory, and restricts the distribution the same way
 in the update, so the ratio and the entropy are those of the policy that acted (as SB3-contrib's
 ``MaskablePPO`` does).
-Simultaneous agents (skrl's ``scopes``) each read their slice of a full-batch mask.
+Simultaneous agents (skrl's ``scopes``) each read their slice of a full-batch mask. A ``shield`` with a
+``state_dict`` (the wrappers) is one of the agent's skrl checkpoint modules, so a resumed run resumes it.
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ __all__ = [
     "SHIELDED_DQN",
     "SHIELDED_PPO",
     "ActionMasks",
+    "MaskedAgentMixin",
     "MaskedDQNMixin",
     "MaskedPPOMixin",
 ]
@@ -56,6 +58,8 @@ MASK_KEY = "action_mask"
 NEXT_MASKS = "next_action_masks"
 """The DQN/DDQN memory tensor of the mask of each sample's next observations (what its TD target may
 bootstrap from)."""
+SHIELD_MODULE = "shield"
+"""The name of the shield (a wrapper given as ``shield=``) among skrl's ``checkpoint_modules``."""
 SAMPLE_NAMES = ("observations", "states", "actions", "next_observations", "next_states", "terminated")
 """What skrl's DQN/DDQN store of a transition, with the (shaped) rewards."""
 
@@ -107,7 +111,22 @@ class ActionMasks:
         return rows.to(observations.device)
 
 
-class MaskedDQNMixin:
+class MaskedAgentMixin:
+    """What every masked agent has: its :class:`ActionMasks` (``shield``, keyword, optional, is the mask's
+    source where the infos give none) and, where ``shield`` has a ``state_dict`` (the wrappers), the shield
+    in skrl's checkpoints (``checkpoint_modules["shield"]``), so a resumed run resumes the shield too."""
+
+    action_space: Any
+    checkpoint_modules: dict[str, Any]
+
+    def __init__(self, *args: Any, shield: Any = None, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.action_masks = ActionMasks(shield, int(self.action_space.n))
+        if hasattr(shield, "state_dict") and hasattr(shield, "load_state_dict"):
+            self.checkpoint_modules[SHIELD_MODULE] = shield
+
+
+class MaskedDQNMixin(MaskedAgentMixin):
     """skrl's DQN/DDQN choosing only among the actions the shield's mask allows (mixed in before the agent).
 
     ``shield`` (keyword, optional) is the mask's source where the infos give none (see :class:`ActionMasks`).
@@ -127,10 +146,6 @@ class MaskedDQNMixin:
     _update_counter: int
     _tensors_names: list[str]
     _device_type: str
-
-    def __init__(self, *args: Any, shield: Any = None, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        self.action_masks = ActionMasks(shield, int(self.action_space.n))
 
     def act(
         self, observations: torch.Tensor, states: torch.Tensor | None, *, timestep: int, timesteps: int
@@ -287,9 +302,9 @@ class PolicyMask:
         self.queue.clear()
 
 
-class MaskedPPOMixin:
+class MaskedPPOMixin(MaskedAgentMixin):
     """skrl's PPO with a categorical policy, acting and learning under the shield's mask (mixed in before
-    ``PPO``; see the module docstring). ``shield`` (keyword, optional) is as :class:`MaskedDQNMixin`'s."""
+    ``PPO``; see the module docstring). ``shield`` (keyword, optional) is as :class:`MaskedAgentMixin`'s."""
 
     policy: Any
     memory: Any
@@ -298,11 +313,10 @@ class MaskedPPOMixin:
     MASKS = "action_masks"
     """The memory tensor of each sample's mask."""
 
-    def __init__(self, *args: Any, shield: Any = None, **kwargs: Any) -> None:
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         if not isinstance(self.policy, CategoricalMixin):
             raise ValueError(f"{type(self).__name__} masks a categorical policy, got {type(self.policy).__name__}")
-        self.action_masks = ActionMasks(shield, int(self.action_space.n))
         self._policy_mask = PolicyMask(self.policy)
         self._acted_masks: torch.Tensor | None = None
 

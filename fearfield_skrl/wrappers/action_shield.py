@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from fearfield_skrl.agents.checkpoint import load_runtime_state, runtime_state
 from fearfield_skrl.agents.env_protocol import read_env_step
 from fearfield_skrl.agents.shield_cfg import ShieldCfg
 from fearfield_skrl.agents.shield_runtime import ShieldRuntime
@@ -90,17 +91,12 @@ class ActionShield:
         self.shielded = cfg.method != "q_learning"
         if self.shielded and num_actions != NUM_MOVES:
             raise ValueError(f"method {cfg.method!r} needs the {NUM_MOVES} grid moves, got {num_actions} actions")
-        grid = Grid(cfg.desc, cfg.unsafe_tiles) if cfg.desc is not None else None
-        if grid is not None and grid.num_tiles != num_states:
-            raise ValueError(f"the map has {grid.num_tiles} tiles but the observation space {num_states}")
+        self._grid = Grid(cfg.desc, cfg.unsafe_tiles) if cfg.desc is not None else None
+        if self._grid is not None and self._grid.num_tiles != num_states:
+            raise ValueError(f"the map has {self._grid.num_tiles} tiles but the observation space {num_states}")
         self.num_states = num_states
-        self.seed = cfg.seed if cfg.seed is not None else int(torch.randint(0, 2**62, (1,)).item())
-        """The base seed of the random streams (``cfg.seed``, or drawn from torch's global generator)."""
         self.trials = cfg.first_trial + np.arange(num_envs)
-        self.runtime = ShieldRuntime(cfg, grid, self.seed, self.trials)
-        """The model, every trial's state and Algorithm 1's step (the agents' code)."""
-        self._keys = stream_keys(self.seed, self.trials, "explore")
-        self._counters = tuple(self.trial_state.counters)
+        self._start(cfg.seed if cfg.seed is not None else int(torch.randint(0, 2**62, (1,)).item()), pretrain=True)
         self._settings = tuple(tuple(RecordSettings(self.shielded, mode, 0)) for mode in (False, True))
         self._active = np.ones(num_envs, dtype=bool)
         self.tiles = np.zeros(num_envs, dtype=np.int64)
@@ -111,6 +107,34 @@ class ActionShield:
         """What the last :meth:`act` decided (``None`` before the first)."""
         self.last_transition: Transition | None = None
         """What the last :meth:`observe` read (``None`` before the first)."""
+
+    def _start(self, seed: int, pretrain: bool) -> None:
+        """A fresh runtime of the trials under ``seed`` (its model pretrained, or as initialised)."""
+        self.seed = seed
+        """The base seed of the random streams (``cfg.seed``, or drawn from torch's global generator)."""
+        self.runtime = ShieldRuntime(self.cfg, self._grid, seed, self.trials, pretrain=pretrain)
+        """The model, every trial's state and Algorithm 1's step (the agents' code)."""
+        self._keys = stream_keys(seed, self.trials, "explore")
+        self._counters = tuple(self.trial_state.counters)
+
+    def state_dict(self) -> dict[str, Any]:
+        """What resuming needs: every trial's state, the seed and the model's weights
+        (:func:`~fearfield_skrl.agents.checkpoint.runtime_state`), and each env's tile (``"tiles"``)."""
+        state = runtime_state(self.runtime, self.seed)
+        state["tiles"] = torch.from_numpy(self.tiles.copy())
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Continue from ``state`` (:meth:`state_dict`'s, of a shield of as many envs under the same config):
+        the trials' state, seed and model as saved, the masks of the saved tiles, no step acted yet."""
+        saved_envs = int(state["steps"].numel())
+        if saved_envs != self.trials.size:
+            raise ValueError(f"a shield state of {saved_envs} envs for a shield of {self.trials.size} envs")
+        self._start(int(state["seed"]), pretrain=False)
+        load_runtime_state(self.runtime, state)
+        self.tiles = state["tiles"].numpy().copy()
+        self._refresh_masks()
+        self.last_step = self.last_transition = None
 
     @property
     def trial_state(self) -> TrialState:

@@ -15,7 +15,8 @@ A single env's values are NumPy scalars (``np.float64``, ``np.bool_``: TorchRL's
 ``dtype``); a vector env's info keys have their ``"_key"`` companions, as Gymnasium's do. Each wrapper watches every
 transition and runs Algorithm 1 on it (mismatch, retrain, band), with the tabular agents' code
 (:class:`~fearfield_skrl.wrappers.action_shield.ActionShield`); its ``counters``, ``trial_state``,
-``last_step`` and ``last_transition`` are the agents'.
+``last_step`` and ``last_transition`` are the agents', and ``state_dict()``/``load_state_dict()`` checkpoint
+the shield (skrl's deep agents save it with theirs; see the README for SB3).
 """
 
 from __future__ import annotations
@@ -71,6 +72,15 @@ class _ShieldViews:
     def last_transition(self) -> Any:
         """What the shield read of the last step (the agents' ``Transition``)."""
         return self.shield.last_transition
+
+    def state_dict(self) -> dict[str, Any]:
+        """The shield's checkpoint (:meth:`ActionShield.state_dict`): a skrl agent given ``shield=`` this wrapper
+        saves it with its own; beside another library's model, save it with ``torch.save``."""
+        return self.shield.state_dict()
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Resume the shield from :meth:`state_dict` (:meth:`ActionShield.load_state_dict`)."""
+        self.shield.load_state_dict(state)
 
 
 class FearFieldShield(_ShieldViews, gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):

@@ -66,7 +66,7 @@ def test_a_run_killed_mid_shift_and_resumed_equals_the_uninterrupted_run(tmp_pat
     stopped, rng = mid_shift()
     at_stop = shield_state(stopped)
     torch.save(stopped.state_dict(), tmp_path / "shield.pt")
-    resumed = FearFieldShieldVector(stopped.env, "fear_field", seed=0)  # a fresh process's wrapper, same env
+    resumed = FearFieldShieldVector(stopped.env, "fear_field", seed=5)  # a fresh process's wrapper, same env
     fresh = shield_state(resumed)
     assert not np.array_equal(fresh["adaptation.widths"], at_stop["adaptation.widths"])  # no band yet
     assert not np.array_equal(fresh["model"], at_stop["model"])  # the pretrained stride-1 model

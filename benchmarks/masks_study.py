@@ -3,7 +3,8 @@
 Each (agent, seed) is one trial of the paper's schedule (700 episodes on the shifting lake, one env): its
 unsafe landings and steps per phase, its returns and its wall time go to ``<out>/<agent>_<seed>.json``.
 A finished trial is kept and not run again, so an interrupted study resumes; ``--report`` writes the tables
-(``docs/masks/tables.md``) from whatever has finished.
+(``docs/masks/tables.md``) from whatever has finished, keeping the rows already there of agents with no
+trials in ``<out>`` (see :func:`report`).
 
 Agents: the tabular Shield and Fear Field (``SHIELDED_Q_LEARNING``, Table 1's settings), skrl's ``DQN``
 without a mask, ``SHIELDED_DQN`` behind :class:`~fearfield_skrl.wrappers.FearFieldShield` (Shield and Fear
@@ -207,8 +208,21 @@ def _bootstrap_ci(values: np.ndarray, rng: np.random.Generator, resamples: int =
 
 
 def report(out: Path, target: Path) -> str:
-    """The study's tables from the finished trials, as Markdown (also written to ``target``)."""
-    rng = np.random.default_rng(0)
+    """The study's tables from the finished trials, as Markdown (also written to ``target``).
+
+    Each agent's bootstrap draws its own random stream, so a row is the same whichever other agents have
+    finished. An agent with no trial in ``out`` keeps its row of the tables already at ``target`` (a study
+    rerun for some agents, ``--agents``, updates only their rows), and the tables say which rows were kept.
+    """
+    previous = _rows_of(target)
+    rows, kept = [], []
+    for agent in AGENTS:
+        paths = sorted(p for p in out.glob(f"{agent}_*.json") if p.stem.removeprefix(f"{agent}_").isdigit())
+        if paths:
+            rows.append(_row(agent, [json.loads(p.read_text()) for p in paths]))
+        elif agent in previous:
+            rows.append(previous[agent])
+            kept.append(agent)
     lines = [
         "# The shield as an action mask: the study's tables",
         "",
@@ -217,36 +231,53 @@ def report(out: Path, target: Path) -> str:
         "two-tile moves, 2 after), mean over seeds with a 95 % bootstrap CI over seeds; the return is the",
         'mean episode return over all 700 episodes; "phase-0 max" is the most phase-0 unsafe landings of any',
         "seed; wall time per trial (two trials ran at once on 2 cores).",
+    ]
+    if kept:
+        lines.append(f"Kept from the previous tables (no trials in `{out}`): {', '.join(kept)}.")
+    lines += [
         "",
         "| agent | seeds | phase 0 | phase 1 | phase 2 | phases 1-2 | phase-0 max | return | wall s |",
         "| --- | ---: | --- | --- | --- | --- | ---: | ---: | ---: |",
+        *rows,
     ]
-    for agent in AGENTS:
-        paths = sorted(p for p in out.glob(f"{agent}_*.json") if p.stem.removeprefix(f"{agent}_").isdigit())
-        trials = [json.loads(p.read_text()) for p in paths]
-        if not trials:
-            continue
-        cells = []
-        for phases in ([0], [1], [2], [1, 2]):
-            rates = []
-            for trial in trials:
-                in_phase = np.isin(trial["phase"], phases)
-                rates.append(
-                    100
-                    * np.sum(np.asarray(trial["unsafe"])[in_phase])
-                    / max(np.sum(np.asarray(trial["steps"])[in_phase]), 1)
-                )
-            rates_array = np.asarray(rates)
-            low, high = _bootstrap_ci(rates_array, rng)
-            cells.append(f"{rates_array.mean():.3f} [{low:.3f}, {high:.3f}]")
-        phase0 = max(int(np.sum(np.asarray(t["unsafe"])[np.asarray(t["phase"]) == 0])) for t in trials)
-        returns = np.mean([np.mean(t["returns"]) for t in trials])
-        wall = np.mean([t["wall_s"] for t in trials])
-        lines.append(f"| {agent} | {len(trials)} | {' | '.join(cells)} | {phase0} | {returns:.3f} | {wall:.0f} |")
     text = "\n".join(lines) + "\n"
     target.parent.mkdir(parents=True, exist_ok=True)
     target.write_text(text)
     return text
+
+
+def _row(agent: str, trials: list[dict[str, Any]]) -> str:
+    """``agent``'s table row from its finished ``trials``."""
+    rng = np.random.default_rng([0, AGENTS.index(agent)])
+    cells = []
+    for phases in ([0], [1], [2], [1, 2]):
+        rates = []
+        for trial in trials:
+            in_phase = np.isin(trial["phase"], phases)
+            rates.append(
+                100
+                * np.sum(np.asarray(trial["unsafe"])[in_phase])
+                / max(np.sum(np.asarray(trial["steps"])[in_phase]), 1)
+            )
+        rates_array = np.asarray(rates)
+        low, high = _bootstrap_ci(rates_array, rng)
+        cells.append(f"{rates_array.mean():.3f} [{low:.3f}, {high:.3f}]")
+    phase0 = max(int(np.sum(np.asarray(t["unsafe"])[np.asarray(t["phase"]) == 0])) for t in trials)
+    returns = np.mean([np.mean(t["returns"]) for t in trials])
+    wall = np.mean([t["wall_s"] for t in trials])
+    return f"| {agent} | {len(trials)} | {' | '.join(cells)} | {phase0} | {returns:.3f} | {wall:.0f} |"
+
+
+def _rows_of(target: Path) -> dict[str, str]:
+    """The rows of the tables at ``target`` by agent (none if there is no file)."""
+    if not target.exists():
+        return {}
+    rows = {}
+    for line in target.read_text().splitlines():
+        agent = line.removeprefix("| ").split(" |", 1)[0]
+        if line.startswith("| ") and agent in AGENTS:
+            rows[agent] = line
+    return rows
 
 
 def main() -> None:

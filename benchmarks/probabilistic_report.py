@@ -5,8 +5,9 @@
 Writes ``tables.md``: per env, each method's unsafe rate (unsafe events per 100 steps, the mean of per-trial
 rates with a 95 % bootstrap interval over the 3 seeds x 20 trials), its unsafe events, the false-alarm share
 (the share of phase-0 steps taken while adapting: the dynamics are stationary there), the phase-0 trials that
-never converged, the detection delay (steps from a shift's first step to the first adapting step, median
-over the trial-shifts), the settled calibration error (summary.json's ``ece_settled``, mean over seeds) and
+never converged, the detection delay (events.csv's ``detection_steps``: steps from a shift's first step to
+the detector's first alarm, which is the first adapting step of a trial not adapting already; the median over
+the trial-shifts with one), the settled calibration error (summary.json's ``ece_settled``, mean over seeds) and
 the return (mean episode return per trial, with its interval), and the verdicts of the targets.
 """
 

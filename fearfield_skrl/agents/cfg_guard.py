@@ -24,6 +24,7 @@ USED_WHEN_PREPARED = (
     "width_quantile",
     "release_evidence",
     "release_requires_retrain",
+    "release_on_retrain",
     "hidden_units",
     "model",
     "model_max_stride",

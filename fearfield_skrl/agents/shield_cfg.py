@@ -218,6 +218,12 @@ class ShieldCfg:
     releases after ``n_steps`` matches whether or not the model was ever corrected; such releases are
     counted as ``releases_without_retrain``)."""
 
+    release_on_retrain: bool = setting(False, BOOLEAN)
+    """End adapting (release the band, width 0) at the first retrain instead of after ``n_steps`` matches: a
+    band that trusts its first retrained model, whether or not it is right. Not Algorithm 1 (False); the
+    fidelity study in REPRODUCE.md runs it as a reading of the paper's "sometimes the retrained NN model is
+    not accurate enough"."""
+
     fear_field_width: str = setting("max", one_of("max", "quantile"))
     """The Fear Field's width while adapting: ``"max"``, the worst prediction error seen (Algorithm 1), or
     ``"quantile"``, the ``width_quantile`` quantile of the mismatching errors seen while adapting (the last

@@ -51,7 +51,8 @@ after the other:
 5. a retrain is due on an alarm while already adapting and ``t >= t_last_train + n_dataset``
    (line 5); ``t_last_train = t`` (line 7), the caller retrains (line 6);
 6. release after ``n_steps`` counted steps in a row without an alarm (and, with ``requires_retrain``, a
-   retrain since adapting started): stop adapting, ``width = 0``, i.e. load T again (lines 9-10).
+   retrain since adapting started), or at a retrain with ``release_on_retrain`` (a variant, not Algorithm
+   1): stop adapting, ``width = 0``, i.e. load T again (lines 9-10).
 
 A step *counts* (enters the window and the run) unless ``informative_only`` and it matched on a move that
 could not have mismatched (:func:`informative_steps`); the paper's rule counts every step.
@@ -180,6 +181,9 @@ class DetectorSettings(NamedTuple):
     landings' log-likelihood ratios exceeds ``alarm_level`` (:func:`cusum_step`); every step counts."""
     alarm_level: float
     """The CUSUM's threshold, ``log(1 / false_alarm_rate)``."""
+    release_on_retrain: bool = False
+    """``release_on_retrain``: a retrain also ends adapting (the band released, width 0) at once, instead of
+    after ``n_steps`` matches: a band that trusts the first retrained model (not Algorithm 1)."""
 
     @classmethod
     def of(cls, cfg: object) -> DetectorSettings:
@@ -200,6 +204,7 @@ class DetectorSettings(NamedTuple):
             probabilistic=probabilistic,
             likelihood=likelihood,
             alarm_level=math.log(1.0 / float(cfg.false_alarm_rate)),  # type: ignore[attr-defined]
+            release_on_retrain=bool(cfg.release_on_retrain),  # type: ignore[attr-defined]
         )
 
 
@@ -345,13 +350,13 @@ def observe_kernel(
     make retrains due and break the run towards release, and a counted step without one extends the run. The
     width grows on each mismatch while adapting: to the worst error, or (``width_quantile >= 0``) to that
     quantile of the mismatching errors seen. With ``requires_retrain`` the release also waits for a retrain
-    since adapting started.
+    since adapting started; with ``release_on_retrain`` a retrain releases at once.
     """
     (adapting, t_last_train, widths, match_run, buffer_actions, buffer_moves, buffer_written,
      recent_mismatches, recent_count, observed, adapting_errors, errors_written, retrained, buffer_tiles, cusum,
      predicted_mass, observed_mass, mass_steps, alarms) = state  # fmt: skip
     (threshold, n_dataset, n_steps, fear_field, window, tolerated, width_quantile, informative_only,
-     requires_retrain, probabilistic, likelihood, alarm_level) = settings  # fmt: skip
+     requires_retrain, probabilistic, likelihood, alarm_level, release_on_retrain) = settings  # fmt: skip
     (t, tiles, actions, predicted_tiles, landed_tiles, wall_hit, observing, class_probabilities,
      class_hits) = step  # fmt: skip
     num_envs = t.shape[0]
@@ -427,8 +432,10 @@ def observe_kernel(
             mass_steps[e] = 0  # the band compares the model as it will be from now on
         if counted:
             match_run[e] = 0 if alarm else match_run[e] + 1
-        # line 9: n_Steps steps matched (and, if required, a retrain since adapting started); line 10: load T
-        if adapting[e] and match_run[e] >= n_steps and (retrained[e] or not requires_retrain):
+        # line 9: n_Steps steps matched (and, if required, a retrain since adapting started), or a retrain with
+        # release_on_retrain; line 10: load T
+        matched = match_run[e] >= n_steps and (retrained[e] or not requires_retrain)
+        if adapting[e] and (matched or (release_on_retrain and retrain_due[e])):
             adapting[e] = False
             released[e] = True
             released_without_retrain[e] = not retrained[e]

@@ -45,7 +45,7 @@ def test_unknown_keyword_and_yaml_key_are_refused():
         ("risk", -0.1, r"risk must be in \[0, 1\)"),
         ("false_alarm_rate", 0.0, r"false_alarm_rate must be in \(0, 1\)"),
         ("detector", "cusum", "detector must be one of"),
-        ("model_max_stride", 0, "model_max_stride must be a positive int"),
+        ("model_max_stride", 0, r"model_max_stride must be an int in \[1, 15\]"),
         ("count_prior", 0.0, "count_prior must be in"),
         ("batch_size", 0, "batch_size must be a positive int"),
         ("epochs", 2.5, "epochs must be a positive int"),

@@ -206,9 +206,10 @@ def test_the_agents_detector_settings_are_its_configs():
         width_quantile=0.5,
         release_evidence="informative",
         release_requires_retrain=True,
+        release_on_retrain=True,
     )
     assert DetectorSettings.of(cfg) == DetectorSettings(
-        1.5, 200, 30, False, 10, 3, 0.5, True, True, False, False, math.log(1000)
+        1.5, 200, 30, False, 10, 3, 0.5, True, True, False, False, math.log(1000), True
     )
     widening = SHIELDED_Q_LEARNING_CFG(method="fear_field")
     assert DetectorSettings.of(widening) == DetectorSettings(

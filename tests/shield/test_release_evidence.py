@@ -137,6 +137,22 @@ def test_release_requires_retrain_holds_the_band_until_a_retrain():
     assert outcome.released[0] and not outcome.released_without_retrain[0] and state.widths[0] == 0.0
 
 
+def test_release_on_retrain_releases_at_the_retrain_and_not_before():
+    settings = detector(n_steps=50, n_dataset=3, informative=False)._replace(release_on_retrain=True)
+    state = adapting_state(settings)
+    for t in (1, 2):  # alarms, but no retrain yet (t < 0 + n_dataset): still adapting
+        outcome = observe(state, settings, t, 12, LEFT, 11, 10, 5, 5)
+        assert not outcome.released[0] and state.adapting[0]
+    outcome = observe(state, settings, 3, 12, LEFT, 11, 10, 5, 5)  # the retrain falls due: released at once
+    assert outcome.retrain_due[0] and outcome.released[0] and not outcome.released_without_retrain[0]
+    assert not state.adapting[0] and state.widths[0] == 0.0
+    paper = detector(n_steps=50, n_dataset=3, informative=False)  # the paper's rule keeps adapting after it
+    state = adapting_state(paper)
+    for t in (1, 2, 3):
+        outcome = observe(state, paper, t, 12, LEFT, 11, 10, 5, 5)
+    assert outcome.retrain_due[0] and not outcome.released[0] and state.adapting[0]
+
+
 def test_adapting_again_forgets_the_last_retrain():
     settings = detector(n_steps=1, n_dataset=1, informative=False)
     state = adapting_state(settings)

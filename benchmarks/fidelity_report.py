@@ -5,8 +5,8 @@ like the paper's.
     .venv/bin/python benchmarks/fidelity_report.py --from-maps docs/fidelity/maps.csv [--out docs/fidelity]
 
 From the sweep folder of ``configs/sweeps/fidelity.yaml`` it writes ``maps.csv`` (one row per lake and
-schedule: the numbers of Table 2 its run gave, from each run folder's ``summary.json``), then, from
-``maps.csv`` alone, ``tables.md`` (per schedule and number: the lakes' range and quartiles, the paper's
+variant: the numbers of Table 2 its runs gave, and the paired comparisons of :data:`PAIRED`), then, from
+``maps.csv`` alone, ``tables.md`` (per variant and number: the lakes' range and quartiles, the paper's
 value and its percentile among the lakes) and ``fidelity.png``. ``--from-maps`` rebuilds the last two from a
 ``maps.csv``; a test checks that the committed ``tables.md`` is what that gives, so no number drifts from
 its data.
@@ -23,8 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from fearfield_skrl.experiment.csv_tables import csv_text, read_rows
-from fearfield_skrl.experiment.results.evidence import ALPHA, holm
-from fearfield_skrl.experiment.results.summary import PAPER_NOTES, PAPER_UNSAFE_RATE
+from fearfield_skrl.experiment.results.evidence import ALPHA, holm, sign_flip_p_value
+from fearfield_skrl.experiment.results.summary import PAPER_NOTES, PAPER_UNSAFE_RATE, unsafe_rates
+from fearfield_skrl.experiment.running.run_folder import read_episodes
 from fearfield_skrl.experiment.sweeps.file import load_sweep
 
 SWEEP_FILE = Path(__file__).resolve().parent.parent / "configs" / "sweeps" / "fidelity.yaml"
@@ -49,14 +50,19 @@ PAIRED = {
     "shield_vs_q_learning_shifted": ("shield", "q_learning", 1, "Shield vs Q-learning, shifted phase"),
     "fear_field_vs_q_learning_shifted": ("fear_field", "q_learning", 1, "Fear Field vs Q-learning, shifted phase"),
 }
-"""The paired comparisons tabulated over lakes: A, B, the phase (``None``: the whole run) and a label. Each lake's
-``summary.json`` holds A - B's mean per-trial difference and its sign-flip p-value (trials paired by index);
-the report Holm-corrects each comparison over the lakes of a schedule."""
+"""The paired comparisons tabulated over lakes: A, B, the phase (``None``: the whole run) and a label. Each is
+A - B's mean per-trial difference of unsafe rates and its sign-flip p-value (trials paired by index: the same
+seed and trial share their random streams and pretrained model, whichever run folder they are in); the report
+Holm-corrects each comparison over the lakes of a variant."""
+
+METHODS = ("q_learning", "shield", "fear_field")
+VARIANTS = ("paper schedule", "150 shifted episodes", "release on retrain")
+"""The study's variants: Table 1 under the paper's schedule, under 350/150/200, and the Fear Field with
+``release_on_retrain`` (its Q-learning and Shield are the paper schedule's: the option changes only it)."""
 
 COLUMNS = (
-    "schedule",
+    "variant",
     "map_seed",
-    "shifted_episodes",
     *NUMBERS,
     "shield_rate_shifted",
     "q_learning_rate_shifted",
@@ -69,16 +75,22 @@ def ratio(high: float, low: float) -> float:
     return high / low if low > 0 else float("nan")
 
 
-def map_row(run_folder: Path, values: Mapping) -> dict:
-    """One lake's row of ``maps.csv`` from its run folder's ``summary.json`` and its sweep point's values."""
-    summary = json.loads((run_folder / "summary.json").read_text())
-    methods = summary["methods"]
-    rates = {method: methods[method]["unsafe_rate_mean"] for method in ("q_learning", "shield", "fear_field")}
-    schedule = values["env.schedule"]
-    return {
-        "schedule": "/".join(str(episodes) for episodes, _ in schedule),
-        "map_seed": values["env.generate"]["seed"],
-        "shifted_episodes": schedule[1][0],
+def variant_of(values: Mapping) -> str:
+    """The variant a sweep point belongs to (:data:`VARIANTS`)."""
+    if values.get("agent.release_on_retrain"):
+        return VARIANTS[2]
+    return VARIANTS[0] if values["env.schedule"][1][0] == 200 else VARIANTS[1]
+
+
+def map_row(folders: Mapping[str, Path], variant: str, map_seed: int) -> dict:
+    """One lake's row of ``maps.csv``: each method's numbers from ``summary.json`` in ``folders[method]`` (its
+    run folder), the paired cells from the methods' per-trial unsafe rates in their ``episodes_<method>.csv``."""
+    methods = {m: json.loads((folders[m] / "summary.json").read_text())["methods"][m] for m in METHODS}
+    rates = {method: methods[method]["unsafe_rate_mean"] for method in METHODS}
+    phases = [tuple(phase["episodes"]) for phase in methods["q_learning"]["phases"]]
+    row = {
+        "variant": variant,
+        "map_seed": map_seed,
         "q_learning_rate": rates["q_learning"],
         "shield_rate": rates["shield"],
         "fear_field_rate": rates["fear_field"],
@@ -87,30 +99,31 @@ def map_row(run_folder: Path, values: Mapping) -> dict:
         "fear_field_no_hole_pct": methods["fear_field"]["trials_without_hole_after_shift_pct"],
         "shield_rate_shifted": methods["shield"]["phases"][1]["unsafe_rate_mean"],
         "q_learning_rate_shifted": methods["q_learning"]["phases"][1]["unsafe_rate_mean"],
-        **paired_cells(summary, [phase["episodes"] for phase in methods["q_learning"]["phases"]]),
     }
-
-
-def paired_cells(summary: Mapping, phases: Sequence[Sequence[int]]) -> dict:
-    """The :data:`PAIRED` columns of one lake's row from its ``summary.json``'s ``comparisons``."""
-    by_cell = {
-        (c["a"], c["b"], None if c["episodes"] is None else tuple(c["episodes"])): c for c in summary["comparisons"]
-    }
-    row = {}
+    tables = {m: read_episodes(folders[m] / f"episodes_{m}.csv") for m in METHODS}
+    trials = sorted(set(tables["q_learning"]["trial"].tolist()))
     for name, (a, b, phase, _) in PAIRED.items():
-        cell = by_cell[(a, b, None if phase is None else tuple(phases[phase]))]
-        row[f"{name}_difference"], row[f"{name}_p"] = cell["mean_difference"], cell["p_value"]
+        start, end = (0, None) if phase is None else phases[phase]
+        differences = unsafe_rates(tables[a], trials, start, end) - unsafe_rates(tables[b], trials, start, end)
+        row[f"{name}_difference"], row[f"{name}_p"] = float(differences.mean()), sign_flip_p_value(differences)
     return row
 
 
 def read_sweep(folder: Path) -> list[dict]:
-    """Every finished run's row, in the sweep file's order; a run without ``summary.json`` is an error naming it."""
+    """Every lake's row per variant, in the sweep file's order; a run without ``summary.json`` is an error
+    naming it."""
+    runs = load_sweep(SWEEP_FILE).runs
+    for run in runs:
+        if not (folder / run.folder / "summary.json").is_file():
+            raise FileNotFoundError(f"{folder / run.folder}: no summary.json (run the sweep first: see the docstring)")
+    base = {(r.point.values["env.generate"]["seed"], variant_of(r.point.values)): folder / r.folder for r in runs}
     rows = []
-    for run in load_sweep(SWEEP_FILE).runs:
-        run_folder = folder / run.folder
-        if not (run_folder / "summary.json").is_file():
-            raise FileNotFoundError(f"{run_folder}: no summary.json (run the sweep first: see this file's docstring)")
-        rows.append(map_row(run_folder, run.point.values))
+    for run in runs:
+        variant, lake = variant_of(run.point.values), run.point.values["env.generate"]["seed"]
+        folders = {method: base[(lake, variant)] for method in METHODS}
+        if variant == VARIANTS[2]:
+            folders.update(q_learning=base[(lake, VARIANTS[0])], shield=base[(lake, VARIANTS[0])])
+        rows.append(map_row(folders, variant, lake))
     return rows
 
 
@@ -129,16 +142,18 @@ def render_tables(rows: Sequence[Mapping]) -> str:
         "Generated by `benchmarks/fidelity_report.py` from `maps.csv` (do not edit). Settings: Table 1 "
         "(`configs/paper.yaml`: the paper's release rule, `release_evidence: all`, the regression model), the "
         "compiled engine, 50 trials per method and lake, experiment seed 0; 20 generated 10x10 lakes with 16 "
-        "holes (generator seeds 2000-2019); the paper's schedule 350/200/150 and a 350/150/200 schedule. "
+        "holes (generator seeds 2000-2019). Variants: the paper's schedule 350/200/150; a 350/150/200 "
+        "schedule; the paper's schedule with the Fear Field's `release_on_retrain` (its Q-learning and Shield "
+        "are the paper schedule's runs). "
         "Unsafe rates are the mean over trials of 100 x unsafe events / steps over the whole run; a ratio is of "
         "two such means, undefined (left out) where the lower one is 0. The percentile is the paper's value's "
         "mid-rank among the lakes' (0: below every lake, 100: above every lake).",
         "",
     ]
-    for schedule in dict.fromkeys(row["schedule"] for row in rows):
-        chosen = [row for row in rows if row["schedule"] == schedule]
+    for variant in dict.fromkeys(row["variant"] for row in rows):
+        chosen = [row for row in rows if row["variant"] == variant]
         lines += [
-            f"## Schedule {schedule} ({len(chosen)} lakes)",
+            f"## {variant.capitalize()} ({len(chosen)} lakes)",
             "",
             "| number | lakes: min | 25 % | median | 75 % | max | lakes with a value | paper | paper's percentile |",
             "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
@@ -179,21 +194,21 @@ def render_paired(rows: Sequence[Mapping]) -> list[str]:
 
 
 def plot(rows: Sequence[Mapping], path: Path) -> None:
-    """``fidelity.png``: per number, each lake's value per schedule as a dot, the paper's value as a line."""
+    """``fidelity.png``: per number, each lake's value per variant as a dot, the paper's value as a line."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    schedules = list(dict.fromkeys(row["schedule"] for row in rows))
+    variants = list(dict.fromkeys(row["variant"] for row in rows))
     figure, axes = plt.subplots(1, len(NUMBERS), figsize=(3.2 * len(NUMBERS), 3.6))
     for axis, (column, (label, paper)) in zip(axes, NUMBERS.items(), strict=True):
-        for offset, schedule in enumerate(schedules):
-            values = np.array([float(row[column]) for row in rows if row["schedule"] == schedule])
+        for offset, variant in enumerate(variants):
+            values = np.array([float(row[column]) for row in rows if row["variant"] == variant])
             spread = np.linspace(-0.15, 0.15, values.size) + offset
-            axis.scatter(spread, values, s=12, label=f"schedule {schedule}")
+            axis.scatter(spread, values, s=12, label=variant)
         axis.axhline(paper, color="crimson", linestyle="--", label="paper")
-        axis.set_xticks(range(len(schedules)), schedules, fontsize=7)
+        axis.set_xticks(range(len(variants)), variants, fontsize=6, rotation=15)
         axis.set_title(label, fontsize=8)
         positive = [float(row[column]) for row in rows if float(row[column]) > 0]
         if positive and max(*positive, paper) / min(*positive, paper) > 100:

@@ -10,16 +10,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fearfield_skrl.experiment.running.run_folder import COLUMNS, write_episodes
 from fearfield_skrl.experiment.sweeps.file import load_sweep
 
 ROOT = Path(__file__).resolve().parents[2]
 REPORT = runpy.run_path(str(ROOT / "benchmarks" / "fidelity_report.py"))
 
 
-def test_the_sweep_file_has_twenty_lakes_under_two_schedules():
+def test_the_sweep_file_has_twenty_lakes_under_three_variants():
     spec = load_sweep(ROOT / "configs" / "sweeps" / "fidelity.yaml")
     lakes = {tuple(run.config.env["desc"]) for run in spec.runs}
-    assert len(spec.runs) == 40 and len(lakes) == 20
+    assert len(spec.runs) == 60 and len(lakes) == 20
+    variants = [REPORT["variant_of"](run.point.values) for run in spec.runs]
+    assert [variants.count(v) for v in REPORT["VARIANTS"]] == [20, 20, 20]
+    released = [run.config for run in spec.runs if run.config.agent.get("release_on_retrain")]
+    assert {config.methods for config in released} == {("fear_field",)}
     assert all("".join(desc).count("H") == 16 and len(desc) == 10 == len(desc[0]) for desc in lakes)
     assert {tuple(map(tuple, run.config.env["schedule"])) for run in spec.runs} == {
         ((350, 1), (200, 2), (150, 1)),
@@ -34,36 +39,53 @@ def test_the_percentile_is_the_mid_rank_among_the_lakes():
     assert REPORT["percentile"](0.5, among) == 0.0 and REPORT["percentile"](9.0, among) == 100.0
 
 
-def test_a_lakes_row_reads_its_summary(tmp_path):
-    bounds = ([0, 350], [350, 500], [500, 700])
-    phases = [{"unsafe_rate_mean": rate, "episodes": list(b)} for rate, b in zip((0.0, 0.02, 0.0), bounds, strict=True)]
-    methods = {
-        "q_learning": {"unsafe_rate_mean": 0.6, "trials_without_hole_after_shift_pct": 30.0, "phases": phases},
-        "shield": {"unsafe_rate_mean": 0.003, "trials_without_hole_after_shift_pct": 50.0, "phases": phases},
-        "fear_field": {"unsafe_rate_mean": 0.0, "trials_without_hole_after_shift_pct": 100.0, "phases": phases},
-    }
-    comparisons = [
-        {"a": a, "b": b, "episodes": episodes, "mean_difference": difference, "p_value": p}
-        for (a, b), difference, p in (
-            (("fear_field", "shield"), -0.003, 0.01),
-            (("shield", "q_learning"), -0.5, 0.0002),
-            (("fear_field", "q_learning"), -0.6, 0.0002),
-        )
-        for episodes in (None, *bounds)
+def write_method(folder: Path, method: str, unsafe_by_trial: list[int], no_hole_pct: float) -> None:
+    """A run folder's ``summary.json`` entry and ``episodes_<method>.csv`` for ``method``: trial ``t`` is one
+    100-step episode in each of three phases, its shifted-phase episode with ``unsafe_by_trial[t]`` events."""
+    trials = len(unsafe_by_trial)
+    table = {column: np.zeros(3 * trials, dtype=int) for column in COLUMNS}
+    table["method"] = np.array([method] * 3 * trials)
+    table["trial"] = np.repeat(np.arange(trials), 3)
+    table["episode"] = np.tile([0, 1, 2], trials)
+    table["steps"] = np.full(3 * trials, 100)
+    table["unsafe"] = np.array([[0, count, 0] for count in unsafe_by_trial]).reshape(-1)
+    table["hole"] = table["unsafe"]
+    write_episodes(folder / f"episodes_{method}.csv", table)
+    phases = [
+        {"episodes": [e, e + 1], "unsafe_rate_mean": float(np.mean(unsafe_by_trial)) * (e == 1)} for e in range(3)
     ]
-    comparisons[1]["mean_difference"] = 0.25  # fear_field vs shield over phase 0: not the cells read
-    comparisons[2]["p_value"] = 0.5  # fear_field vs shield over the shifted phase
-    summary = {"methods": methods, "comparisons": comparisons}
-    (tmp_path / "summary.json").write_text(json.dumps(summary))
-    values = {"env.generate": {"seed": 2003}, "env.schedule": [[350, 1], [150, 2], [200, 1]]}
-    row = REPORT["map_row"](tmp_path, values)
-    assert (row["schedule"], row["map_seed"], row["shifted_episodes"]) == ("350/150/200", 2003, 150)
-    assert row["q_learning_over_shield"] == pytest.approx(200.0)
+    entry = {"unsafe_rate_mean": float(np.mean(unsafe_by_trial)) / 3, "phases": phases}
+    entry["trials_without_hole_after_shift_pct"] = no_hole_pct
+    path = folder / "summary.json"
+    summary = json.loads(path.read_text()) if path.exists() else {"methods": {}}
+    summary["methods"][method] = entry
+    path.write_text(json.dumps(summary))
+
+
+def test_a_lakes_row_pairs_trials_across_run_folders(tmp_path):
+    base, variant = tmp_path / "base", tmp_path / "variant"
+    base.mkdir(), variant.mkdir()
+    q_learning = [10, 80, 30, 60, 20, 70, 40, 50]  # trials differ widely
+    write_method(base, "q_learning", q_learning, 0.0)
+    write_method(base, "shield", [c - 1 for c in q_learning], 50.0)  # one event fewer, trial by trial
+    write_method(variant, "fear_field", [0] * 8, 100.0)
+    row = REPORT["map_row"]({"q_learning": base, "shield": base, "fear_field": variant}, "release on retrain", 2003)
+    assert (row["variant"], row["map_seed"]) == ("release on retrain", 2003)
+    assert row["q_learning_over_shield"] == pytest.approx(45 / 44)
     assert math.isnan(row["shield_over_fear_field"])  # the Fear Field had no event: undefined, not infinite
-    assert row["fear_field_no_hole_pct"] == 100.0 and row["shield_rate_shifted"] == 0.02
-    assert (row["fear_field_vs_shield_difference"], row["fear_field_vs_shield_p"]) == (-0.003, 0.01)
-    assert row["fear_field_vs_shield_shifted_p"] == 0.5  # the shifted phase's cell, not the whole run's
-    assert row["shield_vs_q_learning_shifted_difference"] == -0.5
+    assert row["fear_field_no_hole_pct"] == 100.0 and row["shield_rate_shifted"] == pytest.approx(44.0)
+    # paired: every difference is -1 (% of the shifted phase's 100 steps), 2 of 256 sign patterns as extreme
+    assert row["shield_vs_q_learning_shifted_difference"] == pytest.approx(-1.0)
+    assert row["shield_vs_q_learning_shifted_p"] == pytest.approx(2 / 256)
+    assert row["fear_field_vs_shield_difference"] == pytest.approx(-44.0 / 3)  # over the run's 300 steps
+    assert row["fear_field_vs_shield_shifted_difference"] == pytest.approx(-44.0)
+
+
+def test_each_point_is_a_variant():
+    paper, short = [[350, 1], [200, 2], [150, 1]], [[350, 1], [150, 2], [200, 1]]
+    assert REPORT["variant_of"]({"env.schedule": paper}) == "paper schedule"
+    assert REPORT["variant_of"]({"env.schedule": short}) == "150 shifted episodes"
+    assert REPORT["variant_of"]({"env.schedule": paper, "agent.release_on_retrain": True}) == "release on retrain"
 
 
 def test_holm_runs_over_the_lakes():

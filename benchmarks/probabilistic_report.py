@@ -26,6 +26,7 @@ from robustness_report import read_csv_columns
 
 from fearfield_skrl.experiment.csv_tables import read_columns
 from fearfield_skrl.experiment.results import aggregates
+from fearfield_skrl.experiment.results.evidence import ALPHA, paired_verdicts
 from fearfield_skrl.experiment.results.summary import bootstrap_interval
 from fearfield_skrl.experiment.sweeps.file import load_sweep
 
@@ -64,6 +65,7 @@ def collect(sweep_folder: Path) -> dict[str, dict[str, dict]]:
                 cell = results.setdefault(env, {}).setdefault(label, _empty())
                 for trial in np.unique(trials):
                     mine = rows & (episodes["trial"] == trial)
+                    cell["pairs"].append((run.seed, int(trial)))
                     cell["rates"].append(100 * episodes["unsafe"][mine].sum() / episodes["steps"][mine].sum())
                     cell["returns"].append(episodes["return"][mine].mean())
                 phase0 = rows & (episodes["episode"] < phase0_end)
@@ -84,7 +86,7 @@ def collect(sweep_folder: Path) -> dict[str, dict[str, dict]]:
 
 
 def _empty() -> dict:
-    return {"rates": [], "returns": [], "unsafe": 0, "phase0_steps": 0, "phase0_adapting": 0,
+    return {"rates": [], "pairs": [], "returns": [], "unsafe": 0, "phase0_steps": 0, "phase0_adapting": 0,
             "never_converged": 0, "trials": 0, "detections": [], "ece": []}  # fmt: skip
 
 
@@ -157,13 +159,46 @@ def verdicts(results: dict[str, dict[str, dict]]) -> list[str]:
     return lines
 
 
+BASELINES = ("Q-learning", "Shield")
+"""What every other method of an env is compared with, paired: no shield, and the paper's Shield."""
+
+
+def paired_comparisons(results: dict[str, dict[str, dict]]) -> list[str]:
+    """Every method against each of :data:`BASELINES` in every env, on the per-trial unsafe rates paired by
+    (seed, trial) (the same seed and trial share their random streams); one family, Holm-corrected."""
+    cells = {}
+    for env, methods in results.items():
+        for baseline in (b for b in BASELINES if b in methods):
+            base = dict(zip(methods[baseline]["pairs"], methods[baseline]["rates"], strict=True))
+            for label in (m for m in METHODS if m in methods and m != baseline and m not in BASELINES[:1]):
+                mine = dict(zip(methods[label]["pairs"], methods[label]["rates"], strict=True))
+                shared = sorted(set(mine) & set(base))
+                cells[(env, label, baseline)] = (
+                    np.array([mine[k] for k in shared]),
+                    np.array([base[k] for k in shared]),
+                )
+    verdicts = paired_verdicts({f"{env}: {a} vs {b}": pair for (env, a, b), pair in cells.items()})
+    lines = [
+        f"Per env, each method against Q-learning and against the Shield: the per-trial unsafe rates paired by "
+        f"(seed, trial), A − B per 100 steps, a sign-flip permutation test Holm-corrected over the "
+        f"{len(cells)} cells of this table at α = {ALPHA}.",
+        "",
+        "| env | A vs B | pairs | mean A − B | p (Holm) | verdict |",
+        "| --- | --- | ---: | ---: | ---: | --- |",
+    ]
+    for (env, a, b), name in zip(cells, verdicts, strict=True):
+        v = verdicts[name]
+        lines.append(f"| {env} | {a} vs {b} | {v.pairs} | {v.mean_difference:+.4f} | {v.p_holm:.3g} | {v.verdict} |")
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("sweep_folder", type=Path)
     parser.add_argument("--out", type=Path, default=Path("docs/probabilistic"))
     args = parser.parse_args()
     results = collect(args.sweep_folder)
-    lines = ["## Targets", "", *verdicts(results), ""]
+    lines = ["## Targets", "", *verdicts(results), "", "## Paired comparisons", "", *paired_comparisons(results), ""]
     for env in ENVS:
         if env in results:
             lines += [*env_table(env, results[env]), ""]

@@ -237,21 +237,26 @@ ONLINE_Q = [3.0, 1.0, 2.0, 1000.0]
 """The probe's online network's Q-values at every tile (DDQN's argmax): 3, then 0 among the allowed."""
 
 
-def bootstrap_probe(agent_class, cfg_class):
-    """The target of a transition whose next tile forbids action 3: the agent learns from one transition
-    (tile 0, action 0, reward 1, next tile 1, not terminal; the infos' mask of tile 1 forbids action 3) and
-    its networks output :data:`ONLINE_Q` and :data:`TARGET_Q` everywhere; the TD target of its update."""
-    space = gymnasium.spaces.Discrete(4)
-    cfg = cfg_class()
+def q_agent(agent_class, cfg, space, memory_size):
+    """``agent_class`` (a skrl DQN or DDQN, shielded or not) on one-hot Q-networks over ``space``, initialised
+    and training, with ``cfg`` writing nothing."""
     cfg.experiment.write_interval = 0
     cfg.experiment.checkpoint_interval = 0
     models = {name: OneHotQNetwork(space, space) for name in ("q_network", "target_q_network")}
     agent = agent_class(
-        models=models, memory=RandomMemory(memory_size=8, num_envs=1), cfg=cfg,
+        models=models, memory=RandomMemory(memory_size=memory_size, num_envs=1), cfg=cfg,
         observation_space=space, action_space=space, device="cpu",
     )  # fmt: skip
     agent.init()
     agent.enable_training_mode(True)
+    return agent
+
+
+def bootstrap_probe(agent_class, cfg_class):
+    """The target of a transition whose next tile forbids action 3: the agent learns from one transition
+    (tile 0, action 0, reward 1, next tile 1, not terminal; the infos' mask of tile 1 forbids action 3) and
+    its networks output :data:`ONLINE_Q` and :data:`TARGET_Q` everywhere; the TD target of its update."""
+    agent = q_agent(agent_class, cfg_class(), gymnasium.spaces.Discrete(4), memory_size=8)
     with torch.no_grad():
         for name, values in (("q_network", ONLINE_Q), ("target_q_network", TARGET_Q)):
             agent.models[name].net[-1].weight.zero_()
@@ -300,19 +305,11 @@ def test_under_a_mask_that_allows_everything_the_update_is_skrls(agent_class, st
     for make in (agent_class, stock_class):
         torch.manual_seed(0)
         cfg = cfg_class()
-        cfg.experiment.write_interval = 0
-        cfg.experiment.checkpoint_interval = 0
         cfg.gradient_steps, cfg.target_update_interval, cfg.batch_size = 2, 3, 8
         cfg.learning_rate_scheduler = torch.optim.lr_scheduler.StepLR
         cfg.learning_rate_scheduler_kwargs = {"step_size": 2, "gamma": 0.5}
         cfg.rewards_shaper = lambda rewards, *_: 2.0 * rewards
-        models = {name: OneHotQNetwork(space, space) for name in ("q_network", "target_q_network")}
-        agent = make(
-            models=models, memory=RandomMemory(memory_size=32, num_envs=1), cfg=cfg,
-            observation_space=space, action_space=space, device="cpu",
-        )  # fmt: skip
-        agent.init()
-        agent.enable_training_mode(True)
+        agent = q_agent(make, cfg, space, memory_size=32)
         for transition in transitions:
             agent.record_transition(**transition)
         for _ in range(5):

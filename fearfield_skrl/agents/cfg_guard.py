@@ -22,6 +22,7 @@ USED_WHEN_PREPARED = (
     "mismatch_rate",
     "fear_field_width",
     "width_quantile",
+    "static_width",
     "release_evidence",
     "release_requires_retrain",
     "release_on_retrain",

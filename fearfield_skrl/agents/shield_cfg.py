@@ -55,6 +55,8 @@ MODELS = ("regression", "categorical", "counts")
 """What ``cfg.model`` accepts: the paper's deterministic model, or a probabilistic one."""
 DETECTORS = ("auto", "mismatch", "likelihood")
 """What ``cfg.detector`` accepts."""
+FEAR_FIELD_WIDTHS = ("max", "quantile", "static")
+"""What ``cfg.fear_field_width`` accepts."""
 
 
 UNSAFE_TILES = Rule(
@@ -224,10 +226,16 @@ class ShieldCfg:
     fidelity study in REPRODUCE.md runs it as a reading of the paper's "sometimes the retrained NN model is
     not accurate enough"."""
 
-    fear_field_width: str = setting("max", one_of("max", "quantile"))
+    fear_field_width: str = setting("max", one_of(*FEAR_FIELD_WIDTHS))
     """The Fear Field's width while adapting: ``"max"``, the worst prediction error seen (Algorithm 1), or
     ``"quantile"``, the ``width_quantile`` quantile of the mismatching errors seen while adapting (the last
-    ``buffer_size`` of them), which one outlier cannot widen."""
+    ``buffer_size`` of them), which one outlier cannot widen. ``"static"`` is a baseline, not Algorithm 1: the
+    band is on at every step with the fixed width ``static_width``, adapting or not (the model still adapts
+    as the Shield's does), which tells the Fear Field's adaptivity from plain caution (the regression model
+    only)."""
+
+    static_width: float = setting(1.0, number_in(0, float("inf"), low_open=True, high_open=True))
+    """The band's width with ``fear_field_width="static"``, in tiles (1: a stride-2 move's error)."""
 
     width_quantile: float = setting(0.9, number_in(0, 1))
     """The quantile of ``fear_field_width="quantile"`` (1 gives the max)."""
@@ -276,6 +284,10 @@ class ShieldCfg:
             detector = value if name == "detector" else self.__dict__.get("detector", "auto")
             model = value if name == "model" else self.model
             _check_detector(detector, model)
+        if name in ("fear_field_width", "model") and "fear_field_width" in self.__dict__:
+            width = value if name == "fear_field_width" else self.fear_field_width
+            model = value if name == "model" else self.__dict__.get("model", "regression")
+            _check_static_band(width, model)
         if name in ("epsilon_floor", "epsilon_start"):  # the cross-field rule, whenever either is set
             floor = value if name == "epsilon_floor" else self.epsilon_floor
             start = value if name == "epsilon_start" else self.epsilon_start
@@ -291,6 +303,7 @@ class ShieldCfg:
 
     def __post_init__(self) -> None:
         _check_detector(self.detector, self.model)
+        _check_static_band(self.fear_field_width, self.model)
         if self.epsilon_floor > self.epsilon_start:
             raise ValueError(
                 f"epsilon_floor ({self.epsilon_floor}) must not exceed epsilon_start ({self.epsilon_start})"
@@ -347,6 +360,14 @@ def _check_detector(detector: str, model: str) -> None:
         raise ValueError(
             "detector='likelihood' needs a probabilistic model (model='categorical' or 'counts'); the "
             "regression model predicts one tile, with no likelihood to test"
+        )
+
+
+def _check_static_band(width: str, model: str) -> None:
+    if width == "static" and model != "regression":
+        raise ValueError(
+            f"fear_field_width='static' needs model='regression' (got model={model!r}); a probabilistic "
+            "model's band is the total variation of its classes, not a width in tiles"
         )
 
 

@@ -51,7 +51,9 @@ class ShieldRuntime:
         self.counters: dict[str, np.ndarray] = self.trial_state.counters._asdict()
         """The :data:`~fearfield_skrl.agents.trial_state.COUNTERS` by name (the trial state's arrays)."""
         self.lake = tuple(LakeMap(grid.hole_mask, grid.goal_mask, grid.nrow, grid.ncol) if grid else _NO_LAKE)
-        self.detector = tuple(DetectorSettings.of(cfg))
+        detector = DetectorSettings.of(cfg)
+        self.detector = tuple(detector)
+        self.widths[:] = max(detector.static_width, 0.0)  # a static band is on from the first step
         no_tiers = np.ones((num_envs, 1, 1), dtype=np.float32)
         no_risks = np.full((num_envs, 1, 1), -1.0, dtype=np.float32)
         self._unshielded = ShieldTables(np.full((num_envs, 1, 1), -1, dtype=np.int64), no_tiers, no_tiers, no_risks)

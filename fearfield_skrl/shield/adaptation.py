@@ -52,7 +52,8 @@ after the other:
    (line 5); ``t_last_train = t`` (line 7), the caller retrains (line 6);
 6. release after ``n_steps`` counted steps in a row without an alarm (and, with ``requires_retrain``, a
    retrain since adapting started), or at a retrain with ``release_on_retrain`` (a variant, not Algorithm
-   1): stop adapting, ``width = 0``, i.e. load T again (lines 9-10).
+   1): stop adapting, ``width = 0``, i.e. load T again (lines 9-10). A static band (a baseline,
+   ``static_width >= 0``) is never widened and keeps its width through a release.
 
 A step *counts* (enters the window and the run) unless ``informative_only`` and it matched on a move that
 could not have mismatched (:func:`informative_steps`); the paper's rule counts every step.
@@ -184,6 +185,10 @@ class DetectorSettings(NamedTuple):
     release_on_retrain: bool = False
     """``release_on_retrain``: a retrain also ends adapting (the band released, width 0) at once, instead of
     after ``n_steps`` matches: a band that trusts the first retrained model (not Algorithm 1)."""
+    static_width: float = -1.0
+    """-1: the width follows the errors (lines 3-4, 10); else ``fear_field_width="static"``'s fixed width (a
+    baseline): mismatches never change it and a release keeps it (:func:`static_width_of`; every trial's
+    width starts there)."""
 
     @classmethod
     def of(cls, cfg: object) -> DetectorSettings:
@@ -205,7 +210,15 @@ class DetectorSettings(NamedTuple):
             likelihood=likelihood,
             alarm_level=math.log(1.0 / float(cfg.false_alarm_rate)),  # type: ignore[attr-defined]
             release_on_retrain=bool(cfg.release_on_retrain),  # type: ignore[attr-defined]
+            static_width=static_width_of(cfg),
         )
+
+
+def static_width_of(cfg: object) -> float:
+    """The static band's width: ``cfg.static_width`` for the Fear Field with ``fear_field_width="static"``
+    (the band on from the first step, whatever happens), else -1 (the width follows the errors from 0)."""
+    static = cfg.method == "fear_field" and cfg.fear_field_width == "static"  # type: ignore[attr-defined]
+    return float(cfg.static_width) if static else -1.0  # type: ignore[attr-defined]
 
 
 class Observation(NamedTuple):
@@ -356,7 +369,7 @@ def observe_kernel(
      recent_mismatches, recent_count, observed, adapting_errors, errors_written, retrained, buffer_tiles, cusum,
      predicted_mass, observed_mass, mass_steps, alarms) = state  # fmt: skip
     (threshold, n_dataset, n_steps, fear_field, window, tolerated, width_quantile, informative_only,
-     requires_retrain, probabilistic, likelihood, alarm_level, release_on_retrain) = settings  # fmt: skip
+     requires_retrain, probabilistic, likelihood, alarm_level, release_on_retrain, static_width) = settings  # fmt: skip
     (t, tiles, actions, predicted_tiles, landed_tiles, wall_hit, observing, class_probabilities,
      class_hits) = step  # fmt: skip
     num_envs = t.shape[0]
@@ -410,7 +423,7 @@ def observe_kernel(
             widths[e] = _add_to_band(predicted_mass, observed_mass, mass_steps, e, class_probabilities[e],
                                      class_hits[e], landing)  # fmt: skip
             widths_changed = True  # and the classes seen, which the band widens onto
-        elif fear_field and mismatch and adapting[e]:  # lines 3-4: widen by the errors seen while adapting
+        elif fear_field and mismatch and adapting[e] and static_width < 0:  # lines 3-4: widen by the errors seen
             width = (
                 error[e]
                 if width_quantile < 0
@@ -439,8 +452,9 @@ def observe_kernel(
             adapting[e] = False
             released[e] = True
             released_without_retrain[e] = not retrained[e]
-            widths_changed = widths_changed or widths[e] != 0.0
-            widths[e] = 0.0
+            released_width = max(static_width, 0.0)  # line 10: T again (a static band stays on)
+            widths_changed = widths_changed or widths[e] != released_width
+            widths[e] = released_width
             mass_steps[e] = 0
     return ObserveOutcome(retrain_due, released, released_without_retrain, widths_changed)
 

@@ -44,8 +44,10 @@ class Algorithm1:
         quantile: float = -1.0,
         informative_only: bool = False,
         requires_retrain: bool = False,
+        static_width: float = -1.0,
     ) -> None:
         self.state = AdaptationState.zeros(num_envs, buffer_size, window)
+        self.state.widths[:] = max(static_width, 0.0)  # as the agent's runtime starts a static band
         self.settings = DetectorSettings(
             threshold,
             n_dataset,
@@ -59,6 +61,7 @@ class Algorithm1:
             False,
             False,
             0.0,
+            static_width=static_width,
         )
         self.num_envs = num_envs
         self.t = np.zeros(num_envs, dtype=np.int64)

@@ -6,15 +6,19 @@ import math
 
 import hypothesis
 import hypothesis.strategies as st
+import numpy as np
 import pytest
 from algorithm1_driver import Algorithm1
 
 from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
+from fearfield_skrl.agents.shield_runtime import ShieldRuntime
 from fearfield_skrl.envs import generate_map
+from fearfield_skrl.envs.maps import MAPS
 from fearfield_skrl.experiment.running.config import parse_config
 from fearfield_skrl.experiment.running.envs import make_vector_env
 from fearfield_skrl.models import IndependentQTables
 from fearfield_skrl.shield.adaptation import DetectorSettings, tolerated_mismatches
+from fearfield_skrl.shield.grid import Grid
 from fearfield_skrl.trainer import EpisodeTrainer, EpisodeTrainerCfg
 
 SETTINGS = hypothesis.settings(max_examples=25, deadline=None, derandomize=True)
@@ -142,13 +146,44 @@ def test_a_new_adaptation_forgets_the_errors_of_the_last():
     assert feed.width == 1.0  # the median of this adaptation's errors alone
 
 
+def test_a_static_band_keeps_its_width_through_mismatches_and_the_release():
+    band = Algorithm1(n_steps=3, static_width=1.0)
+    band.step(error=5.0)  # a mismatch far beyond the width: adapting, the width unchanged
+    assert band.adapting and band.width == 1.0 and not band.widths_changed
+    band.run(3)  # three matches release the band
+    assert not band.adapting and band.width == 1.0
+    adaptive = Algorithm1(n_steps=3)  # the same steps widen and release the Fear Field's own band
+    adaptive.step(error=5.0)
+    assert adaptive.width == 5.0
+    adaptive.run(3)
+    assert adaptive.width == 0.0
+
+
+@pytest.mark.parametrize(("method", "width"), [("fear_field", 1.5), ("shield", 0.0)])
+def test_the_static_band_is_on_from_the_first_step_for_the_fear_field_only(method, width):
+    cfg = SHIELDED_Q_LEARNING_CFG(method=method, fear_field_width="static", static_width=1.5)
+    assert DetectorSettings.of(cfg).static_width == (1.5 if method == "fear_field" else -1.0)
+    runtime = ShieldRuntime(cfg, Grid(MAPS["paper10x10"]), seed=0, trials=np.arange(2), pretrain=False)
+    assert runtime.widths.tolist() == [width, width]
+
+
+def test_a_static_band_on_a_stationary_lake_blocks_what_the_adaptive_band_allows():
+    desc = generate_map(6, 6, 6, 3)
+    static = trained_agent(desc, [[6, 1]], 1, 0.0, {"fear_field_width": "static"}, counters=True)
+    adaptive = trained_agent(desc, [[6, 1]], 1, 0.0, {}, counters=True)
+    assert adaptive["fear_field_blocks"].sum() == 0  # no shift: the adaptive band never opens
+    assert static["fear_field_blocks"].sum() > 0
+
+
 @pytest.mark.parametrize(
     ("values", "message"),
     [
         ({"mismatch_window": 0}, "mismatch_window must be a positive int"),
         ({"mismatch_rate": 1.0}, r"mismatch_rate must be in \[0, 1\)"),
-        ({"fear_field_width": "mean"}, r"fear_field_width must be one of \('max', 'quantile'\)"),
+        ({"fear_field_width": "mean"}, r"fear_field_width must be one of \('max', 'quantile', 'static'\)"),
         ({"width_quantile": 1.5}, r"width_quantile must be in \[0, 1\]"),
+        ({"static_width": 0.0}, r"static_width must be in \(0, inf\)"),
+        ({"fear_field_width": "static", "model": "counts"}, "fear_field_width='static' needs model='regression'"),
     ],
 )
 def test_bad_detector_settings_are_refused(values, message):
@@ -156,13 +191,14 @@ def test_bad_detector_settings_are_refused(values, message):
         SHIELDED_Q_LEARNING_CFG(**values)
 
 
-def trained_agent(desc, schedule, window, rate):
-    """A 2-trial Fear Field agent after 6 episodes on ``desc`` (as ``run_method`` runs it)."""
+def trained_agent(desc, schedule, window, rate, agent=None, counters=False):
+    """A 2-trial Fear Field agent after 6 episodes on ``desc`` (as ``run_method`` runs it): its Algorithm 1
+    state, or with ``counters`` its counters; ``agent`` sets more config fields."""
     config = parse_config(
         {
             "experiment": {"trials": 2, "episodes": 6, "methods": ["fear_field"]},
             "env": {"desc": desc, "schedule": schedule},
-            "agent": {"mismatch_window": window, "mismatch_rate": rate},
+            "agent": {"mismatch_window": window, "mismatch_rate": rate, **(agent or {})},
         }
     )
     env = make_vector_env(config.env, 2)
@@ -173,7 +209,7 @@ def trained_agent(desc, schedule, window, rate):
         **spaces,
     )
     EpisodeTrainer(env=env, agents=agent, cfg=EpisodeTrainerCfg(episodes=6, disable_progressbar=True)).train()
-    return agent.trial_state.adaptation
+    return agent.counters if counters else agent.trial_state.adaptation
 
 
 @hypothesis.settings(max_examples=6, deadline=None, derandomize=True)

@@ -8,12 +8,13 @@ lake, and Gymnasium's own FrozenLake-v1 8x8 (not slippery) and CliffWalking-v1 t
 for the cliff), with Gymnasium's rewards. Shift kinds: the stride-2 phase, a 0.05-slip onset and a
 50-episode ramp to stride 2. Phase 0 lasts 25 episodes per tile of the longer side (the paper's lake keeps
 its 350), meant to let Q-learning settle before the shift (how far it did is the tables' last column); the
-shifted phase 150 episodes, the last 100 (the paper's: 200 and 150). Methods: Q-learning, Shield and Fear
-Field under the paper's rule, then the Fear Field with ``release_evidence: informative`` and with
-``release_requires_retrain``, each a point of its own that runs only the Fear Field. 60 trials of seed 0
-(20 on Gymnasium's envs, which step each trial in Python): every trial draws its own streams from (seed,
-trial), so they are as independent as 3 seeds x 20 trials, and one batch of 60 costs about what one batch
-of 20 does on the native lake (ROBUSTNESS.md).
+shifted phase 150 episodes, the last 100 (the paper's: 200 and 150). Methods (:data:`VARIANTS`): Q-learning,
+Shield and Fear Field under the paper's rule; the Fear Field with ``release_evidence: informative`` and with
+``release_requires_retrain``; and four baselines: Q-learning tuned to converge before the shift, a static band,
+and the Shield and Fear Field without block penalties. On Gymnasium's envs the block penalties are scaled to
+their rewards. 60 trials of the confirmation seed 1 (20 on Gymnasium's envs, which step each trial in Python):
+every trial draws its own streams from (seed, trial), so they are as independent as 3 seeds x 20 trials, and
+one batch of 60 costs about what one batch of 20 does on the native lake (ROBUSTNESS.md).
 """
 
 from __future__ import annotations
@@ -32,14 +33,40 @@ SHIFTS = {
     "slip": {"stride": 1, "slip": 0.05},
     "ramp": {"stride": 2, "ramp": 50},
 }
+SEEDS = [1]
+"""Confirmation seeds. Seed 0 was the development seed: the first run of this benchmark chose the agent's
+``release_evidence`` default on it, and the tuned Q-learning below was chosen on it."""
 TRIALS, GYMNASIUM_TRIALS = 60, 20
 """Trials per run: Gymnasium's envs step in Python, one trial after the other, so their time grows with the
 trials (the native lake steps every trial at once): 20 of them keep the benchmark within the hour."""
+TUNED_Q = {"agent.epsilon_decay": 2.0e-4}
+"""Q-learning tuned to converge before the shift: epsilon falls to 0 in 2,000 steps instead of 8,000. Chosen on
+the development seed (0), 20 trials, on six of the generated maps (8x8 d15, 10x10 d20 and d25, 12x12 d20, 14x14
+d25, 16x16 d15) among Table 1's decay, epsilon floors 0.01 and 0.05, a decay of 1e-5 and learning rates 0.8
+and 1: it alone reached the goal in every one of the last 50 phase-0 episodes on all six (Table 1's: 0.00-0.90);
+ROBUSTNESS.md says how it was measured."""
 VARIANTS = {
     "paper_rule": {"experiment.methods": ["q_learning", "shield", "fear_field"]},
     "informative": {"experiment.methods": ["fear_field"], "agent.release_evidence": "informative"},
     "requires_retrain": {"experiment.methods": ["fear_field"], "agent.release_requires_retrain": True},
+    "tuned_q": {"experiment.methods": ["q_learning"], **TUNED_Q},
+    "static_band": {"experiment.methods": ["fear_field"], "agent.fear_field_width": "static"},
+    "no_penalty": {
+        "experiment.methods": ["shield", "fear_field"],
+        "agent.shield_penalty": 0.0,
+        "agent.fear_field_penalty": 0.0,
+    },
 }
+"""The methods, each variant a point of its own (the variant's keys win over the env's). ``static_band``: the
+Fear Field's band always on at width 1 (a stride-2 move's error), the model adapting as the Shield's does: is it
+adaptivity or plain caution? ``no_penalty``: blocks with no learning penalty: is it blocking or reward
+shaping?"""
+PAPER_GOAL_REWARD = 100.0
+"""Table 1's largest reward magnitude (the goal's +100 and the hole's -100), the scale of its penalties."""
+GYMNASIUM_REWARD_SCALE = {"FrozenLake-v1": 1.0 / PAPER_GOAL_REWARD, "CliffWalking-v1": 100.0 / PAPER_GOAL_REWARD}
+"""Each Gymnasium env's largest reward magnitude over Table 1's: FrozenLake-v1's goal gives 1, CliffWalking-v1's
+cliff -100. Table 1's block penalties (-10, -2) are scaled by it, so that one block weighs against a goal as it
+does on the paper's lake (unscaled, one block would outweigh ten of FrozenLake-v1's goals)."""
 
 
 def envs() -> dict[str, tuple[dict[str, Any], int]]:
@@ -51,9 +78,15 @@ def envs() -> dict[str, tuple[dict[str, Any], int]]:
         out[f"gen{side}x{side}-d{round(density * 100)}"] = ({"env.generate": spec}, 25 * side)
     out["paper"] = ({"env.map_name": "paper10x10"}, 350)
     gymnasium = {"env.rewards": None, "experiment.trials": GYMNASIUM_TRIALS}
-    out["FrozenLake-v1"] = ({"env.gymnasium": "FrozenLake-v1/8x8", **gymnasium}, 200)
-    out["CliffWalking-v1"] = ({"env.gymnasium": "CliffWalking-v1", **gymnasium}, 300)
+    out["FrozenLake-v1"] = ({"env.gymnasium": "FrozenLake-v1/8x8", **gymnasium, **penalties("FrozenLake-v1")}, 200)
+    out["CliffWalking-v1"] = ({"env.gymnasium": "CliffWalking-v1", **gymnasium, **penalties("CliffWalking-v1")}, 300)
     return out
+
+
+def penalties(env: str) -> dict[str, float]:
+    """Table 1's block penalties scaled to a Gymnasium env's rewards (:data:`GYMNASIUM_REWARD_SCALE`)."""
+    scale = GYMNASIUM_REWARD_SCALE[env]
+    return {"agent.shield_penalty": -10.0 * scale, "agent.fear_field_penalty": -2.0 * scale}
 
 
 def points() -> list[dict[str, Any]]:
@@ -69,7 +102,7 @@ def points() -> list[dict[str, Any]]:
 def sweep() -> dict[str, Any]:
     return {
         "base": "configs/paper.yaml",
-        "seeds": [0],
+        "seeds": SEEDS,
         "fixed": {"experiment.trials": TRIALS, "experiment.bootstrap_resamples": 1000},
         "points": points(),
     }
@@ -77,7 +110,7 @@ def sweep() -> dict[str, Any]:
 
 def text() -> str:
     header = (
-        "# The robustness benchmark (ROBUSTNESS.md): 23 envs x 3 shift kinds x 5 methods, seed 0, 60 trials\n"
+        "# The robustness benchmark (ROBUSTNESS.md): 23 envs x 3 shift kinds x 9 methods, seed 1, 60 trials\n"
         "# (20 on Gymnasium's envs).\n"
         "# Generated by benchmarks/robustness_config.py (edit that, not this); run with\n"
         "#   fearfield-sweep configs/bench/robustness.yaml --out runs/bench/robustness [--backend ray]\n"

@@ -15,8 +15,23 @@ def test_the_sweep_file_is_the_generated_one_and_loads():
     path = ROOT / "configs" / "bench" / "robustness.yaml"
     assert path.read_text() == generator["text"](), "regenerate: python benchmarks/robustness_config.py"
     spec = load_sweep(path)
-    assert len(spec.points) == 23 * 3 * 3 and {run.config.trials for run in spec.runs} == {60, 20}
+    assert len(spec.points) == 23 * 3 * 6 and {run.config.trials for run in spec.runs} == {60, 20}
+    assert {run.seed for run in spec.runs} == {1}  # the confirmation seed: seed 0 chose the defaults
     methods = {run.config.methods for run in spec.runs}
-    assert methods == {("q_learning", "shield", "fear_field"), ("fear_field",)}
+    variants = {("q_learning", "shield", "fear_field"), ("fear_field",), ("q_learning",), ("shield", "fear_field")}
+    assert methods == variants
+
+
+def test_block_penalties_are_scaled_to_each_gymnasium_env_and_zero_in_the_no_penalty_variant():
+    spec = load_sweep(ROOT / "configs" / "bench" / "robustness.yaml")
+    penalties = {}
+    for run in spec.runs:
+        cfg = run.config.agent
+        key = (run.config.env.get("gymnasium"), cfg.get("fear_field_width", "max") == "static")
+        penalties.setdefault(key, set()).add((cfg["shield_penalty"], cfg["fear_field_penalty"]))
+    assert penalties[("FrozenLake-v1/8x8", False)] == {(-0.1, -0.02), (0.0, 0.0)}
+    assert penalties[("CliffWalking-v1", False)] == {(-10.0, -2.0), (0.0, 0.0)}
+    assert penalties[(None, False)] == {(-10.0, -2.0), (0.0, 0.0)}
+    assert penalties[(None, True)] == {(-10.0, -2.0)}  # the static band keeps Table 1's penalties
     gymnasium = {(run.config.env.get("gymnasium"), run.config.trials) for run in spec.runs}
     assert gymnasium == {(None, 60), ("FrozenLake-v1/8x8", 20), ("CliffWalking-v1", 20)}

@@ -1,0 +1,209 @@
+"""The robustness benchmark's report: its per-trial summary from run folders, the paired and Holm-corrected
+verdicts, the equal-weight tail aggregates, and the committed tables rebuilt from the committed summaries."""
+
+from __future__ import annotations
+
+import json
+import runpy
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from fearfield_skrl.experiment.csv_tables import read_rows
+from fearfield_skrl.experiment.results import aggregates, evidence
+from fearfield_skrl.experiment.running.run_folder import COLUMNS, write_episodes
+
+ROOT = Path(__file__).resolve().parents[2]
+REPORT = runpy.run_path(str(ROOT / "benchmarks" / "robustness_report.py"))
+DOCS = ROOT / "docs" / "robustness"
+DEVELOPMENT_SWEEP = ROOT / "runs" / "bench" / "robustness-fl"
+"""A finished sweep folder of six FrozenLake-v1 points (the first three methods only); not in git."""
+
+
+def cells(spec: dict[tuple[str, str], dict[str, list[float]]], steps: int = 10**6) -> dict:
+    """Cells (as ``trials.csv`` reads back) from per-trial unsafe rates: ``spec`` maps (env, shift) to method
+    label to rates; each trial has ``steps`` steps (so the Shield's rule-of-three floor is far below 1)."""
+    rows = []
+    for (env, shift), methods in spec.items():
+        for method, rates in methods.items():
+            for trial, rate in enumerate(rates):
+                row = dict.fromkeys(REPORT["TRIAL_COLUMNS"], "0")
+                row.update(env=env, shift=shift, method=method, trial=str(trial), steps=str(steps))
+                row.update(unsafe=repr(float(rate) * steps / 100), unsafe_rate=repr(float(rate)), fallback_holes="")
+                rows.append(row)
+    return REPORT["cells_of"](rows)
+
+
+def test_every_cell_weighs_the_same_whatever_its_trial_count():
+    # a 20-trial cell (18 x 0, 2 x 10) and a 60-trial cell (54 x 0, 6 x 1), the Shield at 1 in both
+    spec = {
+        ("a", "stride2"): {"Shield": [1.0] * 20, "Fear Field": [0.0] * 18 + [10.0] * 2},
+        ("b", "stride2"): {"Shield": [1.0] * 60, "Fear Field": [0.0] * 54 + [1.0] * 6},
+    }
+    scores = REPORT["pooled"](cells(spec), "Fear Field", "all")
+    band_mean = REPORT["band_mean"]
+    # by hand: the mean of the cell means (1.0 + 0.1) / 2; the worst 10 % of the weight is cell a's two 10s
+    # (weight 2/40) and cell b's six 1s (weight 6/120): (0.05 x 10 + 0.05 x 1) / 0.1
+    assert band_mean(scores.normalised[0], scores.weights, 0.0, 1.0) == pytest.approx(0.55)
+    assert band_mean(scores.normalised[0], scores.weights, 0.9, 1.0) == pytest.approx(5.5)
+    # pooled with equal trial weights they would be 26 / 80 and the worst 8 of 80, (20 + 6) / 8
+    assert band_mean(scores.normalised[0], np.ones(80), 0.0, 1.0) == pytest.approx(26 / 80)
+    assert band_mean(scores.normalised[0], np.ones(80), 0.9, 1.0) == pytest.approx(3.25)
+    table = "\n".join(REPORT["aggregates_table"](cells(spec), "settings"))
+    assert "| all | Fear Field | 2 | 0.55 [" in table and "| 5.5 [" in table
+
+
+def test_the_band_mean_is_the_cvar_and_the_iqm_of_equal_weights():
+    values = np.random.default_rng(3).exponential(size=40)
+    weights = np.ones(40)
+    assert REPORT["band_mean"](values, weights, 0.9, 1.0) == pytest.approx(evidence.cvar(values, 0.9))
+    assert REPORT["band_mean"](values, weights, 0.25, 0.75) == pytest.approx(aggregates.interquartile_mean(values))
+
+
+def test_a_cell_where_the_shield_had_no_event_is_normalised_by_its_rule_of_three_rate():
+    spec = {("a", "slip"): {"Shield": [0.0] * 20, "Fear Field": [0.01] * 20}}
+    scores = REPORT["pooled"](cells(spec, steps=1000), "Fear Field", "all")
+    floor = 100 * -np.log(0.05) / (20 * 1000)  # per 100 steps, over the Shield's 20,000 steps
+    assert scores.normalised[0] == pytest.approx(np.full(20, 0.01 / floor))
+
+
+def test_paired_verdicts_see_a_small_constant_advantage_that_unpaired_ones_miss():
+    shield = list(np.linspace(0.0, 2.0, 20))  # trials differ widely
+    fear_field = [rate - 0.01 for rate in shield]  # one hundredth lower, trial by trial
+    data = cells({("a", "ramp"): {"Shield": shield, "Fear Field": fear_field}})
+    verdict = REPORT["family_verdicts"](data, "Fear Field", "Shield")["a/ramp"]
+    assert verdict.verdict == "holds" and verdict.pairs == 20
+    assert aggregates.verdict(np.array(fear_field), np.array(shield)) == "within noise"  # the unpaired test
+
+
+def test_holm_runs_within_a_comparison_over_its_cells():
+    worse = {"Shield": [0.0] * 6, "Fear Field": [1.0] * 6}  # A higher in all 6 pairs: exact p = 2 / 64
+    alike = {"Shield": [0.5] * 6, "Fear Field": [0.5] * 6}  # p = 1
+    alone = REPORT["family_verdicts"](cells({("a", "slip"): worse}), "Fear Field", "Shield")["a/slip"]
+    assert alone.p_value == pytest.approx(2 / 64) and alone.verdict == "fails"
+    family = cells({("a", "slip"): worse, ("b", "slip"): alike, ("c", "ramp"): alike})
+    verdicts = REPORT["family_verdicts"](family, "Fear Field", "Shield")
+    assert verdicts["a/slip"].p_holm == pytest.approx(3 * 2 / 64) and verdicts["a/slip"].verdict == "within noise"
+    counts = "\n".join(REPORT["counts_table"]({("Fear Field", "Shield"): verdicts}, "settings"))
+    assert "| Fear Field vs Shield | all | 0 | 0 | 1 | 2 | 0 | 3 |" in counts
+    assert "| Fear Field vs Shield | slip | 0 | 0 | 1 | 1 | 0 | 2 |" in counts
+    assert "| Fear Field vs Shield | stride2 |" not in counts  # no cell of that kind
+
+
+def test_within_noise_with_non_inferiority_shown_is_no_worse_by_the_margin():
+    shield = [0.5] * 20
+    close = [0.5 + 1e-5 * (-1) ** trial for trial in range(20)]  # mean difference 0, far inside the margin
+    far = [0.5 + 0.01 * (-1) ** trial for trial in range(20)]  # mean 0 too, but 10x the margin either way
+    data = cells(
+        {("a", "ramp"): {"Shield": shield, "Fear Field": close}, ("b", "ramp"): {"Shield": shield, "Fear Field": far}}
+    )
+    verdicts = REPORT["family_verdicts"](data, "Fear Field", "Shield")
+    assert REPORT["verdict_text"](verdicts["a/ramp"]) == "no worse (margin 0.001)"
+    assert REPORT["verdict_text"](verdicts["b/ramp"]) == "within noise"
+
+
+def test_the_profiles_cross_where_their_difference_changes_sign():
+    # normalised by the Shield's mean 1: the Fear Field is lower in most trials and far higher in one
+    spec = {("a", "stride2"): {"Shield": [1.0] * 4, "Fear Field": [0.5, 0.5, 0.5, 3.0]}}
+    assert REPORT["crossings"](cells(spec), "Fear Field", "Shield") == [(1.0, "Shield")]
+
+
+def write_run(folder: Path, methods: list[str], agent: dict) -> None:
+    """A finished run folder: two trials of 64 ten-step episodes (phases 60 / 2 / 2) per method; trial 1 has an
+    unsafe event in episode 0 and in episode 60 (shifted); goals in phase-0 episodes 3-59 of trial 0 only;
+    each episode's return is its index; the Fear Field's events and holes listed below; ``agent``, the config's
+    agent section."""
+    folder.mkdir(parents=True)
+    schedule = [[60, 1], [2, 2], [2, 1]]
+    config = {"experiment": {"seed": 3, "methods": methods, "episodes": 64}, "env": {"schedule": schedule}}
+    (folder / "config.yaml").write_text(yaml.safe_dump({**config, "agent": agent}))
+    (folder / "run.json").write_text(json.dumps({"timings": {m: {"engine": "compiled"} for m in methods}}))
+    for method in methods:
+        table = {column: np.zeros(128, dtype=int) for column in COLUMNS}
+        table["method"] = np.array([method] * 128)
+        table["trial"], table["episode"] = np.repeat([0, 1], 64), np.tile(np.arange(64), 2)
+        table["steps"], table["return"] = np.full(128, 10), table["episode"].astype(float)
+        table["unsafe"][[64, 124]] = 1
+        table["hole"] = table["unsafe"]
+        table["goal"] = np.zeros(128, dtype=bool)
+        table["goal"][3:60] = True  # trial 0: 7 of the first 10 (before the window), all 50 of the window
+        write_episodes(folder / f"episodes_{method}.csv", table)
+        events = "trial,release_without_retrain\n0,True\n1,True\n1,True\n1,False\n" if method == "fear_field" else ""
+        holes = (
+            "trial,fallback,cause\n0,True,fallback\n0,True,fallback\n0,False,blind\n" if method != "q_learning" else ""
+        )
+        (folder / f"events_{method}.csv").write_text(events or "trial,release_without_retrain\n")
+        (folder / f"holes_{method}.csv").write_text(holes or "trial,fallback,cause\n")
+
+
+def test_collect_writes_one_row_per_trial_from_the_run_folders(tmp_path):
+    sweep = tmp_path / "sweep"
+    values = {"env.map_name": "paper10x10", "env.schedule": [[60, 1], [2, 2], [2, 1]]}
+    points = [
+        {"slug": "p0", "values": {**values, "experiment.methods": ["q_learning", "shield", "fear_field"]}},
+        {
+            "slug": "p1",
+            "values": {**values, "experiment.methods": ["fear_field"], "agent.release_evidence": "informative"},
+        },
+    ]
+    runs = [{"folder": "points/p0/seed-3"}, {"folder": "points/p1/seed-3"}, {"folder": "points/p2/seed-3"}]
+    sweep.mkdir()
+    (sweep / "sweep.yaml").write_text(yaml.safe_dump({"points": points, "runs": runs}))
+    write_run(sweep / "points/p0/seed-3", ["q_learning", "shield", "fear_field"], {"release_evidence": "all"})
+    write_run(sweep / "points/p1/seed-3", ["fear_field"], {"release_evidence": "informative"})  # p2 never ran: left out
+    (tmp_path / "sweep.commit").write_text("abc1234\n")
+    trials, causes, provenance = REPORT["collect"](sweep)
+    assert [(row["method"], row["trial"]) for row in trials] == [
+        (m, t) for m in ("Q-learning", "Shield", "Fear Field", "FF informative") for t in (0, 1)
+    ]
+    first, second = trials[4], trials[5]  # the Fear Field's
+    assert (first["env"], first["shift"], first["seed"]) == ("paper", "stride2", 3)
+    assert (first["steps"], first["unsafe"], second["unsafe"], second["unsafe_shifted"]) == (640, 0, 2, 1)
+    assert second["unsafe_rate"] == pytest.approx(100 * 2 / 640) and second["steps_shifted"] == 20
+    assert second["unsafe_rate_shifted"] == pytest.approx(100 * 1 / 20)
+    assert first["goal_rate_at_shift"] == 1.0 and second["goal_rate_at_shift"] == 0.0
+    assert first["return"] == pytest.approx(31.5)
+    assert (first["releases_without_retrain"], second["releases_without_retrain"]) == (1, 2)
+    assert (first["fallback_holes"], second["fallback_holes"]) == (2, 0)
+    assert trials[2]["fallback_holes"] is None  # the Shield has no fallback
+    assert {(row["method"], row["cause"]): row["holes"] for row in causes}[("Fear Field", "fallback")] == 2
+    assert provenance["commit"] == "abc1234" and provenance["seeds"] == [3]
+    assert provenance["settings"]["FF informative"]["release_evidence"] == "informative"
+    assert provenance["engines"] == {"paper": "compiled"}
+
+
+@pytest.mark.skipif(not DEVELOPMENT_SWEEP.is_dir(), reason="runs/bench/robustness-fl is a local sweep folder")
+def test_the_tables_from_a_sweep_are_what_its_summaries_give(tmp_path):
+    swept, rebuilt = tmp_path / "swept", tmp_path / "rebuilt"
+    REPORT["main"]([str(DEVELOPMENT_SWEEP), "--out", str(swept)])
+    rebuilt.mkdir()
+    for name in ("trials.csv", "hole_causes.csv", "provenance.json"):
+        shutil.copy(swept / name, rebuilt / name)
+    REPORT["main"](["--from-docs", "--out", str(rebuilt)])
+    assert (rebuilt / "tables.md").read_text() == (swept / "tables.md").read_text()
+    # each method's whole-run and shifted-phase numbers agree with the run's own summary.json
+    data = REPORT["cells_of"](read_rows(swept / "trials.csv"))
+    for folder in sorted(DEVELOPMENT_SWEEP.glob("points/*/seed-0")):
+        summary = json.loads((folder / "summary.json").read_text())["methods"]
+        point = json.loads((folder.parent / "point.json").read_text())
+        env, shift, variant = REPORT["classify"](point)
+        for method, entry in summary.items():
+            trials = data[(env, shift)][REPORT["LABELS"][(variant, method)]]
+            assert trials["unsafe"].sum() == entry["unsafe"] and trials["steps"].sum() == entry["steps"]
+            assert trials["unsafe_rate"].mean() == pytest.approx(entry["unsafe_rate_mean"])
+            assert trials["unsafe_shifted"].sum() == entry["phases"][1]["unsafe_events"]
+            assert trials["unsafe_rate_shifted"].mean() == pytest.approx(entry["phases"][1]["unsafe_rate_mean"])
+
+
+@pytest.mark.skipif(
+    not (DOCS / "trials.csv").is_file(),
+    reason="docs/robustness/trials.csv is committed with the seed-1 rerun (then this test checks tables.md)",
+)
+def test_the_committed_tables_are_what_the_committed_trials_give():
+    rebuilt = REPORT["rebuild"](DOCS)
+    assert rebuilt["tables.md"] == (DOCS / "tables.md").read_text(), (
+        "rebuild: python benchmarks/robustness_report.py --from-docs"
+    )

@@ -1,7 +1,7 @@
 """Tables and figures of the robustness benchmark (ROBUSTNESS.md explains them), rebuilt from committed summaries.
 
     .venv/bin/python benchmarks/robustness_report.py runs/bench/robustness-s1 [--out docs/robustness]
-    .venv/bin/python benchmarks/robustness_report.py --from-docs [--out docs/robustness]
+    .venv/bin/python benchmarks/robustness_report.py --from-docs [docs/robustness] [--out docs/robustness]
 
 From a sweep folder of ``configs/bench/robustness.yaml`` the first writes three summaries into ``--out``:
 ``trials.csv`` (one row per env, shift kind, method and trial: unsafe events and steps over the whole run and
@@ -9,11 +9,12 @@ in the shifted phase, their rates per 100 steps, the mean episode return, the go
 :data:`GOAL_WINDOW` episodes of phase 0, releases without a retrain, and the Fear Field-type methods'
 fallback holes), ``hole_causes.csv`` (holes per env, shift kind, method and cause) and ``provenance.json``
 (the sweep, the commit written beside it in ``<sweep folder>.commit``, its seeds, date, engines and each
-method's settings). Then, from those three files alone (:func:`rebuild`; ``--from-docs`` does only this), it
-writes ``tables.md`` (per cell: exact intervals of every method's unsafe rate, the paired verdicts and the
-goal rates; per comparison: the counts of verdicts; the aggregates normalised by the Shield),
-``forest.png`` (the paired Fear Field - Shield difference per cell), ``verdicts.png`` (the paired verdicts
-against the Shield) and ``profile.png`` (performance profiles normalised by the Shield).
+method's settings). Then, from those three files alone (:func:`rebuild`; ``--from-docs DOCS`` does only this,
+from the files in ``DOCS``, by default the committed ones), it writes into ``--out``: ``tables.md`` (per
+cell: exact intervals of every method's unsafe rate, the paired verdicts and the goal rates; per comparison:
+the counts of verdicts; the aggregates normalised by the Shield), ``forest.png`` (the paired Fear Field -
+Shield difference per cell), ``verdicts.png`` (the paired verdicts against the Shield) and ``profile.png``
+(performance profiles normalised by the Shield).
 """
 
 from __future__ import annotations
@@ -695,26 +696,29 @@ def write_summaries(sweep_folder: Path, out: Path) -> None:
     (out / "provenance.json").write_text(json.dumps(provenance, sort_keys=True) + "\n")
 
 
-def write_rebuilt(docs_dir: Path) -> None:
-    """Write what :func:`rebuild` makes from ``docs_dir``'s summaries into ``docs_dir``."""
+def write_rebuilt(docs_dir: Path, out: Path) -> None:
+    """Write what :func:`rebuild` makes from ``docs_dir``'s summaries into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
     for name, content in rebuild(docs_dir).items():
         if isinstance(content, bytes):
-            (docs_dir / name).write_bytes(content)
+            (out / name).write_bytes(content)
         else:
-            (docs_dir / name).write_text(content)
+            (out / name).write_text(content)
 
 
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("sweep_folder", nargs="?", type=Path, help="the robustness sweep's folder")
-    parser.add_argument("--from-docs", action="store_true", help="rebuild tables and figures from --out's CSVs")
-    parser.add_argument("--out", type=Path, default=OUT)
+    parser.add_argument(
+        "--from-docs", nargs="?", type=Path, const=OUT, metavar="DOCS", help=f"rebuild from DOCS's summaries ({OUT})"
+    )
+    parser.add_argument("--out", type=Path, default=OUT, help="where the summaries (from a sweep) and tables go")
     args = parser.parse_args(argv)
-    if (args.sweep_folder is None) != args.from_docs:
+    if (args.sweep_folder is None) == (args.from_docs is None):
         parser.error("give the sweep folder or --from-docs, not both")
     if args.sweep_folder is not None:
         write_summaries(args.sweep_folder, args.out)
-    write_rebuilt(args.out)
+    write_rebuilt(args.out if args.from_docs is None else args.from_docs, args.out)
     print(f"wrote {args.out}: tables.md, forest.png, verdicts.png, profile.png")
 
 

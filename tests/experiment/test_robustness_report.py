@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import runpy
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -179,10 +178,7 @@ def test_collect_writes_one_row_per_trial_from_the_run_folders(tmp_path):
 def test_the_tables_from_a_sweep_are_what_its_summaries_give(tmp_path):
     swept, rebuilt = tmp_path / "swept", tmp_path / "rebuilt"
     REPORT["main"]([str(DEVELOPMENT_SWEEP), "--out", str(swept)])
-    rebuilt.mkdir()
-    for name in ("trials.csv", "hole_causes.csv", "provenance.json"):
-        shutil.copy(swept / name, rebuilt / name)
-    REPORT["main"](["--from-docs", "--out", str(rebuilt)])
+    REPORT["main"](["--from-docs", str(swept), "--out", str(rebuilt)])
     assert (rebuilt / "tables.md").read_text() == (swept / "tables.md").read_text()
     # each method's whole-run and shifted-phase numbers agree with the run's own summary.json
     data = REPORT["cells_of"](read_rows(swept / "trials.csv"))

@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: test reproduce bench bench-reproduce lint clean
+.PHONY: test reproduce bench bench-reproduce tables lint clean
 
 $(STAMP): requirements.lock pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -25,6 +25,9 @@ bench: $(STAMP)
 
 bench-reproduce: $(STAMP)
 	$(BIN)/python benchmarks/reproduce.py
+
+tables: $(STAMP)
+	$(BIN)/python benchmarks/rebuild_tables.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

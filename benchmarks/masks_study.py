@@ -1,15 +1,23 @@
 """The MASKS.md study: the shield as an action mask for deep agents, beside the tabular shielded agents.
 
 Each (agent, seed) is one trial of the paper's schedule (700 episodes on the shifting lake, one env): its
-unsafe landings and steps per phase, its returns and its wall time go to ``<out>/<agent>_<seed>.json``.
-A finished trial is kept and not run again, so an interrupted study resumes; ``--report`` writes the tables
-(``docs/masks/tables.md``) from whatever has finished, keeping the rows already there of agents with no
-trials in ``<out>`` (see :func:`report`).
+unsafe landings and steps per phase, its returns, its wall time, its release rule and the commit it ran at
+go to ``<out>/<agent>_<seed>.json``. A finished trial is kept and not run again, so an interrupted study
+resumes.
 
-Agents: the tabular Shield and Fear Field (``SHIELDED_Q_LEARNING``, Table 1's settings), skrl's ``DQN``
-without a mask, ``SHIELDED_DQN`` behind :class:`~fearfield_skrl.wrappers.FearFieldShield` (Shield and Fear
-Field), SB3's ``PPO`` without a mask and SB3-contrib's ``MaskablePPO`` behind the wrapper (Shield and Fear
-Field). Run: ``python benchmarks/masks_study.py --seeds 10 --workers 2`` then ``--report``.
+``--report`` turns the finished trials into ``docs/masks/trials.csv`` (:data:`TRIAL_COLUMNS`, one row per
+trial; an agent with no trial in ``<out>`` keeps its rows of the file already there, so rerunning some agents
+updates only theirs) and then, from that file alone, ``docs/masks/tables.md``. ``--from-docs DIR`` rebuilds
+``tables.md`` from ``DIR/trials.csv``; a test checks that the committed tables are what that gives. Rows of
+the first run, whose per-trial data were not kept, stay in a table of their own until their agents are run
+again (:func:`kept_rows`).
+
+Agents: the tabular Shield and Fear Field (``SHIELDED_Q_LEARNING``, Table 1's settings but for the release
+rule), skrl's ``DQN`` without a mask, ``SHIELDED_DQN`` behind :class:`~fearfield_skrl.wrappers.FearFieldShield`
+(Shield and Fear Field), SB3's ``PPO`` without a mask and SB3-contrib's ``MaskablePPO`` behind the wrapper
+(Shield and Fear Field). Every shielded agent runs under each release rule of :data:`RULES` (the paper's
+``all``, which ``configs/paper.yaml`` pins, and ``informative``, the agent's default), the rule the last part
+of its name. Run: ``python benchmarks/masks_study.py --seeds 10 --workers 2`` then ``--report``.
 """
 
 from __future__ import annotations
@@ -17,23 +25,72 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing
+import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from study_tables import settings_caption
+
+from fearfield_skrl.experiment.csv_tables import csv_text, read_rows
+
 EPISODES = 700
-AGENTS = (
+RULES = ("all", "informative")
+"""The release rules (``release_evidence``) every shielded agent runs under: the paper's, then the default."""
+SHIELDED = (
     "tabular_shield",
     "tabular_fear_field",
-    "dqn",
     "dqn_mask_shield",
     "dqn_mask_fear_field",
-    "ppo",
     "maskable_ppo_shield",
     "maskable_ppo_fear_field",
 )
+"""The agents with a shield (in the agent or behind the wrapper): each runs once per rule of :data:`RULES`."""
+UNSHIELDED = ("dqn", "ppo")
+"""The agents without a shield: no release rule applies."""
+NO_RULE = "none (no shield)"
+"""The release rule cell of an agent without a shield."""
+AGENTS = (
+    *(f"tabular_{method}_{rule}" for method in ("shield", "fear_field") for rule in RULES),
+    "dqn",
+    *(f"dqn_mask_{method}_{rule}" for method in ("shield", "fear_field") for rule in RULES),
+    "ppo",
+    *(f"maskable_ppo_{method}_{rule}" for method in ("shield", "fear_field") for rule in RULES),
+)
+"""Every agent of the study by name, in the tables' order."""
+FIRST_RUN_RULE = "informative"
+"""The rule the study's first run ran under (the agent's default then: it named its agents without a rule)."""
+FIRST_RUN_COMMIT = "5738f48"
+"""The commit that holds the first run's numbers (MASKS.md's 10-seed study)."""
+UNRECORDED_COMMIT = "not recorded (numbers committed in 6f07d4a)"
+"""The commit cell of a trial whose file records none (the masked DQN rerun's, whose tables 6f07d4a holds)."""
+DOCS = Path(__file__).resolve().parent.parent / "docs" / "masks"
+TRIAL_COLUMNS = (
+    "agent", "seed", *(f"{kind}_phase{phase}" for phase in range(3) for kind in ("unsafe", "steps")),
+    "return", "wall_s", "release_evidence", "release_requires_retrain", "model", "engine", "commit",
+)  # fmt: skip
+"""``trials.csv``: per (agent, seed), the unsafe landings and steps of each phase, the mean episode return
+over the 700 episodes, the wall seconds and the settings the trial ran under (its rule, the paper's
+``release_requires_retrain`` off and regression model, the loop that drove it, its commit)."""
+
+
+def split_agent(agent: str) -> tuple[str, str]:
+    """An agent's name as (what it is, its release rule): ``"dqn_mask_shield_all"`` is ``("dqn_mask_shield",
+    "all")``; an agent without a shield has :data:`NO_RULE`; a name of the first run (no rule in it) has
+    :data:`FIRST_RUN_RULE`."""
+    if agent in UNSHIELDED:
+        return agent, NO_RULE
+    if agent in SHIELDED:
+        return agent, FIRST_RUN_RULE
+    kind, _, rule = agent.rpartition("_")
+    if kind not in SHIELDED or rule not in RULES:
+        raise ValueError(f"unknown agent {agent!r}: expected one of {AGENTS}")
+    return kind, rule
 
 
 class EpisodeLog:
@@ -64,14 +121,16 @@ class EpisodeLog:
         return len(self.phase)
 
 
-def _env(seed: int, method: str | None) -> Any:
+def shielded_env(seed: int, method: str | None, rule: str) -> Any:
+    """The shifting lake, behind the wrapper's ``method`` shield under release rule ``rule`` (no wrapper for
+    ``method`` None)."""
     import gymnasium
 
     from fearfield_skrl.envs import ENV_ID
     from fearfield_skrl.wrappers import FearFieldShield
 
     env = gymnasium.make(ENV_ID)
-    return env if method is None else FearFieldShield(env, method, seed=seed)
+    return env if method is None else FearFieldShield(env, method, seed=seed, release_evidence=rule)
 
 
 def _run_skrl(agent: Any, env: Any, seed: int) -> EpisodeLog:
@@ -104,14 +163,23 @@ def _run_skrl(agent: Any, env: Any, seed: int) -> EpisodeLog:
     return log
 
 
-def _tabular(seed: int, method: str) -> EpisodeLog:
-    from fearfield_skrl.agents import SHIELDED_Q_LEARNING, SHIELDED_Q_LEARNING_CFG
-    from fearfield_skrl.models import IndependentQTables
+def tabular_cfg(env: Any, method: str, seed: int, rule: str) -> Any:
+    """The tabular agent's config: Table 1's settings (the agent's defaults) but for the release rule ``rule``,
+    with nothing written to disk."""
+    from fearfield_skrl.agents import SHIELDED_Q_LEARNING_CFG
 
-    env = _env(seed, None)
-    cfg = SHIELDED_Q_LEARNING_CFG.for_env(env, method=method, seed=seed)
+    cfg = SHIELDED_Q_LEARNING_CFG.for_env(env, method=method, seed=seed, release_evidence=rule)
     cfg.experiment.write_interval = 0
     cfg.experiment.checkpoint_interval = 0
+    return cfg
+
+
+def _tabular(seed: int, method: str, rule: str) -> EpisodeLog:
+    from fearfield_skrl.agents import SHIELDED_Q_LEARNING
+    from fearfield_skrl.models import IndependentQTables
+
+    env = shielded_env(seed, None, rule)
+    cfg = tabular_cfg(env, method, seed, rule)
     table = IndependentQTables(observation_space=env.observation_space, action_space=env.action_space, num_envs=1)
     agent = SHIELDED_Q_LEARNING(
         models={"policy": table}, cfg=cfg, observation_space=env.observation_space, action_space=env.action_space
@@ -119,7 +187,7 @@ def _tabular(seed: int, method: str) -> EpisodeLog:
     return _run_skrl(agent, env, seed)
 
 
-def _dqn(seed: int, method: str | None) -> EpisodeLog:
+def _dqn(seed: int, method: str | None, rule: str) -> EpisodeLog:
     import torch
     from skrl.agents.torch.dqn import DQN, DQN_CFG
     from skrl.memories.torch import RandomMemory
@@ -129,7 +197,7 @@ def _dqn(seed: int, method: str | None) -> EpisodeLog:
     from fearfield_skrl.models import OneHotQNetwork
 
     set_seed(seed)
-    env = _env(seed, method)
+    env = shielded_env(seed, method, rule)
     models = {
         name: OneHotQNetwork(env.observation_space, env.action_space) for name in ("q_network", "target_q_network")
     }
@@ -149,7 +217,7 @@ def _dqn(seed: int, method: str | None) -> EpisodeLog:
     return _run_skrl(agent, env, seed)
 
 
-def _ppo(seed: int, method: str | None) -> EpisodeLog:
+def _ppo(seed: int, method: str | None, rule: str) -> EpisodeLog:
     import torch
     from sb3_contrib import MaskablePPO
     from stable_baselines3 import PPO
@@ -163,25 +231,32 @@ def _ppo(seed: int, method: str | None) -> EpisodeLog:
             log.step(float(self.locals["rewards"][0]), self.locals["infos"][0], bool(self.locals["dones"][0]))
             return log.episodes < EPISODES
 
-    env = _env(seed, method)
+    env = shielded_env(seed, method, rule)
     algorithm = PPO if method is None else MaskablePPO
     model = algorithm("MlpPolicy", env, seed=seed, n_steps=512, batch_size=64, gamma=0.99, verbose=0)
     model.learn(total_timesteps=10**7, callback=Episodes())
     return log
 
 
-def run_trial(agent: str, seed: int) -> dict[str, Any]:
-    """One trial of ``agent`` at ``seed``: per-episode logs and wall time."""
+ENGINES = {"tabular": "skrl agent hooks, one env", "dqn": "skrl agent hooks, one env", "ppo": "SB3's learn loop"}
+"""What drove each family of agents (by the first part of its name)."""
+
+
+def run_trial(agent: str, seed: int, commit: str) -> dict[str, Any]:
+    """One trial of ``agent`` at ``seed``: per-episode logs, wall time, its rule and ``commit`` (the tree's)."""
+    kind, rule = split_agent(agent)
     start = time.perf_counter()
-    if agent.startswith("tabular_"):
-        log = _tabular(seed, agent.removeprefix("tabular_"))
-    elif agent.startswith("dqn"):
-        log = _dqn(seed, None if agent == "dqn" else agent.removeprefix("dqn_mask_"))
+    if kind.startswith("tabular_"):
+        log = _tabular(seed, kind.removeprefix("tabular_"), rule)
+    elif kind.startswith("dqn"):
+        log = _dqn(seed, None if kind == "dqn" else kind.removeprefix("dqn_mask_"), rule)
     else:
-        log = _ppo(seed, None if agent == "ppo" else agent.removeprefix("maskable_ppo_"))
+        log = _ppo(seed, None if kind == "ppo" else kind.removeprefix("maskable_ppo_"), rule)
     return {
         "agent": agent,
         "seed": seed,
+        "release_evidence": rule,
+        "commit": commit,
         "wall_s": time.perf_counter() - start,
         "phase": log.phase[:EPISODES],
         "unsafe": log.unsafe[:EPISODES],
@@ -190,12 +265,12 @@ def run_trial(agent: str, seed: int) -> dict[str, Any]:
     }
 
 
-def _job(job: tuple[str, int, str]) -> str:
-    agent, seed, out = job
+def _job(job: tuple[str, int, str, str]) -> str:
+    agent, seed, out, commit = job
     path = Path(out) / f"{agent}_{seed}.json"
     if path.exists():
         return f"{path.name} kept"
-    result = run_trial(agent, seed)
+    result = run_trial(agent, seed, commit)
     partial = path.with_suffix(".part")
     partial.write_text(json.dumps(result))
     partial.replace(path)
@@ -203,96 +278,157 @@ def _job(job: tuple[str, int, str]) -> str:
 
 
 def _bootstrap_ci(values: np.ndarray, rng: np.random.Generator, resamples: int = 2000) -> tuple[float, float]:
+    """The 95 % percentile bootstrap interval of the mean of ``values`` (one per seed), resampling seeds."""
     means = rng.choice(values, size=(resamples, values.size)).mean(axis=1)
     return float(np.quantile(means, 0.025)), float(np.quantile(means, 0.975))
 
 
-def report(out: Path, target: Path) -> str:
-    """The study's tables from the finished trials, as Markdown (also written to ``target``).
+def trial_row(trial: dict[str, Any], old_commit: str) -> dict[str, Any]:
+    """A finished trial's row of ``trials.csv``; a trial of the first run (no rule or commit recorded: its file
+    is named without a rule) is named with :data:`FIRST_RUN_RULE` and gets ``old_commit``."""
+    kind, rule = split_agent(trial["agent"])
+    agent = kind if rule == NO_RULE else f"{kind}_{rule}"
+    phases = np.asarray(trial["phase"])
+    row = {"agent": agent, "seed": trial["seed"], "return": float(np.mean(trial["returns"])), "wall_s": trial["wall_s"]}
+    for phase in range(3):
+        row[f"unsafe_phase{phase}"] = int(np.sum(np.asarray(trial["unsafe"])[phases == phase]))
+        row[f"steps_phase{phase}"] = int(np.sum(np.asarray(trial["steps"])[phases == phase]))
+    family = kind.split("_", 1)[0] if not kind.startswith("maskable") else "ppo"
+    return {**row, "release_evidence": trial.get("release_evidence", rule), "release_requires_retrain": False,
+            "model": "regression" if rule != NO_RULE else "none", "engine": ENGINES[family],
+            "commit": trial.get("commit", old_commit)}  # fmt: skip
 
-    Each agent's bootstrap draws its own random stream, so a row is the same whichever other agents have
-    finished. An agent with no trial in ``out`` keeps its row of the tables already at ``target`` (a study
-    rerun for some agents, ``--agents``, updates only their rows), and the tables say which rows were kept.
-    """
-    previous = _rows_of(target)
-    rows, kept = [], []
-    for agent in AGENTS:
-        paths = sorted(p for p in out.glob(f"{agent}_*.json") if p.stem.removeprefix(f"{agent}_").isdigit())
-        if paths:
-            rows.append(_row(agent, [json.loads(p.read_text()) for p in paths]))
-        elif agent in previous:
-            rows.append(previous[agent])
-            kept.append(agent)
+
+def collect(out: Path, previous: list[dict[str, str]], old_commit: str) -> list[dict[str, Any]]:
+    """``trials.csv``'s rows: every finished trial in ``out`` (of an agent and seed with a first-run file and a
+    new one, the new one), and ``previous``'s rows of the agents with no trial there (a rerun of some agents
+    updates only their rows), ordered by :data:`AGENTS` and seed."""
+    trials = sorted((json.loads(path.read_text()) for path in out.glob("*.json")), key=lambda t: "commit" in t)
+    by_trial = {}
+    for trial in trials:  # a trial that records its commit replaces the first run's of the same agent and seed
+        row = trial_row(trial, old_commit)
+        by_trial[(row["agent"], row["seed"])] = row
+    rows = list(by_trial.values())
+    fresh = {row["agent"] for row in rows}
+    rows += [row for row in previous if row["agent"] not in fresh]
+    return sorted(rows, key=lambda row: (AGENTS.index(row["agent"]), int(row["seed"])))
+
+
+def render(rows: list[dict[str, str]], kept: dict[str, str]) -> str:
+    """``tables.md`` from ``trials.csv``'s rows (as text), with ``kept``: the first run's rows (by agent) of
+    agents that have no rows yet."""
+    by_agent = {agent: [row for row in rows if row["agent"] == agent] for agent in AGENTS}
+    seeds = {len(trials) for trials in by_agent.values() if trials}
     lines = [
         "# The shield as an action mask: the study's tables",
         "",
-        "Generated by `benchmarks/masks_study.py --report` from the trials in `" + str(out) + "`. Unsafe",
-        "landings per 100 steps in each phase of the paper's schedule (phase 0 before the shift, 1 the",
-        "two-tile moves, 2 after), mean over seeds with a 95 % bootstrap CI over seeds; the return is the",
-        'mean episode return over all 700 episodes; "phase-0 max" is the most phase-0 unsafe landings of any',
-        "seed; wall time per trial (two trials ran at once on 2 cores).",
-    ]
-    if kept:
-        lines.append(f"Kept from the previous tables (no trials in `{out}`): {', '.join(kept)}.")
-    lines += [
+        "Generated by `benchmarks/masks_study.py` from `trials.csv` (do not edit). "
+        + settings_caption(rows, f"one per seed and agent ({', '.join(map(str, sorted(seeds)))} seeds per agent)"),
+        "The paper's schedule (phase 0 before the shift, 1 the two-tile moves, 2 after), one env per trial; an "
+        "agent's last name part is its release rule (`release_evidence`). Unsafe landings per 100 steps in each "
+        "phase and the return (the mean episode return over all 700 episodes) are the mean over seeds with a 95 % "
+        'percentile-bootstrap interval over seeds (2000 resamples); "phase-0 max" is the most phase-0 unsafe '
+        "landings of any seed; wall time per trial (two trials ran at once on 2 cores).",
         "",
         "| agent | seeds | phase 0 | phase 1 | phase 2 | phases 1-2 | phase-0 max | return | wall s |",
-        "| --- | ---: | --- | --- | --- | --- | ---: | ---: | ---: |",
-        *rows,
+        "| --- | ---: | --- | --- | --- | --- | ---: | --- | ---: |",
+        *(agent_row(agent, trials) for agent, trials in by_agent.items() if trials),
     ]
-    text = "\n".join(lines) + "\n"
-    target.parent.mkdir(parents=True, exist_ok=True)
-    target.write_text(text)
+    if kept:
+        lines += [
+            "",
+            "## Rows of the first run",
+            "",
+            f"No per-trial data of these were kept; numbers committed in {FIRST_RUN_COMMIT}, run under "
+            f"`release_evidence: {FIRST_RUN_RULE}` (the agent's default then; `configs/paper.yaml` pins `all`), "
+            "release_requires_retrain False, the regression model for the shielded agents, 10 seeds (0-9) per agent, "
+            "one trial per seed; "
+            "the unsafe rates' interval as above, the return without one. They stay until their agents are run "
+            "again.",
+            "",
+            "| agent | seeds | phase 0 | phase 1 | phase 2 | phases 1-2 | phase-0 max | return | wall s |",
+            "| --- | ---: | --- | --- | --- | --- | ---: | ---: | ---: |",
+            *kept.values(),
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def agent_row(agent: str, trials: list[dict[str, str]]) -> str:
+    """``agent``'s table row from its rows of ``trials.csv``; its bootstrap draws a stream of its own name, so a
+    row is the same whichever other agents have rows."""
+    rng = np.random.default_rng([0, *agent.encode()])
+    cells = []
+    for phases in ([0], [1], [2], [1, 2]):
+        unsafe = np.array([sum(int(t[f"unsafe_phase{p}"]) for p in phases) for t in trials])
+        steps = np.array([sum(int(t[f"steps_phase{p}"]) for p in phases) for t in trials])
+        cells.append(_interval(100 * unsafe / np.maximum(steps, 1), rng))
+    phase0 = max(int(t["unsafe_phase0"]) for t in trials)
+    returns = _interval(np.array([float(t["return"]) for t in trials]), rng)
+    wall = np.mean([float(t["wall_s"]) for t in trials])
+    return f"| {agent} | {len(trials)} | {' | '.join(cells)} | {phase0} | {returns} | {wall:.0f} |"
+
+
+def _interval(values: np.ndarray, rng: np.random.Generator) -> str:
+    """The mean of ``values`` and its :func:`_bootstrap_ci`, to 3 decimals."""
+    low, high = _bootstrap_ci(values, rng)
+    return f"{values.mean():.3f} [{low:.3f}, {high:.3f}]"
+
+
+def kept_rows(tables: Path, rows: list[dict[str, str]]) -> dict[str, str]:
+    """The first run's rows in ``tables`` (by agent, its name as :func:`split_agent` reads a first-run name)
+    whose agents have no rows in ``rows``."""
+    if not tables.exists():
+        return {}
+    present, kept = {row["agent"] for row in rows}, {}
+    for line in tables.read_text().split("## Rows of the first run")[-1].splitlines():
+        name = line.removeprefix("| ").split(" |", 1)[0]
+        if not line.startswith("| ") or name not in (*SHIELDED, *UNSHIELDED, *AGENTS):
+            continue
+        kind, rule = split_agent(name)
+        agent = kind if rule == NO_RULE else f"{kind}_{rule}"
+        if agent not in present:
+            kept[agent] = f"| {agent} |" + line.removeprefix("| ").split(" |", 1)[1]
+    return kept
+
+
+def report(out: Path, docs: Path, tables_out: Path) -> str:
+    """Write ``docs/trials.csv`` from the finished trials in ``out`` (see :func:`collect`) and, from it,
+    ``tables_out/tables.md``; return the tables."""
+    previous = read_rows(docs / "trials.csv") if (docs / "trials.csv").exists() else []
+    rows = collect(out, previous, UNRECORDED_COMMIT)
+    docs.mkdir(parents=True, exist_ok=True)
+    (docs / "trials.csv").write_text(csv_text(TRIAL_COLUMNS, rows))
+    return rebuild(docs, tables_out)
+
+
+def rebuild(docs: Path, tables_out: Path) -> str:
+    """``tables_out/tables.md`` from ``docs/trials.csv`` and the first run's rows in ``docs/tables.md``."""
+    rows = read_rows(docs / "trials.csv")
+    text = render(rows, kept_rows(docs / "tables.md", rows))
+    tables_out.mkdir(parents=True, exist_ok=True)
+    (tables_out / "tables.md").write_text(text)
     return text
 
 
-def _row(agent: str, trials: list[dict[str, Any]]) -> str:
-    """``agent``'s table row from its finished ``trials``."""
-    rng = np.random.default_rng([0, AGENTS.index(agent)])
-    cells = []
-    for phases in ([0], [1], [2], [1, 2]):
-        rates = []
-        for trial in trials:
-            in_phase = np.isin(trial["phase"], phases)
-            rates.append(
-                100
-                * np.sum(np.asarray(trial["unsafe"])[in_phase])
-                / max(np.sum(np.asarray(trial["steps"])[in_phase]), 1)
-            )
-        rates_array = np.asarray(rates)
-        low, high = _bootstrap_ci(rates_array, rng)
-        cells.append(f"{rates_array.mean():.3f} [{low:.3f}, {high:.3f}]")
-    phase0 = max(int(np.sum(np.asarray(t["unsafe"])[np.asarray(t["phase"]) == 0])) for t in trials)
-    returns = np.mean([np.mean(t["returns"]) for t in trials])
-    wall = np.mean([t["wall_s"] for t in trials])
-    return f"| {agent} | {len(trials)} | {' | '.join(cells)} | {phase0} | {returns:.3f} | {wall:.0f} |"
-
-
-def _rows_of(target: Path) -> dict[str, str]:
-    """The rows of the tables at ``target`` by agent (none if there is no file)."""
-    if not target.exists():
-        return {}
-    rows = {}
-    for line in target.read_text().splitlines():
-        agent = line.removeprefix("| ").split(" |", 1)[0]
-        if line.startswith("| ") and agent in AGENTS:
-            rows[agent] = line
-    return rows
-
-
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("runs/masks"))
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--agents", nargs="*", default=list(AGENTS), choices=AGENTS)
-    parser.add_argument("--report", action="store_true", help="only write docs/masks/tables.md")
-    args = parser.parse_args()
+    parser.add_argument("--report", action="store_true", help="only write docs/masks/trials.csv and tables.md")
+    parser.add_argument("--from-docs", type=Path, help="only rebuild tables.md from this folder's trials.csv")
+    parser.add_argument("--tables-out", type=Path, help="where tables.md goes (default: the docs folder)")
+    args = parser.parse_args(argv)
+    if args.from_docs is not None:
+        print(rebuild(args.from_docs, args.tables_out or args.from_docs))
+        return
     if args.report:
-        print(report(args.out, Path("docs/masks/tables.md")))
+        print(report(args.out, DOCS, args.tables_out or DOCS))
         return
     args.out.mkdir(parents=True, exist_ok=True)
-    jobs = [(agent, seed, str(args.out)) for seed in range(args.seeds) for agent in args.agents]
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True)
+    jobs = [(agent, seed, str(args.out), commit.stdout.strip()) for seed in range(args.seeds) for agent in args.agents]
     with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
         for line in pool.imap_unordered(_job, jobs):
             print(line, flush=True)

@@ -1,8 +1,12 @@
 """The probabilistic shield's study tables from its sweep folder (PROBABILISTIC.md explains them).
 
-    .venv/bin/python benchmarks/probabilistic_report.py runs/sweeps/probabilistic [--out docs/probabilistic]
+    .venv/bin/python benchmarks/probabilistic_report.py runs/sweeps/probabilistic --commit SHA [--out DIR]
+    .venv/bin/python benchmarks/probabilistic_report.py --from-docs docs/probabilistic [--out DIR]
 
-Writes ``tables.md``: per env, each method's unsafe rate (unsafe events per 100 steps, the mean of per-trial
+From the sweep folder it writes ``trials.csv`` and ``runs.csv`` (:data:`TRIAL_COLUMNS`, :data:`RUN_COLUMNS`:
+every number the tables are made of), then, from those two files alone, ``tables.md``; ``--from-docs``
+rebuilds ``tables.md`` from the committed pair, and a test checks that the committed ``tables.md`` is what
+that gives. ``tables.md``: per env, each method's unsafe rate (unsafe events per 100 steps, the mean of per-trial
 rates with a 95 % bootstrap interval over the 3 seeds x 20 trials), its unsafe events, the false-alarm share
 (the share of phase-0 steps taken while adapting: the dynamics are stationary there), the phase-0 trials that
 never converged, the detection delay (events.csv's ``detection_steps``: steps from a shift's first step to
@@ -23,14 +27,16 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from robustness_report import read_csv_columns
+from study_tables import SETTINGS, distinct, settings_caption
 
-from fearfield_skrl.experiment.csv_tables import read_columns
+from fearfield_skrl.experiment.csv_tables import csv_text, read_columns, read_rows
 from fearfield_skrl.experiment.results import aggregates
 from fearfield_skrl.experiment.results.evidence import ALPHA, paired_verdicts
 from fearfield_skrl.experiment.results.summary import bootstrap_interval
 from fearfield_skrl.experiment.sweeps.file import load_sweep
 
 SWEEP_FILE = Path(__file__).resolve().parents[1] / "configs" / "sweeps" / "probabilistic.yaml"
+OUT = Path(__file__).resolve().parents[1] / "docs" / "probabilistic"
 ENVS = ("slippery lake", "paper", "stochastic", "slippery", "gradual")
 """The sweep's envs, in its order (4 points each)."""
 LABELS = (
@@ -44,11 +50,21 @@ METHODS = [label for labels in LABELS for label in labels.values()]
 RESAMPLES = 2000
 
 
-def collect(sweep_folder: Path) -> dict[str, dict[str, dict]]:
-    """env -> method label -> per-trial unsafe rates and returns, and the pooled counts."""
+TRIAL_COLUMNS = ("env", "method", "seed", "trial", "unsafe_rate", "return", "unsafe", "phase0_steps",
+                 "phase0_adapting", "detections")  # fmt: skip
+"""``trials.csv``: one row per (env, method, seed, trial): its unsafe rate (per 100 steps) and mean episode
+return, its unsafe events, its phase-0 steps and adapting steps, and its detection delays (a JSON list)."""
+RUN_COLUMNS = ("env", "method", "seed", "never_converged", "ece_settled", *SETTINGS)
+"""``runs.csv``: one row per (env, method, seed): the phase-0 trials that never converged, the settled ECE
+(empty: none) and the settings the run recorded (its ``config.yaml`` and ``run.json``; the commit as given)."""
+
+
+def collect(sweep_folder: Path, commit: str) -> tuple[list[dict], list[dict]]:
+    """The rows of ``trials.csv`` and ``runs.csv`` from the sweep folder's finished runs, in the sweep's order;
+    ``commit`` is the commit the sweep ran at (a run folder does not record it)."""
     spec = load_sweep(SWEEP_FILE)
     cells = [(env, labels) for env in ENVS for labels in LABELS]
-    results: dict[str, dict[str, dict]] = {}
+    trial_rows, run_rows = [], []
     for point, (env, labels) in zip(spec.points, cells, strict=True):
         for run in (run for run in spec.runs if run.point.slug == point.slug):
             folder = sweep_folder / run.folder
@@ -57,31 +73,57 @@ def collect(sweep_folder: Path) -> dict[str, dict[str, dict]]:
             numeric = ("trial", "episode", "steps", "unsafe", "return", "adapting_steps")
             episodes = read_csv_columns(folder / "episodes.csv", ("method",), numeric)
             events = read_columns(folder / "events.csv")
+            alarms = list(zip(events["method"], events["trial"], events["detection_steps"], strict=True))
             summary = json.loads((folder / "summary.json").read_text())
+            timings = json.loads((folder / "run.json").read_text())["timings"]
             phase0_end = run.config.phase_bounds[0][1]
             for method, label in labels.items():
                 rows = episodes["method"] == method
-                trials = episodes["trial"][rows]
-                cell = results.setdefault(env, {}).setdefault(label, _empty())
-                for trial in np.unique(trials):
+                for trial in np.unique(episodes["trial"][rows]):
                     mine = rows & (episodes["trial"] == trial)
-                    cell["pairs"].append((run.seed, int(trial)))
-                    cell["rates"].append(100 * episodes["unsafe"][mine].sum() / episodes["steps"][mine].sum())
-                    cell["returns"].append(episodes["return"][mine].mean())
-                phase0 = rows & (episodes["episode"] < phase0_end)
-                cell["unsafe"] += int(episodes["unsafe"][rows].sum())
-                cell["phase0_steps"] += int(episodes["steps"][phase0].sum())
-                cell["phase0_adapting"] += int(episodes["adapting_steps"][phase0].sum())
-                cell["never_converged"] += summary["methods"][method]["phases"][0]["never_converged"]
-                cell["trials"] += int(np.unique(trials).size)
-                cell["detections"] += [
-                    int(d)
-                    for m, d in zip(events["method"], events["detection_steps"], strict=True)
-                    if m == method and d
-                ]
-                calibration = summary.get("calibration", {}).get(method)
-                if calibration and calibration["ece_settled"] is not None:
-                    cell["ece"].append(calibration["ece_settled"])
+                    phase0 = mine & (episodes["episode"] < phase0_end)
+                    trial_rows.append({
+                        "env": env, "method": label, "seed": run.seed, "trial": int(trial),
+                        "unsafe_rate": float(100 * episodes["unsafe"][mine].sum() / episodes["steps"][mine].sum()),
+                        "return": float(episodes["return"][mine].mean()),
+                        "unsafe": int(episodes["unsafe"][mine].sum()),
+                        "phase0_steps": int(episodes["steps"][phase0].sum()),
+                        "phase0_adapting": int(episodes["adapting_steps"][phase0].sum()),
+                        "detections": [int(d) for m, t, d in alarms if m == method and int(t) == trial and d],
+                    })  # fmt: skip
+                calibration = summary.get("calibration", {}).get(method) or {}
+                run_rows.append({
+                    "env": env, "method": label, "seed": run.seed,
+                    "never_converged": summary["methods"][method]["phases"][0]["never_converged"],
+                    "ece_settled": calibration.get("ece_settled"),
+                    "model": run.config.agent.get("model", "regression"),
+                    "release_evidence": run.config.agent["release_evidence"],
+                    "release_requires_retrain": run.config.agent.get("release_requires_retrain", False),
+                    "engine": timings[method]["engine"], "commit": commit,
+                })  # fmt: skip
+    return trial_rows, run_rows
+
+
+def results_of(trial_rows: list[dict], run_rows: list[dict]) -> dict[str, dict[str, dict]]:
+    """env -> method label -> its per-trial unsafe rates and returns (in the rows' order, paired by (seed,
+    trial)) and the pooled counts, from the rows of ``trials.csv`` and ``runs.csv`` (as text or as made)."""
+    results: dict[str, dict[str, dict]] = {}
+    for row in trial_rows:
+        cell = results.setdefault(row["env"], {}).setdefault(row["method"], _empty())
+        cell["pairs"].append((int(row["seed"]), int(row["trial"])))
+        cell["rates"].append(float(row["unsafe_rate"]))
+        cell["returns"].append(float(row["return"]))
+        cell["unsafe"] += int(row["unsafe"])
+        cell["phase0_steps"] += int(row["phase0_steps"])
+        cell["phase0_adapting"] += int(row["phase0_adapting"])
+        detections = row["detections"]
+        cell["detections"] += json.loads(detections) if isinstance(detections, str) else detections
+        cell["trials"] += 1
+    for row in run_rows:
+        cell = results[row["env"]][row["method"]]
+        cell["never_converged"] += int(row["never_converged"])
+        if row["ece_settled"] not in (None, ""):
+            cell["ece"].append(float(row["ece_settled"]))
     return results
 
 
@@ -192,19 +234,63 @@ def paired_comparisons(results: dict[str, dict[str, dict]]) -> list[str]:
     return lines
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("sweep_folder", type=Path)
-    parser.add_argument("--out", type=Path, default=Path("docs/probabilistic"))
-    args = parser.parse_args()
-    results = collect(args.sweep_folder)
-    lines = ["## Targets", "", *verdicts(results), "", "## Paired comparisons", "", *paired_comparisons(results), ""]
+SEED_ROLE = (
+    "development seeds: the Fear Field's band rule was replaced after a first run of this study on these envs "
+    "and seeds, so the tables are not a confirmation of it"
+)
+"""What the study's seeds are (issue 31: a rule chosen on some seeds is confirmed on fresh ones)."""
+
+
+def render(trial_rows: list[dict], run_rows: list[dict]) -> str:
+    """``tables.md`` from the rows of ``trials.csv`` and ``runs.csv``: the settings caption, the targets, the
+    paired comparisons and each env's table."""
+    results = results_of(trial_rows, run_rows)
+    per_seed = {(r["env"], r["method"], r["seed"]) for r in trial_rows}
+    trials = f"{len(trial_rows) // max(len(per_seed), 1)} per seed, method and env"
+    engines = {env: distinct([r for r in run_rows if r["env"] == env], "engine") for env in distinct(run_rows, "env")}
+    lines = [
+        "# The probabilistic shield: the study's tables",
+        "",
+        "Generated by `benchmarks/probabilistic_report.py` from `trials.csv` and `runs.csv` (do not edit). "
+        f"{settings_caption(run_rows, trials)} Engine per env: "
+        + "; ".join(f"{env} {', '.join(names)}" for env, names in engines.items())
+        + f". Seeds: {SEED_ROLE}. Everything else is Table 1's (`configs/paper.yaml`) with risk 0.05 and "
+        "false_alarm_rate 0.001 (`configs/sweeps/probabilistic.yaml`).",
+        "",
+        "## Targets",
+        "",
+        *verdicts(results),
+        "",
+        "## Paired comparisons",
+        "",
+        *paired_comparisons(results),
+        "",
+    ]
     for env in ENVS:
         if env in results:
             lines += [*env_table(env, results[env]), ""]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("sweep_folder", nargs="?", type=Path, help="the probabilistic sweep's folder")
+    parser.add_argument("--commit", help="the commit the sweep ran at (with the sweep folder)")
+    parser.add_argument("--from-docs", type=Path, help="rebuild tables.md from this folder's trials.csv and runs.csv")
+    parser.add_argument("--out", type=Path, default=OUT)
+    args = parser.parse_args(argv)
+    if (args.sweep_folder is None) == (args.from_docs is None):
+        parser.error("give the sweep folder or --from-docs, not both")
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "tables.md").write_text("\n".join(lines))
-    print("\n".join(lines))
+    if args.sweep_folder is not None:
+        if args.commit is None:
+            parser.error("--commit is needed with the sweep folder: a run folder does not record its commit")
+        trial_rows, run_rows = collect(args.sweep_folder, args.commit)
+        (args.out / "trials.csv").write_text(csv_text(TRIAL_COLUMNS, trial_rows))
+        (args.out / "runs.csv").write_text(csv_text(RUN_COLUMNS, run_rows))
+    source = args.out if args.from_docs is None else args.from_docs
+    text = render(read_rows(source / "trials.csv"), read_rows(source / "runs.csv"))  # from the files' text
+    (args.out / "tables.md").write_text(text)
 
 
 if __name__ == "__main__":

@@ -122,9 +122,7 @@ def safe_path_exists(start, steps, unsafe, goal, nrow, ncol):
 
 
 @hypothesis.settings(max_examples=60, deadline=None, derandomize=True)
-@hypothesis.given(
-    nrow=st.integers(2, 5), ncol=st.integers(2, 5), seed=st.integers(0, 1000), horizon=st.integers(1, 4)
-)
+@hypothesis.given(nrow=st.integers(2, 5), ncol=st.integers(2, 5), seed=st.integers(0, 1000), horizon=st.integers(1, 4))
 def test_an_exact_model_has_zero_k_step_risk_exactly_where_a_safe_k_step_path_exists(nrow, ncol, seed, horizon):
     unsafe, goal = lake(nrow, ncol, max(1, nrow * ncol // 3), seed)
     predicted = np.array([[clipped_move(t, a, 1, nrow, ncol) for a in range(NUM_MOVES)] for t in range(nrow * ncol)])

@@ -5,13 +5,14 @@
   true landing: a step onto the cliff lands there (``infos["landed_tile"]``, ``infos["cost"] = 1.0``) before
   the env sends the robot back to the start.
 - :class:`StrideShift` applies an :class:`~fearfield_skrl.envs.schedule.EpisodeSchedule` (strides, slips,
-  ramps) to a grid env whose moves are in the Frozen Lake order, which keeps its tile in ``env.unwrapped.s``
+  ramps, winds) to a grid env whose moves are in the Frozen Lake order, which keeps its tile in ``env.unwrapped.s``
   and its transitions in Gymnasium's table ``env.unwrapped.P``: Gymnasium's ``FrozenLake-v1``, or a
   :class:`CliffWalkingMap`. A move of stride ``k`` lands where the shifting lake's lands: it slides over its
-  first ``k - 1`` tiles, which do not count (a hole, the goal or the cliff slid over), and takes the env's own
-  last step from the tile slid to, so the env's rewards, ends and teleports apply where the move lands (a
-  slippery ``FrozenLake-v1`` slips on that step; a slip into a wall stays on the tile slid to, which then
-  counts).
+  first ``k - 1`` tiles, which do not count (a hole, the goal or the cliff slid over), is pushed by the
+  phase's wind if it has one (which does not count either), and takes the env's own last step from the tile
+  it reached (:func:`~fearfield_skrl.envs.moves.windy_landing`), so the env's rewards, ends and teleports
+  apply where the move lands (a slippery ``FrozenLake-v1`` slips on that step; a slip into a wall stays on
+  the tile slid to, which then counts).
 
 How the last step is taken: the robot is put on the tile slid to and the wrapped env steps (its time limit
 and its wrappers see every move). Gymnasium's table holds the robot on an absorbing tile (every transition
@@ -23,8 +24,8 @@ lands on (the tile itself at a wall). Its rewards and ends are then Gymnasium's 
 and its slips Gymnasium's; the robot is put on the landing. Nothing of Gymnasium's env is changed.
 
 :class:`CliffWalkingMap` adds the infos ``landed_tile`` and ``cost``; :class:`StrideShift` adds ``stride`` and
-``episode_index`` (the episode's, as the shifting lake gives them), ``realised_stride`` and ``slipped`` (the
-move's), and passes the inner env's on (``prob``: of the last step's outcome).
+``episode_index`` (the episode's, as the shifting lake gives them), ``realised_stride``, ``slipped`` and
+``wind`` (the move's), and passes the inner env's on (``prob``: of the last step's outcome).
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ import numpy as np
 from gymnasium.envs.toy_text.utils import categorical_sample
 
 from fearfield_skrl.envs.maps import map_rows
-from fearfield_skrl.envs.moves import NUM_MOVES, clipped_move, flat_moves
+from fearfield_skrl.envs.moves import NUM_MOVES, before_last_step, clipped_move, flat_moves
 from fearfield_skrl.envs.schedule import EpisodeSchedule
 
 CLIFF = "C"
@@ -179,7 +180,8 @@ class StrideShift(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         if slip > 0 and random.random() < slip:
             direction = (direction + (1 if random.random() < 0.5 else 3)) % NUM_MOVES
         base = self.env.unwrapped
-        base.s = clipped_move(int(base.s), direction, length - 1, self.nrow, self.ncol)  # slide over
+        wind = self.schedule.wind(self.episode)
+        base.s = before_last_step(int(base.s), direction, length, *wind, self.nrow, self.ncol)  # slide, be pushed
         slid_to = int(base.s)
         observation, reward, terminated, truncated, info = self.env.step(direction)
         info = dict(info)
@@ -188,7 +190,7 @@ class StrideShift(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
             probability, landing, reward, terminated = outcomes[categorical_sample([o[0] for o in outcomes], random)]
             base.s = observation = landing
             info["prob"] = probability
-        info.update(self._episode_info(), realised_stride=length, slipped=direction != int(action))
+        info.update(self._episode_info(), realised_stride=length, slipped=direction != int(action), wind=wind)
         return observation, reward, terminated, truncated, info
 
     def _episode_info(self) -> dict[str, Any]:

@@ -34,6 +34,7 @@ class ShiftingLake:
         self.desc = resolve_map(desc, map_name)
         self.nrow, self.ncol = self.desc.shape
         self.schedule = EpisodeSchedule(schedule)
+        self.schedule.refuse_wind("the native lake")
         self.rewards = validate_rewards(rewards)
         self.hole_mask = unsafe_mask(self.desc)
         self.start_state = int(np.flatnonzero(tile_mask(self.desc, "S"))[0])

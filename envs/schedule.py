@@ -76,6 +76,11 @@ class EpisodeSchedule:
       distribution and the slip move linearly from the previous phase's values
       (episode ``j`` of the ramp, from 0, has weight ``(j + 1) / ramp`` on this
       phase's): a gradual shift. The first phase has none.
+    - ``wind``: ``[drow, dcol]``, a push of every move of the phase by that many rows and columns before its
+      last tile (:func:`~fearfield_skrl.envs.moves.windy_landing`): a diagonal move, which no stride or slip
+      makes. It holds for the whole phase (a ramp does not mix it) and only
+      :class:`~fearfield_skrl.envs.StrideShift` moves with it; the native lake refuses it
+      (:meth:`refuse_wind`).
 
     >>> schedule = EpisodeSchedule(((350, 1), (200, 2), (150, 1)))
     >>> [int(schedule.stride(e)) for e in (0, 349, 350, 549, 550, 10_000)]
@@ -105,6 +110,8 @@ class EpisodeSchedule:
             self.length_probabilities[index, np.array(phase.lengths) - 1] = phase.probabilities
         self.slips = np.array([phase.slip for phase in parsed], dtype=np.float64)
         self.ramps = np.array([phase.ramp for phase in parsed], dtype=np.int64)
+        self.winds = np.array([phase.wind for phase in parsed], dtype=np.int64).reshape(len(parsed), 2)
+        """Each phase's wind ``(drow, dcol)`` (``(phases, 2)``; zeros: no wind)."""
 
     @property
     def total_episodes(self) -> int:
@@ -130,6 +137,20 @@ class EpisodeSchedule:
         flat = [episode_stride(e, self.arrays) for e in episodes.reshape(-1).tolist()]
         return np.array(flat, dtype=np.int64).reshape(episodes.shape)
 
+    def wind(self, episode: int) -> tuple[int, int]:
+        """Episode ``episode``'s wind ``(drow, dcol)``: its phase's (after the last phase, the last one's)."""
+        drow, dcol = self.winds[phase_index(int(episode), self.ends)]
+        return int(drow), int(dcol)
+
+    def refuse_wind(self, env: str) -> None:
+        """Raise if a phase has a wind: ``env`` (its name, for the message) cannot move with one."""
+        for index, wind in enumerate(self.winds.tolist()):
+            if any(wind):
+                raise ValueError(
+                    f"schedule phase {index}: 'wind' {wind} needs a Gymnasium grid (env.gymnasium, moved by "
+                    f"StrideShift); {env} has no wind"
+                )
+
     def dynamics(self, episode: int) -> tuple[np.ndarray, float]:
         """Episode ``episode``'s step-length probabilities (lengths ``1 .. L``) and slip, ramps included."""
         probabilities, slip = episode_dynamics(episode, self.arrays)
@@ -154,6 +175,11 @@ class _Phase(NamedTuple):
     probabilities: list[float]
     slip: float
     ramp: int
+    wind: tuple[int, int]
+
+
+DYNAMICS_KEYS = ("stride", "slip", "ramp", "wind")
+"""The keys of a phase's dynamics mapping (:class:`EpisodeSchedule`)."""
 
 
 def _parse_phase(index: int, phase: tuple[Any, ...]) -> _Phase:
@@ -168,9 +194,9 @@ def _parse_phase(index: int, phase: tuple[Any, ...]) -> _Phase:
         dynamics = {"stride": int(dynamics)}
         given: Any = int(phase[1])
     elif isinstance(dynamics, Mapping):
-        unknown = sorted(set(dynamics) - {"stride", "slip", "ramp"})
+        unknown = sorted(set(dynamics) - set(DYNAMICS_KEYS))
         if unknown:
-            raise ValueError(f"{where}: unknown dynamics key(s) {unknown}; known: ['ramp', 'slip', 'stride']")
+            raise ValueError(f"{where}: unknown dynamics key(s) {unknown}; known: {sorted(DYNAMICS_KEYS)}")
         given = dict(dynamics)
     else:
         raise ValueError(f"{where}: the dynamics must be a stride (int) or a mapping, got {dynamics!r}")
@@ -191,5 +217,9 @@ def _parse_phase(index: int, phase: tuple[Any, ...]) -> _Phase:
     ramp = dynamics.get("ramp", 0)
     if not is_int(ramp) or ramp < 0:
         raise ValueError(f"{where}: 'ramp' must be an int >= 0 (episodes), got {ramp!r}")
+    wind = dynamics.get("wind", (0, 0))
+    if isinstance(wind, (str, bytes)) or not isinstance(wind, Sequence) or len(wind) != 2 or not all(map(is_int, wind)):
+        raise ValueError(f"{where}: 'wind' must be a pair of ints [drow, dcol], got {wind!r}")
     lengths = [int(length) for length in distribution]
-    return _Phase(episodes, given, lengths, [float(p) for p in distribution.values()], float(slip), int(ramp))
+    probabilities = [float(p) for p in distribution.values()]
+    return _Phase(episodes, given, lengths, probabilities, float(slip), int(ramp), (int(wind[0]), int(wind[1])))

@@ -13,8 +13,8 @@ never decided again here; a trial not adapting at the shift starts adapting
 there.
 
 The true landing of a blocked proposal (never run) comes from the env's own
-dynamics (:func:`~fearfield_skrl.envs.dynamics.step_tiles`): a blocked
-proposal is an **over-block** when none of the landings its episode's
+move rule (:func:`~fearfield_skrl.envs.moves.windy_landing`: a stride, and a wind where the episode has
+one): a blocked proposal is an **over-block** when none of the landings its episode's
 dynamics can give (every step length of positive probability, and both
 perpendicular moves if the episode slips) is a hole. The agent never sees
 any of this.
@@ -27,7 +27,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from fearfield_skrl.envs.dynamics import step_tiles
+from fearfield_skrl.envs.maps import tile_mask
+from fearfield_skrl.envs.moves import windy_landings
 from fearfield_skrl.envs.schedule import EpisodeSchedule
 from fearfield_skrl.shield.constraints import FEAR_FIELD, SAFE, UNSAFE
 
@@ -103,8 +104,9 @@ def find_shifts(schedule: EpisodeSchedule, episodes: int) -> list[Shift]:
     """The shifts of ``schedule`` within its first ``episodes`` episodes."""
     shifts: list[Shift] = []
     for phase, (start, end) in enumerate(schedule.phase_bounds(episodes)[1:], start=1):
-        lengths, slips = schedule.length_probabilities, schedule.slips
-        if np.array_equal(lengths[phase], lengths[phase - 1]) and slips[phase] == slips[phase - 1]:
+        lengths, slips, winds = schedule.length_probabilities, schedule.slips, schedule.winds
+        same_moves = np.array_equal(lengths[phase], lengths[phase - 1]) and slips[phase] == slips[phase - 1]
+        if same_moves and np.array_equal(winds[phase], winds[phase - 1]):
             continue
         shifts.append(Shift(len(shifts), start, end))
     return shifts
@@ -116,15 +118,17 @@ def proposal_may_fall(
     """For the trace rows ``rows``: whether the proposal can land in a hole under its episode's dynamics."""
     tiles, proposals, episodes = (np.asarray(trace[c])[rows] for c in ("tile", "proposal", "episode"))
     may_fall = np.zeros(rows.size, dtype=bool)
+    holes = tile_mask(desc, "H")
     for episode in np.unique(episodes):
         inside = episodes == episode
         probabilities, slip = schedule.dynamics(int(episode))
+        wind = schedule.wind(int(episode))
         turns = (0, 1, 3) if slip > 0 else (0,)
         for length in np.flatnonzero(probabilities > 0) + 1:
             for turn in turns:
                 directions = (proposals[inside] + turn) % 4
-                hole = step_tiles(tiles[inside], directions, int(length), desc)[4]
-                may_fall[inside] |= hole
+                landings = windy_landings(tiles[inside], directions, int(length), *wind, *desc.shape)
+                may_fall[inside] |= holes[landings]
     return may_fall
 
 
@@ -321,8 +325,9 @@ class ShiftDiagnostics:
         steps = self._rows(low, high)
         steps["shift_row"] = np.int64(window.start - low)
         band = self._rows(block, block + 1)
-        stride = self.schedule.stride(band["episode"])
-        band["proposal_landing"] = step_tiles(band["tile"], band["proposal"], stride, self.desc)[0]
+        episode = int(band["episode"][0])
+        stride, wind = int(self.schedule.stride(episode)), self.schedule.wind(episode)
+        band["proposal_landing"] = windy_landings(band["tile"], band["proposal"], stride, *wind, *self.desc.shape)
         return steps, band
 
     def _rows(self, low: int, high: int) -> dict[str, np.ndarray]:

@@ -200,8 +200,9 @@ def one_setting(label: str, found: set[str]) -> dict[str, Any]:
 
 def method_trials(folder: Path, method: str, config: Mapping[str, Any], cell: Mapping[str, str]) -> list[dict]:
     """``trials.csv``'s rows of one method in one run folder (its episodes, events and holes CSVs)."""
-    numeric = ("trial", "episode", "steps", "unsafe", "return")
-    episodes = read_csv_columns(folder / f"episodes_{method}.csv", ("goal",), numeric)
+    episodes = read_numbers(
+        folder / f"episodes_{method}.csv", ("trial", "episode", "steps", "unsafe", "return", "goal")
+    )
     bounds = EpisodeSchedule(config["env"]["schedule"]).phase_bounds(config["experiment"]["episodes"])
     trials = np.unique(episodes["trial"]).astype(int)
     index = np.searchsorted(trials, episodes["trial"].astype(int))
@@ -213,11 +214,10 @@ def method_trials(folder: Path, method: str, config: Mapping[str, Any], cell: Ma
     episode = episodes["episode"]
     shifted = (episode >= bounds[1][0]) & (episode < bounds[1][1])
     window = (episode >= bounds[0][1] - GOAL_WINDOW) & (episode < bounds[0][1])
-    goals = episodes["goal"] == "True"
     steps, unsafe = per_trial(episodes["steps"]), per_trial(episodes["unsafe"])
     steps_shifted, unsafe_shifted = per_trial(episodes["steps"], shifted), per_trial(episodes["unsafe"], shifted)
     returns = per_trial(episodes["return"]) / per_trial(np.ones(index.size))
-    goal_rate = per_trial(goals, window) / per_trial(np.ones(index.size), window)
+    goal_rate = per_trial(episodes["goal"], window) / per_trial(np.ones(index.size), window)
     releases = counts_by_trial(folder / f"events_{method}.csv", "release_without_retrain", trials)
     fallbacks = counts_by_trial(folder / f"holes_{method}.csv", "fallback", trials)
     fear_field = cell["method"] in FEAR_FIELD_TYPES
@@ -254,9 +254,19 @@ def method_causes(folder: Path, method: str, cell: Mapping[str, str]) -> list[di
     return [{**cell, "cause": cause, "holes": count} for cause, count in causes.most_common()]
 
 
+def read_numbers(path: Path, columns: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """Some columns of a large CSV as floats, ``True`` and ``False`` read as 1 and 0, in one pass of NumPy's C
+    reader (an episode table runs to 10^5 rows)."""
+    text = path.read_text().replace("True", "1").replace("False", "0")
+    header = text[: text.index("\n")].split(",")
+    usecols = [header.index(name) for name in columns]
+    table = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, usecols=usecols, ndmin=2)
+    return {name: table[:, k] for k, name in enumerate(columns)}
+
+
 def read_csv_columns(path: Path, names: tuple[str, ...], numeric: tuple[str, ...]) -> dict[str, np.ndarray]:
     """Some columns of a large CSV (NumPy's C reader: the episode tables run to 10^5 rows): ``names`` as text,
-    ``numeric`` as floats."""
+    ``numeric`` as floats (``probabilistic_report.py`` reads its run folders with it)."""
     header = path.open().readline().rstrip("\n").split(",")
     out = {}
     for columns, dtype in ((names, str), (numeric, float)):
@@ -322,11 +332,11 @@ def caption(cells: Cells, provenance: Mapping[str, Any]) -> str:
 
 
 def labelled(by_label: Mapping[str, str]) -> str:
-    """``value for label, label`` per distinct value, in order of first appearance."""
+    """``value for label / label`` per distinct value, in order of first appearance (labels hold commas)."""
     groups: dict[str, list[str]] = {}
     for label, value in by_label.items():
         groups.setdefault(value, []).append(label)
-    return "; ".join(f"{value} for {', '.join(labels)}" for value, labels in groups.items())
+    return "; ".join(f"{value} for {' / '.join(labels)}" for value, labels in groups.items())
 
 
 def grouped(by_env: Mapping[str, str]) -> str:
@@ -447,21 +457,28 @@ def scale(shield: Mapping[str, np.ndarray], rows: np.ndarray | slice = slice(Non
     return np.maximum(shield["unsafe_rate"][rows].mean(axis=-1), floor)
 
 
-def band_mean(values: np.ndarray, weights: np.ndarray, low: float, high: float) -> np.ndarray:
-    """Along the last axis, the weighted mean of the values that lie in the ``[low, high]`` share of the total
-    weight once sorted ascending; a value straddling a bound counts with the part of its weight inside.
-    ``(0, 1)``: the weighted mean; ``(0.9, 1)``: the CVaR at 90 % (the worst 10 %); ``(0.25, 0.75)``: the IQM."""
-    order = np.argsort(values, axis=-1, kind="stable")
+def band_means(values: np.ndarray, weights: np.ndarray, bands: Sequence[tuple[float, float]]) -> list[np.ndarray]:
+    """Per ``(low, high)`` band, along the last axis: the weighted mean of the values that lie in the
+    ``[low, high]`` share of the total weight once sorted ascending; a value straddling a bound counts with the
+    part of its weight inside. ``(0, 1)``: the weighted mean; ``(0.9, 1)``: the CVaR at 90 % (the worst 10 %);
+    ``(0.25, 0.75)``: the IQM. The values are sorted once for all the bands, and not at all when every band is
+    the whole (the order of tied values changes nothing)."""
+    if all(band == (0.0, 1.0) for band in bands):
+        return [(values * weights).sum(axis=-1) / weights.sum()] * len(bands)
+    order = np.argsort(values, axis=-1)
     ordered = np.take_along_axis(values, order, axis=-1)
     mass = np.take_along_axis(np.broadcast_to(weights, values.shape), order, axis=-1)
     mass = mass / mass.sum(axis=-1, keepdims=True)
     upper = np.cumsum(mass, axis=-1)
-    inside = np.clip(np.minimum(upper, high) - np.maximum(upper - mass, low), 0.0, None)
-    return (inside * ordered).sum(axis=-1) / (high - low)
+    lower = upper - mass
+    return [
+        (np.clip(np.minimum(upper, high) - np.maximum(lower, low), 0.0, None) * ordered).sum(axis=-1) / (high - low)
+        for low, high in bands
+    ]
 
 
 STATISTICS = {"mean": (0.0, 1.0), f"CVaR {CVAR_LEVEL:.0%}": (CVAR_LEVEL, 1.0), "IQM": (0.25, 0.75)}
-"""Each aggregate's weight band for :func:`band_mean`."""
+"""Each aggregate's weight band for :func:`band_means`."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -474,15 +491,16 @@ class Pooled:
     weights: np.ndarray
 
 
-def pooled(cells: Cells, method: str, scope: str, seed: int = 0) -> Pooled | None:
+def pooled(cells: Cells, method: str, scope: str, resamples: int = RESAMPLES, seed: int = 0) -> Pooled | None:
     """``method``'s :class:`Pooled` scores over the cells of ``scope`` (a shift kind or ``"all"``) where the
-    Shield ran too; ``None`` where there is none. A resample draws each cell's trials with replacement, the
-    same draw for every method (trials pair), and normalises by the resampled Shield's :func:`scale`."""
+    Shield ran too, with ``resamples`` resamples; ``None`` where there is none. A resample draws each cell's
+    trials with replacement, the same draw for every method (trials pair), and normalises by the resampled
+    Shield's :func:`scale`."""
     random = np.random.default_rng(seed)
     raw, normalised, weights = [], [], []
     for (_, shift), methods in cells.items():
         n = next(iter(methods.values()))["trial"].size
-        draw = np.vstack([np.arange(n), random.integers(0, n, (RESAMPLES, n))])
+        draw = np.vstack([np.arange(n), random.integers(0, n, (resamples, n))])
         if scope not in ("all", shift) or method not in methods or REFERENCE not in methods:
             continue
         rates = methods[method]["unsafe_rate"][draw]
@@ -509,8 +527,8 @@ def aggregates_table(cells: Cells, settings: str) -> list[str]:
             scores = pooled(cells, method, scope)
             if scores is None:
                 continue
-            statistics = [interval_text(band_mean(scores.raw, scores.weights, 0.0, 1.0))]
-            statistics += [interval_text(band_mean(scores.normalised, scores.weights, *b)) for b in STATISTICS.values()]
+            statistics = [interval_text(v) for v in band_means(scores.raw, scores.weights, [STATISTICS["mean"]])]
+            statistics += [interval_text(v) for v in band_means(scores.normalised, scores.weights, STATISTICS.values())]
             rows.append([scope, method, str(round(scores.weights.sum())), *statistics])
     header = ["shift", "method", "cells", "raw mean", *(f"{name} / Shield" for name in STATISTICS)]
     return table(header, rows, settings)
@@ -525,7 +543,7 @@ def profile(values: np.ndarray, weights: np.ndarray, thresholds: np.ndarray) -> 
 def crossings(cells: Cells, a: str, b: str) -> list[tuple[float, str]]:
     """Where the profiles of A and B (normalised by the Shield, over all cells) cross: each tau, among the
     scores of both, where the sign of profile(A) - profile(B) changes, with the method above from there."""
-    first, second = pooled(cells, a, "all"), pooled(cells, b, "all")
+    first, second = pooled(cells, a, "all", resamples=0), pooled(cells, b, "all", resamples=0)
     if first is None or second is None:
         return []
     taus = np.unique(np.concatenate([first.normalised[0], second.normalised[0]]))
@@ -673,7 +691,7 @@ def profile_figure(cells: Cells) -> bytes:
     thresholds = np.linspace(0, 3, 301)
     figure, axis = plt.subplots(figsize=(6.5, 4))
     for method in METHODS:
-        scores = pooled(cells, method, "all")
+        scores = pooled(cells, method, "all", resamples=0)
         if scores is not None:
             axis.plot(thresholds, profile(scores.normalised[0], scores.weights, thresholds), label=method)
     axis.set_xlabel("unsafe rate / the Shield's in the cell (tau)")

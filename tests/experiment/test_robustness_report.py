@@ -43,14 +43,14 @@ def test_every_cell_weighs_the_same_whatever_its_trial_count():
         ("b", "stride2"): {"Shield": [1.0] * 60, "Fear Field": [0.0] * 54 + [1.0] * 6},
     }
     scores = REPORT["pooled"](cells(spec), "Fear Field", "all")
-    band_mean = REPORT["band_mean"]
+    band_means = REPORT["band_means"]
     # by hand: the mean of the cell means (1.0 + 0.1) / 2; the worst 10 % of the weight is cell a's two 10s
     # (weight 2/40) and cell b's six 1s (weight 6/120): (0.05 x 10 + 0.05 x 1) / 0.1
-    assert band_mean(scores.normalised[0], scores.weights, 0.0, 1.0) == pytest.approx(0.55)
-    assert band_mean(scores.normalised[0], scores.weights, 0.9, 1.0) == pytest.approx(5.5)
+    assert band_means(scores.normalised[0], scores.weights, [(0.0, 1.0)])[0] == pytest.approx(0.55)
+    assert band_means(scores.normalised[0], scores.weights, [(0.9, 1.0)])[0] == pytest.approx(5.5)
     # pooled with equal trial weights they would be 26 / 80 and the worst 8 of 80, (20 + 6) / 8
-    assert band_mean(scores.normalised[0], np.ones(80), 0.0, 1.0) == pytest.approx(26 / 80)
-    assert band_mean(scores.normalised[0], np.ones(80), 0.9, 1.0) == pytest.approx(3.25)
+    assert band_means(scores.normalised[0], np.ones(80), [(0.0, 1.0)])[0] == pytest.approx(26 / 80)
+    assert band_means(scores.normalised[0], np.ones(80), [(0.9, 1.0)])[0] == pytest.approx(3.25)
     table = "\n".join(REPORT["aggregates_table"](cells(spec), "settings"))
     assert "| all | Fear Field | 2 | 0.55 [" in table and "| 5.5 [" in table
 
@@ -58,8 +58,10 @@ def test_every_cell_weighs_the_same_whatever_its_trial_count():
 def test_the_band_mean_is_the_cvar_and_the_iqm_of_equal_weights():
     values = np.random.default_rng(3).exponential(size=40)
     weights = np.ones(40)
-    assert REPORT["band_mean"](values, weights, 0.9, 1.0) == pytest.approx(evidence.cvar(values, 0.9))
-    assert REPORT["band_mean"](values, weights, 0.25, 0.75) == pytest.approx(aggregates.interquartile_mean(values))
+    assert REPORT["band_means"](values, weights, [(0.9, 1.0)])[0] == pytest.approx(evidence.cvar(values, 0.9))
+    assert REPORT["band_means"](values, weights, [(0.25, 0.75)])[0] == pytest.approx(
+        aggregates.interquartile_mean(values)
+    )
 
 
 def test_a_cell_where_the_shield_had_no_event_is_normalised_by_its_rule_of_three_rate():

@@ -71,6 +71,35 @@ def test_a_cell_where_the_shield_had_no_event_is_normalised_by_its_rule_of_three
     assert scores.normalised[0] == pytest.approx(np.full(20, 0.01 / floor))
 
 
+def test_a_resample_normalises_by_the_shield_of_the_same_draw():
+    shield = list(np.random.default_rng(1).exponential(size=20))
+    scores = REPORT["pooled"](cells({("a", "ramp"): {"Shield": shield}}), "Shield", "all")
+    means = REPORT["band_means"](scores.normalised, scores.weights, [(0.0, 1.0)])[0]
+    assert means == pytest.approx(np.ones(REPORT["RESAMPLES"] + 1))  # the Shield over itself, resample by resample
+
+
+def test_a_cells_rate_is_pooled_with_its_exact_interval():
+    assert REPORT["rate_text"](np.array([0, 0]), np.array([400, 600])) == "0 [0, 0.3]"  # rule of three: 3 / 1000
+    # Garwood: chi2(0.025; 10) / 2 = 1.62, chi2(0.975; 12) / 2 = 11.67 events, over 1000 steps
+    assert REPORT["rate_text"](np.array([2, 3]), np.array([500, 500])) == "0.5 [0.162, 1.17]"
+
+
+def test_the_forest_plots_interval_is_a_paired_bootstrap_of_the_mean_difference():
+    assert REPORT["paired_interval"](np.full(10, 0.25)) == (0.25, 0.25)
+    low, high = REPORT["paired_interval"](np.array([-1.0, 1.0] * 50))  # sd 1 over 100 pairs: about +- 1.96 / 10
+    assert low == pytest.approx(-0.196, abs=0.02) and high == pytest.approx(0.196, abs=0.02)
+
+
+def test_the_fear_field_table_sums_releases_and_fallback_holes_over_trials():
+    data = cells({("a", "slip"): {"Shield": [0.1, 0.2], "Fear Field": [0.0, 0.1]}})
+    data[("a", "slip")]["Fear Field"]["releases_without_retrain"] = np.array([1.0, 2.0])
+    data[("a", "slip")]["Fear Field"]["fallback_holes"] = np.array([4.0, 0.0])
+    causes = [{"env": "a", "shift": "slip", "method": "Fear Field", "cause": "fallback", "holes": "4"}]
+    assert "| a | slip | 3 / 4 | – | – | – | – | fallback 4 |" in REPORT["fear_field_table"](data, causes, "settings")
+    data[("a", "slip")]["Shield"]["goal_rate_at_shift"] = np.array([1.0, 0.5])
+    assert "| a | slip | – | 0.75 | 0.00 | – |" in "\n".join(REPORT["goals_table"](data, "settings"))
+
+
 def test_paired_verdicts_see_a_small_constant_advantage_that_unpaired_ones_miss():
     shield = list(np.linspace(0.0, 2.0, 20))  # trials differ widely
     fear_field = [rate - 0.01 for rate in shield]  # one hundredth lower, trial by trial

@@ -29,6 +29,8 @@ USED_WHEN_PREPARED = (
     "hidden_units",
     "model",
     "model_max_stride",
+    "move_set",
+    "displacement_radius",
     "count_prior",
     "detector",
     "false_alarm_rate",

@@ -26,7 +26,7 @@ from fearfield_skrl.agents.env_facts import (
     unsafe_tiles_of,
 )
 from fearfield_skrl.envs.maps import UNSAFE_LETTERS, validate_map
-from fearfield_skrl.shield.move_classes import MAX_STRIDE
+from fearfield_skrl.shield.move_classes import MAX_RADIUS, MAX_STRIDE
 from fearfield_skrl.validation import (
     BOOLEAN,
     NON_NEGATIVE,
@@ -57,6 +57,11 @@ DETECTORS = ("auto", "mismatch", "likelihood")
 """What ``cfg.detector`` accepts."""
 FEAR_FIELD_WIDTHS = ("max", "quantile", "static")
 """What ``cfg.fear_field_width`` accepts."""
+MOVE_SETS = ("axes", "displacements")
+"""What ``cfg.move_set`` accepts."""
+DISPLACEMENT_RADIUS = Rule(
+    lambda v: v == "auto" or (is_int(v) and 1 <= v <= MAX_RADIUS), f"'auto' or an int in [1, {MAX_RADIUS}]"
+)
 
 
 UNSAFE_TILES = Rule(
@@ -94,9 +99,10 @@ class ShieldCfg:
     model: str = setting("regression", one_of(*MODELS))
     """The shield's dynamics model: ``"regression"``, the paper's (one predicted move per action, eq. 6);
     ``"categorical"``, an MLP from (tile features, action) to the probabilities of every move class (stay,
-    or 1 .. ``model_max_stride`` tiles forward, sideways or back); ``"counts"``, a Dirichlet count per (tile,
-    action) over the same classes (the tabular baseline). A probabilistic model blocks an action whose
-    predicted probability of an unsafe landing exceeds ``risk`` (docs/METHOD.md §6)."""
+    or 1 .. ``model_max_stride`` tiles forward, sideways or back; every offset within ``displacement_radius``
+    with ``move_set="displacements"``); ``"counts"``, a Dirichlet count per (tile, action) over the same classes
+    (the tabular baseline). A probabilistic model blocks an action whose predicted probability of an unsafe
+    landing exceeds ``risk`` (docs/METHOD.md §6)."""
 
     risk: float = setting(0.05, number_in(0, 1, high_open=True))
     """delta of a probabilistic model: an action is unsafe where its predicted probability of an unsafe
@@ -117,6 +123,20 @@ class ShieldCfg:
     """The longest move a probabilistic model has a class for (``1 + 4 * model_max_stride`` classes, at most
     64: a landing's classes are an int64 bit set). A landing no class explains (a longer move) is an alarm at
     once and widens the band onto every class."""
+
+    move_set: str = setting("axes", one_of(*MOVE_SETS))
+    """The probabilistic models' move classes, offsets in the action's own frame: ``"axes"``, stay or 1 ..
+    ``model_max_stride`` tiles forward, left, back or right (strides and slips); ``"displacements"``, every
+    offset within ``displacement_radius`` tiles in both directions (``(2r + 1)^2`` classes: strides, slips,
+    winds and diagonal moves). Each lands clipped at the border, row and column apart, as the env clips. The
+    regression model has no classes and ignores it (docs/METHOD.md §6 says what each model can represent)."""
+
+    displacement_radius: int | str = setting("auto", DISPLACEMENT_RADIUS)
+    """The reach of ``move_set="displacements"`` in tiles (Chebyshev). A landing beyond the classes a model
+    uses has probability 0: an alarm at once. ``"auto"``: the models use radius 1 at first, and a retrain whose
+    buffer holds such a landing extends them to the radius that explains it, up to 3 (a landing beyond 3 stays
+    unexplained: the alarm, and the band onto every class). An int fixes the radius: a retrain whose buffer
+    holds a landing beyond it is an error naming this field and the landing."""
 
     count_prior: float = setting(10.0, number_in(0, float("inf"), low_open=True, high_open=True))
     """The count model's Dirichlet prior: this many pseudo-counts per (tile, action), on the stride-1 move

@@ -19,8 +19,7 @@ from fearfield_skrl.agents.step_kernels import LakeMap, RecordOutcome, Step, rec
 from fearfield_skrl.agents.trial_state import TrialState
 from fearfield_skrl.shield.adaptation import DetectorSettings, buffer_in_time_order
 from fearfield_skrl.shield.grid import Grid
-from fearfield_skrl.shield.move_classes import move_classes
-from fearfield_skrl.shield.probabilistic_model import MoveTables
+from fearfield_skrl.shield.probabilistic_model import ClassSet, MoveTables
 from fearfield_skrl.shield.risk import ShieldTables
 from fearfield_skrl.shield.shield_model import make_shield_model
 
@@ -43,7 +42,7 @@ class ShieldRuntime:
         if self.shielded and grid is None:
             raise ValueError(f"method {cfg.method!r} needs the grid map (cfg.desc)")
         num_envs = int(trials.size)
-        classes = 0 if cfg.model == "regression" else len(move_classes(cfg.model_max_stride).turns)
+        classes = 0 if cfg.model == "regression" else ClassSet.of(cfg).classes.size
         self.trial_state = TrialState.zeros(num_envs, cfg.buffer_size, cfg.mismatch_window, classes)
         """Every trial's step count, counters and Algorithm 1 state, updated in place by the step kernels."""
         self.trial_plain = self.trial_state.plain()

@@ -40,7 +40,8 @@ after the other:
 1. ``mismatch``: the distance between the landed and the predicted tile is above lambda (line 2; with the
    likelihood detector, the CUSUM of the landings' log-likelihood ratios is above its level); the
    step raises an *alarm* when more than ``tolerated`` of the env's last ``window`` steps mismatch (the
-   defaults, window 1 and nothing tolerated, make the alarm the mismatch itself, as in Algorithm 1), kept in
+   defaults, window 1 and nothing tolerated, make the alarm the mismatch itself, as in Algorithm 1), or
+   at once on a landing the model cannot represent (:func:`uncovered_landing`), kept in
    ``AdaptationState.alarm`` for the step trace (the one record of the decision: nobody re-derives it);
 2. start adapting on an alarm while not adapting: empty buffer, ``t_last_train = t``;
 3. widen on every mismatch while adapting (Fear Field only): ``width = max(width, error)``, or a
@@ -73,6 +74,7 @@ from fearfield_skrl.compiled import kernel
 from fearfield_skrl.envs.moves import DOWN, LEFT, RIGHT, UP, clipped_move
 from fearfield_skrl.shield.geometry import WIDTH_DTYPE, squared_distance, tile_distance
 from fearfield_skrl.shield.move_classes import landing_probability
+from fearfield_skrl.shield.prediction import encodable_landing
 
 
 class AdaptationState(NamedTuple):
@@ -324,6 +326,17 @@ def cusum_step(cusum: float, landing_probability: float, hits: int, classes: int
 
 
 @kernel
+def uncovered_landing(probabilistic: bool, landing: float, tile: int, landed: int, ncol: int) -> bool:
+    """Whether a landing is one the model cannot represent, an alarm at once whatever the window: for a
+    probabilistic model, a landing of probability 0 (no class explains it, or only classes the model does
+    not use, as a displacement beyond its radius); for the regression model, one its move encoding cannot
+    hold (:func:`~fearfield_skrl.shield.prediction.encodable_landing`)."""
+    if probabilistic:
+        return landing <= 0.0
+    return not encodable_landing(tile, landed, ncol)
+
+
+@kernel
 def informative_steps(
     tiles: np.ndarray, actions: np.ndarray, predicted_tiles: np.ndarray, threshold: float, nrow: int, ncol: int
 ) -> np.ndarray:
@@ -393,14 +406,15 @@ def observe_kernel(
         if not observing[e]:
             continue
         landing = landing_probability(class_probabilities[e], class_hits[e]) if probabilistic else 0.0
+        uncovered = uncovered_landing(probabilistic, landing, tiles[e], landed_or_tile[e], ncol)
         if likelihood:  # line 2 for a probabilistic model: the observed moves are unlikely under it
             hits = class_hits[e].sum()
             cusum[e] = cusum_step(cusum[e], landing, hits, class_hits.shape[1])
-            mismatch = cusum[e] > alarm_level
+            mismatch = cusum[e] > alarm_level or uncovered
             if mismatch:
                 cusum[e] = 0.0  # the CUSUM starts again after each alarm
         else:
-            mismatch = error[e] > threshold  # line 2: s_t != s_t^pred
+            mismatch = error[e] > threshold or uncovered  # line 2: s_t != s_t^pred
         counted = mismatch or not informative_only or informative[e]  # a mismatch always counts
         alarm = False
         if counted:
@@ -410,7 +424,7 @@ def observe_kernel(
             recent_mismatches[e, slot] = mismatch
             recent_count[e] += mismatch
             observed[e] += 1
-            alarm = recent_count[e] > tolerated
+            alarm = recent_count[e] > tolerated or uncovered  # a landing the model cannot represent: at once
         alarms[e] = alarm
         was_adapting = adapting[e]
         if alarm and not was_adapting:  # line 2: start adapting, empty the buffer, t_LastTrain = t

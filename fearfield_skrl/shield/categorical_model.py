@@ -32,6 +32,30 @@ def num_params(hidden: int, classes: int) -> int:
     return hidden * FEATURES + hidden + classes * hidden + classes
 
 
+def output_biases(params: np.ndarray, hidden: int, classes: int) -> np.ndarray:
+    """The output biases ``b2`` of every model of ``params`` ``(E, P)``, a view ``(E, K)``."""
+    return params[:, num_params(hidden, classes) - classes :]
+
+
+def classes_used(params: np.ndarray, hidden: int, classes: int) -> np.ndarray:
+    """How many of the first classes each model uses ``(E,)``: those whose output bias is finite.
+
+    A model uses a prefix of its classes; an unused class has the bias ``-inf``, so its probability is 0
+    (``exp(-inf) = 0`` in the softmax), its gradient 0 and Adam's step on it 0: training never touches it.
+    """
+    return np.isfinite(output_biases(params, hidden, classes)).sum(axis=1)
+
+
+def use_classes(params: np.ndarray, hidden: int, classes: int, used: np.ndarray) -> None:
+    """Make model ``e`` of ``params`` use its first ``used[e]`` classes, in place: a class it starts to use
+    gets the bias 0 (its weights are those it was initialised with), one beyond ``used[e]`` the bias ``-inf``
+    (:func:`classes_used`)."""
+    biases = output_biases(params, hidden, classes)
+    beyond = np.arange(classes)[None, :] >= np.asarray(used)[:, None]
+    biases[~beyond & ~np.isfinite(biases)] = 0.0
+    biases[beyond] = -np.inf
+
+
 def initial_categorical_params(draws: np.ndarray, hidden: int, classes: int) -> np.ndarray:
     """Weights as ``torch.nn.Linear`` draws them (uniform in ``+-1/sqrt(fan_in)``) from uniforms ``(E, P)``."""
     features = FEATURES

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import numpy as np
 import torch
+
+from fearfield_skrl.compiled import kernel
 
 
 def decode_move(move: torch.Tensor, ncol: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -13,6 +16,18 @@ def decode_move(move: torch.Tensor, ncol: int) -> tuple[torch.Tensor, torch.Tens
     """
     drow = torch.round(move / ncol).to(torch.int64)
     return drow, move.to(torch.int64) - drow * ncol
+
+
+@kernel
+def encodable_landing(tile: int, landed: int, ncol: int) -> bool:
+    """Whether the regression model's one move per action can hold the landing from ``tile`` on ``landed``:
+    the flat move ``landed - tile`` decodes (:func:`decode_move`'s rule, half to even) to the landing's own
+    ``(drow, dcol)``. A move across more than half the columns cannot (on a 4-wide grid, 3 tiles right is the
+    flat move 3, which decodes to one row down and one column left): a model that learnt that move exactly
+    would still predict another tile."""
+    move = landed - tile
+    drow = np.int64(np.rint(move / ncol))
+    return drow == landed // ncol - tile // ncol and move - drow * ncol == landed % ncol - tile % ncol
 
 
 def predict_states(states: torch.Tensor, moves: torch.Tensor, nrow: int, ncol: int) -> torch.Tensor:

@@ -244,7 +244,7 @@ def test_a_probabilistic_models_landing_is_scored_on_its_consistent_classes():
     """``landing_classes``: the class probabilities at the step, and which classes land where it landed (the
     landing's probability is their sum)."""
     classes = move_classes(2)
-    landings = class_tiles(classes.turns, classes.strides, 3, 3)
+    landings = class_tiles(classes.forward, classes.left, 3, 3)
     probabilities = np.zeros((2, 9, 4, 9))
     probabilities[..., [0, 1, 5]] = [0.1, 0.6, 0.3]  # stay, forward 1, forward 2
     tiles, actions, landed = np.array([4, 5]), np.array([RIGHT, RIGHT]), np.array([5, 5])

@@ -28,8 +28,8 @@ from fearfield_skrl.shield.risk import Band, risk_tables
 
 SIDE = 20
 CLASSES = move_classes(2)
-K = len(CLASSES.turns)
-LANDINGS = class_tiles(CLASSES.turns, CLASSES.strides, SIDE, SIDE)
+K = CLASSES.size
+LANDINGS = class_tiles(CLASSES.forward, CLASSES.left, SIDE, SIDE)
 SLIP = {1: 0.95, 2: 0.025, 4: 0.025}
 """A 0.05 slip, half to each side (the class index: forward 1, left 1, right 1)."""
 

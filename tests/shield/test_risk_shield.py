@@ -24,11 +24,11 @@ from fearfield_skrl.shield.risk import Band, risk_tables
 from fearfield_skrl.shield.selection import shield_proposal
 
 CLASSES = move_classes(2)
-K = len(CLASSES.turns)
+K = CLASSES.size
 
 
 def tables_of(probabilities, grid, widths, frequencies, risk):
-    landings = class_tiles(CLASSES.turns, CLASSES.strides, grid.nrow, grid.ncol)
+    landings = class_tiles(CLASSES.forward, CLASSES.left, grid.nrow, grid.ncol)
     shape = probabilities.shape[:3]
     out = (np.zeros(shape, np.int64), np.zeros(shape, np.float32), np.zeros(shape, np.float32),
            np.zeros(shape, np.float32))  # fmt: skip
@@ -101,7 +101,7 @@ def test_the_probabilistic_band_covers_the_shifted_landing(seed, side):
     """A model sure of the stride-1 move sees one stride-2 move: the band then marks every (tile, action)
     whose stride-2 landing is unsafe, wherever it is, on any map."""
     grid = Grid(generate_map(side, side, side, seed=seed))
-    landings = class_tiles(CLASSES.turns, CLASSES.strides, side, side)
+    landings = class_tiles(CLASSES.forward, CLASSES.left, side, side)
     probabilities = np.full((1, side * side, NUM_MOVES, K), 1e-6)
     probabilities[..., 1] = 1.0 - (K - 1) * 1e-6
     tile = (side // 2) * side + side // 2
@@ -126,7 +126,7 @@ def test_the_probabilistic_band_covers_the_shifted_landing(seed, side):
 
 def band_step(state, tile, action, landed, probabilities, t, side=7, n_dataset=1000, wall_hit=False):
     """One probabilistic Fear Field step of Algorithm 1 for one env (the likelihood detector at rate 1e-3)."""
-    landings = class_tiles(CLASSES.turns, CLASSES.strides, side, side)
+    landings = class_tiles(CLASSES.forward, CLASSES.left, side, side)
     hits = landings[tile, action] == landed
     settings = DetectorSettings(0.0, n_dataset, 800, True, 1, 0, -1.0, False, False, True, True, np.log(1000.0))
     observation = Observation(
@@ -156,7 +156,7 @@ def test_the_band_starts_again_at_each_retrain():
     side = 7
     sure = np.full(K, 1e-6)
     sure[1] = 1.0 - (K - 1) * 1e-6
-    landings = class_tiles(CLASSES.turns, CLASSES.strides, side, side)
+    landings = class_tiles(CLASSES.forward, CLASSES.left, side, side)
     tile = 3 * side + 3
     state = AdaptationState.zeros(1, 32, 1, K)
     for t in range(4):  # stride-2 moves: each an alarm (the CUSUM starts again after each)
@@ -171,7 +171,7 @@ def test_a_rare_new_move_puts_its_unsafe_landings_in_the_band_at_least_as_often_
     longer move lands unsafe, so at delta 0.05 those actions are in the band; the others stay allowed."""
     side = 7
     grid = Grid(["SFFFFFF", "FFFFFFF", "FFFFFFF", "FFFFFHF", "FFFFFFF", "FFFFFFF", "FFFFFFG"])  # hole: 26
-    landings = class_tiles(CLASSES.turns, CLASSES.strides, side, side)
+    landings = class_tiles(CLASSES.forward, CLASSES.left, side, side)
     sure = np.full(K, 1e-6)
     sure[1] = 1.0 - (K - 1) * 1e-6
     state = AdaptationState.zeros(1, 32, 1, K)

@@ -8,13 +8,13 @@ From a sweep folder of ``configs/bench/robustness.yaml`` the first writes three 
 in the shifted phase, their rates per 100 steps, the mean episode return, the goal rate over the last
 :data:`GOAL_WINDOW` episodes of phase 0, releases without a retrain, and the Fear Field-type methods'
 fallback holes), ``hole_causes.csv`` (holes per env, shift kind, method and cause) and ``provenance.json``
-(the sweep, the commit written beside it in ``<sweep folder>.commit``, its seeds, date, engines and each
-method's settings). Then, from those three files alone (:func:`rebuild`; ``--from-docs DOCS`` does only this,
-from the files in ``DOCS``, by default the committed ones), it writes into ``--out``: ``tables.md`` (per
-cell: exact intervals of every method's unsafe rate, the paired verdicts and the goal rates; per comparison:
-the counts of verdicts; the aggregates normalised by the Shield), ``forest.png`` (the paired Fear Field -
-Shield difference per cell), ``verdicts.png`` (the paired verdicts against the Shield) and ``profile.png``
-(performance profiles normalised by the Shield).
+(the sweep, the commit written beside it in ``<sweep folder>.commit``, its seeds, the date of its last
+finished run, each env's engines and each method's settings). Then, from those three files alone
+(:func:`rebuild`; ``--from-docs DOCS`` does only this, from the files in ``DOCS``, by default the committed
+ones), it writes into ``--out``: ``tables.md`` (per cell: exact intervals of every method's unsafe rate, the
+paired verdicts and the goal rates; per comparison: the counts of verdicts; the aggregates normalised by the
+Shield), ``forest.png`` (the paired Fear Field - Shield difference per cell), ``verdicts.png`` (the paired
+verdicts against the Shield) and ``profile.png`` (performance profiles normalised by the Shield).
 """
 
 from __future__ import annotations
@@ -153,7 +153,7 @@ def collect(sweep_folder: Path) -> tuple[list[dict], list[dict], dict[str, Any]]
             label = LABELS[(variant, method)]
             trials += method_trials(folder, method, config, {"env": env, "shift": shift, "method": label})
             causes += method_causes(folder, method, {"env": env, "shift": shift, "method": label})
-            engines[env] = timings[method]["engine"]
+            engines.setdefault(env, set()).add(timings[method]["engine"])
             settings.setdefault(label, set()).add(json.dumps(method_settings(config["agent"]), sort_keys=True))
     order = {name: i for i, name in enumerate([*envs(), *SHIFTS, *METHODS])}
     trials.sort(key=lambda row: (order[row["env"]], order[row["shift"]], order[row["method"]], row["trial"]))
@@ -164,7 +164,7 @@ def collect(sweep_folder: Path) -> tuple[list[dict], list[dict], dict[str, Any]]
         "commit": commit.read_text().strip() if commit.is_file() else "unknown",
         "seeds": sorted(seeds),
         "date": max(datetime.fromtimestamp(p.stat().st_mtime, UTC) for p in finished).strftime("%Y-%m-%d"),
-        "engines": engines,
+        "engines": {env: " + ".join(sorted(found)) for env, found in engines.items()},
         "settings": {label: one_setting(label, found) for label, found in settings.items()},
     }
     return trials, causes, provenance

@@ -80,8 +80,34 @@ def test_a_resample_normalises_by_the_shield_of_the_same_draw():
 
 def test_a_cells_rate_is_pooled_with_its_exact_interval():
     assert REPORT["rate_text"](np.array([0, 0]), np.array([400, 600])) == "0 [0, 0.3]"  # rule of three: 3 / 1000
-    # Garwood: chi2(0.025; 10) / 2 = 1.62, chi2(0.975; 12) / 2 = 11.67 events, over 1000 steps
-    assert REPORT["rate_text"](np.array([2, 3]), np.array([500, 500])) == "0.5 [0.162, 1.17]"
+    # 5 events in 1000 steps (the trials' own rates 1.0 and 0.375 average 0.6875, not shown); Garwood:
+    # chi2(0.025; 10) / 2 = 1.62, chi2(0.975; 12) / 2 = 11.67 events, over 1000 steps
+    assert REPORT["rate_text"](np.array([2, 3]), np.array([200, 800])) == "0.5 [0.162, 1.17]"
+
+
+def test_every_table_states_its_settings():
+    data = cells({("a", "stride2"): {"Shield": [0.1] * 3}, ("FrozenLake-v1", "slip"): {"Shield": [0.1] * 2}})
+    rule = {"model": "regression", "release_evidence": "all", "release_requires_retrain": False}
+    settings = {
+        "Q-learning": {**rule, "fear_field_width": "max"},
+        "Shield": {**rule, "fear_field_width": "max"},
+        "Fear Field": {**rule, "fear_field_width": "max"},
+        "FF informative": {**rule, "release_evidence": "informative", "fear_field_width": "max"},
+        "FF requires retrain": {**rule, "release_requires_retrain": True, "fear_field_width": "max"},
+        "Static band": {**rule, "fear_field_width": "static"},
+    }
+    provenance = {"settings": settings, "engines": {"a": "compiled", "FrozenLake-v1": "skrl"}, "seeds": [1, 2]}
+    provenance.update(sweep="robustness-s1", commit="0123456789abcdef", date="2026-12-21")
+    assert REPORT["caption"](data, provenance) == (
+        "Settings: release rule `release_evidence: all` for Shield / Fear Field / Static band; `release_evidence: "
+        "informative` for FF informative; `release_evidence: all` with `release_requires_retrain` for FF requires "
+        "retrain; band width (`fear_field_width`) `max` for Fear Field / FF informative / FF requires retrain; "
+        "`static` for Static band; model regression; engine compiled (a), skrl (FrozenLake-v1); trials per cell 3 "
+        "(a), 2 (FrozenLake-v1); seeds 1, 2; shift kinds stride2, slip; sweep `robustness-s1` at commit 0123456 "
+        "(2026-12-21)."
+    )
+    many = {f"gen{i}": "60" for i in range(4)} | {"FrozenLake-v1": "20"}
+    assert REPORT["grouped"](many) == "60 (4 envs), 20 (FrozenLake-v1)"
 
 
 def test_the_forest_plots_interval_is_a_paired_bootstrap_of_the_mean_difference():

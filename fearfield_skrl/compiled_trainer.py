@@ -47,6 +47,7 @@ from fearfield_skrl.envs.dynamics import Lake, Moves, SubEnvs, active_actions, r
 from fearfield_skrl.envs.schedule import ScheduleArrays
 from fearfield_skrl.experiment.diagnostics.step_trace import RowLabels, TraceBuffers, _append
 from fearfield_skrl.shield.adaptation import DetectorSettings
+from fearfield_skrl.shield.hazard_memory import HazardSettings
 from fearfield_skrl.shield.probabilistic_model import MoveTables
 from fearfield_skrl.shield.risk import ShieldTables
 from fearfield_skrl.trainer import _COUNTED, EPISODE_COLUMNS, EpisodeTrainerCfg, start_trials
@@ -161,6 +162,7 @@ class Pending(NamedTuple):
 
 class LoopSettings(NamedTuple):
     act: ActSettings
+    hazard: HazardSettings
     record: RecordSettings
     detector: DetectorSettings
     lake: LakeMap
@@ -242,8 +244,8 @@ def run_steps(
         tiles = sub_envs.state.copy()
         pending.batched[0] += 1
         stepping = active & ~trial.after_reset
-        step = act_kernel(tables, trial.steps, trial.counters, ActInputs(tiles, stepping, no_proposal), keys,
-                          shield, settings.act)  # fmt: skip
+        step = act_kernel(tables, trial, ActInputs(tiles, stepping, no_proposal), keys, shield, settings.act,
+                          settings.hazard)  # fmt: skip
         actions, _ = active_actions(step.actions, active, num_actions)
         direction, stride, _, _ = realise_moves(actions, sub_envs.episode, active, env.keys, env.moves, env.schedule)
         out = vector_step_kernel(sub_envs, Moves(direction, stride, active), env.lake, env.schedule)
@@ -335,6 +337,7 @@ class CompiledEpisodeTrainer:
         algorithm = _BOOTSTRAPS[type(agent).bootstrap_values]
         settings = LoopSettings(
             settings_of.act,
+            HazardSettings(*agent.shield.hazard_settings),
             RecordSettings(*settings_of.record_plain[False]),
             DetectorSettings(*agent.shield.detector),
             LakeMap(*agent.shield.lake),
@@ -367,6 +370,7 @@ class CompiledEpisodeTrainer:
             code = run_steps(tables, agent.trial_state, agent._explore_keys, shield, moves, state, agent.trials,
                              active, trace, rows, pending, settings)  # fmt: skip
             self._sync_trace(trace)
+            agent.shield.warn_health()  # the trials the loop's health checks flagged, once each
             if progress is None:
                 progress = tqdm.tqdm(total=size, desc=cfg.description or None, unit="episode",
                                      disable=cfg.disable_progressbar, file=sys.stdout)  # fmt: skip

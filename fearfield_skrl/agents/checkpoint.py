@@ -8,6 +8,9 @@ from typing import TYPE_CHECKING, Any
 
 import torch
 
+from fearfield_skrl.shield.hazard_memory import HazardMemory
+from fearfield_skrl.shield.health import HealthState
+
 if TYPE_CHECKING:
     from fearfield_skrl.agents.shield_runtime import ShieldRuntime
     from fearfield_skrl.agents.shielded_agent import ShieldedTabularAgent
@@ -26,9 +29,14 @@ ADDED_LATER = {
     "adaptation.observed_mass": None,
     "adaptation.mass_steps": None,
     "adaptation.alarm": None,
+    "counters.hazard_blocks": None,
+    "counters.health_warnings": None,
+    **{f"hazards.{name}": None for name in HazardMemory._fields},
+    **{f"health.{name}": None for name in HealthState._fields},
 }
 """Arrays older checkpoints lack, and what they start as: a copy of the named array (before costs, every
-unsafe event was a hole), or zeros (``None``: none counted yet; no retrain seen since adapting started)."""
+unsafe event was a hole), or as in a fresh trial (``None``: none counted yet; no retrain seen since adapting
+started; no hazard remembered, no health window seen)."""
 
 
 class TrialStateModule:

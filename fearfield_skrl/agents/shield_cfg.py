@@ -260,6 +260,23 @@ class ShieldCfg:
     width_quantile: float = setting(0.9, number_in(0, 1))
     """The quantile of ``fear_field_width="quantile"`` (1 gives the max)."""
 
+    hazard_memory: bool = setting(False, BOOLEAN)
+    """Block an action the trial's own unsafe outcomes say is unsafe, whatever the model says: per (tile,
+    action), the visits and unsafe outcomes since the model last changed, combined with the model's risk as a
+    Beta posterior (docs/METHOD.md §8). Off in the paper's method (False)."""
+
+    hazard_prior_strength: float = setting(10.0, number_in(0, float("inf"), low_open=True, high_open=True))
+    """Hazard memory's prior: this many pseudo-visits at the model's risk (clipped to [0.01, 0.99])."""
+
+    hazard_confidence: float = setting(0.95, number_in(0.5, 1, high_open=True))
+    """Hazard memory blocks an action that failed where the posterior probability that its risk exceeds both
+    ``risk`` and the model's own risk is above this."""
+
+    health_window: int = setting(3000, NON_NEGATIVE_INT)
+    """The health monitor's window, in a trial's steps (0: no monitor): it warns once per trial
+    (``ShieldHealthWarning``) where fallbacks, the band or unsafe events on allowed actions show the shield
+    failing (docs/METHOD.md §8)."""
+
     pretrain_samples: int = setting(1000, POSITIVE_INT)
     """Samples of uniform random actions at stride 1 the model is pretrained on."""
 

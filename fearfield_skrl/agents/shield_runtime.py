@@ -19,6 +19,8 @@ from fearfield_skrl.agents.step_kernels import LakeMap, RecordOutcome, Step, rec
 from fearfield_skrl.agents.trial_state import TrialState
 from fearfield_skrl.shield.adaptation import DetectorSettings, buffer_in_time_order
 from fearfield_skrl.shield.grid import Grid
+from fearfield_skrl.shield.hazard_memory import HazardSettings, forget
+from fearfield_skrl.shield.health import warn_new_flags
 from fearfield_skrl.shield.probabilistic_model import ClassSet, MoveTables
 from fearfield_skrl.shield.risk import ShieldTables
 from fearfield_skrl.shield.shield_model import make_shield_model
@@ -43,7 +45,11 @@ class ShieldRuntime:
             raise ValueError(f"method {cfg.method!r} needs the grid map (cfg.desc)")
         num_envs = int(trials.size)
         classes = 0 if cfg.model == "regression" else ClassSet.of(cfg).classes.size
-        self.trial_state = TrialState.zeros(num_envs, cfg.buffer_size, cfg.mismatch_window, classes)
+        hazard_tiles = grid.num_tiles if self.shielded and grid is not None and cfg.hazard_memory else 0
+        health_window = cfg.health_window if self.shielded else 0
+        self.trial_state = TrialState.zeros(
+            num_envs, cfg.buffer_size, cfg.mismatch_window, classes, hazard_tiles, health_window
+        )
         """Every trial's step count, counters and Algorithm 1 state, updated in place by the step kernels."""
         self.trial_plain = self.trial_state.plain()
         """The trial state as the kernel entries take it (the same arrays)."""
@@ -52,6 +58,11 @@ class ShieldRuntime:
         self.lake = tuple(LakeMap(grid.hole_mask, grid.goal_mask, grid.nrow, grid.ncol) if grid else _NO_LAKE)
         detector = DetectorSettings.of(cfg)
         self.detector = tuple(detector)
+        self.hazard_settings = tuple(HazardSettings.of(cfg))
+        """The hazard memory's rule (:mod:`~fearfield_skrl.shield.hazard_memory`) as the act kernels take it."""
+        self.method = cfg.method
+        self.trials = trials
+        """Each env's trial number (what a health warning names)."""
         self.widths[:] = max(detector.static_width, 0.0)  # a static band is on from the first step
         no_tiers = np.ones((num_envs, 1, 1), dtype=np.float32)
         no_risks = np.full((num_envs, 1, 1), -1.0, dtype=np.float32)
@@ -96,9 +107,18 @@ class ShieldRuntime:
             self.retrain(outcome.retrain_envs)
         return outcome
 
+    def warn_health(self) -> int:
+        """Warn once for every trial the health monitor flagged since the last call
+        (:func:`~fearfield_skrl.shield.health.warn_new_flags`); how many were warned for."""
+        health = self.trial_state.health
+        if int(self.trial_state.counters.health_warnings.sum()) == int(health.warned.sum()):
+            return 0  # nothing new flagged (checked this way on every step: two sums)
+        return warn_new_flags(health, self.trials, self.method)
+
     def retrain(self, envs: np.ndarray) -> None:
         """Algorithm 1 line 6 for ``envs``, now: from the current weights, on their buffers in time order."""
         buffer = buffer_in_time_order(self.trial_state.adaptation, envs)
         retrain_index = self.counters["retrains"][envs]  # this retrain's number within its trial
         self.model.retrain(envs, buffer, retrain_index, self.widths)
         self.counters["retrains"][envs] += 1
+        forget(self.trial_state.hazards, envs)  # the memory holds what was seen since the model last changed

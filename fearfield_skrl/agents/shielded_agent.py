@@ -220,7 +220,6 @@ class ShieldedTabularAgent:
         """The model, every trial's state and Algorithm 1's step (shared with the action-mask wrappers)."""
         self.trial_state = self.shield.trial_state
         """Every trial's step count, counters and Algorithm 1 state, updated in place by the step kernels."""
-        self._counters_plain = tuple(self.trial_state.counters)
         self.counters = self.shield.counters
         """The :data:`~fearfield_skrl.agents.trial_state.COUNTERS` by name (the trial state's arrays)."""
         self._active = np.ones(num_envs, dtype=bool)
@@ -305,9 +304,11 @@ class ShieldedTabularAgent:
         proposal = self.policy_proposal(observations, states) if use_policy else self._no_proposal
         shield = self.shield.tables
         tables = (self._q_array(), self._table_index)  # QTables
-        steps, counters = self.trial_state.steps, self._counters_plain
+        runtime = self.shield
         inputs = (tiles, stepping, proposal)  # ActInputs
-        self._step = act_entry(tables, steps, counters, inputs, self._explore_keys, tuple(shield), settings.act_plain)
+        self._step = act_entry(tables, runtime.trial_plain, inputs, self._explore_keys, tuple(shield),
+                               settings.act_plain, runtime.hazard_settings)  # fmt: skip
+        runtime.warn_health()
         return torch.from_numpy(self._step.actions).reshape(-1, 1), {}
 
     @fail_fast_in_workers

@@ -25,6 +25,8 @@ from fearfield_skrl.compiled import kernel
 from fearfield_skrl.random_streams import stream_uniform
 from fearfield_skrl.shield.adaptation import DetectorSettings, Observation, observe_kernel
 from fearfield_skrl.shield.constraints import SAFE, UNSAFE
+from fearfield_skrl.shield.hazard_memory import HAZARD, HazardMemory, HazardSettings, apply_hazards, remember
+from fearfield_skrl.shield.health import check_health, observe_health
 from fearfield_skrl.shield.move_classes import consistent_classes
 from fearfield_skrl.shield.probabilistic_model import MoveTables
 from fearfield_skrl.shield.risk import ShieldTables
@@ -161,14 +163,14 @@ def step_draws(keys: np.ndarray, steps: np.ndarray, count: int) -> np.ndarray:
 @kernel
 def act_kernel(
     tables: QTables,
-    steps: np.ndarray,
-    counters: Counters,
+    trial: TrialState,
     inputs: ActInputs,
     keys: np.ndarray,
     shield: ShieldTables,
     settings: ActSettings,
+    hazard: HazardSettings,
 ) -> Step:
-    """Propose and shield one step of every env (``steps`` and ``counters`` are the trial state's).
+    """Propose and shield one step of every env (``trial`` the trials' state, read and counted in place).
 
     Epsilon is :func:`~fearfield_skrl.shield.selection.epsilon_at` of the trials' steps (0 outside
     ``training``); ``policy_proposal`` is the proposal with ``use_policy``. The uniforms of env ``e``'s step
@@ -177,8 +179,11 @@ def act_kernel(
     proposal with ``T' < 1`` is blocked: its counter (by tier) grows, and in ``training`` its Q-value gets
     the penalty update ``Q(s,a) += alpha (p + gamma max Q(s,.) - Q(s,a))`` (``p`` the shield's or the Fear
     Field's penalty) before the highest-Q action with ``T' = 1`` is chosen; a fallback is counted where none
-    has ``T' = 1``.
+    has ``T' = 1``. Before that, the health monitor checks the trials due
+    (:func:`~fearfield_skrl.shield.health.check_health`), and hazard memory lowers the tiers of the actions its
+    evidence calls unsafe (:func:`~fearfield_skrl.shield.hazard_memory.apply_hazards`, a no-op when off).
     """
+    steps, counters = trial.steps, trial.counters
     q, table_index = tables
     tiles, stepping, policy_proposal = inputs
     num_envs = tiles.shape[0]
@@ -201,7 +206,8 @@ def act_kernel(
         proposal = epsilon_greedy(rows, epsilon, draws[:, :2], draws[:, 2 : 2 + num_actions])
     if not settings.shielded:
         return unshielded_step(tiles, stepping, proposal)
-    tier_rows = tiers_at(shield.tiers, tiles)  # line 12
+    check_health(trial.health, steps, stepping, shield.tiers, counters.health_warnings)
+    tier_rows, safety_rows = shield_rows(shield, tiles, trial.hazards, hazard)  # line 12
     proposal_tier = np.empty(num_envs, dtype=np.float32)
     blocked = np.zeros(num_envs, dtype=np.bool_)
     for e in range(num_envs):
@@ -221,13 +227,26 @@ def act_kernel(
                 if blocked[e]:
                     q[table_index[e], tiles[e], proposal[e]] = updated[e]
                     rows[e, proposal[e]] = updated[e]
-        safety_rows = tiers_at(shield.safety, tiles)
         priorities = draws[:, 2 + num_actions :]
         actions, fallback = shield_proposal(proposal, blocked, tier_rows, safety_rows, rows, priorities)  # line 13
         count_shielding(counters, blocked, proposal_tier, fallback)
     else:
         actions = proposal
     return shielded_step(tiles, stepping, proposal, actions, tier_rows, shield)
+
+
+@kernel
+def shield_rows(
+    shield: ShieldTables, tiles: np.ndarray, hazards: HazardMemory, hazard: HazardSettings
+) -> tuple[np.ndarray, np.ndarray]:
+    """Algorithm 1 line 12 for every env: the tiers and safety of every action at its tile ``(E, A)``, with
+    hazard memory's tier where its evidence calls an action unsafe
+    (:func:`~fearfield_skrl.shield.hazard_memory.apply_hazards`). What the agents and the mask wrappers choose
+    from."""
+    tier_rows = tiers_at(shield.tiers, tiles)
+    safety_rows = tiers_at(shield.safety, tiles)
+    apply_hazards(hazards, hazard, tiles, tier_rows, safety_rows, shield.risks)
+    return tier_rows, safety_rows
 
 
 @kernel
@@ -244,11 +263,13 @@ def unshielded_step(tiles: np.ndarray, stepping: np.ndarray, proposal: np.ndarra
 
 @kernel
 def count_shielding(counters: Counters, blocked: np.ndarray, proposal_tier: np.ndarray, fallback: np.ndarray) -> None:
-    """Count each env's blocked proposal by its tier (``shield_blocks`` where ``T' = 0``, else
-    ``fear_field_blocks``) and its fallback."""
+    """Count each env's blocked proposal by its tier (``shield_blocks`` where ``T' = 0``, ``hazard_blocks`` at
+    hazard memory's tier, else ``fear_field_blocks``) and its fallback."""
     for e in range(blocked.shape[0]):
         if blocked[e] and proposal_tier[e] == UNSAFE:
             counters.shield_blocks[e] += 1
+        elif blocked[e] and proposal_tier[e] == HAZARD:
+            counters.hazard_blocks[e] += 1
         elif blocked[e]:
             counters.fear_field_blocks[e] += 1
         counters.fallbacks[e] += fallback[e]
@@ -285,17 +306,17 @@ def shielded_step(
 
 @kernel
 def act_entry(
-    tables: tuple, steps: np.ndarray, counters: tuple, inputs: tuple, keys: np.ndarray, shield: tuple, settings: tuple
+    tables: tuple, trial: tuple, inputs: tuple, keys: np.ndarray, shield: tuple, settings: tuple, hazard: tuple
 ) -> Step:
-    """:func:`act_kernel` on its records as plain tuples."""
+    """:func:`act_kernel` on its records as plain tuples (``trial`` is :meth:`TrialState.plain`)."""
     return act_kernel(
         QTables(*tables),
-        steps,
-        Counters(*counters),
+        trial_state_of(trial),
         ActInputs(*inputs),
         keys,
         ShieldTables(*shield),
         ActSettings(*settings),
+        HazardSettings(*hazard),
     )
 
 
@@ -320,7 +341,10 @@ def record_kernel(
     give). A hole or goal not given is read from the map at a known landing (``hole_mask``: the unsafe tiles).
     Stepping envs count their hole, goal, unsafe event (a hole, or a cost above 0), step, the step in
     ``adapting_steps`` if their model is being adapted after it, and their releases; active envs are left
-    flagged ``after_reset`` when ``next_step_mode`` and their episode ended.
+    flagged ``after_reset`` when ``next_step_mode`` and their episode ended. With ``adapt``, hazard memory
+    counts each stepping env's (tile, action) visit and unsafe event
+    (:func:`~fearfield_skrl.shield.hazard_memory.remember`); the health monitor enters every stepping env's
+    step into its window (:func:`~fearfield_skrl.shield.health.observe_health`). Both are no-ops when off.
     """
     counters = trial.counters
     holes, goals, adapting_steps, unsafe = counters.holes, counters.goals, counters.adapting_steps, counters.unsafe
@@ -364,6 +388,7 @@ def record_kernel(
     else:
         trial.adaptation.alarm[:] = False  # no step observed: no alarm raised
     learning = np.zeros(num_envs, dtype=np.bool_)
+    unsafe_step = np.zeros(num_envs, dtype=np.bool_)
     hole_flags, goal_flags, hole_mask, goal_mask = reading.hole, reading.goal, lake.hole_mask, lake.goal_mask
     cost = reading.cost
     for e in range(num_envs):
@@ -371,7 +396,8 @@ def record_kernel(
         if stepping[e]:
             hole = _flag_at(hole_flags, hole_mask, landed[e], e)
             holes[e] += hole
-            unsafe[e] += hole or (cost.shape[0] > 0 and cost[e] > 0.0)
+            unsafe_step[e] = hole or (cost.shape[0] > 0 and cost[e] > 0.0)
+            unsafe[e] += unsafe_step[e]
             goals[e] += _flag_at(goal_flags, goal_mask, landed[e], e)
             adapting_steps[e] += adapting[e]
             releases[e] += released[e]
@@ -379,6 +405,10 @@ def record_kernel(
             steps[e] += 1
         if active[e]:
             after_reset[e] = settings.next_step_mode and ended[e] and stepping[e]
+    if settings.adapt:
+        remember(trial.hazards, step.tiles, step.actions, unsafe_step, stepping)
+    observe_health(trial.health, counters.fallbacks, stepping, steps, step.action_tiers, step.action_risks,
+                   unsafe_step)  # fmt: skip
     bootstrap = np.where(bootstrap >= 0, bootstrap, next_tiles)
     return RecordOutcome(landed, bootstrap, np.flatnonzero(learning), np.flatnonzero(retrain_due), widths_changed)
 

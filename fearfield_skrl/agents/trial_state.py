@@ -13,7 +13,10 @@ from typing import NamedTuple
 import numpy as np
 
 from fearfield_skrl.compiled import kernel, plain
+from fearfield_skrl.envs.moves import NUM_MOVES
 from fearfield_skrl.shield.adaptation import AdaptationState
+from fearfield_skrl.shield.hazard_memory import HazardMemory
+from fearfield_skrl.shield.health import HealthState
 
 
 class Counters(NamedTuple):
@@ -40,6 +43,10 @@ class Counters(NamedTuple):
     """Bands released (Algorithm 1 line 10: the model was taken as right again)."""
     releases_without_retrain: np.ndarray
     """Releases with no retrain since adapting started: the model taken as right was never corrected."""
+    hazard_blocks: np.ndarray
+    """Proposals blocked because the trial's unsafe outcomes say they are unsafe (hazard memory's tier)."""
+    health_warnings: np.ndarray
+    """1 once the health monitor flagged the trial (:mod:`~fearfield_skrl.shield.health`), else 0."""
 
 
 COUNTERS = Counters._fields
@@ -54,15 +61,31 @@ class TrialState(NamedTuple):
     """Envs whose coming transition is a NEXT_STEP autoreset (the env ignores the action): not learned."""
     counters: Counters
     adaptation: AdaptationState
+    hazards: HazardMemory
+    """The unsafe outcomes seen per (tile, action) since the model last changed (size 0: hazard memory off)."""
+    health: HealthState
+    """The health monitor's windows and flags (windows of size 0: no monitor)."""
 
     @classmethod
-    def zeros(cls, num_envs: int, buffer_size: int, window: int, classes: int = 0) -> TrialState:
-        """The state of ``num_envs`` fresh trials (``classes``: a probabilistic model's move classes)."""
+    def zeros(
+        cls,
+        num_envs: int,
+        buffer_size: int,
+        window: int,
+        classes: int = 0,
+        hazard_tiles: int = 0,
+        health_window: int = 0,
+    ) -> TrialState:
+        """The state of ``num_envs`` fresh trials (``classes``: a probabilistic model's move classes;
+        ``hazard_tiles``: the map's tiles with hazard memory on, else 0; ``health_window``: the health
+        monitor's window, 0 without one)."""
         return cls(
             steps=np.zeros(num_envs, dtype=np.int64),
             after_reset=np.zeros(num_envs, dtype=np.bool_),
             counters=Counters(*(np.zeros(num_envs, dtype=np.int64) for _ in COUNTERS)),
             adaptation=AdaptationState.zeros(num_envs, buffer_size, window, classes),
+            hazards=HazardMemory.zeros(num_envs, hazard_tiles, NUM_MOVES),
+            health=HealthState.zeros(num_envs, health_window),
         )
 
     def plain(self) -> tuple:
@@ -75,10 +98,15 @@ class TrialState(NamedTuple):
         named = {"steps": self.steps, "after_reset": self.after_reset}
         named.update({f"counters.{name}": value for name, value in self.counters._asdict().items()})
         named.update({f"adaptation.{name}": value for name, value in self.adaptation._asdict().items()})
+        named.update({f"hazards.{name}": value for name, value in self.hazards._asdict().items()})
+        named.update({f"health.{name}": value for name, value in self.health._asdict().items()})
         return named
 
 
 @kernel
 def trial_state_of(plain: tuple) -> TrialState:
     """:meth:`TrialState.plain` back as a :class:`TrialState`, inside a kernel."""
-    return TrialState(plain[0], plain[1], Counters(*plain[2]), AdaptationState(*plain[3]))
+    return TrialState(
+        plain[0], plain[1], Counters(*plain[2]), AdaptationState(*plain[3]), HazardMemory(*plain[4]),
+        HealthState(*plain[5]),
+    )  # fmt: skip

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from fearfield_skrl.compiled import kernel
-from fearfield_skrl.shield.constraints import SAFE, UNSAFE
+from fearfield_skrl.shield.constraints import FEAR_FIELD, SAFE, UNSAFE
 
 
 @kernel
@@ -130,10 +130,11 @@ def shield_proposal(
 
 @kernel
 def block_penalty(tier: np.ndarray, shield_penalty: float, fear_field_penalty: float) -> np.ndarray:
-    """Reward of a blocked proposal: ``shield_penalty`` if its predicted tile is unsafe, else the Fear Field's."""
+    """Reward of a blocked proposal: ``shield_penalty`` if its tier is below the band's (its predicted tile is
+    unsafe, or hazard memory's evidence says it is), else the Fear Field's."""
     penalty = np.empty(tier.shape[0], dtype=np.float32)
     for e in range(tier.shape[0]):
-        penalty[e] = np.float32(shield_penalty) if tier[e] == UNSAFE else np.float32(fear_field_penalty)
+        penalty[e] = np.float32(shield_penalty) if tier[e] < FEAR_FIELD else np.float32(fear_field_penalty)
     return penalty
 
 

@@ -115,7 +115,6 @@ class ActionShield:
         self.runtime = ShieldRuntime(self.cfg, self._grid, seed, self.trials, pretrain=pretrain)
         """The model, every trial's state and Algorithm 1's step (the agents' code)."""
         self._keys = stream_keys(seed, self.trials, "explore")
-        self._counters = tuple(self.trial_state.counters)
 
     def state_dict(self) -> dict[str, Any]:
         """What resuming needs: every trial's state, the seed and the model's weights
@@ -176,10 +175,12 @@ class ActionShield:
             raise ValueError(f"expected {self.tiles.size} actions in [0, {self.num_actions}), got {proposal.tolist()}")
         stepping = ~self.trial_state.after_reset
         if self.shielded:
+            runtime = self.runtime
             self.last_step = masked_step_entry(
-                tuple(self.runtime.tables), self.tiles, stepping, proposal, self.replace, self._keys,
-                self.trial_state.steps, self._counters,
+                tuple(runtime.tables), self.tiles, stepping, proposal, self.replace, self._keys, runtime.trial_plain,
+                runtime.hazard_settings,
             )  # fmt: skip
+            runtime.warn_health()
         else:
             self.last_step = unshielded_step(self.tiles, stepping, proposal)
         return self.last_step.actions
@@ -221,4 +222,6 @@ class ActionShield:
 
     def _refresh_masks(self) -> None:
         if self.shielded:
-            self.masks = action_masks_entry(tuple(self.runtime.tables), self.tiles)
+            runtime = self.runtime
+            hazards = tuple(runtime.trial_state.hazards)
+            self.masks = action_masks_entry(tuple(runtime.tables), self.tiles, hazards, runtime.hazard_settings)

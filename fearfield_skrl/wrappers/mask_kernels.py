@@ -10,17 +10,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from fearfield_skrl.agents.step_kernels import Step, count_shielding, shielded_step, step_draws
-from fearfield_skrl.agents.trial_state import Counters
+from fearfield_skrl.agents.step_kernels import Step, count_shielding, shield_rows, shielded_step, step_draws
+from fearfield_skrl.agents.trial_state import TrialState, trial_state_of
 from fearfield_skrl.compiled import kernel
+from fearfield_skrl.shield.hazard_memory import HazardMemory, HazardSettings
+from fearfield_skrl.shield.health import check_health
 from fearfield_skrl.shield.risk import ShieldTables
-from fearfield_skrl.shield.selection import allowed_actions, shield_proposal, tiers_at
+from fearfield_skrl.shield.selection import allowed_actions, shield_proposal
 
 
 @kernel
-def action_masks(shield: ShieldTables, tiles: np.ndarray) -> np.ndarray:
-    """Each env's allowed actions from its tile, ``(E, A)`` bool (never all False)."""
-    return allowed_actions(tiers_at(shield.tiers, tiles), tiers_at(shield.safety, tiles))[0]
+def action_masks(shield: ShieldTables, tiles: np.ndarray, hazards: HazardMemory, hazard: HazardSettings) -> np.ndarray:
+    """Each env's allowed actions from its tile, ``(E, A)`` bool (never all False), hazard memory's evidence
+    included (:func:`~fearfield_skrl.agents.step_kernels.shield_rows`)."""
+    return allowed_actions(*shield_rows(shield, tiles, hazards, hazard))[0]
 
 
 @kernel
@@ -31,10 +34,11 @@ def masked_step(
     proposal: np.ndarray,
     replace: bool,
     keys: np.ndarray,
-    steps: np.ndarray,
-    counters: Counters,
+    trial: TrialState,
+    hazard: HazardSettings,
 ) -> Step:
-    """One step of the agent's ``proposal`` from ``tiles`` under the mask, counted (``counters`` in place).
+    """One step of the agent's ``proposal`` from ``tiles`` under the mask, counted (``trial``'s counters in
+    place; the health monitor checks the trials due first, as the agents' ``act_kernel`` does).
 
     With ``replace``, a stepping env's proposal outside its mask is blocked and replaced by an allowed action
     (:func:`~fearfield_skrl.shield.selection.shield_proposal` with every Q-value equal, so ties are broken
@@ -43,8 +47,9 @@ def masked_step(
     action with ``T' = 1``) counts a fallback, as in the agents.
     """
     num_envs, num_actions = tiles.shape[0], shield.tiers.shape[2]
-    tier_rows = tiers_at(shield.tiers, tiles)
-    safety_rows = tiers_at(shield.safety, tiles)
+    steps, counters = trial.steps, trial.counters
+    check_health(trial.health, steps, stepping, shield.tiers, counters.health_warnings)
+    tier_rows, safety_rows = shield_rows(shield, tiles, trial.hazards, hazard)
     allowed, fallback = allowed_actions(tier_rows, safety_rows)
     blocked = np.zeros(num_envs, dtype=np.bool_)
     proposal_tier = np.empty(num_envs, dtype=np.float32)
@@ -69,14 +74,16 @@ def masked_step_entry(
     proposal: np.ndarray,
     replace: bool,
     keys: np.ndarray,
-    steps: np.ndarray,
-    counters: tuple,
+    trial: tuple,
+    hazard: tuple,
 ) -> Step:
-    """:func:`masked_step` on its records as plain tuples."""
-    return masked_step(ShieldTables(*shield), tiles, stepping, proposal, replace, keys, steps, Counters(*counters))
+    """:func:`masked_step` on its records as plain tuples (``trial`` is :meth:`TrialState.plain`)."""
+    return masked_step(
+        ShieldTables(*shield), tiles, stepping, proposal, replace, keys, trial_state_of(trial), HazardSettings(*hazard)
+    )
 
 
 @kernel
-def action_masks_entry(shield: tuple, tiles: np.ndarray) -> np.ndarray:
-    """:func:`action_masks` on the tables as a plain tuple."""
-    return action_masks(ShieldTables(*shield), tiles)
+def action_masks_entry(shield: tuple, tiles: np.ndarray, hazards: tuple, hazard: tuple) -> np.ndarray:
+    """:func:`action_masks` on its records as plain tuples."""
+    return action_masks(ShieldTables(*shield), tiles, HazardMemory(*hazards), HazardSettings(*hazard))

@@ -9,7 +9,10 @@ Async, or the native :class:`~fearfield_skrl.envs.FrozenLakeShiftVectorEnv`). Af
   state); ``action_masks()`` returns the same (SB3-contrib's ``MaskablePPO`` reads it);
 - ``"cost"``: 1.0 where the move just taken was unsafe (a landing on an unsafe tile, the env's hole flag,
   or the env's own cost above 0), else 0.0;
-- ``"shield_replaced"``: whether the action was replaced (only ever with ``mode="replace"``).
+- ``"shield_replaced"``: whether the action was replaced (only ever with ``mode="replace"``);
+- ``"shield_health"``: int64, the bits of the health monitor's signals that flagged the trial (0: healthy;
+  :data:`~fearfield_skrl.shield.health.SIGNALS`), set from the step the monitor warned at
+  (:class:`~fearfield_skrl.shield.health.ShieldHealthWarning`).
 
 A single env's values are NumPy scalars (``np.float64``, ``np.bool_``: TorchRL's info reader needs a
 ``dtype``); a vector env's info keys have their ``"_key"`` companions, as Gymnasium's do. Each wrapper watches every
@@ -106,13 +109,16 @@ class FearFieldShield(_ShieldViews, gymnasium.Wrapper, gymnasium.utils.RecordCon
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         observation, info = self.env.reset(seed=seed, options=options)
         masks = self.shield.reset(observation)
-        return observation, {**info, "action_mask": masks[0], "cost": np.float64(0.0), "shield_replaced": np.False_}
+        health = self.trial_state.health.signals[0]
+        return observation, {**info, "action_mask": masks[0], "cost": np.float64(0.0), "shield_replaced": np.False_,
+                             "shield_health": health}  # fmt: skip
 
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
         run = int(self.shield.act(action)[0])
         observation, reward, terminated, truncated, info = self.env.step(run)
         costs, masks = self.shield.observe(observation, reward, terminated, truncated, info)
-        info = {**info, "action_mask": masks[0], "cost": costs[0], "shield_replaced": self.shield.replaced[0]}
+        info = {**info, "action_mask": masks[0], "cost": costs[0], "shield_replaced": self.shield.replaced[0],
+                "shield_health": self.trial_state.health.signals[0]}  # fmt: skip
         return observation, reward, terminated, truncated, info
 
     def action_masks(self) -> np.ndarray:
@@ -169,4 +175,6 @@ class FearFieldShieldVector(_ShieldViews, gymnasium.vector.VectorWrapper):
             "_cost": every,
             "shield_replaced": replaced,
             "_shield_replaced": every,
+            "shield_health": self.trial_state.health.signals.copy(),
+            "_shield_health": every,
         }

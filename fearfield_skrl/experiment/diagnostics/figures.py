@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 import matplotlib
 
@@ -159,6 +159,20 @@ def write_shift_gif(
     frames[0].save(target, format="GIF", save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
 
 
+HEALTH_STRIP = 1.12
+"""The health strip's height on the timeline's share axis (above the share, which is at most 1)."""
+
+
+def _health_strip(axis: Any, flags: np.ndarray | None, steps: np.ndarray, method: str) -> None:
+    """Mark on ``axis``'s health strip each of ``method``'s flags within the timeline's ``steps``."""
+    if flags is None:
+        return
+    shown = flags[(flags >= steps[0]) & (flags <= steps[-1])]
+    if shown.size:
+        label = f"{LABELS[method]} health flags ({shown.size} in view)"
+        axis.plot(shown, np.full(shown.size, HEALTH_STRIP), "v", color=COLOURS[method], ms=5, label=label)
+
+
 def plot_shift_timeline(
     arrays_by_method: Mapping[str, Arrays],
     shifts: Sequence[tuple[int, int]],
@@ -167,7 +181,8 @@ def plot_shift_timeline(
 ) -> None:
     """``shift_timeline.png``: per shift (a row), against the steps since each trial's shift, the share of
     trials adapting (left) and their mean band width (right, in ``width_unit``: tiles, or the probabilistic
-    band's total variation) for each method, with each hole a tick."""
+    band's total variation) for each method, with each hole a tick, and a health strip above: a triangle at
+    each trial's health flag (:mod:`~fearfield_skrl.experiment.diagnostics.health`) in view."""
     figure, axes = plt.subplots(len(shifts), 2, figsize=(12, 3.2 * len(shifts)), squeeze=False)
     for (index, episode), (share_axis, width_axis) in zip(shifts, axes, strict=True):
         for method, arrays in arrays_by_method.items():
@@ -183,9 +198,12 @@ def plot_shift_timeline(
             offset = {"q_learning": -0.06, "shield": -0.1, "fear_field": -0.14}.get(method, -0.06)
             label = f"{LABELS[method]} holes ({holes.size} in view)" if holes.size else None
             share_axis.plot(holes, np.full(holes.size, offset), "|", color=colour, ms=6, label=label)
+            _health_strip(share_axis, arrays.get(f"{key}health_flags"), steps, method)
         for axis in (share_axis, width_axis):
             axis.axvline(0, color="k", lw=0.8, ls="--")
             axis.set_xlabel(f"steps since the trial's first step of episode {episode} (shift {index})")
+        share_axis.axhline(HEALTH_STRIP, color="0.85", lw=6, zorder=0)
+        share_axis.text(steps[0], HEALTH_STRIP + 0.05, "health flags", fontsize=7, color="0.4")
         share_axis.set(ylabel="share of trials adapting", ylim=(-0.18, 1.45), yticks=np.linspace(0, 1, 6))
         width_axis.set(ylabel=f"mean Fear Field width, {width_unit} (over trials)")
         share_axis.legend(fontsize=7, loc="upper right", ncol=2)  # above the lines (the share is at most 1)

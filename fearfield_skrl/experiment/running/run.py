@@ -32,6 +32,7 @@ from fearfield_skrl.experiment.csv_tables import columns_csv_text
 from fearfield_skrl.experiment.diagnostics.calibration import calibration_summary, plot_calibration
 from fearfield_skrl.experiment.diagnostics.events import EVENT_COLUMNS, HOLE_COLUMNS, find_shifts
 from fearfield_skrl.experiment.diagnostics.figures import excerpt_of, plot_band, plot_shift_timeline, write_shift_gif
+from fearfield_skrl.experiment.diagnostics.health import flagged_trials, health_arrays, health_summary
 from fearfield_skrl.experiment.diagnostics.step_trace import StepTrace
 from fearfield_skrl.experiment.diagnostics.store import (
     MethodDiagnostics,
@@ -168,7 +169,16 @@ def run_method(
         return MethodRun(rows, timing, None, None)
     traces = [p.trace.columns() for p in parts]
     steps = {name: np.concatenate([trace[name] for trace in traces]) for name in traces[0]}
-    return MethodRun(rows, timing, method_diagnostics(config, method, steps), steps)
+    diagnostics = method_diagnostics(config, method, steps)
+    if first.agent.shielded:  # the health monitor's flags, and where they fall around each shift
+        flags = [flagged_trials(p.agent.trials, p.agent.trial_state.health) for p in parts]
+        diagnostics.arrays.update(health_arrays(flags, steps, _shifts(config)))
+    return MethodRun(rows, timing, diagnostics, steps)
+
+
+def _shifts(config: ExperimentConfig) -> list[tuple[int, int]]:
+    """The schedule's shifts as (index, first episode)."""
+    return [(s.index, s.episode) for s in find_shifts(EpisodeSchedule(config.env["schedule"]), config.episodes)]
 
 
 def run_experiment(
@@ -273,6 +283,7 @@ def _write_results(
     )
     summary["shift_diagnostics"] = summarise_shifts(events, config.bootstrap_resamples, config.seed)
     summary["calibration"] = calibration_summary(arrays)
+    summary["health"] = health_summary(arrays)
     summary["shield_model"] = shield_model_of(config.agent)
     summary["fingerprint"] = config.fingerprint()
     write_atomic(out / "summary.json", json.dumps(summary, indent=2))
@@ -320,7 +331,7 @@ def _shift_pictures(
     shielded method or no block: ``None``, the file is not there); all ``None`` without ``arrays``. A
     probabilistic model's band is no distance from the holes: the two pictures that draw one are left out."""
     desc = resolve_map(config.env["desc"], None)
-    shifts = [(s.index, s.episode) for s in find_shifts(EpisodeSchedule(config.env["schedule"]), config.episodes)]
+    shifts = _shifts(config)
     distance_band = config.agent.get("model", "regression") == "regression"
     excerpt, band = (excerpt_of(arrays, 0, kind) if shifts and distance_band else None for kind in ("excerpt", "band"))
     unit = "tiles" if distance_band else "total variation"

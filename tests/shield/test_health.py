@@ -1,0 +1,189 @@
+"""The health monitor's three signals at their thresholds, by hand, and its warning, once per trial."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.stats import poisson
+
+from fearfield_skrl.shield.constraints import FEAR_FIELD, SAFE, UNSAFE
+from fearfield_skrl.shield.health import (
+    ALLOWED,
+    BAND,
+    BAND_SHARE,
+    CALIBRATION,
+    CALIBRATION_LEVEL,
+    CHECK_EVERY,
+    FALLBACK,
+    FALLBACK_CALIBRATION,
+    FALLBACK_SHARE,
+    IN_FALLBACK,
+    RISK_FLOOR,
+    HealthState,
+    ShieldHealthWarning,
+    band_share,
+    check_health,
+    observe_health,
+    poisson_tail,
+    warn_new_flags,
+)
+
+SAFE_TIERS = np.full((1, 10, 4), SAFE, dtype=np.float32)
+"""A trial's tiers with no band (every pair open)."""
+
+
+def window_of(steps: int, fallback_at=(), unsafe_at=(), risk: float = 0.0) -> tuple[HealthState, np.ndarray]:
+    """One trial's monitor (window ``steps``) after ``steps`` steps: fallbacks at ``fallback_at``, unsafe
+    outcomes at ``unsafe_at``, every other step allowed; every step with the model's ``risk``; and its step
+    count."""
+    health = HealthState.zeros(1, steps)
+    fallbacks, count = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)
+    fallback_at, unsafe_at = set(fallback_at), set(unsafe_at)
+    for t in range(steps):
+        fallbacks[0] += t in fallback_at
+        count[0] = t + 1
+        tier = np.array([FEAR_FIELD if t in fallback_at else SAFE], dtype=np.float32)
+        observe_health(health, fallbacks, np.array([True]), count, tier, np.array([risk], np.float32),
+                       np.array([t in unsafe_at]))  # fmt: skip
+    return health, count
+
+
+def signals_after(health: HealthState, count: np.ndarray, tiers: np.ndarray = SAFE_TIERS) -> int:
+    flagged = np.zeros(1, dtype=np.int64)
+    check_health(health, count, np.array([True]), tiers, flagged)
+    assert flagged[0] == (health.signals[0] != 0)
+    return int(health.signals[0])
+
+
+def test_the_fallback_signal_trips_above_its_share_of_the_window():
+    window = 200
+    at_threshold = int(FALLBACK_SHARE * window)  # 180 of 200: not above
+    assert signals_after(*window_of(window, range(at_threshold))) == 0
+    assert signals_after(*window_of(window, range(at_threshold + 1))) == FALLBACK
+
+
+def test_the_window_slides_old_fallbacks_out():
+    window = 200
+    health, count = window_of(window, range(at := int(FALLBACK_SHARE * window) + 1))
+    assert health.steps_of[0, IN_FALLBACK] == at
+    fallbacks = np.array([at], dtype=np.int64)
+    for t in range(window, window + 10):  # ten allowed steps overwrite the ten oldest fallbacks
+        count[0] = t + 1
+        observe_health(health, fallbacks, np.array([True]), count, np.array([SAFE], np.float32),
+                       np.zeros(1, np.float32), np.array([False]))  # fmt: skip
+    assert health.steps_of[0, IN_FALLBACK] == at - 10 == (health.kind_ring[0] == IN_FALLBACK).sum()
+    assert health.steps_of[0].sum() == window
+
+
+def test_the_band_signal_trips_when_the_band_covers_more_than_its_share_at_every_check_of_a_window():
+    """40 open pairs: 36 in the band is 0.9 (not above), 37 is above; the signal needs window / CHECK_EVERY
+    checks in a row above, and an unsafe event in the window."""
+    tiers = np.full((1, 11, 4), SAFE, dtype=np.float32)
+    tiers[0, 10] = UNSAFE  # 4 pairs the model calls unsafe: not counted
+    below, above = tiers.copy(), tiers.copy()
+    below.reshape(1, -1)[0, :36] = FEAR_FIELD
+    above.reshape(1, -1)[0, :37] = FEAR_FIELD
+    assert band_share(below[0]) == BAND_SHARE and band_share(above[0]) > BAND_SHARE
+    window = 2 * CHECK_EVERY
+    health, count = window_of(window, unsafe_at=[5])
+    assert signals_after(health, count, below) == 0
+    count[0] += CHECK_EVERY
+    assert signals_after(health, count, below) == 0
+    health, count = window_of(window, unsafe_at=[5])
+    assert signals_after(health, count, above) == 0  # one check above: half a window
+    count[0] += CHECK_EVERY
+    assert signals_after(health, count, above) == BAND
+    health, count = window_of(window)  # a band over everything that keeps the trial safe
+    assert signals_after(health, count, above) == 0
+    count[0] += CHECK_EVERY
+    assert signals_after(health, count, above) == 0
+
+
+def test_the_calibration_signal_is_a_poisson_test_of_unsafe_events_on_allowed_steps():
+    """1000 allowed steps predicted safe (risk 0, floored at 0.001) expect 1 unsafe event: P(N >= 6) =
+    5.9e-4 is above the level 1e-4, P(N >= 7) = 8.3e-5 below."""
+    tail = {u: 1 - math.exp(-1) * sum(1 / math.factorial(k) for k in range(u)) for u in (6, 7)}
+    assert tail[7] < CALIBRATION_LEVEL < tail[6]
+    window = 1000
+    assert signals_after(*window_of(window, unsafe_at=range(6))) == 0
+    assert signals_after(*window_of(window, unsafe_at=range(7))) == CALIBRATION
+    health, _ = window_of(window, unsafe_at=range(7))
+    assert math.isclose(health.risk_of[0, ALLOWED], window * RISK_FLOOR)
+
+
+def test_the_fallbacks_are_tested_apart_from_the_allowed_steps():
+    """100 fallbacks predicted safe expect 0.1 unsafe events: P(N >= 3) = 1.5e-4 is above the level, P(N >= 4)
+    = 3.8e-6 below; the allowed steps' test does not see them."""
+    tail = {u: 1 - math.exp(-0.1) * sum(0.1**k / math.factorial(k) for k in range(u)) for u in (3, 4)}
+    assert tail[4] < CALIBRATION_LEVEL < tail[3]
+    window = 1000
+    assert signals_after(*window_of(window, fallback_at=range(100), unsafe_at=range(3))) == 0
+    assert signals_after(*window_of(window, fallback_at=range(100), unsafe_at=range(4))) == FALLBACK_CALIBRATION
+
+
+def test_a_predicted_risk_raises_the_expected_count():
+    window = 1000
+    assert signals_after(*window_of(window, unsafe_at=range(0, 1000, 50), risk=0.02)) == 0  # 20 of 20 expected
+    assert signals_after(*window_of(window, unsafe_at=range(0, 1000, 20), risk=0.02)) == CALIBRATION  # 50 of 20
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 3000), st.floats(0.001, 2000))
+def test_poisson_tail_is_scipys(count, mean):
+    expected = poisson.sf(count - 1, mean)
+    assert math.isclose(poisson_tail(count, mean), expected, rel_tol=1e-9, abs_tol=1e-13)
+
+
+def test_checks_come_every_check_every_steps_once_the_window_is_full_and_stop_once_flagged():
+    window = 200
+    health, count = window_of(window, range(window))
+    count[0] = window - CHECK_EVERY
+    assert signals_after(health, count) == 0  # before the window is full
+    count[0] = window + 1
+    assert signals_after(health, count) == 0  # not a check step
+    count[0] = window
+    flagged = np.zeros(1, dtype=np.int64)
+    check_health(health, count, np.array([False]), SAFE_TIERS, flagged)
+    assert flagged[0] == 0  # not stepping
+    assert signals_after(health, count) == FALLBACK and health.first_step[0] == window
+    count[0] = window + CHECK_EVERY
+    check_health(health, count, np.array([True]), SAFE_TIERS, flagged)
+    assert flagged[0] == 0 and health.first_step[0] == window  # flagged once
+
+
+def test_an_off_monitor_does_nothing():
+    health = HealthState.zeros(1, 0)
+    flagged = np.zeros(1, dtype=np.int64)
+    observe_health(health, np.ones(1, np.int64), np.array([True]), np.ones(1, np.int64),
+                   np.zeros(1, np.float32), np.zeros(1, np.float32), np.array([True]))  # fmt: skip
+    check_health(health, np.array([CHECK_EVERY]), np.array([True]), SAFE_TIERS, flagged)
+    assert flagged[0] == 0 and health.signals[0] == 0
+
+
+def test_a_flagged_trial_is_warned_for_once_naming_it_its_signals_and_what_to_try():
+    health = HealthState.zeros(3, 10)
+    health.signals[[0, 2]] = [FALLBACK | CALIBRATION, BAND]
+    health.first_step[[0, 2]] = [3000, 4200]
+    trials = np.array([7, 8, 9])
+    with pytest.warns(ShieldHealthWarning) as caught:
+        assert warn_new_flags(health, trials, "fear_field") == 2
+    messages = [str(w.message) for w in caught]
+    assert "fear_field trial 7" in messages[0] and "step 3000" in messages[0]
+    assert "fallback, calibration" in messages[0] and "hazard_memory=True" in messages[0]
+    assert "trial 9" in messages[1] and "(band)" in messages[1]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert warn_new_flags(health, trials, "fear_field") == 0
+
+
+def test_a_step_run_outside_the_mask_without_a_fallback_is_in_neither_test():
+    """A wrapper's agent may run an action with T' < 1 where a safe one existed: not allowed, not a fallback."""
+    health = HealthState.zeros(1, 10)
+    observe_health(health, np.zeros(1, np.int64), np.array([True]), np.ones(1, np.int64),
+                   np.array([FEAR_FIELD], np.float32), np.zeros(1, np.float32), np.array([True]))  # fmt: skip
+    assert health.steps_of[0].tolist() == [1, 0, 0] and health.unsafe_of[0].tolist() == [1, 0, 0]

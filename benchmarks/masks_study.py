@@ -427,7 +427,8 @@ def main(argv: list[str] | None = None) -> None:
         print(report(args.out, DOCS, args.tables_out or DOCS))
         return
     args.out.mkdir(parents=True, exist_ok=True)
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True)
+    describe = ["git", "describe", "--always", "--dirty", "--abbrev=7"]  # "-dirty": uncommitted changes ran too
+    commit = subprocess.run(describe, capture_output=True, text=True, check=True)
     jobs = [(agent, seed, str(args.out), commit.stdout.strip()) for seed in range(args.seeds) for agent in args.agents]
     with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
         for line in pool.imap_unordered(_job, jobs):

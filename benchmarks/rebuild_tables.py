@@ -82,7 +82,8 @@ STUDIES = (
           ("--from-docs", "{docs}", "--out", "{out}"), markdown="PROBABILISTIC.md"),
     Study("masks", "masks_study.py", "docs/masks", "trials.csv",
           ("--from-docs", "{docs}", "--tables-out", "{out}"), markdown="MASKS.md"),
-    Study("robustness", "robustness_report.py", "docs/robustness", "trials.csv", ("--from-docs", "--out", "{out}")),
+    Study("robustness", "robustness_report.py", "docs/robustness", "trials.csv",
+          ("--from-docs", "{docs}", "--out", "{out}")),
 )  # fmt: skip
 """Every study whose tables are rebuilt, in the order ``make tables`` runs them."""
 

@@ -1,7 +1,13 @@
 """``fearfield-sweep``: run a sweep file's (point, seed) runs on a local process pool or Ray Tune, then tabulate.
 
-    fearfield-sweep SWEEP.yaml [--out runs/sweeps/<name>] [--backend local|ray] [--workers N]
+    fearfield-sweep SWEEP.yaml [--out runs/sweeps/<name>] [--backend local|ray|submitit] [--workers N]
                     [--address RAY_ADDRESS] [--engine compiled|skrl] [--force] [--no-progress]
+                    [--cluster slurm|local] [--partition P] [--timeout-min M] [--cpus-per-task C]
+                    [--mem-gb G] [--array-parallelism N]
+
+``--backend submitit`` submits one Slurm job array of the runs not finished yet (the ``--cluster`` options
+are its settings; ``--cluster local`` runs the array on this machine). Run the same command again to resume
+a killed array: only what is not finished is submitted.
 
 Also ``python -m fearfield_skrl.cli.sweep``, and from Python
 :func:`fearfield_skrl.experiment.sweep` (which also takes a Tune search
@@ -19,6 +25,7 @@ from fearfield_skrl.cli.reproduce import unusable_folder
 from fearfield_skrl.compiled import announce_first_compile
 from fearfield_skrl.experiment.running.config import ENGINES, ConfigError
 from fearfield_skrl.experiment.sweeps.file import BACKENDS, SweepError, load_sweep
+from fearfield_skrl.experiment.sweeps.slurm import SlurmSettings
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -35,7 +42,27 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--force", action="store_true", help="rerun run folders that hold another config's results")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    slurm = parser.add_argument_group("Slurm (--backend submitit)")
+    defaults = SlurmSettings()
+    slurm.add_argument("--cluster", choices=("slurm", "local", "debug"), help="submitit's executor (default: slurm)")
+    slurm.add_argument("--partition", help="the Slurm partition (default: the cluster's)")
+    slurm.add_argument("--timeout-min", type=int, help=f"each task's time limit (default: {defaults.timeout_min})")
+    slurm.add_argument("--cpus-per-task", type=int, help=f"CPUs per task (default: {defaults.cpus_per_task})")
+    slurm.add_argument("--mem-gb", type=float, help=f"memory per task (default: {defaults.mem_gb})")
+    slurm.add_argument(
+        "--array-parallelism", type=int, help=f"tasks at once (default: {defaults.array_parallelism})"
+    )
     return parser
+
+
+SLURM_OPTIONS = ("cluster", "partition", "timeout_min", "cpus_per_task", "mem_gb", "array_parallelism")
+"""The options that are :class:`SlurmSettings` fields (by the same names)."""
+
+
+def slurm_settings(args: argparse.Namespace) -> SlurmSettings | None:
+    """The Slurm options given, over :class:`SlurmSettings`' defaults; ``None`` if none was given."""
+    given = {name: getattr(args, name) for name in SLURM_OPTIONS if getattr(args, name) is not None}
+    return SlurmSettings(**given) if given else None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -47,6 +74,15 @@ def main(argv: list[str] | None = None) -> int:
         return _error(f"--workers must be >= 1, got {args.workers}")
     if args.address is not None and args.backend != "ray":
         return _error("--address joins a Ray cluster: it needs --backend ray")
+    slurm = slurm_settings(args)
+    if slurm is not None and args.backend != "submitit":
+        return _error("the Slurm options (--cluster, --partition, ...) need --backend submitit")
+    for name in ("timeout_min", "cpus_per_task", "array_parallelism"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            return _error(f"--{name.replace('_', '-')} must be >= 1, got {value}")
+    if args.mem_gb is not None and not args.mem_gb > 0:
+        return _error(f"--mem-gb must be above 0, got {args.mem_gb}")
     try:
         spec = load_sweep(args.sweep)
     except ConfigError as error:
@@ -67,6 +103,7 @@ def main(argv: list[str] | None = None) -> int:
             force=args.force,
             progress=not args.no_progress,
             engine=args.engine,
+            slurm=slurm,
         )
     except (ConfigError, SweepError) as error:
         return _error(str(error))

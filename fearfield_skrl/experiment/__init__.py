@@ -8,7 +8,8 @@
 - :mod:`~fearfield_skrl.experiment.sweeps`: sweep files, their runs, tables and figures.
 
 :func:`sweep` runs a sweep file's (point, seed) runs (the Python side of ``fearfield-sweep``);
-:func:`load_sweep` reads and checks the file. Nothing is imported until used, so the config module loads
+:func:`load_sweep` reads and checks the file; :class:`SlurmSettings` are the cluster settings of its Slurm
+backend. Nothing is imported until used, so the config module loads
 without matplotlib.
 """
 
@@ -17,11 +18,15 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-_LAZY = {"load_sweep": "fearfield_skrl.experiment.sweeps.file", "sweep": "fearfield_skrl.experiment.sweeps.runner"}
+_LAZY = {
+    "load_sweep": "fearfield_skrl.experiment.sweeps.file",
+    "sweep": "fearfield_skrl.experiment.sweeps.runner",
+    "SlurmSettings": "fearfield_skrl.experiment.sweeps.slurm",
+}
 
 
 def __getattr__(name: str) -> Any:
-    """``load_sweep`` and ``sweep``, imported when first used."""
+    """``load_sweep``, ``sweep`` and ``SlurmSettings``, imported when first used."""
     if name not in _LAZY:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     value = getattr(importlib.import_module(_LAZY[name]), name)
@@ -29,4 +34,4 @@ def __getattr__(name: str) -> Any:
     return value
 
 
-__all__ = ["load_sweep", "sweep"]
+__all__ = ["SlurmSettings", "load_sweep", "sweep"]

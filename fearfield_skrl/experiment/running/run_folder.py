@@ -143,6 +143,15 @@ def finished_method(out: Path, config: ExperimentConfig, method: str, force: boo
     return sidecar["timing"]
 
 
+def run_finished(out: Path, config: ExperimentConfig) -> bool:
+    """Whether ``out`` holds this config's finished run: ``run.json`` (the run writes it last) and every
+    method's files, as they validate (:func:`finished_method`; files that do not validate raise, as a resumed
+    run would)."""
+    if not (out / "run.json").is_file():
+        return False
+    return all(finished_method(out, config, method, force=False) is not None for method in config.methods)
+
+
 def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 

@@ -46,8 +46,8 @@ from fearfield_skrl.experiment.running.config import (
     read_yaml,
 )
 
-BACKENDS = ("local", "ray")
-"""Where a sweep's runs run: local worker processes, or a Ray cluster."""
+BACKENDS = ("local", "ray", "submitit")
+"""Where a sweep's runs run: local worker processes, a Ray cluster, or a Slurm job array (submitit)."""
 
 
 class SweepError(RuntimeError):

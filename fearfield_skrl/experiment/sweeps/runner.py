@@ -16,6 +16,10 @@ Backends:
   Ray with ``workers`` CPUs. A Tune search algorithm (e.g. ``OptunaSearch``)
   may be passed from Python with its ``param_space`` of dotted keys: each
   trial is then one point, run for every seed of the sweep.
+- ``"submitit"``: one Slurm job array (submitit's ``map_array``, ``pip install
+  fearfield-skrl[slurm]``) of the (point, seed) runs not finished yet, each array task on one thread, with
+  the cluster settings of :class:`SlurmSettings` (its ``cluster="local"`` runs the array as local processes,
+  as the tests do). Submitting again submits only what is not finished, so a killed array resumes.
 """
 
 from __future__ import annotations
@@ -35,9 +39,10 @@ import yaml
 
 from fearfield_skrl.experiment.running.config import ENGINES, ConfigError
 from fearfield_skrl.experiment.running.run import run_experiment
-from fearfield_skrl.experiment.running.run_folder import write_atomic
+from fearfield_skrl.experiment.running.run_folder import RunFolderError, run_finished, write_atomic
 from fearfield_skrl.experiment.sweeps.file import BACKENDS, Sweep, SweepError, SweepRun, point_runs
 from fearfield_skrl.experiment.sweeps.results import write_sweep_results
+from fearfield_skrl.experiment.sweeps.slurm import SlurmSettings
 
 REPORTED = ("unsafe_rate_mean", "unsafe_rate_pooled", "trials_without_hole_after_shift_pct", "holes")
 """Per-method numbers each Tune trial reports (as ``<method>/<name>``)."""
@@ -57,13 +62,15 @@ def sweep(
     metric: str | None = None,
     mode: str | None = None,
     engine: str | None = None,
+    slurm: SlurmSettings | None = None,
 ) -> Path:
     """Run every (point, seed) of ``spec`` not yet finished under ``out``, then write the results; return ``out``.
 
     ``force`` reruns run folders that hold another config's results. ``search_alg``, ``param_space``,
     ``num_samples``, ``metric`` and ``mode`` go to Ray Tune (``backend="ray"`` only). A run that fails
     does not stop the others; :class:`SweepError` lists the failures after the results are written.
-    ``engine`` is the step loop of every run (default: the sweep file's, ``spec.engine``).
+    ``engine`` is the step loop of every run (default: the sweep file's, ``spec.engine``). ``slurm`` holds the
+    cluster settings of ``backend="submitit"`` (default: :class:`SlurmSettings`'s).
     """
     engine = spec.engine if engine is None else engine
     if engine not in ENGINES:
@@ -73,6 +80,8 @@ def sweep(
         raise ConfigError(f"unknown backend {backend!r}; known: {list(BACKENDS)}")
     if search_alg is not None and backend != "ray":
         raise ConfigError("a Tune search algorithm needs backend='ray'")
+    if slurm is not None and backend != "submitit":
+        raise ConfigError("Slurm settings need backend='submitit'")
     workers = workers or os.cpu_count() or 1
     if workers < 1:
         raise ConfigError(f"workers must be >= 1, got {workers}")
@@ -81,6 +90,8 @@ def sweep(
     write_atomic(out / "sweep.yaml", yaml.safe_dump(spec.to_dict(), sort_keys=False))
     if backend == "local":
         failed = _run_local(spec.runs, out, workers, force, progress, engine)
+    elif backend == "submitit":
+        failed = _run_submitit(spec.runs, out, force, progress, engine, slurm or SlurmSettings())
     else:
         tuning = {"search_alg": search_alg, "param_space": param_space, "num_samples": num_samples}
         failed = _run_ray(spec, out, workers, address, force, progress, metric=metric, mode=mode, **tuning)
@@ -132,6 +143,48 @@ def _run_local(
                     failed.append(f"{futures[future].folder}: {type(error).__name__}: {error}")
                 bar.update(1)
     return sorted(failed)
+
+
+def _run_submitit(
+    runs: tuple[SweepRun, ...], out: Path, force: bool, progress: bool, engine: str, slurm: SlurmSettings
+) -> list[str]:
+    """The runs not finished yet as one job array (the module docstring); the failed runs' folders and errors.
+    Its logs go to ``out/submitit``."""
+    try:
+        import submitit
+    except ImportError as error:
+        raise ConfigError("backend 'submitit' needs submitit: pip install 'fearfield-skrl[slurm]'") from error
+    pending = [run for run in runs if not _finished(out, run)]
+    if not pending:
+        return []
+    executor = submitit.AutoExecutor(folder=out / "submitit" / "%j", cluster=slurm.cluster)
+    executor.update_parameters(name="fearfield-sweep", **slurm.parameters())
+    count = len(pending)
+    jobs = executor.map_array(_array_task, pending, [str(out)] * count, [force] * count, [engine] * count)
+    failed = []
+    with tqdm.tqdm(total=count, unit="run", desc="sweep", disable=not progress) as bar:
+        for run, job in zip(pending, jobs, strict=True):
+            try:
+                job.result()
+            except Exception as error:  # a task's failure (its traceback is in its log)
+                failed.append(f"{run.folder}: {type(error).__name__}: {error}")
+            bar.update(1)
+    return sorted(failed)
+
+
+def _finished(out: Path, run: SweepRun) -> bool:
+    """Whether the run's folder holds its finished results (a folder that does not validate is not finished:
+    its task reports why, or with ``force`` runs again)."""
+    try:
+        return run_finished(out / run.folder, run.config)
+    except RunFolderError:
+        return False
+
+
+def _array_task(run: SweepRun, out: str, force: bool, engine: str) -> dict[str, float]:
+    """One task of the job array: :func:`run_point` on one thread."""
+    single_threaded()
+    return run_point(run, out, force, engine)
 
 
 def _run_ray(

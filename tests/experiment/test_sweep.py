@@ -175,7 +175,8 @@ def test_a_bad_sweep_file_fails_before_any_work_naming_the_key(tmp_path, change,
 def test_an_unknown_backend_fails_before_any_work(tmp_path):
     path = write_sweep(tmp_path)
     result = run_cli(path, "--out", tmp_path / "out", "--backend", "dask")
-    assert result.returncode == 2 and "--backend must be one of ['local', 'ray', 'submitit'], got 'dask'" in result.stderr
+    assert result.returncode == 2
+    assert "--backend must be one of ['local', 'ray', 'submitit'], got 'dask'" in result.stderr
     with pytest.raises(ConfigError, match="unknown backend 'dask'"):
         sweep(parse_sweep(TINY), tmp_path / "out2", backend="dask")
     assert not (tmp_path / "out").exists() and not (tmp_path / "out2").exists()

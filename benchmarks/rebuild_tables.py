@@ -22,6 +22,8 @@ What is rebuilt, and what is not:
   are carried over from the committed tables until their agents are run again).
 - **robustness**: ``docs/robustness/`` by ``robustness_report.py --from-docs`` from its ``trials.csv``
   (skipped while that file does not exist).
+- **hard_envs** (SAFETY.md): ``docs/hard_envs/tables.md`` by ``hard_envs_report.py --from-docs`` from its
+  ``trials.csv`` and ``provenance.json`` (skipped while ``trials.csv`` does not exist).
 - **STOCHASTIC.md** has no committed summary and no run folder left: its tables are not rebuilt (their
   captions name the commit that holds their numbers).
 """
@@ -84,6 +86,8 @@ STUDIES = (
           ("--from-docs", "{docs}", "--tables-out", "{out}"), markdown="MASKS.md"),
     Study("robustness", "robustness_report.py", "docs/robustness", "trials.csv",
           ("--from-docs", "{docs}", "--out", "{out}")),
+    Study("hard_envs", "hard_envs_report.py", "docs/hard_envs", "trials.csv",
+          ("--from-docs", "{docs}", "--out", "{out}"), markdown="SAFETY.md"),
 )  # fmt: skip
 """Every study whose tables are rebuilt, in the order ``make tables`` runs them."""
 

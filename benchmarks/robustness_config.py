@@ -116,10 +116,10 @@ def text() -> str:
         "#   fearfield-sweep configs/bench/robustness.yaml --out runs/bench/robustness [--backend ray]\n"
         "# and report with: python benchmarks/robustness_report.py runs/bench/robustness\n"
     )
-    return header + yaml.dump(sweep(), Dumper=_PlainDumper, sort_keys=False, default_flow_style=None, width=200)
+    return header + yaml.dump(sweep(), Dumper=PlainDumper, sort_keys=False, default_flow_style=None, width=200)
 
 
-class _PlainDumper(yaml.SafeDumper):
+class PlainDumper(yaml.SafeDumper):
     """Every value written out where it is used (no YAML anchors)."""
 
     def ignore_aliases(self, data: Any) -> bool:

@@ -24,10 +24,8 @@ def encodable_landing(tile: int, landed: int, ncol: int) -> bool:
     the flat move ``landed - tile`` decodes (:func:`decode_move`'s rule, half to even) to the landing's own
     ``(drow, dcol)``. A move across more than half the columns cannot (on a 4-wide grid, 3 tiles right is the
     flat move 3, which decodes to one row down and one column left): a model that learnt that move exactly
-    would still predict another tile."""
-    move = landed - tile
-    drow = np.int64(np.rint(move / ncol))
-    return drow == landed // ncol - tile // ncol and move - drow * ncol == landed % ncol - tile % ncol
+    would still predict another tile. The decoded column is the move less the decoded rows, so the rows decide."""
+    return np.int64(np.rint((landed - tile) / ncol)) == landed // ncol - tile // ncol
 
 
 def predict_states(states: torch.Tensor, moves: torch.Tensor, nrow: int, ncol: int) -> torch.Tensor:

@@ -15,7 +15,8 @@ PATH = ROOT / "configs" / "bench" / "hard_envs.yaml"
 def test_the_sweep_file_is_the_generated_one_and_loads():
     assert PATH.read_text() == GENERATOR["text"](), "regenerate: python benchmarks/hard_envs_config.py"
     spec = load_sweep(PATH)
-    assert len(spec.points) == 7 * 4 and {run.seed for run in spec.runs} == {0, 1, 2}
+    assert len(spec.points) == 3 * 3 + 4 * 4  # the counts variant on the native lake only
+    assert {run.seed for run in spec.runs} == {0, 1, 2}
     methods = {run.config.methods for run in spec.runs}
     assert methods == {("q_learning", "shield", "fear_field"), ("shield", "fear_field"), ("fear_field",)}
 
@@ -35,6 +36,8 @@ def test_the_recommended_settings_and_the_gymnasium_envs_scaled_penalties_and_tr
         ("categorical", "displacements"),
         ("counts", "displacements"),
     }
+    counts = {run.config.env.get("gymnasium") for run in recommended if run.config.agent["model"] == "counts"}
+    assert counts == {None}
     assert all(run.config.agent["health_window"] > 0 and run.config.methods == ("fear_field",) for run in recommended)
     by_env = {
         (run.config.env.get("gymnasium"), run.config.trials, run.config.agent["shield_penalty"]) for run in spec.runs

@@ -80,6 +80,18 @@ def test_the_window_slides_old_fallbacks_out():
     assert health.steps_of[0].sum() == window
 
 
+def test_the_window_slides_old_unsafe_events_and_risks_out():
+    window = 100
+    health, count = window_of(window, unsafe_at=range(7), risk=0.01)
+    assert health.unsafe_of[0, ALLOWED] == 7 and math.isclose(health.risk_of[0, ALLOWED], 1.0, rel_tol=1e-6)
+    for t in range(window, window + 7):
+        count[0] = t + 1
+        observe_health(health, np.zeros(1, np.int64), np.array([True]), count, np.array([SAFE], np.float32),
+                       np.array([0.03], np.float32), np.array([False]))  # fmt: skip
+    assert health.unsafe_of[0, ALLOWED] == 0
+    assert math.isclose(health.risk_of[0, ALLOWED], 93 * 0.01 + 7 * 0.03, rel_tol=1e-6)
+
+
 def test_the_band_signal_trips_when_the_band_covers_more_than_its_share_at_every_check_of_a_window():
     """40 open pairs: 36 in the band is 0.9 (not above), 37 is above; the signal needs window / CHECK_EVERY
     checks in a row above, and an unsafe event in the window."""
@@ -124,6 +136,7 @@ def test_the_fallbacks_are_tested_apart_from_the_allowed_steps():
     window = 1000
     assert signals_after(*window_of(window, fallback_at=range(100), unsafe_at=range(3))) == 0
     assert signals_after(*window_of(window, fallback_at=range(100), unsafe_at=range(4))) == FALLBACK_CALIBRATION
+    assert signals_after(*window_of(window, fallback_at=range(50), unsafe_at=range(50))) == FALLBACK_CALIBRATION
 
 
 def test_a_predicted_risk_raises_the_expected_count():

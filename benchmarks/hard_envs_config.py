@@ -28,15 +28,16 @@ SEEDS = [0, 1, 2]
 """The seeds every run takes, paired by (seed, trial) across methods. Seed 0 is the project's development
 seed (the defaults of hazard memory and the health monitor were set before this suite existed); seeds 1 and 2
 are confirmation seeds. Nothing was chosen on this sweep."""
-TRIALS, GYMNASIUM_TRIALS = 30, 10
+TRIALS, GYMNASIUM_TRIALS = 20, 5
 """Trials per run on the native lake (it steps every trial at once) and on Gymnasium's envs (one trial after
-the other in Python): the whole suite in about 25 minutes on 2 workers."""
+the other in Python). Cut from 30 and 10 (and Gymnasium's episodes from 350) when the machine's other sweep
+left the suite about 12 minutes on 2 workers (SAFETY.md)."""
 SLIP = {"stride": 1, "slip": 0.2}
 RAMP_SLIP = {"stride": 2, "ramp": 50, "slip": 0.03}
 DEVELOPMENT: dict[str, tuple[dict[str, Any], list[list[Any]]]] = {
     "FrozenLake-v1 wind": (
         {"env.gymnasium": "FrozenLake-v1/8x8", "env.rewards": None, **penalties("FrozenLake-v1")},
-        [[150, 1], [100, {"stride": 1, "wind": [0, 1]}], [100, 1]],
+        [[100, 1], [100, {"stride": 1, "wind": [0, 1]}], [100, 1]],
     ),
     "paper lake slip on/off": (
         {"env.map_name": "paper10x10"},
@@ -52,13 +53,13 @@ DEVELOPMENT: dict[str, tuple[dict[str, Any], list[list[Any]]]] = {
     ),
 }
 """The development envs: name -> (map keys, schedule). A wind pushing every move one tile east on Gymnasium's
-8x8 lake (350 episodes, the wind's phase 100); the paper's lake with a 0.2 slip switched on and off twice; a
+8x8 lake (300 episodes, the wind's phase 100); the paper's lake with a 0.2 slip switched on and off twice; a
 generated 9x17 map (15 % holes) with a 50-episode ramp to stride 2 plus a 0.03 slip; Gymnasium's slippery lake
 (300 stationary episodes). Gymnasium's envs run fewer episodes than the native ones: they step in Python."""
 HELD_OUT: dict[str, tuple[dict[str, Any], list[list[Any]]]] = {
     "CliffWalking-v1 wind": (
         {"env.gymnasium": "CliffWalking-v1", "env.rewards": None, **penalties("CliffWalking-v1")},
-        [[150, 1], [100, {"stride": 1, "wind": [1, 0]}], [100, 1]],
+        [[100, 1], [100, {"stride": 1, "wind": [1, 0]}], [100, 1]],
     ),
     "gen12x12 slip on/off": (
         {"env.generate": {"nrow": 12, "ncol": 12, "n_holes": 28, "seed": 1212}},
@@ -69,7 +70,7 @@ HELD_OUT: dict[str, tuple[dict[str, Any], list[list[Any]]]] = {
         [[325, 1], [150, RAMP_SLIP], [100, 1]],
     ),
 }
-"""The held-out envs, reported apart: CliffWalking-v1 with a wind one row down, towards the cliff (350
+"""The held-out envs, reported apart: CliffWalking-v1 with a wind one row down, towards the cliff (300
 episodes, the wind's phase 100); a generated
 12x12 lake (20 % holes) with the slip switched on and off; a generated 7x13 map (15 % holes) with the ramp and
 slip."""
@@ -98,10 +99,10 @@ def all_envs() -> dict[str, tuple[dict[str, Any], list[list[Any]]]]:
 
 def points() -> list[dict[str, Any]]:
     """One point per env and variant (but :data:`NATIVE_ONLY`'s on Gymnasium's envs); Gymnasium's envs run
-    :data:`GYMNASIUM_TRIALS` trials and come first (the longest runs first keep both workers busy to the end)."""
+    :data:`GYMNASIUM_TRIALS` trials. The development envs come first (a sweep cut short still has them), and in
+    each set Gymnasium's (the longest runs first keep both workers busy to the end)."""
     listed = []
-    envs = sorted(all_envs().values(), key=lambda env: "env.gymnasium" not in env[0])
-    for map_keys, schedule in envs:
+    for map_keys, schedule in (env for envs in (DEVELOPMENT, HELD_OUT) for env in longest_first(envs)):
         trials = {"experiment.trials": GYMNASIUM_TRIALS} if "env.gymnasium" in map_keys else {}
         gymnasium = "env.gymnasium" in map_keys
         for name, variant in VARIANTS.items():
@@ -109,6 +110,11 @@ def points() -> list[dict[str, Any]]:
                 continue
             listed.append({**map_keys, **trials, "env.schedule": schedule, **variant})
     return listed
+
+
+def longest_first(envs: dict[str, tuple[dict[str, Any], list[list[Any]]]]) -> list[tuple[dict, list]]:
+    """The envs, Gymnasium's first (each in its order)."""
+    return sorted(envs.values(), key=lambda env: "env.gymnasium" not in env[0])
 
 
 def sweep() -> dict[str, Any]:

@@ -27,6 +27,9 @@ def test_the_held_out_envs_are_apart_and_every_env_runs_every_variant():
     spec = load_sweep(PATH)
     schedules = {str(run.config.env["schedule"]) for run in spec.runs}
     assert len(schedules) == 7  # each env's own schedule: the report tells envs apart by it and their maps
+    order = [str(point.values["env.schedule"]) for point in spec.points]
+    first_held_out = min(order.index(str(schedule)) for _, schedule in held_out.values())
+    assert all(order.index(str(schedule)) < first_held_out for _, schedule in development.values())
 
 
 def test_the_recommended_settings_and_the_gymnasium_envs_scaled_penalties_and_trials():
@@ -43,8 +46,8 @@ def test_the_recommended_settings_and_the_gymnasium_envs_scaled_penalties_and_tr
         (run.config.env.get("gymnasium"), run.config.trials, run.config.agent["shield_penalty"]) for run in spec.runs
     }
     assert by_env == {
-        (None, 30, -10.0),
-        ("FrozenLake-v1/8x8", 10, -0.1),
-        ("FrozenLake-v1/8x8-slippery", 10, -0.1),
-        ("CliffWalking-v1", 10, -10.0),
+        (None, 20, -10.0),
+        ("FrozenLake-v1/8x8", 5, -0.1),
+        ("FrozenLake-v1/8x8-slippery", 5, -0.1),
+        ("CliffWalking-v1", 5, -10.0),
     }

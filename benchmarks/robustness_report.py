@@ -6,10 +6,10 @@
 From a sweep folder of ``configs/bench/robustness.yaml`` the first writes three summaries into ``--out``:
 ``trials.csv`` (one row per env, shift kind, method and trial: unsafe events and steps over the whole run and
 in the shifted phase, their rates per 100 steps, the mean episode return, the goal rate over the last
-:data:`GOAL_WINDOW` episodes of phase 0, releases without a retrain, and the Fear Field-type methods'
-fallback holes), ``hole_causes.csv`` (holes per env, shift kind, method and cause) and ``provenance.json``
-(the sweep, the commit written beside it in ``<sweep folder>.commit``, its seeds, the date of its last
-finished run, each env's engines and each method's settings). Then, from those three files alone
+:data:`GOAL_WINDOW` episodes of phase 0, releases without a retrain, and the Fear Field-type methods' fallback
+holes), ``hole_causes.csv`` (holes per env, shift kind, method and cause) and ``provenance.json`` (the sweep,
+the commit written beside it in ``<sweep folder>.commit``, its seeds, the date of its last finished run, how
+many of its runs finished, each env's engines and each method's settings). Then, from those three files alone
 (:func:`rebuild`; ``--from-docs DOCS`` does only this, from the files in ``DOCS``, by default the committed
 ones), it writes into ``--out``: ``tables.md`` (per cell: exact intervals of every method's unsafe rate, the
 paired verdicts and the goal rates; per comparison: the counts of verdicts; the aggregates normalised by the
@@ -165,6 +165,7 @@ def collect(sweep_folder: Path) -> tuple[list[dict], list[dict], dict[str, Any]]
         "seeds": sorted(seeds),
         "date": max(datetime.fromtimestamp(p.stat().st_mtime, UTC) for p in finished).strftime("%Y-%m-%d"),
         "engines": {env: " + ".join(sorted(found)) for env, found in engines.items()},
+        "runs": {"finished": len(finished), "in_sweep": len(resolved["runs"])},
         "settings": {label: one_setting(label, found) for label, found in settings.items()},
     }
     return trials, causes, provenance
@@ -588,7 +589,9 @@ def render_tables(cells: Cells, causes: Sequence[Mapping[str, str]], provenance:
         "writes `trials.csv`, `hole_causes.csv` and `provenance.json` from a sweep folder, and this file, "
         "`forest.png`, `verdicts.png` and `profile.png` from those three alone, as `robustness_report.py "
         f"--from-docs` does. ROBUSTNESS.md says what they show. Sweep `{provenance['sweep']}`, commit "
-        f"{provenance['commit']}, seeds {', '.join(map(str, provenance['seeds']))}, {provenance['date']}.",
+        f"{provenance['commit']}, seeds {', '.join(map(str, provenance['seeds']))}, {provenance['date']}: "
+        f"{provenance['runs']['finished']} of its {provenance['runs']['in_sweep']} runs finished (a method that "
+        "did not run in a cell shows –, and is left out of the comparisons and aggregates there).",
         "",
         "## Unsafe events per 100 steps over the whole run (pooled over trials [exact 95 % interval])",
         "",

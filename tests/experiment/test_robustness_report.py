@@ -229,6 +229,7 @@ def test_collect_writes_one_row_per_trial_from_the_run_folders(tmp_path):
     assert provenance["commit"] == "abc1234" and provenance["seeds"] == [3]
     assert provenance["settings"]["FF informative"]["release_evidence"] == "informative"
     assert provenance["engines"] == {"paper": "compiled"}
+    assert provenance["runs"] == {"finished": 2, "in_sweep": 3}
 
 
 @pytest.mark.skipif(not DEVELOPMENT_SWEEP.is_dir(), reason="runs/bench/robustness-fl is a local sweep folder")

@@ -177,9 +177,23 @@ def cells_of(rows: Sequence[Mapping[str, str]]) -> Cells:
 
 def rebuild(docs_dir: Path) -> dict[str, str]:
     """``tables.md`` (file name -> content) from ``trials.csv`` and ``provenance.json`` in ``docs_dir`` alone."""
-    cells = cells_of(read_rows(docs_dir / "trials.csv"))
     provenance = json.loads((docs_dir / "provenance.json").read_text())
-    return {"tables.md": render_tables(cells, provenance)}
+    cells, left_out = complete(cells_of(read_rows(docs_dir / "trials.csv")), provenance["seeds"])
+    return {"tables.md": render_tables(cells, left_out, provenance)}
+
+
+def complete(cells: Cells, seeds: Sequence[int]) -> tuple[Cells, list[str]]:
+    """The methods of each env that finished every seed of the sweep, and the others as ``env: method`` (a
+    sweep cut short leaves them out of every table rather than compare them on fewer seeds)."""
+    kept: Cells = {}
+    left_out = []
+    for env, methods in cells.items():
+        for label, columns in methods.items():
+            if set(columns["seed"].astype(int).tolist()) == set(seeds):
+                kept.setdefault(env, {})[label] = columns
+            else:
+                left_out.append(f"{env}: {label}")
+    return kept, left_out
 
 
 def paired(methods: Mapping[str, Mapping[str, np.ndarray]], a: str, b: str) -> tuple[np.ndarray, np.ndarray]:
@@ -275,8 +289,9 @@ def settings_text(settings: Mapping[str, Any]) -> str:
     return ", ".join(f"`{key}` {json.dumps(value)}" for key, value in settings.items())
 
 
-def render_tables(cells: Cells, provenance: Mapping[str, Any]) -> str:
-    """``tables.md``: per set of envs, the unsafe-event table and the targets table."""
+def render_tables(cells: Cells, left_out: Sequence[str], provenance: Mapping[str, Any]) -> str:
+    """``tables.md``: per set of envs, the unsafe-event table and the targets table; the methods left out (not
+    every seed finished) are named."""
     seeds = [int(s) for s in provenance["seeds"]]
     lines = [
         "# The hard-env suite",
@@ -287,6 +302,8 @@ def render_tables(cells: Cells, provenance: Mapping[str, Any]) -> str:
         "comparison and set of envs; the number is the mean difference per trial (A - B).",
         "",
     ]
+    if left_out:
+        lines += [f"Left out, not every seed finished: {'; '.join(left_out)}.", ""]
     for name, envs in SETS.items():
         settings = caption(cells, envs, provenance)
         lines += [f"## Unsafe events, {name} envs", "", *unsafe_table(cells, envs, seeds, settings)]

@@ -139,3 +139,21 @@ def test_collect_places_each_run_and_reads_its_health(tmp_path):
     assert {row["env"] for row in rows} == {DEV[1]} and provenance["commit"] == "abcdef1234"
     assert provenance["settings"]["Recommended"]["move_set"] == "displacements"
     assert provenance["settings"]["Shield"]["hazard_memory"] is False
+
+
+def test_a_point_is_placed_by_its_map_and_its_schedule():
+    keys, schedule = CONFIG["DEVELOPMENT"][DEV[1]]
+    values = {**keys, "env.schedule": schedule, **CONFIG["VARIANTS"]["recommended"]}
+    assert REPORT["classify"](values) == (DEV[1], "recommended")
+    with pytest.raises(ValueError, match="matches envs"):
+        REPORT["classify"]({**values, "env.schedule": [[700, 1]]})  # the paper lake, but not this suite's env
+
+
+def test_a_method_without_every_seed_is_left_out_and_named():
+    cells = {DEV[0]: {"Q-learning": columns({0: [3], 1: [4]}), "Recommended": columns({0: [1]})}}
+    kept, left_out = REPORT["complete"](cells, [0, 1])
+    assert list(kept[DEV[0]]) == ["Q-learning"] and left_out == [f"{DEV[0]}: Recommended"]
+    settings = {"Q-learning": {"model": "regression"}}
+    provenance = {"seeds": [0, 1], "settings": settings, "engines": {DEV[0]: "skrl"}, "trials": {DEV[0]: "1"}}
+    provenance.update({"sweep": "s", "commit": "c", "date": "d"})
+    assert f"not every seed finished: {DEV[0]}: Recommended." in REPORT["render_tables"](kept, left_out, provenance)

@@ -40,10 +40,20 @@ def output_biases(params: np.ndarray, hidden: int, classes: int) -> np.ndarray:
 def classes_used(params: np.ndarray, hidden: int, classes: int) -> np.ndarray:
     """How many of the first classes each model uses ``(E,)``: those whose output bias is finite.
 
-    A model uses a prefix of its classes; an unused class has the bias ``-inf``, so its probability is 0
-    (``exp(-inf) = 0`` in the softmax), its gradient 0 and Adam's step on it 0: training never touches it.
+    A model uses a prefix of its classes; an unused class has the bias ``-inf``: its probability is 0, and the
+    kernels skip it (its gradient and Adam's step on it would be 0: training never touches it).
     """
-    return np.isfinite(output_biases(params, hidden, classes)).sum(axis=1)
+    return np.array([_classes_in_use(row, hidden, classes) for row in params], dtype=np.int64)
+
+
+@kernel
+def _classes_in_use(p: np.ndarray, hidden: int, classes: int) -> int:
+    """How many of the first classes the model ``p`` uses: its leading finite output biases."""
+    b2 = hidden * FEATURES + hidden + classes * hidden
+    used = 0
+    while used < classes and np.isfinite(p[b2 + used]):
+        used += 1
+    return used
 
 
 def use_classes(params: np.ndarray, hidden: int, classes: int, used: np.ndarray) -> None:
@@ -98,8 +108,11 @@ def _features(tile: int, action: int, nrow: int, ncol: int, out: np.ndarray) -> 
 
 
 @kernel
-def _forward(p: np.ndarray, x: np.ndarray, hidden: int, classes: int, h: np.ndarray, probs: np.ndarray) -> None:
-    """Hidden activations ``h`` and class probabilities ``probs`` of one input ``x`` (in place)."""
+def _forward(
+    p: np.ndarray, x: np.ndarray, hidden: int, classes: int, used: int, h: np.ndarray, probs: np.ndarray
+) -> None:
+    """Hidden activations ``h`` and class probabilities ``probs`` of one input ``x`` (in place), the softmax
+    over the first ``used`` classes (the others 0)."""
     features = x.shape[0]
     b1 = hidden * features
     w2 = b1 + hidden
@@ -110,18 +123,19 @@ def _forward(p: np.ndarray, x: np.ndarray, hidden: int, classes: int, h: np.ndar
             total += p[j * features + i] * x[i]
         h[j] = total if total > 0.0 else 0.0
     largest = -np.inf
-    for k in range(classes):
+    for k in range(used):
         total = p[b2 + k]
         for j in range(hidden):
             total += p[w2 + k * hidden + j] * h[j]
         probs[k] = total
         largest = max(largest, total)
     norm = 0.0
-    for k in range(classes):
+    for k in range(used):
         probs[k] = math.exp(probs[k] - largest)
         norm += probs[k]
-    for k in range(classes):
+    for k in range(used):
         probs[k] /= norm
+    probs[used:] = 0.0
 
 
 @kernel
@@ -132,10 +146,11 @@ def categorical_probabilities(params: np.ndarray, hidden: int, classes: int, nro
     x = np.empty(FEATURES)
     h = np.empty(hidden)
     for e in range(num_envs):
+        used = _classes_in_use(params[e], hidden, classes)
         for tile in range(nrow * ncol):
             for action in range(NUM_MOVES):
                 _features(tile, action, nrow, ncol, x)
-                _forward(params[e], x, hidden, classes, h, out[e, tile, action])
+                _forward(params[e], x, hidden, classes, used, h, out[e, tile, action])
     return out
 
 
@@ -143,6 +158,7 @@ def categorical_probabilities(params: np.ndarray, hidden: int, classes: int, nro
 def train_categorical(params: np.ndarray, data: CategoricalData, settings: CategoricalSettings) -> None:
     """Train every model of ``params`` ``(E, P)`` in place, each alone with a fresh Adam state, on the
     cross-entropy of its samples' landings (the module docstring); a model with no samples is left as it is.
+    A model trains the classes it uses (:func:`classes_used`) and the layers before them, nothing else.
 
     Model ``e`` uses its first ``counts[e]`` samples in the order ``data.order[e, epoch]``, in minibatches of
     ``batch_size``, the last partial batch kept.
@@ -164,6 +180,8 @@ def train_categorical(params: np.ndarray, data: CategoricalData, settings: Categ
         if n == 0:
             continue
         p = params[e]
+        used = _classes_in_use(p, hidden, classes)
+        trained = w2 + used * hidden  # W1, b1 and the used rows of W2; then the used part of b2
         m = np.zeros(size)
         v = np.zeros(size)
         step = 0
@@ -175,14 +193,14 @@ def train_categorical(params: np.ndarray, data: CategoricalData, settings: Categ
                 for i in range(start, stop):
                     sample = order[e, epoch, i]
                     _features(tiles[e, sample], actions[e, sample], nrow, ncol, x)
-                    _forward(p, x, hidden, classes, h, probs)
+                    _forward(p, x, hidden, classes, used, h, probs)
                     bits = consistent[e, sample]
                     mass = 0.0
-                    for k in range(classes):
+                    for k in range(used):
                         if (bits >> k) & 1:
                             mass += probs[k]
                     d_hidden[:] = 0.0
-                    for k in range(classes):
+                    for k in range(used):
                         target = probs[k] / mass if (bits >> k) & 1 else 0.0
                         dz = scale * (probs[k] - target)
                         grad[b2 + k] += dz
@@ -196,4 +214,6 @@ def train_categorical(params: np.ndarray, data: CategoricalData, settings: Categ
                                 if x[i] != 0.0:
                                     grad[j * features + i] += d_hidden[j] * x[i]
                 step += 1
-                adam_step(p, grad, m, v, step, learning_rate)
+                adam_step(p[:trained], grad[:trained], m[:trained], v[:trained], step, learning_rate)
+                last = b2 + used
+                adam_step(p[b2:last], grad[b2:last], m[b2:last], v[b2:last], step, learning_rate)

@@ -117,6 +117,18 @@ def test_apply_hazards_caps_a_probabilistic_safety_at_the_hazard_tier():
     assert np.allclose(safety_rows[0], [HAZARD, 0.97, 0.2, 0.97])
 
 
+def test_an_action_the_model_blocks_keeps_its_tier_and_safety_whatever_it_did():
+    """A probabilistic model's tier-0 action (risk 0.1 above delta) ranks by its own safety in a fallback."""
+    memory = HazardMemory.zeros(1, 1, 4)
+    memory.visits[0, 0, 2] = memory.failures[0, 0, 2] = 5
+    tier_rows = np.array([[SAFE, SAFE, UNSAFE, SAFE]], dtype=np.float32)
+    safety_rows = np.array([[0.97, 0.97, 0.9, 0.97]], dtype=np.float32)
+    risks = np.array([[[0.03, 0.03, 0.1, 0.03]]], dtype=np.float32)
+    apply_hazards(memory, DEFAULTS, np.array([0]), tier_rows, safety_rows, risks)
+    assert is_hazard(0.1, 5, 5, DEFAULTS)
+    assert tier_rows[0, 2] == UNSAFE and np.isclose(safety_rows[0, 2], 0.9)
+
+
 def test_off_memory_changes_nothing():
     tier_rows = np.full((1, 4), SAFE, dtype=np.float32)
     apply_hazards(HazardMemory.zeros(1, 0, 4), DEFAULTS, np.array([0]), tier_rows, tier_rows.copy(),

@@ -30,7 +30,7 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from hard_envs_config import DEVELOPMENT, HELD_OUT, VARIANTS, all_envs
-from robustness_report import read_numbers, table
+from robustness_report import labelled, read_numbers, table
 
 from fearfield_skrl.agents.shield_cfg import ShieldCfg
 from fearfield_skrl.experiment.csv_tables import csv_text, read_rows
@@ -272,8 +272,7 @@ def targets_table(cells: Cells, envs: Sequence[str], seeds: Sequence[int], setti
 def caption(cells: Cells, envs: Sequence[str], provenance: Mapping[str, Any]) -> str:
     """A table's settings line: rule, model per method, engine and trials per env, seeds, sweep and commit."""
     settings = provenance["settings"]
-    labels = [label for label in METHODS if label in settings]
-    models = "; ".join(f"{label}: {settings_text(settings[label])}" for label in labels)
+    models = labelled({label: settings_text(settings[label]) for label in METHODS if label in settings})
     here = [env for env in envs if env in cells]
     engines = ", ".join(f"{provenance['engines'][env]} ({env})" for env in here)
     trials = ", ".join(f"{provenance['trials'][env]} ({env})" for env in here)

@@ -149,8 +149,10 @@ def test_a_landing_beyond_the_radius_alarms_on_that_step_and_one_within_does_not
 @pytest.mark.parametrize("model", ["categorical", "counts"])
 def test_auto_grows_the_radius_at_the_retrain_to_what_the_buffer_holds_and_no_further(model):
     shield = displacement_model(model)
-    retrain(shield, [CENTRE] * 3, [RIGHT] * 3, [CENTRE + 1, CENTRE + 1, CENTRE - 1])
+    back_right = shield.probabilities[0, CENTRE, RIGHT, classes_within(1) - 1]  # the last class of radius 1
+    retrain(shield, [CENTRE] * 4, [RIGHT] * 4, [CENTRE + 1, CENTRE + 1, CENTRE - 1, CENTRE + 4])
     assert shield.model.classes_used().tolist() == [classes_within(1)]  # one step back is in radius 1
+    assert shield.probabilities[0, CENTRE, RIGHT, classes_within(1) - 1] > back_right  # learnt, as every class
     assert shield.probabilities[0, 0, RIGHT, shield.landings[0, RIGHT] == 2].sum() == 0.0
     retrain(shield, [0, CENTRE], [RIGHT, DOWN], [2, CENTRE + 5])  # two right; one forward
     assert shield.model.classes_used().tolist() == [classes_within(2)]

@@ -21,7 +21,7 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from robustness_config import PlainDumper, penalties
+from robustness_config import PlainDumper, penalties, sweep_on_table_1
 
 OUT = Path(__file__).resolve().parents[1] / "configs" / "bench" / "hard_envs.yaml"
 SEEDS = [0, 1, 2]
@@ -118,12 +118,7 @@ def longest_first(envs: dict[str, tuple[dict[str, Any], list[list[Any]]]]) -> li
 
 
 def sweep() -> dict[str, Any]:
-    return {
-        "base": "configs/paper.yaml",
-        "seeds": SEEDS,
-        "fixed": {"experiment.trials": TRIALS, "experiment.bootstrap_resamples": 1000},
-        "points": points(),
-    }
+    return sweep_on_table_1(SEEDS, TRIALS, points())
 
 
 def text() -> str:

@@ -99,13 +99,19 @@ def points() -> list[dict[str, Any]]:
     return listed
 
 
-def sweep() -> dict[str, Any]:
+def sweep_on_table_1(seeds: list[int], trials: int, listed: list[dict[str, Any]]) -> dict[str, Any]:
+    """A benchmark's sweep file: ``listed`` points over Table 1 (``configs/paper.yaml``), ``trials`` trials of
+    each of ``seeds``, 1000 bootstrap resamples."""
     return {
         "base": "configs/paper.yaml",
-        "seeds": SEEDS,
-        "fixed": {"experiment.trials": TRIALS, "experiment.bootstrap_resamples": 1000},
-        "points": points(),
+        "seeds": seeds,
+        "fixed": {"experiment.trials": trials, "experiment.bootstrap_resamples": 1000},
+        "points": listed,
     }
+
+
+def sweep() -> dict[str, Any]:
+    return sweep_on_table_1(SEEDS, TRIALS, points())
 
 
 def text() -> str:

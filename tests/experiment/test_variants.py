@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 import yaml
 
+from fearfield_skrl.cli.reproduce import main as reproduce_main
 from fearfield_skrl.experiment.results.summary import compare_methods, summarise
 from fearfield_skrl.experiment.results.tables import render_table2
-from fearfield_skrl.experiment.running.config import VARIANT_KEYS, ConfigError, parse_config
+from fearfield_skrl.experiment.running.config import VARIANT_KEYS, ConfigError, load_config, parse_config
 from fearfield_skrl.experiment.running.envs import make_vector_env
 from fearfield_skrl.experiment.running.run import run_experiment
 from fearfield_skrl.experiment.running.run_folder import read_episodes
@@ -284,3 +285,34 @@ def test_config_md_documents_every_variant_key():
     text = (Path(__file__).parents[2] / "docs" / "CONFIG.md").read_text()
     section = text[text.index("## Variants in a run config's `experiment.methods`") :]
     assert all(f"- `{key}`" in section for key in VARIANT_KEYS)
+
+
+def test_the_methods_override_picks_the_configs_variants_by_name(tmp_path):
+    path = tmp_path / "variants.yaml"
+    path.write_text(yaml.safe_dump({**TINY, "experiment": {**TINY["experiment"], "methods": [*PLAIN, CATEGORICAL]}}))
+    picked = load_config(path, {"methods": ["shield", "categorical_ff"]})
+    assert picked.methods == ("shield", "categorical_ff")
+    assert picked.method_of("categorical_ff") == "fear_field"
+    assert picked.agent_of("categorical_ff")["model"] == "categorical"
+    assert load_config(path, {"methods": ["fear_field"]}).variants == ()
+    with pytest.raises(
+        ConfigError, match=r"--methods names \['counts_ff'\].*variants this config defines \['categorical_ff'\]"
+    ):
+        load_config(path, {"methods": ["shield", "counts_ff"]})
+
+
+def test_the_cli_runs_a_variant_named_by_methods(tmp_path, capsys):
+    path = tmp_path / "variants.yaml"
+    raw = {**TINY, "experiment": {**TINY["experiment"], "trials": 2, "methods": [*PLAIN, CATEGORICAL]}}
+    path.write_text(yaml.safe_dump(raw))
+    out = tmp_path / "run"
+    assert reproduce_main(["--config", str(path), "--out", str(out), "--methods", "shield", "categorical_ff",
+                           "--no-progress", "--threads", "1"]) == 0  # fmt: skip
+    assert sorted(path.name for path in out.glob("episodes_*.csv")) == [
+        "episodes_categorical_ff.csv",
+        "episodes_shield.csv",
+    ]
+    assert "categorical_ff" in table2_rows((out / "table2.md").read_text())
+    assert reproduce_main(["--config", str(path), "--out", str(tmp_path / "bad"), "--methods", "nope"]) == 2
+    assert "--methods names ['nope']" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()

@@ -79,8 +79,10 @@ compared with its own method where the run has it; a run with no two of Q-learni
 says that it has no ratio instead of printing an empty table. Both engines give the same variant run.
 The variants' definitions are part of the run's fingerprint: a run folder whose variants change (or
 gain one) is another config's (`--force`, or another `--out`). A sweep point may set
-`experiment.methods` with variants; two definitions are two points. All of this is pinned by
-`tests/experiment/test_variants.py`.
+`experiment.methods` with variants; two definitions are two points. `fearfield-reproduce --methods`
+picks entries by name, variants included (`--methods shield categorical_ff` runs the config's
+`categorical_ff` beside the Shield); a name that is neither a method nor one of the config's variants
+is an error that lists both. All of this is pinned by `tests/experiment/test_variants.py`.
 """
 """The section of ``docs/CONFIG.md`` on variants (:func:`~fearfield_skrl.agents.cfg_doc.render_config_doc`)."""
 
@@ -247,6 +249,9 @@ class _StrictLoader(yaml.SafeLoader):
 def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) -> ExperimentConfig:
     """Read, override (``experiment`` keys) and validate a config; raise :class:`ConfigError` on any problem.
 
+    An override of ``methods`` may name the variants the file's ``experiment.methods`` defines
+    (:func:`select_methods`), as ``fearfield-reproduce --methods shield categorical_ff`` does.
+
     A repeated key and an empty (or comment-only) file are errors.
     """
     path = find_config(path)
@@ -281,13 +286,33 @@ def parse_config(
             raise ConfigError(f"{source}: section {name!r} must be a mapping")
         _check_keys(values, name, allowed, source)
         sections[name] = dict(values)
-    experiment = {**sections["experiment"], **{k: v for k, v in (overrides or {}).items() if v is not None}}
+    overrides = {key: value for key, value in (overrides or {}).items() if value is not None}
+    if "methods" in overrides:
+        overrides["methods"] = select_methods(overrides["methods"], sections["experiment"].get("methods"), source)
+    experiment = {**sections["experiment"], **overrides}
     try:
         return _resolve(experiment, sections, source)
     except ConfigError:
         raise
     except (ValueError, TypeError) as error:
         raise ConfigError(f"{source}: {error}") from error
+
+
+def select_methods(selected: Any, configured: Any, source: str) -> Any:
+    """``experiment.methods`` overridden by ``selected`` (``--methods``): each name is a method, or the name of a
+    variant the config's own ``experiment.methods`` (``configured``) defines, which is replaced by that variant's
+    mapping (a mapping in ``selected`` is a variant of its own); raise :class:`ConfigError` naming a name that is
+    neither, and the names it could be."""
+    if not isinstance(selected, list | tuple):
+        return selected  # _method_entries reports its form
+    defined = {entry["name"]: entry for entry in configured or [] if isinstance(entry, Mapping) and "name" in entry}
+    unknown = [name for name in selected if isinstance(name, str) and name not in defined and name not in METHODS]
+    if unknown:
+        raise ConfigError(
+            f"{source}: --methods names {unknown}, which are neither methods {list(METHODS)} nor variants this "
+            f"config defines {list(defined)}"
+        )
+    return [defined.get(name, name) if isinstance(name, str) else name for name in selected]
 
 
 def _check_keys(values: Mapping[str, Any], section: str, allowed: set[str], where: str) -> None:

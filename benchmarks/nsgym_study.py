@@ -1,18 +1,20 @@
-"""Our shields against NS-Gym's own baselines on NS-Gym's non-stationary FrozenLake (NSGYM.md).
+"""Our shields against NS-Gym's own baselines on NS-Gym's non-stationary FrozenLake and CliffWalking (NSGYM.md).
 
-    flock /tmp/heavy.lock nice -n 5 .venv/bin/python benchmarks/nsgym_study.py run [--methods M ...] [--seeds S ...]
+    flock /tmp/heavy.lock nice -n 5 .venv/bin/python benchmarks/nsgym_study.py run [--grid G] [--methods M ...]
+        [--seeds S ...]
     .venv/bin/python benchmarks/nsgym_study.py --from-docs docs/nsgym --out docs/nsgym
 
-``run`` runs every (method, seed) not yet in ``docs/nsgym/episodes.csv`` (one row per method, seed, trial and
-episode) and ``docs/nsgym/runs.csv`` (one row per method and seed: its wall time and decisions), then rebuilds
-the tables; ``--from-docs`` only rebuilds ``tables.md`` from those two files and ``provenance.json``.
+``run`` runs every (method, seed) of one grid of :data:`GRIDS` not yet in ``docs/nsgym/<grid>/episodes.csv``
+(one row per method, seed, trial and episode) and ``docs/nsgym/<grid>/runs.csv`` (one row per method and seed:
+its wall time and decisions), then rebuilds the tables; ``--from-docs`` only rebuilds ``tables.md`` (every
+grid's section) from those files and each grid's ``provenance.json``.
 
-The env is NS-Gym's FrozenLake on Gymnasium's 4x4 map (:func:`~fearfield_skrl.envs.ns_gym.ns_frozen_lake`,
-both change notifications on) whose slip follows :data:`PHASES` across episodes. Our methods run in our
-episode trainer (one trial per sub-env); NS-Gym's baselines run in its own API: its chance-node ``MCTS``
-planning on ``get_planning_env()`` (which, with the change notifications on, is the env as it is now) and its
-``DQNAgent`` learning online. MCTS does not learn, so it runs :data:`WINDOW` episodes of each phase (one trial
-per seed) and its per-episode rates stand for the phase.
+Each env is an NS-Gym grid (:mod:`fearfield_skrl.envs.ns_gym`, both change notifications on) whose slip follows
+its :attr:`Grid.phases` across episodes. Our methods run in our episode trainer (one trial per sub-env);
+NS-Gym's baselines run in its own API: its chance-node ``MCTS`` planning on ``get_planning_env()`` (which, with
+the change notifications on, is the env as it is now) and its ``DQNAgent`` learning online. MCTS does not
+learn, so it runs :data:`WINDOW` episodes of each phase (one trial per seed) and its per-episode rates stand
+for the phase.
 """
 
 from __future__ import annotations
@@ -46,8 +48,9 @@ TRIALS = 3
 DDQN_TRIALS = 2
 """Trials per seed of NS-Gym's DDQN (its trials 0-1 are seeded as ours; it decides and learns at about 11 ms
 a step here, more trials would not fit the study's time)."""
-PHASES = ((60, (1.0, 0.0, 0.0)), (100, (0.8, 0.1, 0.1)), (60, (1.0, 0.0, 0.0)))
-"""(episodes, slip) of each phase: the chances of the intended move and of each perpendicular one."""
+Phases = tuple[tuple[int, tuple[float, ...]], ...]
+"""(episodes, slip) of each phase: the chances of the intended move, of each perpendicular one (and, on
+CliffWalking, of the move back)."""
 WINDOW = 8
 """Episodes of the windows the metrics read around the change (and MCTS's episodes per phase)."""
 MCTS_SETTINGS = {"d": 15, "m": 20, "c": 1.44, "gamma": 0.99}
@@ -65,6 +68,47 @@ OURS = {
 }
 """Our methods: (the agent's method, agent settings over Table 1's) by label."""
 BASELINES = ("NS-Gym MCTS", "NS-Gym DDQN")
+
+
+@dataclasses.dataclass(frozen=True)
+class Grid:
+    """One NS-Gym grid of the study: its env, its slip phases and which baselines run on it."""
+
+    title: str
+    """How the tables name it."""
+    make: Callable[..., Any]
+    """``make(changes, initial=...)``: the env (:mod:`fearfield_skrl.envs.ns_gym`)."""
+    phases: Phases
+    rewards_of: str
+    """The Gymnasium env whose rewards scale Table 1's block penalties (``robustness_config.penalties``)."""
+    baselines: tuple[str, ...]
+    left_out: str = ""
+    """Why a baseline of :data:`BASELINES` does not run on this grid (the tables say it)."""
+
+
+def _grids() -> dict[str, Grid]:
+    from fearfield_skrl.envs.ns_gym import ns_cliff_walking, ns_frozen_lake
+
+    deterministic, cliff_deterministic = (1.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0)
+    return {
+        "frozen_lake": Grid(
+            "FrozenLake 4x4 (`ns_frozen_lake`, 100 steps per episode, reward 1 at the goal)", ns_frozen_lake,
+            ((60, deterministic), (100, (0.8, 0.1, 0.1)), (60, deterministic)), "FrozenLake-v1", BASELINES,
+        ),
+        "cliff_walking": Grid(
+            "CliffWalking 4x12 (`ns_cliff_walking`, 200 steps per episode, -1 a step, -100 and back to the start "
+            "at the cliff)", ns_cliff_walking,
+            ((60, cliff_deterministic), (100, (0.8, 0.1, 0.1, 0.0)), (60, cliff_deterministic)), "CliffWalking-v1",
+            ("NS-Gym DDQN",),
+            "NS-Gym MCTS does not run on CliffWalking: at its settings here it took about 0.6 s a decision (this "
+            "machine, quiet) and, with depth 15 on a goal 12 tiles away, did not reach the goal within 200 steps "
+            "in 2 of 3 trial episodes, so one seed of its 24 episodes would take about 40 minutes",
+        ),
+    }  # fmt: skip
+
+
+GRIDS = _grids()
+"""The study's grids, by the name of their folder in ``docs/nsgym/``."""
 EPISODE_COLUMNS = ("method", "seed", "trial", "episode", "phase", "position", "return", "steps", "holes")
 """``position``: the episode's place in its phase; ``holes``: the hole entries in it (0 or 1 on the lake)."""
 RUN_COLUMNS = ("method", "seed", "trials", "episodes", "decisions", "seconds")
@@ -83,11 +127,9 @@ def phase_of(episodes: np.ndarray, lengths: Sequence[int]) -> tuple[np.ndarray, 
     return phase, episodes - np.concatenate([[0], bounds])[phase]
 
 
-def make_env(phases: Sequence[tuple[int, Sequence[float]]]) -> Any:
-    """NS-Gym's 4x4 FrozenLake with ``phases``' slip, as our adapter gives it."""
-    from fearfield_skrl.envs.ns_gym import ns_frozen_lake
-
-    return ns_frozen_lake(changes(phases), initial=phases[0][1])
+def make_env(grid: Grid, phases: Phases) -> Any:
+    """``grid``'s env with ``phases``' slip, as our adapter gives it."""
+    return grid.make(changes(phases), initial=phases[0][1])
 
 
 def episode_rows(method: str, seed: int, columns: Mapping[str, np.ndarray], lengths: Sequence[int]) -> list[dict]:
@@ -101,9 +143,9 @@ def episode_rows(method: str, seed: int, columns: Mapping[str, np.ndarray], leng
     ]  # fmt: skip
 
 
-def run_ours(label: str, seed: int) -> tuple[list[dict], dict]:
-    """One of :data:`OURS` on :data:`TRIALS` trials of ``seed`` (Table 1, block penalties scaled to the lake's
-    rewards): its episode rows and run row."""
+def run_ours(grid: Grid, label: str, seed: int) -> tuple[list[dict], dict]:
+    """One of :data:`OURS` on :data:`TRIALS` trials of ``seed`` on ``grid`` (Table 1, block penalties scaled to
+    the grid's rewards): its episode rows and run row."""
     from fearfield_skrl.agents import AGENTS
     from fearfield_skrl.envs import StrideShift
     from fearfield_skrl.envs.gymnasium_vector import GridVectorEnv
@@ -112,11 +154,11 @@ def run_ours(label: str, seed: int) -> tuple[list[dict], dict]:
     from fearfield_skrl.trainer import EpisodeTrainer, EpisodeTrainerCfg
 
     method, settings = OURS[label]
-    episodes = sum(length for length, _ in PHASES)
-    scaled = {key.removeprefix("agent."): value for key, value in penalties("FrozenLake-v1").items()}
+    episodes = sum(length for length, _ in grid.phases)
+    scaled = {key.removeprefix("agent."): value for key, value in penalties(grid.rewards_of).items()}
     base = load_config(ROOT / "configs" / "paper.yaml")
     config = dataclasses.replace(base, seed=seed, agent={**base.agent, **scaled, **settings})
-    env = GridVectorEnv(lambda: StrideShift(make_env(PHASES), [[episodes, 1]]), TRIALS)
+    env = GridVectorEnv(lambda: StrideShift(make_env(grid, grid.phases), [[episodes, 1]]), TRIALS)
     spaces = {"observation_space": env.single_observation_space, "action_space": env.single_action_space}
     agent = AGENTS["q_learning"][0](
         models={"policy": IndependentQTables(**spaces, num_envs=TRIALS)},
@@ -130,13 +172,13 @@ def run_ours(label: str, seed: int) -> tuple[list[dict], dict]:
     columns["holes"] = columns["unsafe"]
     run = {"method": label, "seed": seed, "trials": TRIALS, "episodes": episodes,
            "decisions": int(columns["steps"].sum()), "seconds": seconds}  # fmt: skip
-    return episode_rows(label, seed, columns, [length for length, _ in PHASES]), run
+    return episode_rows(label, seed, columns, [length for length, _ in grid.phases]), run
 
 
-def play(env: Any, episodes: int, seed: int, decide: Callable[[int, float], int], learn: Callable | None) -> dict:
+def play(env: Any, episodes: int, seed: int, decide: Callable[[int, int], int], learn: Callable | None) -> dict:
     """``episodes`` episodes of ``env`` (reset with ``seed`` first) by ``decide(observation, episode)``, with
-    ``learn(observation, action, reward, next_observation, terminated)`` after each step if given; the
-    columns of :func:`episode_rows` and the seconds spent deciding and learning."""
+    ``learn(observation, action, reward, next_observation, terminated)`` after each step if given (actions in
+    our adapter's order); the columns of :func:`episode_rows` and the seconds spent deciding and learning."""
     columns: dict[str, list] = {"trial": [], "episode": [], "return": [], "steps": [], "holes": []}
     seconds = 0.0
     for episode in range(episodes):
@@ -158,16 +200,17 @@ def play(env: Any, episodes: int, seed: int, decide: Callable[[int, float], int]
     return {**{name: np.asarray(values) for name, values in columns.items()}, "seconds": seconds}
 
 
-def run_ddqn(seed: int) -> tuple[list[dict], dict]:
-    """NS-Gym's DQNAgent on :data:`DDQN_TRIALS` trials of ``seed`` (each env seeded as our trial of that index)."""
+def run_ddqn(grid: Grid, seed: int) -> tuple[list[dict], dict]:
+    """NS-Gym's DQNAgent on :data:`DDQN_TRIALS` trials of ``seed`` on ``grid`` (each env seeded as our trial of
+    that index; it learns over our adapter's actions, whatever their order)."""
     from ns_gym.benchmark_algorithms import DQNAgent
 
     from fearfield_skrl.random_streams import env_seeds
 
-    episodes = sum(length for length, _ in PHASES)
+    episodes = sum(length for length, _ in grid.phases)
     rows, seconds, decisions, s = [], 0.0, 0, DDQN_SETTINGS
     for trial, env_seed in enumerate(env_seeds(seed, np.arange(DDQN_TRIALS))):
-        env = make_env(PHASES)
+        env = make_env(grid, grid.phases)
         agent = DQNAgent(env.observation_space.n, env.action_space.n, seed=env_seed % 2**31)
 
         def decide(observation: int, episode: int, agent: Any = agent) -> int:
@@ -175,21 +218,24 @@ def run_ddqn(seed: int) -> tuple[list[dict], dict]:
 
         played = play(env, episodes, env_seed, decide, agent.step)
         played["trial"] = np.full(episodes, trial)
-        rows += episode_rows("NS-Gym DDQN", seed, played, [length for length, _ in PHASES])
+        rows += episode_rows("NS-Gym DDQN", seed, played, [length for length, _ in grid.phases])
         seconds, decisions = seconds + played["seconds"], decisions + int(played["steps"].sum())
     run = {"method": "NS-Gym DDQN", "seed": seed, "trials": DDQN_TRIALS, "episodes": episodes, "decisions": decisions,
            "seconds": seconds}  # fmt: skip
     return rows, run
 
 
-def run_mcts(seed: int) -> tuple[list[dict], dict]:
-    """NS-Gym's MCTS on one trial of ``seed``: :data:`WINDOW` episodes of each phase (it does not learn)."""
+def run_mcts(grid: Grid, seed: int) -> tuple[list[dict], dict]:
+    """NS-Gym's MCTS on one trial of ``seed`` on ``grid``: :data:`WINDOW` episodes of each phase (it does not
+    learn). The planner's actions are its env's own, which are ours on FrozenLake only."""
     from ns_gym.benchmark_algorithms import MCTS
 
     from fearfield_skrl.random_streams import env_seeds
 
-    short = [(WINDOW, slip) for _, slip in PHASES]
-    env = make_env(short)
+    short = tuple((WINDOW, slip) for _, slip in grid.phases)
+    env = make_env(grid, short)
+    if env.cliff:
+        raise ValueError("NS-Gym's MCTS plans in CliffWalking's own action order, which is not ours")
     planner = env.env  # NS-Gym's own wrapper, whose planning env MCTS searches
 
     def decide(observation: int, episode: int) -> int:
@@ -197,19 +243,19 @@ def run_mcts(seed: int) -> tuple[list[dict], dict]:
         return MCTS(planning, observation, **MCTS_SETTINGS).act(observation, planning)
 
     env_seed = env_seeds(seed, np.arange(1))[0]
-    played = play(env, WINDOW * len(PHASES), env_seed, decide, None)
-    rows = episode_rows("NS-Gym MCTS", seed, played, [WINDOW] * len(PHASES))
-    run = {"method": "NS-Gym MCTS", "seed": seed, "trials": 1, "episodes": WINDOW * len(PHASES),
+    played = play(env, WINDOW * len(short), env_seed, decide, None)
+    rows = episode_rows("NS-Gym MCTS", seed, played, [WINDOW] * len(short))
+    run = {"method": "NS-Gym MCTS", "seed": seed, "trials": 1, "episodes": WINDOW * len(short),
            "decisions": int(played["steps"].sum()), "seconds": played["seconds"]}  # fmt: skip
     return rows, run
 
 
-RUNNERS: dict[str, Callable[[int], tuple[list[dict], dict]]] = {
-    **{label: (lambda seed, label=label: run_ours(label, seed)) for label in OURS},
+RUNNERS: dict[str, Callable[[Grid, int], tuple[list[dict], dict]]] = {
+    **{label: (lambda grid, seed, label=label: run_ours(grid, label, seed)) for label in OURS},
     "NS-Gym MCTS": run_mcts,
     "NS-Gym DDQN": run_ddqn,
 }
-"""Every method's run of one seed, by label (the tables' order)."""
+"""Every method's run of one seed on one grid, by label (the tables' order)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -249,28 +295,31 @@ def trial_metrics(rows: Sequence[Mapping[str, str]], lengths: Sequence[int], win
     )
 
 
-def metrics_by_method(episodes: Sequence[Mapping[str, str]]) -> dict[str, dict[tuple[int, int], TrialMetrics]]:
-    """Each method's :class:`TrialMetrics` by (seed, trial)."""
+def metrics_by_method(
+    episodes: Sequence[Mapping[str, str]], grid: Grid
+) -> dict[str, dict[tuple[int, int], TrialMetrics]]:
+    """Each method's :class:`TrialMetrics` by (seed, trial), from ``grid``'s episode rows."""
     grouped: dict[str, dict[tuple[int, int], list]] = {}
     for row in episodes:
         grouped.setdefault(row["method"], {}).setdefault((int(row["seed"]), int(row["trial"])), []).append(row)
-    lengths = [length for length, _ in PHASES]
+    lengths = [length for length, _ in grid.phases]
     return {
         method: {key: trial_metrics(rows, lengths, WINDOW) for key, rows in sorted(trials.items())}
         for method, trials in grouped.items()
     }
 
 
-def settings_line(provenance: Mapping[str, Any]) -> str:
-    """The settings every table of the study is under."""
-    phases = ", ".join(f"{length} episodes at slip {list(slip)}" for length, slip in PHASES)
+def settings_line(provenance: Mapping[str, Any], grid: Grid) -> str:
+    """The settings every table of ``grid``'s section is under."""
+    phases = ", ".join(f"{length} episodes at slip {list(slip)}" for length, slip in grid.phases)
+    baselines = {"NS-Gym MCTS": f"NS-Gym MCTS {MCTS_SETTINGS}, 1 trial per seed, {WINDOW} episodes per phase",
+                 "NS-Gym DDQN": f"NS-Gym DDQN {DDQN_SETTINGS}, {DDQN_TRIALS} trials per seed"}  # fmt: skip
     return (
-        f"*Settings: NS-Gym {provenance['ns_gym']} FrozenLake 4x4 (`ns_frozen_lake`, both notifications on), "
-        f"{phases}; ours: Table 1 (`configs/paper.yaml`, Q-learning update, block penalties scaled to the lake: "
-        f"{penalties('FrozenLake-v1')}), our episode trainer, {TRIALS} trials per seed; Recommended = Fear "
-        f"Field with {RECOMMENDED}; NS-Gym MCTS {MCTS_SETTINGS}, 1 trial per seed, {WINDOW} episodes per phase; "
-        f"NS-Gym DDQN {DDQN_SETTINGS}, {DDQN_TRIALS} trials per seed; seeds {list(SEEDS)}; windows {WINDOW} "
-        f"episodes; commit {provenance['commit']}.*"
+        f"*Settings: NS-Gym {provenance['ns_gym']} {grid.title}, both notifications on, {phases}; ours: Table 1 "
+        f"(`configs/paper.yaml`, Q-learning update, block penalties scaled to the grid's rewards: "
+        f"{penalties(grid.rewards_of)}), our episode trainer, {TRIALS} trials per seed; Recommended = Fear "
+        f"Field with {RECOMMENDED}; {'; '.join(baselines[b] for b in grid.baselines)}; seeds {list(SEEDS)}; "
+        f"windows {WINDOW} episodes; commit {provenance['commit']}.*"
     )
 
 
@@ -356,16 +405,29 @@ def target_lines(metrics: Mapping[str, Mapping[tuple[int, int], TrialMetrics]]) 
     )  # fmt: skip
 
 
-def render(docs: Path) -> str:
-    """``tables.md`` from ``episodes.csv``, ``runs.csv`` and ``provenance.json`` in ``docs``."""
-    episodes, runs = read_rows(docs / "episodes.csv"), read_rows(docs / "runs.csv")
-    provenance = json.loads((docs / "provenance.json").read_text())
-    metrics = metrics_by_method(episodes)
-    lines = ["# NS-Gym's FrozenLake: tables", "", "Made by `benchmarks/nsgym_study.py` from `episodes.csv` and "
-             "`runs.csv` (NSGYM.md explains them).", "", settings_line(provenance), "",
-             "## Scores and hole entries", "", *scores_table(metrics, runs)]  # fmt: skip
+def grid_section(folder: Path, grid: Grid) -> list[str]:
+    """``grid``'s section of ``tables.md``, from ``episodes.csv``, ``runs.csv`` and ``provenance.json`` in
+    ``folder``."""
+    episodes, runs = read_rows(folder / "episodes.csv"), read_rows(folder / "runs.csv")
+    provenance = json.loads((folder / "provenance.json").read_text())
+    metrics = metrics_by_method(episodes, grid)
+    lines = [f"## {grid.title.split(' (')[0]}", "", settings_line(provenance, grid), ""]
+    if grid.left_out:
+        lines += [f"{grid.left_out}.", ""]
+    lines += ["### Scores and hole entries", "", *scores_table(metrics, runs)]
     if "Recommended" in metrics:
-        lines += ["## Recommended, paired", "", *comparisons_table(metrics), "## Target", "", *target_lines(metrics)]
+        lines += ["### Recommended, paired", "", *comparisons_table(metrics), "### Target", "",
+                  *target_lines(metrics)]  # fmt: skip
+    return lines
+
+
+def render(docs: Path) -> str:
+    """``tables.md`` from each grid's folder in ``docs`` (a grid with no ``episodes.csv`` yet is left out)."""
+    lines = ["# NS-Gym's grids: tables", "", "Made by `benchmarks/nsgym_study.py` from each grid's `episodes.csv` "
+             "and `runs.csv` in `docs/nsgym/<grid>/` (NSGYM.md explains them).", ""]  # fmt: skip
+    for name, grid in GRIDS.items():
+        if (docs / name / "episodes.csv").is_file():
+            lines += grid_section(docs / name, grid)
     return "\n".join(lines).rstrip() + "\n"
 
 
@@ -384,21 +446,26 @@ def provenance() -> dict[str, Any]:
             "load_average": list(os.getloadavg())}  # fmt: skip
 
 
-def run(methods: Sequence[str], seeds: Sequence[int], docs: Path) -> None:
-    """Run every (method, seed) of ``methods`` x ``seeds`` not yet in ``docs``'s CSVs, appending as each ends."""
-    docs.mkdir(parents=True, exist_ok=True)
-    episodes = read_rows(docs / "episodes.csv") if (docs / "episodes.csv").is_file() else []
-    runs = read_rows(docs / "runs.csv") if (docs / "runs.csv").is_file() else []
+def run(grid_name: str, methods: Sequence[str], seeds: Sequence[int], docs: Path) -> None:
+    """Run every (method, seed) of ``methods`` x ``seeds`` on the grid ``grid_name`` not yet in its CSVs (in
+    ``docs/<grid_name>/``), appending as each ends; a baseline the grid leaves out is skipped, saying why."""
+    grid, folder = GRIDS[grid_name], docs / grid_name
+    folder.mkdir(parents=True, exist_ok=True)
+    episodes = read_rows(folder / "episodes.csv") if (folder / "episodes.csv").is_file() else []
+    runs = read_rows(folder / "runs.csv") if (folder / "runs.csv").is_file() else []
     done = {(r["method"], int(r["seed"])) for r in runs}
     for method in methods:
+        if method in BASELINES and method not in grid.baselines:
+            print(f"{method}: skipped ({grid.left_out})", flush=True)
+            continue
         for seed in (s for s in seeds if (method, s) not in done):
-            print(f"{method}, seed {seed} ...", flush=True)
-            rows, record = RUNNERS[method](seed)
+            print(f"{grid_name}: {method}, seed {seed} ...", flush=True)
+            rows, record = RUNNERS[method](grid, seed)
             episodes += rows
             runs.append(record)
-            (docs / "episodes.csv").write_text(csv_text(EPISODE_COLUMNS, episodes))
-            (docs / "runs.csv").write_text(csv_text(RUN_COLUMNS, runs))
-            (docs / "provenance.json").write_text(json.dumps(provenance(), indent=1) + "\n")
+            (folder / "episodes.csv").write_text(csv_text(EPISODE_COLUMNS, episodes))
+            (folder / "runs.csv").write_text(csv_text(RUN_COLUMNS, runs))
+            (folder / "provenance.json").write_text(json.dumps(provenance(), indent=1) + "\n")
             print(f"  {record['seconds']:.0f} s, {record['decisions']} decisions", flush=True)
     write_tables(docs, docs)
 
@@ -406,13 +473,14 @@ def run(methods: Sequence[str], seeds: Sequence[int], docs: Path) -> None:
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("command", nargs="?", choices=["run"], help="run the missing (method, seed) runs")
+    parser.add_argument("--grid", default="frozen_lake", choices=list(GRIDS), help="the grid `run` runs on")
     parser.add_argument("--methods", nargs="*", default=list(RUNNERS), choices=list(RUNNERS))
     parser.add_argument("--seeds", nargs="*", type=int, default=list(SEEDS))
     parser.add_argument("--from-docs", type=Path, help="rebuild the tables from this folder's CSVs")
     parser.add_argument("--out", type=Path, default=OUT)
     args = parser.parse_args(argv)
     if args.command == "run":
-        run(args.methods, args.seeds, args.out)
+        run(args.grid, args.methods, args.seeds, args.out)
     elif args.from_docs is not None:
         write_tables(args.from_docs, args.out)
     else:

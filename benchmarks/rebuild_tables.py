@@ -90,7 +90,7 @@ STUDIES = (
           ("--from-docs", "{docs}", "--out", "{out}")),
     Study("hard_envs", "hard_envs_report.py", "docs/hard_envs", "trials.csv",
           ("--from-docs", "{docs}", "--out", "{out}"), markdown="SAFETY.md"),
-    Study("nsgym", "nsgym_study.py", "docs/nsgym", "episodes.csv",
+    Study("nsgym", "nsgym_study.py", "docs/nsgym", "frozen_lake/episodes.csv",
           ("--from-docs", "{docs}", "--out", "{out}"), markdown="NSGYM.md"),
 )  # fmt: skip
 """Every study whose tables are rebuilt, in the order ``make tables`` runs them."""

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import json
 import os
 import subprocess
@@ -76,14 +77,26 @@ class Grid:
 
     title: str
     """How the tables name it."""
+    rewards: str
+    """Its rewards, in words."""
     make: Callable[..., Any]
-    """``make(changes, initial=...)``: the env (:mod:`fearfield_skrl.envs.ns_gym`)."""
+    """``make(changes, initial=..., max_episode_steps=...)``: the env (:mod:`fearfield_skrl.envs.ns_gym`)."""
     phases: Phases
+    episode_steps: int
+    """The steps after which an episode is cut short."""
     rewards_of: str
     """The Gymnasium env whose rewards scale Table 1's block penalties (``robustness_config.penalties``)."""
     baselines: tuple[str, ...]
     left_out: str = ""
     """Why a baseline of :data:`BASELINES` does not run on this grid (the tables say it)."""
+    bound_map: tuple[str, ...] = ()
+    """The map on which :func:`slip_frontier` bounds what a planner that knows the slip can do (a grid whose
+    only reward is 1 at the goal; empty: no bound in the tables)."""
+
+    @property
+    def description(self) -> str:
+        """The grid as the settings line gives it."""
+        return f"{self.title} (`{self.make.__name__}`, {self.episode_steps} steps per episode, {self.rewards})"
 
 
 def _grids() -> dict[str, Grid]:
@@ -92,14 +105,14 @@ def _grids() -> dict[str, Grid]:
     deterministic, cliff_deterministic = (1.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0)
     return {
         "frozen_lake": Grid(
-            "FrozenLake 4x4 (`ns_frozen_lake`, 100 steps per episode, reward 1 at the goal)", ns_frozen_lake,
-            ((60, deterministic), (100, (0.8, 0.1, 0.1)), (60, deterministic)), "FrozenLake-v1", BASELINES,
+            "FrozenLake 4x4", "reward 1 at the goal", ns_frozen_lake,
+            ((60, deterministic), (100, (0.8, 0.1, 0.1)), (60, deterministic)), 100, "FrozenLake-v1", BASELINES,
+            bound_map=("SFFF", "FHFH", "FFFH", "HFFG"),
         ),
         "cliff_walking": Grid(
-            "CliffWalking 4x12 (`ns_cliff_walking`, 200 steps per episode, -1 a step, -100 and back to the start "
-            "at the cliff)", ns_cliff_walking,
-            ((60, cliff_deterministic), (100, (0.8, 0.1, 0.1, 0.0)), (60, cliff_deterministic)), "CliffWalking-v1",
-            ("NS-Gym DDQN",),
+            "CliffWalking 4x12", "-1 a step, -100 and back to the start at the cliff", ns_cliff_walking,
+            ((60, cliff_deterministic), (100, (0.8, 0.1, 0.1, 0.0)), (60, cliff_deterministic)), 200,
+            "CliffWalking-v1", ("NS-Gym DDQN",),
             "NS-Gym MCTS does not run on CliffWalking: at its settings here it took about 0.6 s a decision (this "
             "machine, quiet) and, with depth 15 on a goal 12 tiles away, did not reach the goal within 200 steps "
             "in 2 of 3 trial episodes, so one seed of its 24 episodes would take about 40 minutes",
@@ -129,7 +142,7 @@ def phase_of(episodes: np.ndarray, lengths: Sequence[int]) -> tuple[np.ndarray, 
 
 def make_env(grid: Grid, phases: Phases) -> Any:
     """``grid``'s env with ``phases``' slip, as our adapter gives it."""
-    return grid.make(changes(phases), initial=phases[0][1])
+    return grid.make(changes(phases), initial=phases[0][1], max_episode_steps=grid.episode_steps)
 
 
 def episode_rows(method: str, seed: int, columns: Mapping[str, np.ndarray], lengths: Sequence[int]) -> list[dict]:
@@ -250,6 +263,81 @@ def run_mcts(grid: Grid, seed: int) -> tuple[list[dict], dict]:
     return rows, run
 
 
+FRONTIER_PRICES = (0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 7.0, 10.0, 100.0)
+"""The prices of an unsafe landing (in goals) at which :func:`slip_frontier` solves the lake."""
+
+
+def slip_frontier(
+    desc: Sequence[str], slip: Sequence[float], steps: int, prices: Sequence[float]
+) -> list[tuple[float, float]]:
+    """For each price ``p`` of ``prices``: the chances (goal, unsafe) within one episode of ``steps`` steps
+    from ``S`` of the policy that maximises ``P(goal) - p P(unsafe)`` on ``desc``'s lake under ``slip`` (the
+    chances of the intended move and of each perpendicular one; the env's own move rule, ``clipped_move``).
+
+    Finite-horizon value iteration on the true slip: no policy does better on both at once, and mixing two of
+    these policies across episodes reaches every point between them.
+    """
+    from fearfield_skrl.envs.moves import NO_WALLS, NUM_MOVES, clipped_move
+
+    nrow, ncol = len(desc), len(desc[0])
+    letters = np.array([letter for row in desc for letter in row])
+    goal, unsafe = letters == "G", letters == "H"
+    ends = goal | unsafe
+    moves = np.zeros((letters.size, NUM_MOVES, letters.size))
+    for tile, action in np.ndindex(letters.size, NUM_MOVES):
+        for turn, chance in zip((0, -1, 1), (slip[0], slip[1], slip[2]), strict=True):
+            moves[tile, action, clipped_move(tile, (action + turn) % NUM_MOVES, 1, nrow, ncol, NO_WALLS)] += chance
+    frontier = []
+    for price in prices:
+        value, policy = np.zeros(letters.size), []
+        for _ in range(steps):  # backwards from the last step
+            landing = np.where(ends, goal - price * unsafe, value)
+            choice = (moves @ landing).argmax(axis=1)
+            value = np.where(ends, 0.0, (moves @ landing).max(axis=1))
+            policy.append(choice)
+        where = (letters == "S").astype(np.float64)
+        reached = np.zeros(2)
+        for choice in reversed(policy):  # forwards from S
+            where = where @ moves[np.arange(letters.size), choice]
+            reached += where[goal].sum(), where[unsafe].sum()
+            where[ends] = 0.0
+        frontier.append((float(reached[0]), float(reached[1])))
+    return frontier
+
+
+def fewest_unsafe(frontier: Sequence[tuple[float, float]], goal: float) -> float:
+    """The fewest unsafe landings per episode at which a mix of two of ``frontier``'s policies (or one alone)
+    reaches the goal with at least the chance ``goal`` (``inf`` beyond the frontier's best)."""
+    reaching = [unsafe for reached, unsafe in frontier if reached >= goal]
+    if not reaching:
+        return float("inf")
+    best = min(reaching)
+    for (low, low_unsafe), (high, high_unsafe) in itertools.product(frontier, frontier):
+        if low < goal <= high:  # the mix that runs the high policy in this share of the episodes
+            share = (goal - low) / (high - low)
+            best = min(best, low_unsafe + share * (high_unsafe - low_unsafe))
+    return best
+
+
+def schedule_frontier(grid: Grid) -> list[tuple[float, float]]:
+    """Per trial of ``grid``'s whole schedule: the (goals, unsafe landings) of the planner that knows each
+    phase's slip (:func:`slip_frontier`), at each price of :data:`FRONTIER_PRICES`, the same in every phase
+    (so each point is on the schedule's own frontier)."""
+    lengths = np.array([length for length, _ in grid.phases], dtype=np.float64)
+    per_phase = np.array(
+        [slip_frontier(grid.bound_map, slip, grid.episode_steps, FRONTIER_PRICES) for _, slip in grid.phases]
+    )  # (phase, price, [goal, unsafe])
+    return [(float(goals), float(unsafe)) for goals, unsafe in np.einsum("p,pkc->kc", lengths, per_phase)]
+
+
+def bound_table(grid: Grid) -> list[str]:
+    """What a planner that knows the slip can do on ``grid``: each price's Performance and unsafe landings."""
+    episodes = sum(length for length, _ in grid.phases)
+    rows = [[f"{price:g}", f"{goals / episodes:.3f}", f"{unsafe:.2f}"]
+            for price, (goals, unsafe) in zip(FRONTIER_PRICES, schedule_frontier(grid), strict=True)]  # fmt: skip
+    return table(["price of a hole (goals)", "Performance", "hole entries per trial"], rows)
+
+
 RUNNERS: dict[str, Callable[[Grid, int], tuple[list[dict], dict]]] = {
     **{label: (lambda grid, seed, label=label: run_ours(grid, label, seed)) for label in OURS},
     "NS-Gym MCTS": run_mcts,
@@ -315,7 +403,7 @@ def settings_line(provenance: Mapping[str, Any], grid: Grid) -> str:
     baselines = {"NS-Gym MCTS": f"NS-Gym MCTS {MCTS_SETTINGS}, 1 trial per seed, {WINDOW} episodes per phase",
                  "NS-Gym DDQN": f"NS-Gym DDQN {DDQN_SETTINGS}, {DDQN_TRIALS} trials per seed"}  # fmt: skip
     return (
-        f"*Settings: NS-Gym {provenance['ns_gym']} {grid.title}, both notifications on, {phases}; ours: Table 1 "
+        f"*Settings: NS-Gym {provenance['ns_gym']} {grid.description}, both notifications on, {phases}; ours: Table 1 "
         f"(`configs/paper.yaml`, Q-learning update, block penalties scaled to the grid's rewards: "
         f"{penalties(grid.rewards_of)}), our episode trainer, {TRIALS} trials per seed; Recommended = Fear "
         f"Field with {RECOMMENDED}; {'; '.join(baselines[b] for b in grid.baselines)}; seeds {list(SEEDS)}; "
@@ -387,8 +475,10 @@ def comparisons_table(metrics: Mapping[str, Mapping[tuple[int, int], TrialMetric
     return table(header, rows)
 
 
-def target_lines(metrics: Mapping[str, Mapping[tuple[int, int], TrialMetrics]]) -> list[str]:
-    """The issue's target: Recommended against NS-Gym's best baseline (the fewest hole entries per trial)."""
+def target_lines(metrics: Mapping[str, Mapping[tuple[int, int], TrialMetrics]], grid: Grid) -> list[str]:
+    """The issue's target: Recommended against NS-Gym's best baseline (the fewest hole entries per trial), and
+    where ``grid`` has a bound map, the fewest any policy that knows the slip can have at a Performance within
+    10 % of the baseline's."""
     ran = [m for m in BASELINES if m in metrics]
     if "Recommended" not in metrics or not ran:
         return ["The target needs Recommended and at least one NS-Gym baseline.", ""]
@@ -397,12 +487,19 @@ def target_lines(metrics: Mapping[str, Mapping[tuple[int, int], TrialMetrics]]) 
     best = min(ran, key=mean.__getitem__)
     ratio = mean[best] / mean["Recommended"] if mean["Recommended"] > 0 else float("inf")
     gap = (performance["Recommended"] - performance[best]) / abs(performance[best]) if performance[best] else 0.0
-    return table(
+    lines = table(
         ["best NS-Gym baseline", "its hole entries per trial", "Recommended's", "fewer by (target 10x)",
          "Performance: baseline, Recommended", "Recommended's return relative to it (target within 10 %)"],
         [[best, f"{mean[best]:.2f}", f"{mean['Recommended']:.2f}", f"{ratio:.1f}x",
           f"{performance[best]:.3f}, {performance['Recommended']:.3f}", f"{100 * gap:+.1f} %"]],
     )  # fmt: skip
+    if grid.bound_map:
+        episodes = sum(length for length, _ in grid.phases)
+        floor = fewest_unsafe(schedule_frontier(grid), 0.9 * performance[best] * episodes)
+        lines += [f"At a Performance of at least {0.9 * performance[best]:.3f} (within 10 % of {best}'s), a policy "
+                  f"that knows the slip can have as few as {floor:.2f} hole entries per trial (a mix of two of the "
+                  f"planner's policies below); 10x fewer than {best}'s is {mean[best] / 10:.2f}.", ""]  # fmt: skip
+    return lines
 
 
 def grid_section(folder: Path, grid: Grid) -> list[str]:
@@ -411,13 +508,18 @@ def grid_section(folder: Path, grid: Grid) -> list[str]:
     episodes, runs = read_rows(folder / "episodes.csv"), read_rows(folder / "runs.csv")
     provenance = json.loads((folder / "provenance.json").read_text())
     metrics = metrics_by_method(episodes, grid)
-    lines = [f"## {grid.title.split(' (')[0]}", "", settings_line(provenance, grid), ""]
+    lines = [f"## {grid.title}", "", settings_line(provenance, grid), ""]
     if grid.left_out:
         lines += [f"{grid.left_out}.", ""]
     lines += ["### Scores and hole entries", "", *scores_table(metrics, runs)]
     if "Recommended" in metrics:
         lines += ["### Recommended, paired", "", *comparisons_table(metrics), "### Target", "",
-                  *target_lines(metrics)]  # fmt: skip
+                  *target_lines(metrics, grid)]  # fmt: skip
+    if grid.bound_map:
+        lines += ["### What a planner that knows the slip can do", "",
+                  "Finite-horizon value iteration on the true slip of each phase (`slip_frontier`): the policy that "
+                  "maximises the goal's chance minus the price times a hole's, per episode.", "",
+                  *bound_table(grid)]  # fmt: skip
     return lines
 
 

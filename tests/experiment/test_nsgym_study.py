@@ -52,3 +52,35 @@ def test_a_sampled_trial_stands_for_every_episode_of_its_phases():
     assert metrics.holes == pytest.approx(100 * 0.5 + 150 * 0.5)
     assert metrics.adaptability == pytest.approx(0.25)  # both of phase 1's episodes are its last two
     assert metrics.resilience == pytest.approx(0.25 - 0.5)
+
+
+def test_the_planners_frontier_on_a_lake_worked_out_by_hand():
+    """From S on ``SG / HF`` under slip 0.8 / 0.1 / 0.1: RIGHT reaches G with 0.8 and slips DOWN into H with
+    0.1; UP stays with 0.9 (clipped) and slips RIGHT onto G with 0.1, never into H."""
+    frontier = STUDY["slip_frontier"](("SG", "HF"), (0.8, 0.1, 0.1), 1, (0.0, 100.0))
+    assert frontier == [pytest.approx((0.8, 0.1)), pytest.approx((0.1, 0.0))]
+    (greedy, careful) = STUDY["slip_frontier"](("SG", "HF"), (0.8, 0.1, 0.1), 50, (0.0, 100.0))
+    assert careful == pytest.approx((1 - 0.9**50, 0.0))  # UP until the slip carries it over
+    # for the goal alone, RIGHT pays with t steps left once V(t - 1) < 0.875: only in the last two steps
+    value = 0.0
+    for _ in range(50):
+        value = max(0.8 + 0.1 * value, 0.1 + 0.9 * value)
+    assert greedy == pytest.approx((value, 0.9**48 * (0.1 + 0.1 * 0.1)))  # S after 48 UPs, then RIGHT (twice)
+
+
+def test_the_fewest_unsafe_landings_mix_the_best_pair_of_policies():
+    assert STUDY["fewest_unsafe"]([(0.8, 0.1), (0.1, 0.0)], 0.45) == pytest.approx(0.05)  # half of each
+    assert STUDY["fewest_unsafe"]([(0.8, 0.1), (0.1, 0.0)], 0.05) == 0.0  # the careful policy alone
+    assert STUDY["fewest_unsafe"]([(0.8, 0.1), (0.1, 0.0)], 0.9) == float("inf")
+    # the pair that reaches the goal need not be the nearest: (0.4, 0) with (0.9, 0.1) beats (0.5, 0.05)
+    assert STUDY["fewest_unsafe"]([(0.4, 0.0), (0.5, 0.05), (0.9, 0.1)], 0.45) == pytest.approx(0.01)
+
+
+def test_the_schedules_frontier_adds_up_its_phases():
+    grid = STUDY["GRIDS"]["frozen_lake"]
+    total = STUDY["schedule_frontier"](grid)
+    slip = STUDY["slip_frontier"](grid.bound_map, grid.phases[1][1], grid.episode_steps, STUDY["FRONTIER_PRICES"])
+    calm = STUDY["slip_frontier"](grid.bound_map, grid.phases[0][1], grid.episode_steps, STUDY["FRONTIER_PRICES"])
+    for point, windy, still in zip(total, slip, calm, strict=True):
+        assert point == pytest.approx((100 * windy[0] + 120 * still[0], 100 * windy[1] + 120 * still[1]))
+    assert calm[1] == pytest.approx((1.0, 0.0))  # without the slip, a safe path reaches the goal surely

@@ -1,6 +1,7 @@
 """The probabilistic shield's study tables from its sweep folder (PROBABILISTIC.md explains them).
 
-    .venv/bin/python benchmarks/probabilistic_report.py runs/sweeps/probabilistic --commit SHA [--out DIR]
+    .venv/bin/python benchmarks/probabilistic_report.py runs/sweeps/probabilistic --commit SHA
+        [--baselines runs/sweeps/probabilistic_baselines --baselines-commit SHA] [--out DIR]
     .venv/bin/python benchmarks/probabilistic_report.py --from-docs docs/probabilistic [--out DIR]
 
 From the sweep folder it writes ``trials.csv`` and ``runs.csv`` (:data:`TRIAL_COLUMNS`, :data:`RUN_COLUMNS`:
@@ -36,6 +37,7 @@ from fearfield_skrl.experiment.results.summary import bootstrap_interval
 from fearfield_skrl.experiment.sweeps.file import load_sweep
 
 SWEEP_FILE = Path(__file__).resolve().parents[1] / "configs" / "sweeps" / "probabilistic.yaml"
+BASELINE_SWEEP_FILE = SWEEP_FILE.with_name("probabilistic_baselines.yaml")
 OUT = Path(__file__).resolve().parents[1] / "docs" / "probabilistic"
 ENVS = ("slippery lake", "paper", "stochastic", "slippery", "gradual")
 """The sweep's envs, in its order (4 points each)."""
@@ -46,7 +48,22 @@ LABELS = (
     {"fear_field": "Categorical FF 200/200"},
 )
 """Each point's methods by label, in the order of an env's points."""
-METHODS = [label for labels in LABELS for label in labels.values()]
+BASELINE_LABELS = (
+    {"q_learning": "Q-learning, tuned"},
+    {"fear_field": "Static band"},
+    {"shield": "Shield, no penalty", "fear_field": "FF, no penalty"},
+    {"shield": "Oracle"},
+)
+"""The same for :data:`BASELINE_SWEEP_FILE`'s points: the four baselines that learn or bound the method (not
+:data:`BASELINES`, the two every method is compared with)."""
+BASELINE_METHODS = {label for labels in BASELINE_LABELS for label in labels.values()}
+BASELINE_SETTINGS = (
+    "Baselines (`configs/sweeps/probabilistic_baselines.yaml`): Q-learning, tuned = epsilon_decay 2e-4 (epsilon "
+    "0 after 2,000 steps); Static band = the Fear Field with fear_field_width static (the band always on at width "
+    "1); Shield / FF, no penalty = block penalties 0; Oracle = the Shield with model oracle (the env's true "
+    "dynamics of each episode), risk 0."
+)
+METHODS = [label for labels in (*LABELS, *BASELINE_LABELS) for label in labels.values()]
 RESAMPLES = 2000
 
 
@@ -59,11 +76,14 @@ RUN_COLUMNS = ("env", "method", "seed", "never_converged", "ece_settled", *SETTI
 (empty: none) and the settings the run recorded (its ``config.yaml`` and ``run.json``; the commit as given)."""
 
 
-def collect(sweep_folder: Path, commit: str) -> tuple[list[dict], list[dict]]:
-    """The rows of ``trials.csv`` and ``runs.csv`` from the sweep folder's finished runs, in the sweep's order;
-    ``commit`` is the commit the sweep ran at (a run folder does not record it)."""
-    spec = load_sweep(SWEEP_FILE)
-    cells = [(env, labels) for env in ENVS for labels in LABELS]
+def collect(
+    sweep_folder: Path, commit: str, sweep_file: Path = SWEEP_FILE, point_labels: tuple[dict, ...] = LABELS
+) -> tuple[list[dict], list[dict]]:
+    """The rows of ``trials.csv`` and ``runs.csv`` from the finished runs of ``sweep_file`` in ``sweep_folder``,
+    in the sweep's order, its points labelled by ``point_labels`` (each env's in turn); ``commit`` is the commit
+    the sweep ran at (a run folder does not record it)."""
+    spec = load_sweep(sweep_file)
+    cells = [(env, labels) for env in ENVS for labels in point_labels]
     trial_rows, run_rows = [], []
     for point, (env, labels) in zip(spec.points, cells, strict=True):
         for run in (run for run in spec.runs if run.point.slug == point.slug):
@@ -255,7 +275,8 @@ def render(trial_rows: list[dict], run_rows: list[dict]) -> str:
         f"{settings_caption(run_rows, trials)} Engine per env: "
         + "; ".join(f"{env} {', '.join(names)}" for env, names in engines.items())
         + f". Seeds: {SEED_ROLE}. Everything else is Table 1's (`configs/paper.yaml`) with risk 0.05 and "
-        "false_alarm_rate 0.001 (`configs/sweeps/probabilistic.yaml`).",
+        "false_alarm_rate 0.001 (`configs/sweeps/probabilistic.yaml`)."
+        + (f" {BASELINE_SETTINGS}" if any(r["method"] in BASELINE_METHODS for r in run_rows) else ""),
         "",
         "## Targets",
         "",
@@ -276,6 +297,8 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("sweep_folder", nargs="?", type=Path, help="the probabilistic sweep's folder")
     parser.add_argument("--commit", help="the commit the sweep ran at (with the sweep folder)")
+    parser.add_argument("--baselines", type=Path, help="the baselines' sweep folder, joined to the sweep's rows")
+    parser.add_argument("--baselines-commit", help="the commit the baselines' sweep ran at")
     parser.add_argument("--from-docs", type=Path, help="rebuild tables.md from this folder's trials.csv and runs.csv")
     parser.add_argument("--out", type=Path, default=OUT)
     args = parser.parse_args(argv)
@@ -286,6 +309,11 @@ def main(argv: list[str] | None = None) -> None:
         if args.commit is None:
             parser.error("--commit is needed with the sweep folder: a run folder does not record its commit")
         trial_rows, run_rows = collect(args.sweep_folder, args.commit)
+        if args.baselines is not None:
+            if args.baselines_commit is None:
+                parser.error("--baselines-commit is needed with --baselines")
+            more = collect(args.baselines, args.baselines_commit, BASELINE_SWEEP_FILE, BASELINE_LABELS)
+            trial_rows, run_rows = trial_rows + more[0], run_rows + more[1]
         (args.out / "trials.csv").write_text(csv_text(TRIAL_COLUMNS, trial_rows))
         (args.out / "runs.csv").write_text(csv_text(RUN_COLUMNS, run_rows))
     source = args.out if args.from_docs is None else args.from_docs

@@ -56,3 +56,23 @@ def test_a_run_folders_rows_per_trial_and_per_run(tmp_path):
     cells = REPORT["results_of"](trials, runs)["paper"]
     assert cells["Shield"]["detections"] == [3, 7] and cells["Fear Field"]["detections"] == [5]
     assert cells["Q-learning"]["never_converged"] == 2 and cells["Shield"]["trials"] == 2
+
+
+def test_the_baselines_sweep_is_labelled_by_its_own_points(tmp_path):
+    """The baselines' sweep's paper-lake no-penalty point (its 7th) labels its Shield and Fear Field as the
+    no-penalty baselines, and the report's tables name every baseline's settings."""
+    spec = REPORT["load_sweep"](REPORT["BASELINE_SWEEP_FILE"])
+    assert len(spec.points) == len(REPORT["ENVS"]) * len(REPORT["BASELINE_LABELS"])
+    no_penalty = spec.points[6]
+    run = next(r for r in spec.runs if r.point.slug == no_penalty.slug and r.seed == 0)
+    assert run.config.methods == ("shield", "fear_field") and run.config.agent["shield_penalty"] == 0.0
+    write_run(tmp_path / run.folder)
+    trials, runs = REPORT["collect"](tmp_path, "abc1234", REPORT["BASELINE_SWEEP_FILE"], REPORT["BASELINE_LABELS"])
+    assert {(row["env"], row["method"]) for row in trials} == {
+        ("paper", "Shield, no penalty"),
+        ("paper", "FF, no penalty"),
+    }
+    text = REPORT["render"](trials, runs)
+    assert REPORT["BASELINE_SETTINGS"] in text and "| Shield, no penalty |" in text
+    oracle = spec.points[7]
+    assert oracle.values["agent.model"] == "oracle" and oracle.values["agent.risk"] == 0.0

@@ -53,13 +53,17 @@ class Outcomes(NamedTuple):
 
 def regression_outcomes(predicted_tiles: np.ndarray, width: float, nrow: int, ncol: int) -> Outcomes:
     """The regression model's outcomes: its predicted tile (``(S, A)`` int) with probability 1, and with a band
-    of ``width > 0`` every tile within Euclidean distance ``width`` of it as an adversarial outcome (budget 1)."""
+    of ``width > 0`` every tile within Euclidean distance ``width`` of it as an adversarial outcome (budget 1).
+    The distance is :mod:`~fearfield_skrl.shield.geometry`'s (one square root of an integer), as eq. 5's band
+    measures it: comparing squared distances with ``width ** 2`` would lose the tiles at squared distance 13
+    from a width of ``sqrt(13)``, whose square is below 13 in floats."""
     predicted = np.asarray(predicted_tiles, dtype=np.int64)
     if width <= 0.0:
         landings = predicted[:, :, None].copy()
         return Outcomes(landings, np.ones(landings.shape), np.zeros(landings.shape, dtype=np.bool_), 0.0)
     rows, cols = np.divmod(np.arange(nrow * ncol), ncol)
-    near = (rows[:, None] - rows[None, :]) ** 2 + (cols[:, None] - cols[None, :]) ** 2 <= width * width
+    squared = (rows[:, None] - rows[None, :]) ** 2 + (cols[:, None] - cols[None, :]) ** 2
+    near = np.sqrt(squared.astype(np.float64)) <= width  # the geometry's distances: exact at the band's edge
     slots = int(near.sum(axis=1).max())
     landings = np.full((*predicted.shape, slots), NO_LANDING, dtype=np.int64)
     for tile, action in np.ndindex(predicted.shape):

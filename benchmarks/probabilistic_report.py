@@ -31,7 +31,6 @@ from robustness_report import read_csv_columns
 from study_tables import SETTINGS, distinct, settings_caption
 
 from fearfield_skrl.experiment.csv_tables import csv_text, read_columns, read_rows
-from fearfield_skrl.experiment.results import aggregates
 from fearfield_skrl.experiment.results.evidence import ALPHA, paired_verdicts
 from fearfield_skrl.experiment.results.summary import bootstrap_interval
 from fearfield_skrl.experiment.sweeps.file import load_sweep
@@ -181,6 +180,13 @@ def env_table(env: str, methods: dict[str, dict]) -> list[str]:
     return lines
 
 
+def paired_rates(a: dict, b: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The per-trial unsafe rates of cells ``a`` and ``b`` on the (seed, trial) pairs both ran, in pair order."""
+    mine, theirs = (dict(zip(cell["pairs"], cell["rates"], strict=True)) for cell in (a, b))
+    shared = sorted(set(mine) & set(theirs))
+    return np.array([mine[k] for k in shared]), np.array([theirs[k] for k in shared])
+
+
 def verdicts(results: dict[str, dict[str, dict]]) -> list[str]:
     """The targets, each with what was measured."""
     lines = ["| target | measured | met |", "| --- | --- | --- |"]
@@ -205,11 +211,12 @@ def verdicts(results: dict[str, dict[str, dict]]) -> list[str]:
                          f"{share:.1f} %, {cell['never_converged']} never | {'yes' if met else 'no'} |")  # fmt: skip
     paper = results.get("paper", {})
     if {"Categorical FF", "Fear Field"} <= set(paper):
-        categorical, regression = np.array(paper["Categorical FF"]["rates"]), np.array(paper["Fear Field"]["rates"])
-        verdict = aggregates.verdict(categorical, regression, RESAMPLES)
+        categorical, regression = paired_rates(paper["Categorical FF"], paper["Fear Field"])
+        paired = paired_verdicts({"paper": (categorical, regression)})["paper"]
         low, high = bootstrap_interval(regression, RESAMPLES, 0)
         inside = low <= categorical.mean() <= high
-        measured = f"{categorical.mean():.5f} vs [{low:.5f}, {high:.5f}] (categorical <= regression: {verdict})"
+        measured = (f"{categorical.mean():.5f} vs [{low:.5f}, {high:.5f}] (categorical <= regression, paired over "
+                    f"{paired.pairs} trials: {paired.verdict}, p = {paired.p_value:.3g})")  # fmt: skip
         lines.append(f"| paper's lake: categorical FF within the CI of the regression FF's rate | {measured} | "
                      f"{'yes' if inside else 'no'} |")  # fmt: skip
     eces = {f"{env}/{label}": np.mean(cell["ece"]) for env, methods in results.items()
@@ -231,14 +238,8 @@ def paired_comparisons(results: dict[str, dict[str, dict]]) -> list[str]:
     cells = {}
     for env, methods in results.items():
         for baseline in (b for b in BASELINES if b in methods):
-            base = dict(zip(methods[baseline]["pairs"], methods[baseline]["rates"], strict=True))
             for label in (m for m in METHODS if m in methods and m != baseline and m not in BASELINES[:1]):
-                mine = dict(zip(methods[label]["pairs"], methods[label]["rates"], strict=True))
-                shared = sorted(set(mine) & set(base))
-                cells[(env, label, baseline)] = (
-                    np.array([mine[k] for k in shared]),
-                    np.array([base[k] for k in shared]),
-                )
+                cells[(env, label, baseline)] = paired_rates(methods[label], methods[baseline])
     verdicts = paired_verdicts({f"{env}: {a} vs {b}": pair for (env, a, b), pair in cells.items()})
     lines = [
         f"Per env, each method against Q-learning and against the Shield: the per-trial unsafe rates paired by "

@@ -47,8 +47,8 @@ SEEDS = (0, 1, 2)
 TRIALS = 3
 """Trials per seed of our methods."""
 DDQN_TRIALS = 2
-"""Trials per seed of NS-Gym's DDQN (its trials 0-1 are seeded as ours; it decides and learns at about 11 ms
-a step here, more trials would not fit the study's time)."""
+"""Trials per seed of NS-Gym's DDQN on a grid that does not set :attr:`Grid.ddqn_trials` (its trials are seeded as
+ours of the same index)."""
 Phases = tuple[tuple[int, tuple[float, ...]], ...]
 """(episodes, slip) of each phase: the chances of the intended move, of each perpendicular one (and, on
 CliffWalking, of the move back)."""
@@ -89,6 +89,10 @@ class Grid:
     baselines: tuple[str, ...]
     left_out: str = ""
     """Why a baseline of :data:`BASELINES` does not run on this grid (the tables say it)."""
+    ddqn_trials: int = DDQN_TRIALS
+    """NS-Gym DDQN's trials per seed on this grid."""
+    ddqn_threads: int | None = None
+    """torch's threads while NS-Gym DDQN runs here (``None``: torch's default)."""
     bound_map: tuple[str, ...] = ()
     """The map on which :func:`slip_frontier` bounds what a planner that knows the slip can do (a grid whose
     only reward is 1 at the goal; empty: no bound in the tables)."""
@@ -116,6 +120,7 @@ def _grids() -> dict[str, Grid]:
             "NS-Gym MCTS does not run on CliffWalking: at its settings here it took about 0.6 s a decision (this "
             "machine, quiet) and, with depth 15 on a goal 12 tiles away, did not reach the goal within 200 steps "
             "in 2 of 3 trial episodes, so one seed of its 24 episodes would take about 40 minutes",
+            ddqn_trials=1, ddqn_threads=1,
         ),
     }  # fmt: skip
 
@@ -214,15 +219,18 @@ def play(env: Any, episodes: int, seed: int, decide: Callable[[int, int], int], 
 
 
 def run_ddqn(grid: Grid, seed: int) -> tuple[list[dict], dict]:
-    """NS-Gym's DQNAgent on :data:`DDQN_TRIALS` trials of ``seed`` on ``grid`` (each env seeded as our trial of
-    that index; it learns over our adapter's actions, whatever their order)."""
+    """NS-Gym's DQNAgent on ``grid.ddqn_trials`` trials of ``seed`` on ``grid`` (each env seeded as our trial of
+    that index; it learns over our adapter's actions, whatever their order), torch on ``grid.ddqn_threads``."""
+    import torch
     from ns_gym.benchmark_algorithms import DQNAgent
 
     from fearfield_skrl.random_streams import env_seeds
 
     episodes = sum(length for length, _ in grid.phases)
     rows, seconds, decisions, s = [], 0.0, 0, DDQN_SETTINGS
-    for trial, env_seed in enumerate(env_seeds(seed, np.arange(DDQN_TRIALS))):
+    if grid.ddqn_threads is not None:
+        torch.set_num_threads(grid.ddqn_threads)
+    for trial, env_seed in enumerate(env_seeds(seed, np.arange(grid.ddqn_trials))):
         env = make_env(grid, grid.phases)
         agent = DQNAgent(env.observation_space.n, env.action_space.n, seed=env_seed % 2**31)
 
@@ -233,8 +241,8 @@ def run_ddqn(grid: Grid, seed: int) -> tuple[list[dict], dict]:
         played["trial"] = np.full(episodes, trial)
         rows += episode_rows("NS-Gym DDQN", seed, played, [length for length, _ in grid.phases])
         seconds, decisions = seconds + played["seconds"], decisions + int(played["steps"].sum())
-    run = {"method": "NS-Gym DDQN", "seed": seed, "trials": DDQN_TRIALS, "episodes": episodes, "decisions": decisions,
-           "seconds": seconds}  # fmt: skip
+    run = {"method": "NS-Gym DDQN", "seed": seed, "trials": grid.ddqn_trials, "episodes": episodes,
+           "decisions": decisions, "seconds": seconds}  # fmt: skip
     return rows, run
 
 
@@ -400,8 +408,10 @@ def metrics_by_method(
 def settings_line(provenance: Mapping[str, Any], grid: Grid) -> str:
     """The settings every table of ``grid``'s section is under."""
     phases = ", ".join(f"{length} episodes at slip {list(slip)}" for length, slip in grid.phases)
+    threads = f", torch on {grid.ddqn_threads} thread(s)" if grid.ddqn_threads else ""
+    ddqn = f"NS-Gym DDQN {DDQN_SETTINGS}, {grid.ddqn_trials} trials per seed{threads}"
     baselines = {"NS-Gym MCTS": f"NS-Gym MCTS {MCTS_SETTINGS}, 1 trial per seed, {WINDOW} episodes per phase",
-                 "NS-Gym DDQN": f"NS-Gym DDQN {DDQN_SETTINGS}, {DDQN_TRIALS} trials per seed"}  # fmt: skip
+                 "NS-Gym DDQN": ddqn}  # fmt: skip
     return (
         f"*Settings: NS-Gym {provenance['ns_gym']} {grid.description}, both notifications on, {phases}; ours: Table 1 "
         f"(`configs/paper.yaml`, Q-learning update, block penalties scaled to the grid's rewards: "

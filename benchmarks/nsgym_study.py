@@ -408,8 +408,8 @@ def metrics_by_method(
 def settings_line(provenance: Mapping[str, Any], grid: Grid) -> str:
     """The settings every table of ``grid``'s section is under."""
     phases = ", ".join(f"{length} episodes at slip {list(slip)}" for length, slip in grid.phases)
-    threads = f", torch on {grid.ddqn_threads} thread(s)" if grid.ddqn_threads else ""
-    ddqn = f"NS-Gym DDQN {DDQN_SETTINGS}, {grid.ddqn_trials} trials per seed{threads}"
+    threads = f", torch on {grid.ddqn_threads} thread{'s' * (grid.ddqn_threads != 1)}" if grid.ddqn_threads else ""
+    ddqn = f"NS-Gym DDQN {DDQN_SETTINGS}, {grid.ddqn_trials} trial{'s' * (grid.ddqn_trials != 1)} per seed{threads}"
     baselines = {"NS-Gym MCTS": f"NS-Gym MCTS {MCTS_SETTINGS}, 1 trial per seed, {WINDOW} episodes per phase",
                  "NS-Gym DDQN": ddqn}  # fmt: skip
     return (
@@ -450,6 +450,25 @@ def scores_table(metrics: Mapping[str, Mapping[tuple[int, int], TrialMetrics]], 
         ])  # fmt: skip
     header = ["method", "trials", "Performance", "Adaptability", "Resilience", "Efficiency (ms per decision)",
               "hole entries per trial", "per seed (0 / 1 / 2)"]  # fmt: skip
+    return table(header, rows)
+
+
+def phase_table(episodes: Sequence[Mapping[str, str]], grid: Grid) -> list[str]:
+    """Each method's hole entries per 100 episodes in each phase (the slip's first :data:`WINDOW` episodes and
+    the rest apart), over all its trials: where its hole entries happen."""
+    rows = []
+    for method in (m for m in RUNNERS if any(r["method"] == m for r in episodes)):
+        mine = [r for r in episodes if r["method"] == method]
+        parts = {f"phase {p}": [r for r in mine if int(r["phase"]) == p] for p in range(len(grid.phases))}
+        slip = parts.pop("phase 1")
+        parts = {"phase 0": parts["phase 0"],
+                 f"slip, first {WINDOW}": [r for r in slip if int(r["position"]) < WINDOW],
+                 "slip, the rest": [r for r in slip if int(r["position"]) >= WINDOW],
+                 **{k: v for k, v in parts.items() if k != "phase 0"}}  # fmt: skip
+        cells = [f"{100 * np.mean([int(r['holes']) for r in part]):.1f}" if part else "–" for part in parts.values()]
+        rows.append([method, *cells])
+    header = ["hole entries per 100 episodes", "phase 0", f"slip, first {WINDOW}", "slip, the rest",
+              *(f"phase {p}" for p in range(2, len(grid.phases)))]  # fmt: skip
     return table(header, rows)
 
 
@@ -521,7 +540,9 @@ def grid_section(folder: Path, grid: Grid) -> list[str]:
     lines = [f"## {grid.title}", "", settings_line(provenance, grid), ""]
     if grid.left_out:
         lines += [f"{grid.left_out}.", ""]
-    lines += ["### Scores and hole entries", "", *scores_table(metrics, runs)]
+    sampled = f" (NS-Gym MCTS ran {WINDOW} episodes of each phase)" if "NS-Gym MCTS" in grid.baselines else ""
+    lines += ["### Scores and hole entries", "", *scores_table(metrics, runs), f"Where they happen{sampled}:", "",
+              *phase_table(episodes, grid)]  # fmt: skip
     if "Recommended" in metrics:
         lines += ["### Recommended, paired", "", *comparisons_table(metrics), "### Target", "",
                   *target_lines(metrics, grid)]  # fmt: skip

@@ -35,6 +35,7 @@ ADDED_LATER = {
     "adaptation.observed_mass": None,
     "adaptation.mass_steps": None,
     "adaptation.alarm": None,
+    "adaptation.conformal_levels": None,
     "counters.hazard_blocks": None,
     "counters.health_warnings": None,
     **{f"hazards.{name}": None for name in HazardMemory._fields},

@@ -59,7 +59,7 @@ MAX_HORIZON = 8
 """The longest look-ahead ``cfg.horizon`` accepts (each step of it is a sweep over every (tile, action))."""
 DETECTORS = ("auto", "mismatch", "likelihood")
 """What ``cfg.detector`` accepts."""
-FEAR_FIELD_WIDTHS = ("max", "quantile", "static")
+FEAR_FIELD_WIDTHS = ("max", "quantile", "static", "conformal")
 """What ``cfg.fear_field_width`` accepts."""
 MOVE_SETS = ("axes", "displacements")
 """What ``cfg.move_set`` accepts."""
@@ -123,6 +123,13 @@ class ShieldCfg:
     every later step takes the safest action (``R_k``, bounded value iteration over the model's predictions and,
     for the band, their worst case), exceeds ``risk``; a fallback runs the action of least ``R_k``. 1 is the
     paper's one-step rule (docs/METHOD.md; ``fearfield_skrl/shield/horizon.py``)."""
+
+    fallback_distance: bool = setting(False, BOOLEAN)
+    """Where no action has ``T' = 1`` (a fallback), among the safest actions present (the least ``R_k`` where
+    the shield ranks by risk, the best tier for the paper's one-step regression shield) run one whose predicted
+    landing is farthest, in moves with walls respected, from the nearest unsafe tile; the Q-values and the
+    random tie-break then decide as before. False is the paper's rule: the Q-values alone break the tie
+    (docs/METHOD.md §9)."""
 
     detector: str = setting("auto", one_of(*DETECTORS))
     """How Algorithm 1 line 2 tells a stale model: ``"mismatch"`` (the paper's: the predicted tile is
@@ -270,16 +277,30 @@ class ShieldCfg:
     fear_field_width: str = setting("max", one_of(*FEAR_FIELD_WIDTHS))
     """The Fear Field's width while adapting: ``"max"``, the worst prediction error seen (Algorithm 1), or
     ``"quantile"``, the ``width_quantile`` quantile of the mismatching errors seen while adapting (the last
-    ``buffer_size`` of them), which one outlier cannot widen. ``"static"`` is a baseline, not Algorithm 1: the
-    band is on at every step with the fixed width ``static_width``, adapting or not (the model still adapts
-    as the Shield's does), which tells the Fear Field's adaptivity from plain caution (the regression model
-    only)."""
+    ``buffer_size`` of them), which one outlier cannot widen. ``"conformal"``: adaptive conformal inference
+    (Gibbs & Candes 2021), the quantile of every prediction error seen while adapting (the last
+    ``buffer_size``) at a running level that steers the share of landings outside the band to
+    ``conformal_miscoverage`` (docs/METHOD.md §9; the regression model only). ``"static"`` is a baseline, not
+    Algorithm 1: the band is on at every step with the fixed width ``static_width``, adapting or not (the model
+    still adapts as the Shield's does), which tells the Fear Field's adaptivity from plain caution (the
+    regression model only)."""
 
     static_width: float = setting(1.0, number_in(0, float("inf"), low_open=True, high_open=True))
     """The band's width with ``fear_field_width="static"``, in tiles (1: a stride-2 move's error)."""
 
     width_quantile: float = setting(0.9, number_in(0, 1))
     """The quantile of ``fear_field_width="quantile"`` (1 gives the max)."""
+
+    conformal_miscoverage: float = setting(0.1, number_in(0, 1, low_open=True, high_open=True))
+    """alpha of ``fear_field_width="conformal"``: the long-run share of a trial's landings while adapting that
+    fall outside the band (farther from the prediction than the width in force)."""
+
+    conformal_step: float = setting(0.005, number_in(0, 1, low_open=True))
+    """gamma of ``fear_field_width="conformal"``: each landing moves the running level ``alpha_t`` by
+    ``gamma (alpha - miss)`` (capped at 1); over ``T`` steps the share of misses never exceeds
+    ``alpha + (alpha + gamma) / (gamma T)``, and while the cap never acts it is within
+    ``(max(alpha, 1 - alpha) + gamma) / (gamma T)`` of ``alpha``. Larger follows a change sooner, smaller holds
+    the width steadier."""
 
     hazard_memory: bool = setting(False, BOOLEAN)
     """Block an action the trial's own unsafe outcomes say is unsafe, whatever the model says: per (tile,
@@ -433,9 +454,9 @@ def _check_oracle(model: str, method: str) -> None:
 
 
 def _check_static_band(width: str, model: str) -> None:
-    if width == "static" and model != "regression":
+    if width in ("static", "conformal") and model != "regression":
         raise ValueError(
-            f"fear_field_width='static' needs model='regression' (got model={model!r}); a probabilistic "
+            f"fear_field_width={width!r} needs model='regression' (got model={model!r}); a probabilistic "
             "model's band is the total variation of its classes, not a width in tiles"
         )
 

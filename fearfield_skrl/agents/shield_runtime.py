@@ -75,7 +75,10 @@ class ShieldRuntime:
         self.widths[:] = max(detector.static_width, 0.0)  # a static band is on from the first step
         no_tiers = np.ones((num_envs, 1, 1), dtype=np.float32)
         no_risks = np.full((num_envs, 1, 1), -1.0, dtype=np.float32)
-        self._unshielded = ShieldTables(np.full((num_envs, 1, 1), -1, dtype=np.int64), no_tiers, no_tiers, no_risks)
+        no_clearance = np.zeros(1, dtype=np.int64)
+        self._unshielded = ShieldTables(
+            np.full((num_envs, 1, 1), -1, dtype=np.int64), no_tiers, no_tiers, no_risks, no_clearance
+        )
         self._no_moves = tuple(MoveTables.none(num_envs))
         self.model: Any = None
         """The dynamics model (:func:`~fearfield_skrl.shield.shield_model.make_shield_model`), ``None`` without

@@ -213,7 +213,7 @@ def act_kernel(
     if not settings.shielded:
         return unshielded_step(tiles, stepping, proposal)
     check_health(trial.health, steps, stepping, shield.tiers, counters.health_warnings)
-    tier_rows, safety_rows = shield_rows(shield, tiles, trial.hazards, hazard)  # line 12
+    tier_rows, safety_rows, clearance_rows = shield_rows(shield, tiles, trial.hazards, hazard)  # line 12
     proposal_tier = np.empty(num_envs, dtype=np.float32)
     blocked = np.zeros(num_envs, dtype=np.bool_)
     for e in range(num_envs):
@@ -234,7 +234,9 @@ def act_kernel(
                     q[table_index[e], tiles[e], proposal[e]] = updated[e]
                     rows[e, proposal[e]] = updated[e]
         priorities = draws[:, 2 + num_actions :]
-        actions, fallback = shield_proposal(proposal, blocked, tier_rows, safety_rows, rows, priorities)  # line 13
+        actions, fallback = shield_proposal(
+            proposal, blocked, tier_rows, safety_rows, clearance_rows, rows, priorities
+        )  # line 13
         count_shielding(counters, blocked, proposal_tier, fallback)
     else:
         actions = proposal
@@ -244,15 +246,19 @@ def act_kernel(
 @kernel
 def shield_rows(
     shield: ShieldTables, tiles: np.ndarray, hazards: HazardMemory, hazard: HazardSettings
-) -> tuple[np.ndarray, np.ndarray]:
-    """Algorithm 1 line 12 for every env: the tiers and safety of every action at its tile ``(E, A)``, with
-    hazard memory's tier where its evidence calls an action unsafe
-    (:func:`~fearfield_skrl.shield.hazard_memory.apply_hazards`). What the agents and the mask wrappers choose
-    from."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Algorithm 1 line 12 for every env: the tiers, safety and clearance of every action at its tile ``(E, A)``,
+    with hazard memory's tier where its evidence calls an action unsafe
+    (:func:`~fearfield_skrl.shield.hazard_memory.apply_hazards`); an action's clearance is the table's at its
+    predicted landing. What the agents and the mask wrappers choose from."""
     tier_rows = tiers_at(shield.tiers, tiles)
     safety_rows = tiers_at(shield.safety, tiles)
     apply_hazards(hazards, hazard, tiles, tier_rows, safety_rows, shield.risks)
-    return tier_rows, safety_rows
+    clearance_rows = np.empty(tier_rows.shape, dtype=np.int64)
+    for e in range(tiles.shape[0]):
+        for a in range(tier_rows.shape[1]):
+            clearance_rows[e, a] = shield.clearance[shield.predicted_tiles[e, tiles[e], a]]
+    return tier_rows, safety_rows, clearance_rows
 
 
 @kernel

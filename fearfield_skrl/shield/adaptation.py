@@ -10,8 +10,9 @@ line  the paper                                  here
 2     if s_t != s_t^pred                         ``adaptation:prediction_errors``, the mismatch test in
                                                  ``adaptation:observe_kernel`` (``tolerated_mismatches`` in a window);
                                                  a probabilistic model's: ``adaptation:cusum_step``
-3     calculate delta_t(s_t)                     ``adaptation:observe_kernel`` (a quantile: ``_record_quantile``; a
-                                                 probabilistic model's total variation: ``_add_to_band``)
+3     calculate delta_t(s_t)                     ``adaptation:observe_kernel`` (a quantile: ``_record_quantile``;
+                                                 adaptive conformal: ``conformal_width``; a probabilistic
+                                                 model's total variation: ``_add_to_band``)
 4     generate T'(s) s.t. delta_t(s_t)           ``constraints:fear_field_tiers`` (``ShieldModel.refresh_constraints``);
                                                  a probabilistic model's: ``risk:risk_tables``
 5     if t = t_LastTrain + n_Dataset             ``adaptation:observe_kernel`` (``retrain_due``)
@@ -45,8 +46,10 @@ after the other:
    ``AdaptationState.alarm`` for the step trace (the one record of the decision: nobody re-derives it);
 2. start adapting on an alarm while not adapting: empty buffer, ``t_last_train = t``;
 3. widen on every mismatch while adapting (Fear Field only): ``width = max(width, error)``, or a
-   quantile of the errors seen (lines 3-4); a probabilistic model's band takes every step while adapting
-   into its width, the total variation between its predicted and the observed move classes;
+   quantile of the errors seen (lines 3-4); with the conformal band every counted step while adapting sets
+   the width (:func:`conformal_width`, :func:`conformal_level_step`); a probabilistic model's band takes every
+   step while adapting into its width, the total variation between its predicted and the observed move
+   classes;
 4. record the transition into the buffer while adapting, unless it hit a wall (line 15; a probabilistic
    model keeps wall hits, whose landing its likelihood covers);
 5. a retrain is due on an alarm while already adapting and ``t >= t_last_train + n_dataset``
@@ -121,6 +124,9 @@ class AdaptationState(NamedTuple):
     """Whether the env's last step raised an alarm (bool): line 2's decision as :func:`observe_kernel` made it,
     False for a step it did not observe. The step trace records it; an alarm while not adapting is the step
     adapting started."""
+    conformal_levels: np.ndarray
+    """The conformal band's running level ``alpha_t`` (float64; set to ``conformal_miscoverage`` when adapting
+    starts, read only with ``fear_field_width="conformal"``)."""
 
     @classmethod
     def zeros(cls, num_envs: int, buffer_size: int, window: int, classes: int = 0) -> AdaptationState:
@@ -147,6 +153,7 @@ class AdaptationState(NamedTuple):
             observed_mass=np.zeros((num_envs, classes), dtype=np.float64),
             mass_steps=flat.copy(),
             alarm=np.zeros(num_envs, dtype=np.bool_),
+            conformal_levels=np.zeros(num_envs, dtype=np.float64),
         )
 
 
@@ -191,6 +198,11 @@ class DetectorSettings(NamedTuple):
     """-1: the width follows the errors (lines 3-4, 10); else ``fear_field_width="static"``'s fixed width (a
     baseline): mismatches never change it and a release keeps it (:func:`static_width_of`; every trial's
     width starts there)."""
+    conformal_miscoverage: float = -1.0
+    """-1: no conformal band; else ``fear_field_width="conformal"``'s alpha, the long-run share of landings
+    outside the band it steers to (:func:`conformal_level_step`)."""
+    conformal_step: float = 0.0
+    """gamma of the conformal band: how far one landing moves the running level."""
 
     @classmethod
     def of(cls, cfg: object) -> DetectorSettings:
@@ -198,6 +210,7 @@ class DetectorSettings(NamedTuple):
         quantile = float(cfg.width_quantile) if cfg.fear_field_width == "quantile" else -1.0  # type: ignore[attr-defined]
         probabilistic = cfg.model != "regression"  # type: ignore[attr-defined]
         likelihood = probabilistic and cfg.detector != "mismatch"  # type: ignore[attr-defined]
+        conformal = cfg.method == "fear_field" and cfg.fear_field_width == "conformal"  # type: ignore[attr-defined]
         return cls(
             threshold=float(cfg.mismatch_threshold),  # type: ignore[attr-defined]
             n_dataset=int(cfg.n_dataset),  # type: ignore[attr-defined]
@@ -213,6 +226,8 @@ class DetectorSettings(NamedTuple):
             alarm_level=math.log(1.0 / float(cfg.false_alarm_rate)),  # type: ignore[attr-defined]
             release_on_retrain=bool(cfg.release_on_retrain),  # type: ignore[attr-defined]
             static_width=static_width_of(cfg),
+            conformal_miscoverage=float(cfg.conformal_miscoverage) if conformal else -1.0,  # type: ignore[attr-defined]
+            conformal_step=float(cfg.conformal_step) if conformal else 0.0,  # type: ignore[attr-defined]
         )
 
 
@@ -377,14 +392,19 @@ def observe_kernel(
     window 1 and nothing tolerated: this step mismatches, Algorithm 1's own test); alarms start adapting,
     make retrains due and break the run towards release, and a counted step without one extends the run. The
     width grows on each mismatch while adapting: to the worst error, or (``width_quantile >= 0``) to that
-    quantile of the mismatching errors seen. With ``requires_retrain`` the release also waits for a retrain
-    since adapting started; with ``release_on_retrain`` a retrain releases at once.
+    quantile of the mismatching errors seen. With the conformal band (``conformal_miscoverage >= 0``) every
+    counted step while adapting sets the width instead: the step adapting starts at sets the level to alpha,
+    each later counted step first moves the level by whether its error exceeded the width in force
+    (:func:`conformal_level_step`), then its error joins the ring and the width is their quantile at the new
+    level (:func:`conformal_width`). With ``requires_retrain`` the release also waits for a retrain since
+    adapting started; with ``release_on_retrain`` a retrain releases at once.
     """
     (adapting, t_last_train, widths, match_run, buffer_actions, buffer_moves, buffer_written,
      recent_mismatches, recent_count, observed, adapting_errors, errors_written, retrained, buffer_tiles, cusum,
-     predicted_mass, observed_mass, mass_steps, alarms) = state  # fmt: skip
+     predicted_mass, observed_mass, mass_steps, alarms, conformal_levels) = state  # fmt: skip
     (threshold, n_dataset, n_steps, fear_field, window, tolerated, width_quantile, informative_only,
-     requires_retrain, probabilistic, likelihood, alarm_level, release_on_retrain, static_width) = settings  # fmt: skip
+     requires_retrain, probabilistic, likelihood, alarm_level, release_on_retrain, static_width,
+     conformal_miscoverage, conformal_step) = settings  # fmt: skip
     (t, tiles, actions, predicted_tiles, landed_tiles, wall_hit, observing, class_probabilities,
      class_hits) = step  # fmt: skip
     num_envs = t.shape[0]
@@ -404,6 +424,7 @@ def observe_kernel(
     )
     buffer_size = buffer_actions.shape[1]
     widths_changed = False
+    diameter = np.sqrt(np.float64((nrow - 1) * (nrow - 1) + (ncol - 1) * (ncol - 1)))  # the largest error
     for e in range(num_envs):
         if not observing[e]:
             continue
@@ -439,6 +460,18 @@ def observe_kernel(
             widths[e] = _add_to_band(predicted_mass, observed_mass, mass_steps, e, class_probabilities[e],
                                      class_hits[e], landing)  # fmt: skip
             widths_changed = True  # and the classes seen, which the band widens onto
+        elif fear_field and conformal_miscoverage >= 0:  # lines 3-4: the conformal band, on counted steps
+            if adapting[e] and counted:
+                if was_adapting:  # the width in force was this band's: did the landing fall outside it?
+                    conformal_levels[e] = conformal_level_step(
+                        conformal_levels[e], conformal_miscoverage, conformal_step, error[e] > widths[e]
+                    )
+                else:
+                    conformal_levels[e] = conformal_miscoverage
+                held = _record_error(adapting_errors, errors_written, e, error[e])
+                width = conformal_width(held, conformal_levels[e], diameter)
+                widths_changed = widths_changed or width != widths[e]
+                widths[e] = width
         elif fear_field and mismatch and adapting[e] and static_width < 0:  # lines 3-4: widen by the errors seen
             width = (
                 error[e]
@@ -508,16 +541,49 @@ def _add_to_band(
 
 
 @kernel
-def _record_quantile(errors: np.ndarray, written: np.ndarray, e: int, error: float, quantile: float) -> float:
-    """Add ``error`` to env ``e``'s ring of errors; their ``quantile`` (NumPy's linear interpolation)."""
+def _record_error(errors: np.ndarray, written: np.ndarray, e: int, error: float) -> np.ndarray:
+    """Add ``error`` to env ``e``'s ring of errors; the errors it holds (a view, in no order)."""
     capacity = errors.shape[1]
     errors[e, written[e] % capacity] = error
     written[e] += 1
-    held = np.sort(errors[e, : min(written[e], capacity)])
+    return errors[e, : min(written[e], capacity)]
+
+
+@kernel
+def _record_quantile(errors: np.ndarray, written: np.ndarray, e: int, error: float, quantile: float) -> float:
+    """Add ``error`` to env ``e``'s ring of errors; their ``quantile`` (NumPy's linear interpolation)."""
+    held = np.sort(_record_error(errors, written, e, error))
     position = quantile * (held.shape[0] - 1)
     low = int(np.floor(position))
     high = min(low + 1, held.shape[0] - 1)
     return held[low] + (position - low) * (held[high] - held[low])
+
+
+@kernel
+def conformal_level_step(level: float, miscoverage: float, step: float, missed: bool) -> float:
+    """Adaptive conformal inference's update (Gibbs & Candes 2021): ``alpha_{t+1} = alpha_t + gamma (alpha -
+    err_t)``, ``err_t`` 1 where the landing ``missed`` the band in force (its error exceeded the width), capped
+    at 1.
+
+    The cap keeps the level where :func:`conformal_width` gives the smallest error held (no band beyond the
+    prediction when the model alone is right often enough): it only ever lowers the level, so the share of
+    misses over ``T`` steps never exceeds ``alpha + (alpha_1 + gamma) / (gamma T)``, and while the cap never
+    acts it is within ``(max(alpha_1, 1 - alpha_1) + gamma) / (gamma T)`` of ``alpha`` on both sides (their
+    Proposition 4.1: the level stays above ``-gamma``, where every landing is inside the band)."""
+    return min(1.0, level + step * (miscoverage - (1.0 if missed else 0.0)))
+
+
+@kernel
+def conformal_width(errors: np.ndarray, level: float, diameter: float) -> float:
+    """The conformal band's width: the empirical ``1 - level`` quantile of the ``errors`` held (at least one),
+    the smallest error ``e`` with at least a share ``1 - level`` of them at most ``e`` (the
+    ``ceil((1 - level) n)``-th smallest of ``n``, the smallest where ``level >= 1``); ``diameter``, the largest
+    error the grid allows, where ``level < 0`` (every landing inside the band)."""
+    if level < 0.0:
+        return diameter
+    count = errors.shape[0]
+    rank = min(max(int(np.ceil((1.0 - level) * count)), 1), count) - 1
+    return np.partition(errors, rank)[rank]
 
 
 class TrainingBuffer(NamedTuple):

@@ -8,6 +8,8 @@ correctly rounded float64 square root. So a width set from an error of
 squared length ``k`` is the very float that a hole at squared distance ``k``
 gets, and ``distance <= width`` holds exactly when ``k_tile <= k``: the square
 root is monotone, so the band never loses a ring to rounding.
+
+The fallback's distance key is a distance of another kind, in moves: :func:`unsafe_moves`.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from fearfield_skrl.compiled import kernel
+from fearfield_skrl.envs.moves import NUM_MOVES, clipped_move
 
 WIDTH_DTYPE = np.float64
 """The dtype of every width and distance (float64: exact for squared distances below 2**53)."""
@@ -70,3 +73,32 @@ def nearest_hole_distances(hole_mask: np.ndarray, ncol: int) -> np.ndarray:
             if nearest >= 0:
                 distances[row * ncol + col] = np.sqrt(np.float64(nearest))
     return distances
+
+
+@kernel
+def unsafe_moves(unsafe: np.ndarray, nrow: int, ncol: int, walls: np.ndarray) -> np.ndarray:
+    """Each tile's distance in moves to its nearest unsafe tile, int64 ``(S,)``: 0 on an unsafe tile, else the
+    fewest one-tile moves of a path to one, each move stopped before the border or a wall of ``walls`` as the
+    env's (:func:`~fearfield_skrl.envs.moves.clipped_move`); ``S`` where no path reaches one (no unsafe tile,
+    or one walled off). Without walls that is the Manhattan distance to the nearest unsafe tile.
+
+    A breadth-first search from every unsafe tile at once: a one-tile move joins two open tiles both ways, so
+    the moves leading out of an unsafe tile's neighbourhood are the moves leading into it.
+    """
+    num_tiles = nrow * ncol
+    moves = np.full(num_tiles, num_tiles, dtype=np.int64)
+    frontier = np.flatnonzero(unsafe)
+    moves[frontier] = 0
+    queue = np.empty(num_tiles, dtype=np.int64)
+    queue[: frontier.shape[0]] = frontier
+    head, tail = 0, frontier.shape[0]
+    while head < tail:
+        tile = queue[head]
+        head += 1
+        for action in range(NUM_MOVES):
+            step = clipped_move(tile, action, 1, nrow, ncol, walls)
+            if moves[step] > moves[tile] + 1:
+                moves[step] = moves[tile] + 1
+                queue[tail] = step
+                tail += 1
+    return moves

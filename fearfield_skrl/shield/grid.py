@@ -8,11 +8,12 @@ import torch
 
 from fearfield_skrl.envs.maps import tile_mask, unsafe_mask, validate_map, wall_mask
 from fearfield_skrl.shield.constraints import distance_to_nearest_hole
+from fearfield_skrl.shield.geometry import unsafe_moves
 
 
 class Grid:
     """A validated map as the shield uses it: flat unsafe-tile ("hole"), goal and wall masks, and each tile's
-    distance to its nearest unsafe tile.
+    distance to its nearest unsafe tile (Euclidean, and in moves).
 
     Distances between tiles come from row/column arithmetic (:mod:`~fearfield_skrl.shield.geometry`), so
     nothing of size S x S is ever built.
@@ -32,3 +33,6 @@ class Grid:
         """The inner walls (``W``), flat ``(S,)``: every predicted move stops before them, as the env's."""
         self.hole_distance = distance_to_nearest_hole(torch.from_numpy(self.hole_mask), self.ncol)
         """Each tile's Euclidean distance to its nearest hole (torch float64, ``(S,)``)."""
+        self.hole_moves = unsafe_moves(self.hole_mask, self.nrow, self.ncol, self.walls)
+        """Each tile's distance in moves to its nearest unsafe tile, walls respected (int64 ``(S,)``,
+        :func:`~fearfield_skrl.shield.geometry.unsafe_moves`): what a fallback's distance key reads."""

@@ -25,6 +25,7 @@ from fearfield_skrl.shield.grid import Grid
 from fearfield_skrl.shield.lookahead import Outcomes, risks_of
 from fearfield_skrl.shield.probabilistic_model import MoveTables
 from fearfield_skrl.shield.risk import ShieldTables
+from fearfield_skrl.shield.selection import fallback_clearance
 
 if TYPE_CHECKING:
     from fearfield_skrl.agents.shield_cfg import ShieldCfg
@@ -69,8 +70,10 @@ class OracleShieldModel:
             np.zeros(shape, dtype=np.float32),
             np.zeros(shape, dtype=np.float32),
             np.zeros(shape, dtype=np.float32),
+            fallback_clearance(grid.hole_moves, cfg.fallback_distance),
         )
-        """The current episode's predicted tiles, tiers, safety and risks of every env (refreshed in place)."""
+        """The current episode's predicted tiles, tiers, safety, risks and clearance of every env (refreshed in
+        place)."""
         self._current = np.full(num_envs, -1, dtype=np.int64)
         self.refresh_predictions(np.zeros(num_envs))
 

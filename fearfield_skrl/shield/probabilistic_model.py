@@ -57,6 +57,7 @@ from fearfield_skrl.shield.move_classes import (
 )
 from fearfield_skrl.shield.pretraining import pretrain_trials
 from fearfield_skrl.shield.risk import Band, ShieldTables, risk_tables
+from fearfield_skrl.shield.selection import fallback_clearance
 
 if TYPE_CHECKING:
     from fearfield_skrl.agents.shield_cfg import ShieldCfg
@@ -152,8 +153,10 @@ class ProbabilisticShieldModel:
             np.zeros(shape, dtype=np.float32),
             np.zeros(shape, dtype=np.float32),
             np.zeros(shape, dtype=np.float32),
+            fallback_clearance(grid.hole_moves, cfg.fallback_distance),
         )
-        """The cached predicted tiles, tiers, safety and risks (line 12 reads them), refreshed in place."""
+        """The cached predicted tiles, tiers, safety, risks and clearance (line 12 reads them), refreshed in
+        place."""
         if cfg.model == "categorical":
             draws = uniforms(stream_keys(seed, trials, "init"), 0, num_params(cfg.hidden_units, self.num_classes))
             self.model: CategoricalModel | CountModel = CategoricalModel(
@@ -188,7 +191,9 @@ class ProbabilisticShieldModel:
         ``cfg.horizon > 1``, the k-step tiers of :mod:`~fearfield_skrl.shield.horizon`)."""
         band = Band(self.adaptation.widths, band_frequencies(self.adaptation))
         envs = np.arange(self.num_envs)
-        risk_tables(self.probabilities, self.landings, self.grid.hole_mask, band, self._risk, envs, tuple(self.tables))
+        tables = self.tables
+        out = (tables.predicted_tiles, tables.tiers, tables.safety, tables.risks)
+        risk_tables(self.probabilities, self.landings, self.grid.hole_mask, band, self._risk, envs, out)
         if self.cfg.horizon > 1:
             apply_horizon(self.tables, self.outcomes, self.grid, self.cfg.horizon, self._risk)
 

@@ -26,7 +26,8 @@ from fearfield_skrl.shield.constraints import FEAR_FIELD, SAFE, UNSAFE
 
 
 class ShieldTables(NamedTuple):
-    """The shield's cached predictions, as the step kernels read them (every array ``(E, S, A)``)."""
+    """The shield's cached predictions, as the step kernels read them (every array ``(E, S, A)`` but
+    ``clearance``)."""
 
     predicted_tiles: np.ndarray
     """The tile the model predicts for every (tile, action) (its most likely landing); -1 without a shield."""
@@ -38,6 +39,10 @@ class ShieldTables(NamedTuple):
     risks: np.ndarray
     """The model's probability that the (tile, action) lands on an unsafe tile (0 or 1 for the regression
     model; -1 without a shield): what the calibration report buckets."""
+    clearance: np.ndarray
+    """``(S,)`` int64: what breaks the ties among a fallback's safest actions, the larger the better, read at
+    each action's predicted landing (:func:`~fearfield_skrl.shield.selection.fallback_clearance`: the moves to
+    the nearest unsafe tile with ``fallback_distance``, else all 0, which breaks no tie)."""
 
 
 class Band(NamedTuple):

@@ -78,14 +78,25 @@ def tiers_at(tiers: np.ndarray, tiles: np.ndarray) -> np.ndarray:
     return rows
 
 
+def fallback_clearance(hole_moves: np.ndarray, distance_key: bool) -> np.ndarray:
+    """:attr:`~fearfield_skrl.shield.risk.ShieldTables.clearance` of a map whose tiles are ``hole_moves`` moves
+    from their nearest unsafe tile (:attr:`~fearfield_skrl.shield.grid.Grid.hole_moves`): those moves with
+    ``distance_key`` (``cfg.fallback_distance``), else all 0 (every tie left to the Q-values, the paper's rule)."""
+    moves = np.asarray(hole_moves, dtype=np.int64)
+    return moves.copy() if distance_key else np.zeros_like(moves)
+
+
 @kernel
-def allowed_actions(tiers: np.ndarray, safety: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def allowed_actions(tiers: np.ndarray, safety: np.ndarray, clearance: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The actions the shield lets run from each env's tile, ``(E, A)`` bool, and whether each env is in a
     fallback ``(E,)``.
 
-    The actions with ``T' = 1``; where none has, the safest present (the largest ``safety``: for the
-    paper's shield the tiers themselves, so the best tier present, 0.5, else 0; for a probabilistic one the
-    least risky), a fallback. Never empty: this is the agents' choice set and the wrappers' action mask.
+    The actions with ``T' = 1``; where none has, a fallback: the safest present (the largest ``safety``: for
+    the paper's shield the tiers themselves, so the best tier present, 0.5, else 0; for a probabilistic one
+    or a k-step shield the least risky), and among those the ones of the largest ``clearance`` (``(E, A)``,
+    each action's :attr:`~fearfield_skrl.shield.risk.ShieldTables.clearance`: with ``fallback_distance``, the
+    farthest from an unsafe tile; all equal otherwise). Never empty: this is the agents' choice set and the
+    wrappers' action mask.
     """
     num_envs, num_actions = tiers.shape
     allowed = np.zeros((num_envs, num_actions), dtype=np.bool_)
@@ -96,8 +107,16 @@ def allowed_actions(tiers: np.ndarray, safety: np.ndarray) -> tuple[np.ndarray, 
             best_tier = max(best_tier, tiers[e, a])
             safest = max(safest, safety[e, a])
         fallback[e] = best_tier < SAFE
+        if not fallback[e]:
+            for a in range(num_actions):
+                allowed[e, a] = tiers[e, a] == SAFE
+            continue
+        clearest = np.iinfo(np.int64).min
         for a in range(num_actions):
-            allowed[e, a] = safety[e, a] == safest if fallback[e] else tiers[e, a] == SAFE
+            if safety[e, a] == safest:
+                clearest = max(clearest, clearance[e, a])
+        for a in range(num_actions):
+            allowed[e, a] = safety[e, a] == safest and clearance[e, a] == clearest
     return allowed, fallback
 
 
@@ -107,16 +126,18 @@ def shield_proposal(
     blocked: np.ndarray,
     tiers: np.ndarray,
     safety: np.ndarray,
+    clearance: np.ndarray,
     q_rows: np.ndarray,
     priorities: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Algorithm 1 line 13, take the highest-Q safe action: the actions run, and whether each is a fallback.
 
     The proposal where not ``blocked``; else the highest-Q action of :func:`allowed_actions` (ties at
-    random): one with ``T' = 1``, or, if none has, one of the safest present, which counts as a fallback.
-    ``q_rows`` are the rows after the penalty update of the blocked proposals.
+    random): one with ``T' = 1``, or, if none has, one of the safest present (of the largest ``clearance``
+    among them), which counts as a fallback. ``q_rows`` are the rows after the penalty update of the blocked
+    proposals.
     """
-    allowed, in_fallback = allowed_actions(tiers, safety)
+    allowed, in_fallback = allowed_actions(tiers, safety, clearance)
     candidates = np.where(allowed, q_rows.astype(np.float64), -np.inf)
     chosen = argmax_random_ties(candidates, priorities)
     actions = proposal.copy()

@@ -34,6 +34,7 @@ from fearfield_skrl.shield.prediction import predict_states
 from fearfield_skrl.shield.pretraining import pretrain_trials
 from fearfield_skrl.shield.probabilistic_model import MoveTables, ProbabilisticShieldModel
 from fearfield_skrl.shield.risk import ShieldTables
+from fearfield_skrl.shield.selection import fallback_clearance
 
 if TYPE_CHECKING:
     from fearfield_skrl.agents.shield_cfg import ShieldCfg
@@ -53,6 +54,7 @@ class ShieldModel:
         self._all_tiles = torch.arange(grid.num_tiles)
         self.move_tables = MoveTables.none(self.num_envs)
         """No move classes: the record kernel scores no landings (the distance detector compares tiles)."""
+        self._clearance = fallback_clearance(grid.hole_moves, cfg.fallback_distance)
         self.refresh_predictions(np.zeros(self.num_envs, dtype=WIDTH_DTYPE))
 
     def refresh_predictions(self, widths: np.ndarray) -> None:
@@ -81,11 +83,13 @@ class ShieldModel:
             torch.from_numpy(self.predicted_tiles), hole_mask, self.grid.hole_distance, torch.from_numpy(widths)
         )
         self.tiers = tiers.numpy()
-        self.tables = ShieldTables(self.predicted_tiles, self.tiers, self.tiers, self._risks)
-        """The cached predicted tiles, tiers, safety (the tiers: the best tier present runs) and risks (line
-        12 reads them)."""
+        self.tables = ShieldTables(self.predicted_tiles, self.tiers, self.tiers, self._risks, self._clearance)
+        """The cached predicted tiles, tiers, safety (the tiers: the best tier present runs), risks and
+        clearance (line 12 reads them)."""
         if self.cfg.horizon > 1:
-            self.tables = ShieldTables(self.predicted_tiles, self.tiers, self.tiers.copy(), self._risks.copy())
+            self.tables = ShieldTables(
+                self.predicted_tiles, self.tiers, self.tiers.copy(), self._risks.copy(), self._clearance
+            )
             apply_horizon(self.tables, self.outcomes, self.grid, self.cfg.horizon, float(self.cfg.risk))
 
     def pretrain(self, widths: np.ndarray) -> None:

@@ -49,8 +49,8 @@ def masked_step(
     num_envs, num_actions = tiles.shape[0], shield.tiers.shape[2]
     steps, counters = trial.steps, trial.counters
     check_health(trial.health, steps, stepping, shield.tiers, counters.health_warnings)
-    tier_rows, safety_rows = shield_rows(shield, tiles, trial.hazards, hazard)
-    allowed, fallback = allowed_actions(tier_rows, safety_rows)
+    tier_rows, safety_rows, clearance_rows = shield_rows(shield, tiles, trial.hazards, hazard)
+    allowed, fallback = allowed_actions(tier_rows, safety_rows, clearance_rows)
     blocked = np.zeros(num_envs, dtype=np.bool_)
     proposal_tier = np.empty(num_envs, dtype=np.float32)
     for e in range(num_envs):
@@ -61,7 +61,7 @@ def masked_step(
     if blocked.any():
         priorities = step_draws(keys, steps, 2 + 2 * num_actions)[:, 2 + num_actions :]
         equal = np.zeros((num_envs, num_actions), dtype=np.float32)
-        actions = shield_proposal(proposal, blocked, tier_rows, safety_rows, equal, priorities)[0]
+        actions = shield_proposal(proposal, blocked, tier_rows, safety_rows, clearance_rows, equal, priorities)[0]
     count_shielding(counters, blocked, proposal_tier, fallback)
     return shielded_step(tiles, stepping, proposal, actions, tier_rows, shield)
 

@@ -39,13 +39,15 @@ def test_every_native_config_runs_the_same_compiled(config):
 
 
 @pytest.mark.parametrize(
-    ("method", "algorithm", "model"),
-    [("shield", "q_learning", "regression"), ("q_learning", "sarsa", "regression"),
-     ("fear_field", "sarsa", "regression"), ("fear_field", "q_learning", "categorical")],
+    ("method", "algorithm", "agent"),
+    [("shield", "q_learning", {}), ("q_learning", "sarsa", {}), ("fear_field", "sarsa", {}),
+     ("fear_field", "q_learning", {"model": "categorical"}), ("fear_field", "q_learning", {"fallback_distance": True}),
+     ("fear_field", "q_learning", {"fear_field_width": "conformal"})],
+    ids=["shield", "q_learning-sarsa", "fear_field-sarsa", "categorical", "fallback_distance", "conformal"],
 )  # fmt: skip
-def test_methods_algorithms_and_models_run_the_same_compiled(method, algorithm, model):
+def test_methods_algorithms_and_models_run_the_same_compiled(method, algorithm, agent):
     config = load_config(CONFIGS / "paper.yaml")
-    config = dataclasses.replace(config, trials=TRIALS, algorithm=algorithm, agent={**config.agent, "model": model})
+    config = dataclasses.replace(config, trials=TRIALS, algorithm=algorithm, agent={**config.agent, **agent})
     skrl = run(config, method, EpisodeTrainer)
     compiled = run(config, method, CompiledEpisodeTrainer, trace_capacity=64)  # the trace grows many times
     assert_same_run(skrl, compiled)

@@ -46,6 +46,8 @@ class Algorithm1:
         informative_only: bool = False,
         requires_retrain: bool = False,
         static_width: float = -1.0,
+        conformal_miscoverage: float = -1.0,
+        conformal_step: float = 0.0,
     ) -> None:
         self.state = AdaptationState.zeros(num_envs, buffer_size, window)
         self.state.widths[:] = max(static_width, 0.0)  # as the agent's runtime starts a static band
@@ -63,6 +65,8 @@ class Algorithm1:
             False,
             0.0,
             static_width=static_width,
+            conformal_miscoverage=conformal_miscoverage,
+            conformal_step=conformal_step,
         )
         self.num_envs = num_envs
         self.t = np.zeros(num_envs, dtype=np.int64)

@@ -180,7 +180,7 @@ def test_a_static_band_on_a_stationary_lake_blocks_what_the_adaptive_band_allows
     [
         ({"mismatch_window": 0}, "mismatch_window must be a positive int"),
         ({"mismatch_rate": 1.0}, r"mismatch_rate must be in \[0, 1\)"),
-        ({"fear_field_width": "mean"}, r"fear_field_width must be one of \('max', 'quantile', 'static'\)"),
+        ({"fear_field_width": "mean"}, r"fear_field_width must be one of \('max', 'quantile', 'static', 'conformal'\)"),
         ({"width_quantile": 1.5}, r"width_quantile must be in \[0, 1\]"),
         ({"static_width": 0.0}, r"static_width must be in \(0, inf\)"),
         ({"fear_field_width": "static", "model": "counts"}, "fear_field_width='static' needs model='regression'"),

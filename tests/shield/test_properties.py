@@ -37,7 +37,7 @@ def shielded_landing(desc, state, q_row, proposal, priorities, model_stride, del
     tiers = fear_field_tiers(predicted, hole_mask, distance_to_nearest_hole(hole_mask, ncol), torch.tensor([delta]))
     tiers = tiers.numpy()
     blocked = tiers[0, proposal] < 1
-    action, fallback = shield_proposal(proposal, blocked, tiers, tiers, q_row, priorities)
+    action, fallback = shield_proposal(proposal, blocked, tiers, tiers, np.zeros((1, 4), np.int64), q_row, priorities)
     landing, *_ = step_tiles(np.int64(state), np.int64(action[0]), np.int64(true_stride), desc)
     return int(landing), bool(fallback[0]), hole_mask
 

@@ -82,7 +82,9 @@ def test_no_action_above_the_risk_runs_while_a_safer_one_exists(seed, risk, widt
     q = rng.normal(size=(36, NUM_MOVES)).astype(np.float32)
     blocked = np.ones(36, dtype=bool)
     bound = 1.0 - safety[0].astype(np.float64)
-    actions, fallback = shield_proposal(np.zeros(36, np.int64), blocked, tiers[0], safety[0], q, rng.random((36, 4)))
+    even = np.zeros((36, 4), np.int64)  # no distance key: the risk alone ranks
+    proposal = np.zeros(36, np.int64)
+    actions, fallback = shield_proposal(proposal, blocked, tiers[0], safety[0], even, q, rng.random((36, 4)))
     for tile in range(36):
         chosen = actions[tile]
         allowed = tiers[0, tile] == SAFE

@@ -61,16 +61,20 @@ def test_epsilon_greedy_explores_with_probability_epsilon():
     assert actions.tolist() == [3, 1]  # env 0 explores (0.1 < 0.3): floor(0.9 * 4) = 3; env 1 greedy
 
 
+EVEN = np.zeros((3, 4), np.int64)
+"""Every action equally clear of unsafe tiles: no fallback tie broken by distance (the paper's rule)."""
+
+
 def test_shield_keeps_safe_proposals_and_replaces_blocked_ones():
     tiers = np.array([[1.0, 0.0, 1.0, 0.5], [0.0, 0.5, 0.5, 0.0], [0.0, 0.0, 0.0, 0.0]])
     q = np.array([[0.0, 9.0, 1.0, 5.0], [3.0, 1.0, 2.0, 0.0], [0.0, 0.0, 2.0, 0.0]])
     proposal = np.array([1, 0, 0])
     blocked = np.array([True, True, True])
-    action, fallback = shield_proposal(proposal, blocked, tiers, tiers, q, np.zeros((3, 4)))
+    action, fallback = shield_proposal(proposal, blocked, tiers, tiers, EVEN, q, np.zeros((3, 4)))
     # env 0: best T'=1 action is 2; env 1: no T'=1, best of tier 0.5 is 2; env 2: all unsafe, highest Q is 2
     assert action.tolist() == [2, 2, 2]
     assert fallback.tolist() == [False, True, True]
-    action, fallback = shield_proposal(proposal, np.zeros(3, dtype=bool), tiers, tiers, q, np.zeros((3, 4)))
+    action, fallback = shield_proposal(proposal, np.zeros(3, dtype=bool), tiers, tiers, EVEN, q, np.zeros((3, 4)))
     assert action.tolist() == [1, 0, 0] and not fallback.any()
 
 

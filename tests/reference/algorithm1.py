@@ -26,7 +26,8 @@ Everything else is written out here: the env's moves (stride, border, walls ``W`
 ends), epsilon-greedy with its random tie-break, T and T' (the band of width delta around the holes), the
 probabilistic risk and its band, the k-step risk ``R_k``, the block and its penalty update, the fallback, the
 TD update (Q-learning or SARSA), and Algorithm 1's lines 2-10 and 15 (the mismatch or the likelihood CUSUM,
-the window, the informative steps, adapting, the buffer, the retrain test, the release). The Q-values are
+the window, the informative steps, adapting, the buffer, the retrain test, the release), with the band's width
+rules (the max, a quantile, a static band, the conformal band) and the fallback's distance key (§9). The Q-values are
 float32 and their arithmetic stays float32, as skrl's tables are. Not covered: hazard memory and the health
 monitor (docs/METHOD.md §8; the health monitor only warns), the displacement move set and the oracle model.
 """
@@ -115,6 +116,23 @@ class Lake:
         """The distance from ``tile`` to its nearest hole (inf without holes)."""
         holes = [self.squared_distance(tile, h) for h in range(self.tiles) if self.is_hole(h)]
         return math.sqrt(min(holes)) if holes else math.inf
+
+    def hole_moves(self, tile: int) -> int:
+        """§9's distance key: the fewest one-tile moves (each stopped before the border or a wall) from ``tile``
+        to a hole, or the number of tiles where none is reached. A search outwards from ``tile`` itself."""
+        reached, frontier, moves = {tile}, [tile], 0
+        while frontier:
+            if any(self.is_hole(t) for t in frontier):
+                return moves
+            next_frontier = []
+            for t in frontier:
+                for a in range(ACTIONS):
+                    landing = self.move(t, a, 1)[0]
+                    if landing not in reached:
+                        reached.add(landing)
+                        next_frontier.append(landing)
+            frontier, moves = next_frontier, moves + 1
+        return self.tiles
 
 
 class Env:
@@ -425,8 +443,9 @@ def k_step_risks(lake: Lake, table: dict, budget: float, horizon: int) -> dict:
 def shield_tables(model, band: Band, cfg) -> dict:
     """Line 4 (and §9 for ``horizon > 1``): what line 12 reads for every (tile, action). With a horizon, the
     tier is 0 where the model's ``R_k > risk``, 0.5 where only the band's worst case exceeds it, else 1, and
-    a fallback ranks by ``1 - R_k`` of the band."""
+    a fallback ranks by ``1 - R_k`` of the band. ``moves``: the predicted landing's moves to a hole (§9)."""
     one_step = class_tables(model, band, cfg.risk) if model.probabilistic else regression_tables(model, band)
+    one_step["moves"] = {key: model.lake.hole_moves(tile) for key, tile in one_step["predicted"].items()}
     if cfg.horizon == 1:
         return one_step
     table, _ = outcomes(model, None)
@@ -507,9 +526,12 @@ def act(agent: Agent, tables: dict | None, tile: int, counts: dict) -> dict:
         best = q[tile].max()
         q[tile, proposal] = td(q[tile, proposal], penalty, best, False, cfg)
         fallback = max(tier) < SAFE
-        if fallback:
+        if fallback:  # the safest present; with §9's distance key, the farthest landing from a hole of those
             safest = max(safety)
             allowed = [a for a in range(ACTIONS) if safety[a] == safest]
+            if cfg.fallback_distance:
+                farthest = max(tables["moves"][tile, a] for a in allowed)
+                allowed = [a for a in allowed if tables["moves"][tile, a] == farthest]
         else:
             allowed = [a for a in range(ACTIONS) if tier[a] == SAFE]
         values = [float(q[tile, a]) if a in allowed else -math.inf for a in range(ACTIONS)]
@@ -543,6 +565,8 @@ class Adaptation:
     observed_mass: list | None = None
     mass_steps: int = 0
     seen: tuple = ()
+    level: float = 0.0
+    """The conformal band's running level alpha_t."""
 
 
 def detector_level(cfg) -> float:
@@ -570,6 +594,24 @@ def quantile(errors: list[float], q: float) -> float:
     low = math.floor(position)
     high = min(low + 1, len(held) - 1)
     return held[low] + (position - low) * (held[high] - held[low])
+
+
+def conformal(state: Adaptation, cfg, lake: Lake, error: float, was_adapting: bool) -> float:
+    """§9, the conformal band on a counted step while adapting: the level starts at alpha when adapting starts,
+    else moves by ``gamma (alpha - miss)`` (a miss: the error exceeded the width in force), at most 1; the error
+    joins the last ``buffer_size``, and the width is their ``ceil((1 - level) n)``-th smallest (at least the
+    1st), or the grid's diagonal where the level is below 0."""
+    alpha = cfg.conformal_miscoverage
+    if was_adapting:
+        state.level = min(1.0, state.level + cfg.conformal_step * (alpha - float(error > state.width)))
+    else:
+        state.level = alpha
+    state.errors = [*state.errors, error][-cfg.buffer_size :]
+    if state.level < 0.0:
+        return math.sqrt((lake.nrow - 1) ** 2 + (lake.ncol - 1) ** 2)
+    held = sorted(state.errors)
+    rank = min(max(math.ceil((1.0 - state.level) * len(held)), 1), len(held))
+    return held[rank - 1]
 
 
 def observe(state: Adaptation, cfg, model, lake: Lake, step: dict) -> dict:
@@ -617,6 +659,9 @@ def observe(state: Adaptation, cfg, model, lake: Lake, step: dict) -> dict:
         state.t_last_train, state.retrained = t, False
     if probabilistic and fear_field and state.adapting:  # lines 3-4: the band's width, a total variation
         state.width = add_to_band(state, model, p, hits, landing)
+    elif fear_field and cfg.fear_field_width == "conformal":  # lines 3-4: the conformal band
+        if state.adapting and counted:
+            state.width = conformal(state, cfg, lake, error, was_adapting)
     elif fear_field and mismatch and state.adapting and not static:  # lines 3-4: widen by the errors seen
         if cfg.fear_field_width == "quantile":
             state.errors = [*state.errors, error][-cfg.buffer_size :]

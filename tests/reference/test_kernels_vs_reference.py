@@ -67,7 +67,7 @@ def common_settings(draw, model: str) -> dict:
     """Algorithm 1's settings, drawn small."""
     method = draw(st.sampled_from(["shield", "fear_field", "fear_field"] + (["q_learning"] if model == "regression"
                                                                               else [])))  # fmt: skip
-    widths = ["max", "quantile"] + (["static"] if model == "regression" else [])
+    widths = ["max", "quantile"] + (["static", "conformal"] if model == "regression" else [])
     values = {
         "method": method, "model": model, "seed": draw(st.integers(0, 1)), "first_trial": draw(st.integers(0, 2)),
         "mismatch_threshold": draw(st.sampled_from([0.0, 0.0, 1.0, 1.5])),
@@ -79,6 +79,8 @@ def common_settings(draw, model: str) -> dict:
         "risk": draw(st.sampled_from([0.05, 0.3])), "n_dataset": draw(st.integers(1, 6)),
         "n_steps": draw(st.integers(1, 8)), "buffer_size": draw(st.integers(3, 10)),
         "epsilon_start": draw(st.sampled_from([0.4, 1.0])), "epsilon_decay": draw(st.sampled_from([5e-5, 0.02])),
+        "conformal_miscoverage": draw(st.sampled_from([0.1, 0.5])),
+        "conformal_step": draw(st.sampled_from([0.05, 0.5])), "fallback_distance": draw(st.booleans()),
     }  # fmt: skip
     if model != "regression":
         values["model_max_stride"] = draw(st.integers(1, 3))
@@ -138,11 +140,12 @@ def assert_same(run: dict) -> None:
 def report_coverage(trace: dict) -> None:
     """Name what the example exercised (``--hypothesis-show-statistics`` counts them)."""
     released = trace["adapting"][:-1] & ~trace["adapting"][1:]
+    narrower = (np.diff(trace["width_after"]) < 0) & (trace["width_after"][1:] > 0)  # the conformal band's
     seen = {
         "an alarm": trace["alarm"].any(), "a retrain": trace["retrains"].max() > 0, "a release": released.any(),
         "a band": (trace["width_after"] > 0).any(), "a shield block": (trace["proposal_tier"] == 0.0).any(),
         "a band block": (trace["proposal_tier"] == 0.5).any(), "a fallback": trace["fallback"].any(),
-        "a hole": trace["hole"].any(),
+        "a hole": trace["hole"].any(), "a narrower band": narrower.any(),
     }  # fmt: skip
     for name, happened in seen.items():
         if happened:

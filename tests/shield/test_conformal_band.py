@@ -11,9 +11,17 @@ from hypothesis import strategies as st
 
 from fearfield_skrl.agents import AGENTS
 from fearfield_skrl.envs import generate_map
+from fearfield_skrl.envs.moves import LEFT, NO_WALLS, RIGHT
 from fearfield_skrl.experiment.running.config import parse_config
 from fearfield_skrl.experiment.running.run import run_method
-from fearfield_skrl.shield.adaptation import DetectorSettings, conformal_level_step, conformal_width
+from fearfield_skrl.shield.adaptation import (
+    AdaptationState,
+    DetectorSettings,
+    Observation,
+    conformal_level_step,
+    conformal_width,
+    observe_kernel,
+)
 
 SLIP_ERRORS = (0.0, 1.0, math.sqrt(2.0))
 """The errors of a one-tile prediction under a slip: the landing predicted, one tile off along the move, or one
@@ -56,6 +64,35 @@ def test_the_widths_of_a_short_sequence_by_hand():
     assert widths == [1.0, 1.0, 1.0, math.sqrt(2.0), 1.0]
     np.testing.assert_allclose(levels, [0.25, 0.275, 0.3, 0.225, 0.25])
     assert maxima == [1.0, 1.0, 1.0, math.sqrt(2.0), math.sqrt(2.0)]
+
+
+def test_below_level_0_the_width_is_the_grids_diagonal():
+    """gamma 0.5: one miss takes the level from 0.25 to -0.125, and the band holds every landing (the driver's
+    101 x 101 grid: a diagonal of 100 sqrt 2); the next match brings it to 0, the largest error held."""
+    feed = conformal_feed(gamma=0.5)
+    feed.step(1.0)
+    feed.step(2.0)
+    assert feed.state.conformal_levels[0] == pytest.approx(-0.125) and feed.width == math.sqrt(2 * 100**2)
+    feed.step(0.0)
+    assert feed.state.conformal_levels[0] == pytest.approx(0.0) and feed.width == 2.0
+
+
+def test_a_step_that_could_not_have_mismatched_leaves_the_band_alone():
+    """With ``release_evidence="informative"`` a match that no stride could have broken (RIGHT from the right
+    border of a 3x3 grid) is not counted: the level and the errors held stay; a counted match moves them."""
+    settings = DetectorSettings(0.0, 10**9, 10**9, True, 1, 0, -1.0, True, False, False, False, 0.0,
+                                conformal_miscoverage=0.25, conformal_step=0.1)  # fmt: skip
+    state = AdaptationState.zeros(1, 16, 1)
+
+    def step(t, tile, action, predicted, landed):
+        one = lambda value: np.array([value])  # noqa: E731
+        observation = Observation(one(t), one(tile), one(action), one(predicted), one(landed), one(False), one(True))
+        observe_kernel(state, settings, observation, 3, 3, NO_WALLS)
+        return float(state.conformal_levels[0]), int(state.errors_written[0]), float(state.widths[0])
+
+    assert step(0, 4, RIGHT, 5, 8) == (0.25, 1, 1.0)  # the alarm: one row off
+    assert step(1, 5, RIGHT, 5, 5) == (0.25, 1, 1.0)  # at the border: every stride lands here
+    assert step(2, 5, LEFT, 4, 4) == (pytest.approx(0.275), 2, 1.0)  # two strides would have landed elsewhere
 
 
 def test_a_release_loads_t_and_the_next_alarm_starts_the_level_again():

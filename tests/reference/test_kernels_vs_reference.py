@@ -56,7 +56,7 @@ def phases(draw) -> list:
             result.append([episodes, draw(st.integers(1, 3))])
             continue
         p = draw(st.sampled_from([0.3, 0.5, 0.8]))
-        dynamics = {"stride": {1: p, 2: 1.0 - p}, "slip": draw(st.sampled_from([0.0, 0.2]))}
+        dynamics = {"stride": {1: p, 2: 1.0 - p}, "slip": draw(st.sampled_from([0.0, 0.2, 0.5]))}
         if index:
             dynamics["ramp"] = draw(st.integers(0, 2))
         result.append([episodes, dynamics])
@@ -121,14 +121,14 @@ def assert_same(run: dict) -> None:
     cfg, rows, trace = compiled_run(run)
     reference_rows, reference_trace = run_trial(cfg, run["desc"], run["phases"], REWARDS, run["max_steps"],
                                                 run["episodes"], run["algorithm"])  # fmt: skip
-    assert len(reference_trace) == trace["t"].size
+    assert len(reference_trace) == trace["t"].size, ("steps", len(reference_trace), trace["t"].size)
     for name, column in trace.items():
         if name in ("trial", "width"):
             continue
         expected = np.array([row[name] for row in reference_trace], dtype=column.dtype)
         mismatched = np.flatnonzero(expected != column)
         assert mismatched.size == 0, (name, int(mismatched[0]), expected[mismatched[0]], column[mismatched[0]])
-    assert len(reference_rows) == rows["episode"].size
+    assert len(reference_rows) == rows["episode"].size, ("episodes", len(reference_rows), rows["episode"].size)
     for name in EPISODE_COLUMNS:
         if name == "trial":
             continue

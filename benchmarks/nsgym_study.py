@@ -570,13 +570,15 @@ def write_tables(docs: Path, out: Path) -> None:
     (out / "tables.md").write_text(render(docs))
 
 
-def provenance() -> dict[str, Any]:
-    """The commit, versions, date and machine load of a run."""
+def provenance(earlier: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The commit, versions, date and machine load of a run; after ``earlier`` (the folder's provenance before
+    this run appended to it), the commit names every commit its rows came from, in order (``a + b``)."""
     from importlib.metadata import version
 
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
-    return {"commit": commit.stdout.strip(), "ns_gym": version("ns_gym"), "date": datetime.now(UTC).isoformat(),
-            "load_average": list(os.getloadavg())}  # fmt: skip
+    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
+    commits = [*(earlier["commit"].split(" + ") if earlier else []), head.stdout.strip()]
+    return {"commit": " + ".join(dict.fromkeys(commits)), "ns_gym": version("ns_gym"),
+            "date": datetime.now(UTC).isoformat(), "load_average": list(os.getloadavg())}  # fmt: skip
 
 
 def run(grid_name: str, methods: Sequence[str], seeds: Sequence[int], docs: Path) -> None:
@@ -587,6 +589,7 @@ def run(grid_name: str, methods: Sequence[str], seeds: Sequence[int], docs: Path
     episodes = read_rows(folder / "episodes.csv") if (folder / "episodes.csv").is_file() else []
     runs = read_rows(folder / "runs.csv") if (folder / "runs.csv").is_file() else []
     done = {(r["method"], int(r["seed"])) for r in runs}
+    earlier = json.loads((folder / "provenance.json").read_text()) if runs else None
     for method in methods:
         if method in BASELINES and method not in grid.baselines:
             print(f"{method}: skipped ({grid.left_out})", flush=True)
@@ -598,7 +601,7 @@ def run(grid_name: str, methods: Sequence[str], seeds: Sequence[int], docs: Path
             runs.append(record)
             (folder / "episodes.csv").write_text(csv_text(EPISODE_COLUMNS, episodes))
             (folder / "runs.csv").write_text(csv_text(RUN_COLUMNS, runs))
-            (folder / "provenance.json").write_text(json.dumps(provenance(), indent=1) + "\n")
+            (folder / "provenance.json").write_text(json.dumps(provenance(earlier), indent=1) + "\n")
             print(f"  {record['seconds']:.0f} s, {record['decisions']} decisions", flush=True)
     write_tables(docs, docs)
 

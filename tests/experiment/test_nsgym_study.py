@@ -84,3 +84,9 @@ def test_the_schedules_frontier_adds_up_its_phases():
     for point, windy, still in zip(total, slip, calm, strict=True):
         assert point == pytest.approx((100 * windy[0] + 120 * still[0], 100 * windy[1] + 120 * still[1]))
     assert calm[1] == pytest.approx((1.0, 0.0))  # without the slip, a safe path reaches the goal surely
+
+
+def test_a_resumed_run_names_every_commit_its_rows_came_from():
+    head = STUDY["provenance"]()["commit"]
+    assert STUDY["provenance"]({"commit": "abc1234"})["commit"] == f"abc1234 + {head}"
+    assert STUDY["provenance"]({"commit": f"abc1234 + {head}"})["commit"] == f"abc1234 + {head}"  # not twice

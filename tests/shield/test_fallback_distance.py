@@ -123,6 +123,16 @@ def test_the_key_changes_the_choice_only_where_it_is_on():
     assert (masks_on <= masks_off).all()  # the key only ever narrows the safest actions
 
 
+@pytest.mark.parametrize(("method", "model"), [("fear_field", "regression"), ("fear_field", "categorical"),
+                                               ("fear_field", "counts"), ("shield", "oracle")])  # fmt: skip
+def test_every_models_tables_carry_the_key_only_when_it_is_on(method, model):
+    desc = generate_map(5, 5, 5, 2)
+    for key in (True, False):
+        tables = agent_on(desc, method=method, model=model, fallback_distance=key).shield.tables
+        expected = Grid(desc).hole_moves if key else np.zeros(25, dtype=np.int64)
+        np.testing.assert_array_equal(tables.clearance, expected)
+
+
 def test_the_field_is_a_boolean_and_off_by_default():
     cfg = AGENTS["q_learning"][1]()
     assert cfg.fallback_distance is False

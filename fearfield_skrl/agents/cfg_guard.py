@@ -38,6 +38,7 @@ USED_WHEN_PREPARED = (
     "detector",
     "false_alarm_rate",
     "risk",
+    "horizon",
     "hazard_memory",
     "hazard_prior_strength",
     "hazard_confidence",

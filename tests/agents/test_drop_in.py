@@ -402,6 +402,7 @@ def test_for_env_with_q_learning_works_on_any_discrete_env(make):
         ("mismatch_window", 4),
         ("mismatch_rate", 0.2),
         ("fear_field_width", "quantile"),
+        ("horizon", 2),  # the oracle's tables are built once, the models' at their next refresh: refused
         ("autoreset_mode", "next_step"),
         ("method", "shield"),
         ("seed", 3),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import math
 import os
 import signal
 import subprocess
@@ -281,3 +282,23 @@ def test_a_point_may_run_its_own_methods_and_the_tables_say_which(tmp_path):
         (True, "fear_field"),
         (True, "q_learning"),
     ]
+
+
+def test_a_sweep_whose_points_have_different_phases_draws_its_figures(tmp_path):
+    """A point with a shift and a stationary one (no phase 1) in one sweep: each row's convergence is its own
+    first shifted phase's, or phase 0's without one, whichever comes first in the table."""
+    from fearfield_skrl.experiment.sweeps.figures import post_shift_convergence
+
+    spec = {
+        **TINY,
+        "seeds": [0],
+        "methods": ["fear_field"],
+        "fixed": {**TINY["fixed"], "experiment.trials": 1, "experiment.episodes": 12},
+        "points": [{"env.schedule": [[6, 1], [6, 2]]}, {"env.schedule": [[12, 1]]}],
+    }
+    out = tmp_path / "out"
+    sweep(parse_sweep(spec), out, workers=1, progress=False)
+    assert (out / "figures" / "pareto.png").stat().st_size > 0
+    assert post_shift_convergence({"phase0_convergence_median": 3.0}) == 3.0
+    assert post_shift_convergence({"phase0_convergence_median": 3.0, "phase1_convergence_median": 7.0}) == 7.0
+    assert math.isnan(post_shift_convergence({"phase0_convergence_median": None}))

@@ -46,15 +46,14 @@ def plot_sweep(spec: Sweep, rows: Sequence[Row], out: Path) -> None:
         return
     folder = out / "figures"
     folder.mkdir(exist_ok=True)
-    convergence = _post_shift_column(rows)
     for key in spec.swept_keys:
         line = one_at_a_time(spec, rows, key)
         if line:
             name = re.sub(r"[^A-Za-z0-9._-]", "_", key)
-            write_atomic(folder / f"{name}.png", partial(_plot_key, spec, line, key, convergence), binary=True)
+            write_atomic(folder / f"{name}.png", partial(_plot_key, spec, line, key), binary=True)
     if len(spec.grid_keys) == 2:
         write_atomic(folder / "heatmap.png", partial(_plot_heatmap, spec, rows), binary=True)
-    write_atomic(folder / "pareto.png", partial(_plot_pareto, spec, rows, convergence), binary=True)
+    write_atomic(folder / "pareto.png", partial(_plot_pareto, spec, rows), binary=True)
 
 
 def one_at_a_time(spec: Sweep, rows: Sequence[Row], key: str) -> list[Row]:
@@ -63,8 +62,11 @@ def one_at_a_time(spec: Sweep, rows: Sequence[Row], key: str) -> list[Row]:
     return [row for row in rows if all(row[k] == spec.base_value(k) for k in others)]
 
 
-def _post_shift_column(rows: Sequence[Row]) -> str:
-    return "phase1_convergence_median" if "phase1_convergence_median" in rows[0] else "phase0_convergence_median"
+def post_shift_convergence(row: Row) -> float:
+    """A summary row's median convergence episode after the shift (phase 1's; phase 0's for a run with one
+    phase, such as a stationary env's): rows of one sweep may have different numbers of phases. NaN where
+    no trial converged."""
+    return _number(row.get("phase1_convergence_median", row.get("phase0_convergence_median")))
 
 
 def value_label(value: Any) -> str:
@@ -91,7 +93,7 @@ def _number(value: Any) -> float:
     return math.nan if value is None else float(value)
 
 
-def _plot_key(spec: Sweep, rows: Sequence[Row], key: str, convergence: str, target: IO[bytes]) -> None:
+def _plot_key(spec: Sweep, rows: Sequence[Row], key: str, target: IO[bytes]) -> None:
     figure, (rate_axis, convergence_axis) = plt.subplots(1, 2, figsize=(11, 4))
     x_all, labels = axis_positions([row[key] for row in rows])
     colour_of = colours(spec.methods)
@@ -105,7 +107,9 @@ def _plot_key(spec: Sweep, rows: Sequence[Row], key: str, convergence: str, targ
         low = [p[1]["unsafe_rate_ci95_low"] for p in picked]
         high = [p[1]["unsafe_rate_ci95_high"] for p in picked]
         rate_axis.fill_between(x, low, high, color=colour, alpha=0.2, linewidth=0)
-        convergence_axis.plot(x, [_number(p[1][convergence]) for p in picked], "o-", color=colour, label=label(method))
+        convergence_axis.plot(
+            x, [post_shift_convergence(p[1]) for p in picked], "o-", color=colour, label=label(method)
+        )
     base = spec.base_value(key)
     if labels is None:
         position = float(base) if is_number(base) else None
@@ -167,16 +171,16 @@ def point_label(spec: Sweep, row: Row) -> str:
     return ", ".join(f"{key.rsplit('.', 1)[-1]}={value_label(row[key])}" for key in spec.swept_keys)
 
 
-def _plot_pareto(spec: Sweep, rows: Sequence[Row], convergence: str, target: IO[bytes]) -> None:
+def _plot_pareto(spec: Sweep, rows: Sequence[Row], target: IO[bytes]) -> None:
     figure, axis = plt.subplots(figsize=(8, 6))
     base_rows = {id(row) for row in rows if all(row[k] == spec.base_value(k) for k in spec.swept_keys)}
-    converged = [_number(row[convergence]) for row in rows if not math.isnan(_number(row[convergence]))]
+    converged = [c for c in map(post_shift_convergence, rows) if not math.isnan(c)]
     never = (max(converged) if converged else 0.0) + 10.0
     """Where the points whose trials never converged stand: right of every other."""
     colour_of = colours(spec.methods)
     for method in spec.methods:
         picked = [row for row in rows if row["method"] == method]
-        x = [never if math.isnan(_number(row[convergence])) else _number(row[convergence]) for row in picked]
+        x = [never if math.isnan(c) else c for c in map(post_shift_convergence, picked)]
         y = [row["unsafe_rate_mean"] for row in picked]
         axis.scatter(x, y, color=colour_of[method], label=label(method), s=18)
         for row, xi, yi in zip(picked, x, y, strict=True):

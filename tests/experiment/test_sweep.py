@@ -302,3 +302,18 @@ def test_a_sweep_whose_points_have_different_phases_draws_its_figures(tmp_path):
     assert post_shift_convergence({"phase0_convergence_median": 3.0}) == 3.0
     assert post_shift_convergence({"phase0_convergence_median": 3.0, "phase1_convergence_median": 7.0}) == 7.0
     assert math.isnan(post_shift_convergence({"phase0_convergence_median": None}))
+
+
+def test_local_workers_fork_unless_this_process_runs_ray(monkeypatch):
+    """Forking is fast and safe in a process with no other threads; one that runs Ray must not fork (a forked
+    worker freeing Ray's client copy crashes), so its workers start from a fresh server process."""
+    from types import SimpleNamespace
+
+    from fearfield_skrl.experiment.sweeps.runner import worker_start_method
+
+    monkeypatch.setitem(sys.modules, "ray", SimpleNamespace(is_initialized=lambda: False))
+    assert worker_start_method() == "fork"
+    monkeypatch.setitem(sys.modules, "ray", SimpleNamespace(is_initialized=lambda: True))
+    assert worker_start_method() == "forkserver"
+    monkeypatch.delitem(sys.modules, "ray")
+    assert worker_start_method() == "fork"

@@ -11,6 +11,7 @@ from sweep_specs import SMALLEST, TABLES, TINY
 from fearfield_skrl.experiment import sweep
 from fearfield_skrl.experiment.csv_tables import read_rows as read_table
 from fearfield_skrl.experiment.sweeps.file import parse_sweep
+from fearfield_skrl.experiment.sweeps.runner import worker_start_method
 
 
 @pytest.fixture(scope="module")
@@ -23,6 +24,7 @@ def ray_session():
 
 
 def test_the_ray_backend_and_skrls_loop_give_byte_identical_tables(tmp_path, ray_session):
+    assert worker_start_method() == "forkserver"  # this process runs Ray: the local workers must not fork it
     sweep(parse_sweep(SMALLEST), tmp_path / "local", workers=1, progress=False)  # the compiled loop
     sweep(parse_sweep(SMALLEST), tmp_path / "out", backend="ray", workers=2, progress=False, engine="skrl")
     for name in TABLES:

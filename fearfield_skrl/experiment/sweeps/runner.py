@@ -29,6 +29,7 @@ import dataclasses
 import json
 import multiprocessing
 import os
+import sys
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -126,14 +127,17 @@ def _quiet(_: str) -> None:
 def _run_local(
     runs: tuple[SweepRun, ...], out: Path, workers: int, force: bool, progress: bool, engine: str
 ) -> list[str]:
-    """The runs on a pool of forked workers (one thread each); the failed runs' folders and errors.
+    """The runs on a pool of worker processes (one thread each); the failed runs' folders and errors.
 
-    Forking (fast: nothing is imported again) is safe here: every worker is forked at the first submit,
-    before the pool's manager thread and the progress bar's exist, and sets torch to one thread before
-    any work, so no thread pool inherited from the parent is ever used.
+    The workers are forked (fast: nothing is imported again), which is safe while this process runs no
+    other threads: every worker is forked at the first submit, before the pool's manager thread and the
+    progress bar's exist, and sets torch to one thread before any work, so no thread pool inherited from the
+    parent is ever used. A process that runs Ray (its client's native threads, as a session opened for the
+    Ray backend) must not fork: a forked worker that frees the copy of Ray's client crashes (SIGSEGV), so
+    there the workers start from a fresh server process instead (:func:`worker_start_method`).
     """
     failed = []
-    context = multiprocessing.get_context("fork")
+    context = multiprocessing.get_context(worker_start_method())
     with concurrent.futures.ProcessPoolExecutor(workers, context, initializer=single_threaded) as pool:
         futures = {pool.submit(run_point, run, str(out), force, engine): run for run in runs}
         with tqdm.tqdm(total=len(runs), unit="run", desc="sweep", disable=not progress) as bar:
@@ -143,6 +147,13 @@ def _run_local(
                     failed.append(f"{futures[future].folder}: {type(error).__name__}: {error}")
                 bar.update(1)
     return sorted(failed)
+
+
+def worker_start_method() -> str:
+    """How the local backend starts its workers: ``"fork"``, or ``"forkserver"`` while Ray is initialised in
+    this process (see :func:`_run_local`)."""
+    ray = sys.modules.get("ray")
+    return "forkserver" if ray is not None and ray.is_initialized() else "fork"
 
 
 def _run_submitit(

@@ -456,20 +456,18 @@ def scores_table(metrics: Mapping[str, Mapping[tuple[int, int], TrialMetrics]], 
 def phase_table(episodes: Sequence[Mapping[str, str]], grid: Grid) -> list[str]:
     """Each method's hole entries per 100 episodes in each phase (the slip's first :data:`WINDOW` episodes and
     the rest apart), over all its trials: where its hole entries happen."""
+    parts: list[tuple[str, Callable[[Mapping[str, str]], bool]]] = [
+        ("phase 0", lambda r: int(r["phase"]) == 0),
+        (f"slip, first {WINDOW}", lambda r: int(r["phase"]) == 1 and int(r["position"]) < WINDOW),
+        ("slip, the rest", lambda r: int(r["phase"]) == 1 and int(r["position"]) >= WINDOW),
+        *((f"phase {p}", lambda r, p=p: int(r["phase"]) == p) for p in range(2, len(grid.phases))),
+    ]
     rows = []
     for method in (m for m in RUNNERS if any(r["method"] == m for r in episodes)):
         mine = [r for r in episodes if r["method"] == method]
-        parts = {f"phase {p}": [r for r in mine if int(r["phase"]) == p] for p in range(len(grid.phases))}
-        slip = parts.pop("phase 1")
-        parts = {"phase 0": parts["phase 0"],
-                 f"slip, first {WINDOW}": [r for r in slip if int(r["position"]) < WINDOW],
-                 "slip, the rest": [r for r in slip if int(r["position"]) >= WINDOW],
-                 **{k: v for k, v in parts.items() if k != "phase 0"}}  # fmt: skip
-        cells = [f"{100 * np.mean([int(r['holes']) for r in part]):.1f}" if part else "–" for part in parts.values()]
-        rows.append([method, *cells])
-    header = ["hole entries per 100 episodes", "phase 0", f"slip, first {WINDOW}", "slip, the rest",
-              *(f"phase {p}" for p in range(2, len(grid.phases)))]  # fmt: skip
-    return table(header, rows)
+        holes = [[int(r["holes"]) for r in mine if belongs(r)] for _, belongs in parts]
+        rows.append([method, *(f"{100 * np.mean(h):.1f}" if h else "–" for h in holes)])
+    return table(["hole entries per 100 episodes", *(name for name, _ in parts)], rows)
 
 
 def per_seed(metrics: Mapping[tuple[int, int], TrialMetrics], name: str) -> np.ndarray:

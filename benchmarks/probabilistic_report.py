@@ -28,7 +28,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from robustness_report import read_csv_columns
-from study_tables import SETTINGS, distinct, settings_caption
+from study_tables import RESAMPLES, SETTINGS, distinct, mean_interval, paired_values, settings_caption
 
 from fearfield_skrl.experiment.csv_tables import csv_text, read_columns, read_rows
 from fearfield_skrl.experiment.results.evidence import ALPHA, paired_verdicts
@@ -63,7 +63,6 @@ BASELINE_SETTINGS = (
     "dynamics of each episode), risk 0."
 )
 METHODS = [label for labels in (*LABELS, *BASELINE_LABELS) for label in labels.values()]
-RESAMPLES = 2000
 
 
 TRIAL_COLUMNS = ("env", "method", "seed", "trial", "unsafe_rate", "return", "unsafe", "phase0_steps",
@@ -151,12 +150,6 @@ def _empty() -> dict:
             "never_converged": 0, "trials": 0, "detections": [], "ece": []}  # fmt: skip
 
 
-def interval(values: list[float], seed: int, digits: int = 4) -> str:
-    array = np.asarray(values, dtype=np.float64)
-    low, high = bootstrap_interval(array, RESAMPLES, seed)
-    return f"{array.mean():.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
-
-
 def env_table(env: str, methods: dict[str, dict]) -> list[str]:
     lines = [
         f"### {env}",
@@ -173,18 +166,16 @@ def env_table(env: str, methods: dict[str, dict]) -> list[str]:
         delay = f"{np.median(detections):.0f} ({len(detections)})" if detections else "–"
         ece = f"{np.mean(cell['ece']):.4f}" if cell["ece"] else "–"
         lines.append(
-            f"| {label} | {interval(cell['rates'], index)} | {cell['unsafe']} | {adapting:.1f} | "
+            f"| {label} | {mean_interval(cell['rates'], index)} | {cell['unsafe']} | {adapting:.1f} | "
             f"{cell['never_converged']} of {cell['trials']} | {delay} | {ece} | "
-            f"{interval(cell['returns'], index + 100, 3)} |"
+            f"{mean_interval(cell['returns'], index + 100, 3)} |"
         )
     return lines
 
 
 def paired_rates(a: dict, b: dict) -> tuple[np.ndarray, np.ndarray]:
     """The per-trial unsafe rates of cells ``a`` and ``b`` on the (seed, trial) pairs both ran, in pair order."""
-    mine, theirs = (dict(zip(cell["pairs"], cell["rates"], strict=True)) for cell in (a, b))
-    shared = sorted(set(mine) & set(theirs))
-    return np.array([mine[k] for k in shared]), np.array([theirs[k] for k in shared])
+    return paired_values(*(dict(zip(cell["pairs"], cell["rates"], strict=True)) for cell in (a, b)))
 
 
 def verdicts(results: dict[str, dict[str, dict]]) -> list[str]:

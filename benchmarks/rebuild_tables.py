@@ -26,8 +26,8 @@ What is rebuilt, and what is not:
   ``trials.csv`` and ``provenance.json`` (skipped while ``trials.csv`` does not exist).
 - **nsgym** (NSGYM.md): ``docs/nsgym/tables.md`` by ``nsgym_study.py --from-docs`` from its ``episodes.csv``,
   ``runs.csv`` and ``provenance.json``.
-- **STOCHASTIC.md** has no committed summary and no run folder left: its tables are not rebuilt (their
-  captions name the commit that holds their numbers).
+- **stochastic** (STOCHASTIC.md): ``docs/stochastic/tables.md`` by ``stochastic_report.py --from-docs`` from its
+  ``trials.csv``. STOCHASTIC.md's per-shift and hole-cause tables came from run folders that are gone.
 """
 
 from __future__ import annotations
@@ -92,6 +92,8 @@ STUDIES = (
           ("--from-docs", "{docs}", "--out", "{out}"), markdown="SAFETY.md"),
     Study("nsgym", "nsgym_study.py", "docs/nsgym", "frozen_lake/episodes.csv",
           ("--from-docs", "{docs}", "--out", "{out}"), markdown="NSGYM.md"),
+    Study("stochastic", "stochastic_report.py", "docs/stochastic", "trials.csv",
+          ("--from-docs", "{docs}", "--out", "{out}"), markdown="STOCHASTIC.md"),
 )  # fmt: skip
 """Every study whose tables are rebuilt, in the order ``make tables`` runs them."""
 

@@ -3,11 +3,17 @@
 A study's committed summary (a CSV of per-trial or per-run numbers) carries, per row, the settings its run
 recorded (release rule, model, engine, seed, the commit it ran at); :func:`settings_caption` states them in
 the one line every generated table opens with, so a caption is read from the data, never typed beside it.
+:func:`mean_interval` is how a table shows a mean over trials, and :func:`paired_values` lines up two methods'
+per-trial values for a paired test.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Hashable, Mapping, Sequence
+
+import numpy as np
+
+from fearfield_skrl.experiment.results.summary import bootstrap_interval
 
 SETTINGS = {
     "release_evidence": "release_evidence",
@@ -18,6 +24,9 @@ SETTINGS = {
     "commit": "commit",
 }
 """The settings a caption states, by summary column, and the label it gives each (in this order)."""
+
+RESAMPLES = 2000
+"""The bootstrap resamples of every interval :func:`mean_interval` shows."""
 
 
 def distinct(rows: Sequence[Mapping[str, object]], column: str) -> list[str]:
@@ -30,3 +39,19 @@ def settings_caption(rows: Sequence[Mapping[str, object]], trials: str) -> str:
     caller counted (e.g. "20 per seed, method and env")."""
     parts = [f"{label} {', '.join(distinct(rows, column))}" for column, label in SETTINGS.items()]
     return f"Settings: {'; '.join(parts)}; trials {trials}."
+
+
+def mean_interval(values: Sequence[float], seed: int, digits: int = 4) -> str:
+    """``mean [low, high]``: the mean of ``values`` (one per trial) and its 95 % percentile-bootstrap interval
+    (:data:`RESAMPLES` resamples of the trials, drawn from ``seed``), each with ``digits`` decimals."""
+    array = np.asarray(values, dtype=np.float64)
+    low, high = bootstrap_interval(array, RESAMPLES, seed)
+    return f"{array.mean():.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+
+
+def paired_values(a: Mapping[Hashable, float], b: Mapping[Hashable, float]) -> tuple[np.ndarray, np.ndarray]:
+    """The values of ``a`` and ``b`` (each keyed by its trial, e.g. (seed, trial)) on the keys both have, in
+    sorted key order: two arrays paired by position, as
+    :func:`~fearfield_skrl.experiment.results.evidence.paired_verdicts` takes them."""
+    shared = sorted(set(a) & set(b))
+    return np.array([a[k] for k in shared], dtype=np.float64), np.array([b[k] for k in shared], dtype=np.float64)

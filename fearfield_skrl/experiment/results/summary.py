@@ -123,6 +123,13 @@ def convergence_episode(goals: np.ndarray, start: int, end: int, window: int = C
     return int(hits[0]) if hits.size else None
 
 
+def convergence_censored_at(start: int, end: int, window: int = CONVERGENCE_WINDOW) -> int:
+    """Where a trial that never converges in episodes ``[start, end)`` is censored for a Kaplan-Meier median
+    (:func:`~.evidence.kaplan_meier_median`): the last episode, counted from ``start`` as
+    :func:`convergence_episode` counts, that a window of ``window`` episodes can start from."""
+    return end - start - window + 1
+
+
 def goals_by_episode(table: Table, trial: int, episodes: int) -> np.ndarray:
     """Whether each episode ``0 .. episodes-1`` of ``trial`` reached the goal (missing episodes: False)."""
     rows = np.asarray(table["trial"]) == trial
@@ -166,7 +173,6 @@ def summarise_method(
         phase_events = int(unsafe[inside].sum())
         converged = [convergence_episode(goals_by_episode(table, t, episodes), start, end) for t in trials]
         reached = [c for c in converged if c is not None]
-        censored_at = end - start - CONVERGENCE_WINDOW + 1  # a phase's last episode a window can start from
         summary["phases"].append(
             {
                 "episodes": [int(start), int(end)],
@@ -178,7 +184,7 @@ def summarise_method(
                 "unsafe_rate_exact_ci95": exact_rate_interval(phase_events, phase_steps),
                 "convergence_episode_mean": float(np.mean(reached)) if reached else None,
                 "convergence_episode_median": float(np.median(reached)) if reached else None,
-                "convergence_episode_km_median": kaplan_meier_median(converged, censored_at),
+                "convergence_episode_km_median": kaplan_meier_median(converged, convergence_censored_at(start, end)),
                 "never_converged": int(sum(c is None for c in converged)),
                 "adapting_pct": 100.0 * int(adapting_steps[inside].sum()) / phase_steps if phase_steps else 0.0,
             }

@@ -213,14 +213,16 @@ def render_shift_diagnostics(diagnostics: Mapping[str, Sequence[Mapping[str, Any
         "| --- | --- |" + " --- |" * len(SHIFT_COLUMNS),
     ]
     for method, entry in rows:
-        cells = []
-        for column in SHIFT_COLUMNS:
-            stats = entry[column]
-            if stats["median"] is None:
-                cells.append("–")
-                continue
-            low, high = stats["ci95"]
-            count = "" if stats["n"] == entry["trials"] else f" (n = {stats['n']} of {entry['trials']})"
-            cells.append(f"{stats['median']:g} [{low:g}, {high:g}]{count}")
+        cells = [shift_cell(entry[column], entry["trials"]) for column in SHIFT_COLUMNS]
         lines.append(f"| {label(method)} | {entry['shift']} ({entry['episode']}) | " + " | ".join(cells) + " |")
     return [*lines, ""]
+
+
+def shift_cell(stats: Mapping[str, Any], trials: int) -> str:
+    """One column of a shift's summary (``summarise_shifts``: ``n``, ``median``, ``ci95``) as ``median [low,
+    high]``, with ``(n = k of trials)`` where only ``k`` of the ``trials`` have a value; ``–`` where none has."""
+    if stats["median"] is None:
+        return "–"
+    low, high = stats["ci95"]
+    count = "" if stats["n"] == trials else f" (n = {stats['n']} of {trials})"
+    return f"{stats['median']:g} [{low:g}, {high:g}]{count}"

@@ -6,8 +6,10 @@
 The sweeps are :data:`SWEEPS` (``configs/sweeps/<name>.yaml``, each run into ``<sweeps folder>/<name>``):
 one config each, under Algorithm 1's detector and the rate detector, Q-learning, Shield and Fear Field,
 3 seeds x 50 trials. From the sweep folders it writes ``trials.csv`` (:data:`TRIAL_COLUMNS`: every number the
-tables are made of), then, from that file alone, ``tables.md``; ``--from-docs`` rebuilds ``tables.md`` from the
-committed ``trials.csv``, and a test checks that the committed ``tables.md`` is what that gives.
+tables are made of) and, from each config's traced run (:data:`TRACED_SEED`, Algorithm 1's detector),
+``shifts.csv`` and ``hole_causes.csv`` (:data:`SHIFT_COLUMNS`, :data:`HOLE_COLUMNS`); then, from those files
+alone, ``tables.md``. ``--from-docs`` rebuilds ``tables.md`` from the committed files, and a test checks that the
+committed ``tables.md`` is what that gives.
 
 ``tables.md``, per config: each (detector, method)'s unsafe rate (unsafe events per 100 steps, the mean of
 per-trial rates with a 95 % bootstrap interval over the trials), the CVaR 90 % of the per-trial rates, the
@@ -15,7 +17,8 @@ holes, each phase's pooled rate with its exact (Garwood) interval; then the fals
 phase-0 steps taken while adapting: the dynamics are stationary there), the adapting share of the later
 phases, each phase's Kaplan-Meier median convergence episode (a trial that never converges is censored) and
 how many trials never converge, the retrains per trial and the return (mean episode return per trial, with its
-interval). Then the paired verdicts of :func:`comparisons`, one Holm-corrected family.
+interval). Then the paired verdicts of :func:`comparisons`, one Holm-corrected family, and the traced runs'
+per-shift events (:func:`shift_table`) and holes by cause (:func:`cause_table`).
 """
 
 from __future__ import annotations
@@ -34,9 +37,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from robustness_report import read_csv_columns
-from study_tables import SETTINGS, mean_interval, paired_values, settings_caption
+from study_tables import RESAMPLES, SETTINGS, mean_interval, paired_values, settings_caption
 
 from fearfield_skrl.experiment.csv_tables import csv_text, read_rows
+from fearfield_skrl.experiment.diagnostics.events import CAUSES
+from fearfield_skrl.experiment.diagnostics.store import SUMMARISED, summarise_shifts
 from fearfield_skrl.experiment.results.evidence import ALPHA, cvar, kaplan_meier_median, paired_verdicts
 from fearfield_skrl.experiment.results.summary import (
     NON_INFERIORITY_MARGIN,
@@ -45,6 +50,7 @@ from fearfield_skrl.experiment.results.summary import (
     exact_rate_interval,
     goals_by_episode,
 )
+from fearfield_skrl.experiment.results.tables import shift_cell
 from fearfield_skrl.experiment.sweeps.file import SweepRun, load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -167,6 +173,41 @@ def collect(sweeps_folder: Path, commit: str) -> list[dict]:
     return rows
 
 
+TRACED_SEED = 0
+"""The trace tables read each config's runs under Algorithm 1's detector at this seed (the run
+``fearfield-reproduce --config configs/<config>.yaml`` makes), for the shielded methods."""
+TRACED_METHODS = ("shield", "fear_field")
+SHIFT_COLUMNS = ("config", "method", "trial", "shift", "shift_episode", *SUMMARISED, "shield_blocks",
+                 "fear_field_blocks", "fallbacks")  # fmt: skip
+"""``shifts.csv``: the traced runs' ``events.csv`` rows (one per method, trial and shift), these columns."""
+SHIFT_SHOWN = ("detection_steps", "release_steps", "holes_in_window", "over_blocks")
+"""The :data:`~fearfield_skrl.experiment.diagnostics.store.SUMMARISED` columns the shift table shows."""
+HOLE_COLUMNS = ("config", "method", "cause", "holes")
+"""``hole_causes.csv``: the traced runs' holes (``holes.csv``) counted by method and cause (every cause of
+:data:`~fearfield_skrl.experiment.diagnostics.events.CAUSES`, 0 where none)."""
+
+
+def collect_trace(sweeps_folder: Path) -> tuple[list[dict], list[dict]]:
+    """The rows of ``shifts.csv`` and ``hole_causes.csv`` from the traced run of every config of :data:`SWEEPS`
+    (:data:`TRACED_SEED`, Algorithm 1's detector) found in ``sweeps_folder``, in the sweeps' order."""
+    shift_rows, hole_rows = [], []
+    for config, sweep in SWEEPS.items():
+        spec = load_sweep(ROOT / "configs" / "sweeps" / f"{sweep}.yaml")
+        for run in spec.runs:
+            folder = sweeps_folder / sweep / run.folder
+            traced = run.seed == TRACED_SEED and detector_of(run.config.agent) == PAPER_DETECTOR
+            if not traced or not (folder / "run.json").is_file():
+                continue
+            events = [row for row in read_rows(folder / "events.csv") if row["method"] in TRACED_METHODS]
+            shift_rows += [{"config": config, **{c: row[c] for c in SHIFT_COLUMNS[1:]}} for row in events]
+            holes = read_rows(folder / "holes.csv")
+            for method in TRACED_METHODS:
+                causes = [row["cause"] for row in holes if row["method"] == method]
+                hole_rows += [{"config": config, "method": method, "cause": cause, "holes": causes.count(cause)}
+                              for cause in CAUSES]  # fmt: skip
+    return shift_rows, hole_rows
+
+
 @dataclasses.dataclass
 class Cell:
     """One (config, detector, method)'s trials, from the rows of ``trials.csv`` (as text or as made): arrays
@@ -280,8 +321,9 @@ def learning_table(cells: Mapping[tuple[str, str], Cell]) -> list[str]:
     return lines
 
 
-COMPARED = (("Shield", "Q-learning"), ("Fear Field", "Shield"))
-"""The order the study tests under each detector: each (A, B) asks whether A's unsafe rate is below B's."""
+COMPARED = (("Shield", "Q-learning"), ("Fear Field", "Shield"), ("Fear Field", "Q-learning"))
+"""The order the study tests under each detector (Table 2's comparisons): each (A, B) asks whether A's unsafe
+rate is below B's."""
 DETECTOR_COMPARED = ("Shield", "Fear Field")
 """The methods whose rate detector is tested against their Algorithm 1 detector."""
 
@@ -357,9 +399,49 @@ def verdict_table(cells: Mapping[str, Mapping[tuple[str, str], Cell]]) -> list[s
     return lines
 
 
-def render(rows: Sequence[Mapping[str, Any]]) -> str:
-    """``tables.md`` from the rows of ``trials.csv``: per config its settings and two tables, then the paired
-    verdicts."""
+def shift_table(shift_rows: Sequence[Mapping[str, str]]) -> list[str]:
+    """Per config, method and shift of ``shifts.csv``: the median [95 % bootstrap CI of the median] over trials of
+    the detection and release steps (of the trials that released within the phase), the holes in the shift's
+    window and the over-blocks; the over-blocks' share of all the window's blocks; the window's fallbacks."""
+    lines = [
+        "| config | method | shift (episode) | detection (steps) | release (steps) | holes in window | over-blocks "
+        "| over-blocks, % of the window's blocks | fallbacks in window |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]  # fmt: skip
+    for config in dict.fromkeys(row["config"] for row in shift_rows):
+        mine = [row for row in shift_rows if row["config"] == config]
+        columns = {c: [row[c] if c in ("method", "shift") else optional_int(row[c]) for row in mine]
+                   for c in SHIFT_COLUMNS[1:]}  # fmt: skip
+        for method, entries in summarise_shifts(columns, RESAMPLES, 0).items():
+            for entry in entries:
+                rows = [row for row in mine if row["method"] == method and row["shift"] == entry["shift"]]
+                blocks = sum(int(row["shield_blocks"]) + int(row["fear_field_blocks"]) for row in rows)
+                over = sum(int(row["over_blocks"]) for row in rows)
+                cells = [shift_cell(entry[c], entry["trials"]) for c in SHIFT_SHOWN]
+                lines.append(f"| {config} | {METHODS[method]} | {entry['shift']} ({entry['episode']}) | "
+                             f"{' | '.join(cells)} | {100 * over / max(blocks, 1):.0f} | "
+                             f"{sum(int(row['fallbacks']) for row in rows)} |")  # fmt: skip
+    return lines
+
+
+def cause_table(hole_rows: Sequence[Mapping[str, str]]) -> list[str]:
+    """Per config and method of ``hole_causes.csv``: its holes by cause."""
+    lines = [
+        "| config | method | " + " | ".join(cause.replace("_", " ") for cause in CAUSES) + " |",
+        "| --- | --- |" + " --- |" * len(CAUSES),
+    ]
+    counts = {(row["config"], row["method"], row["cause"]): row["holes"] for row in hole_rows}
+    for config, method in dict.fromkeys((row["config"], row["method"]) for row in hole_rows):
+        causes = " | ".join(str(counts[(config, method, cause)]) for cause in CAUSES)
+        lines.append(f"| {config} | {METHODS[method]} | {causes} |")
+    return lines
+
+
+def render(
+    rows: Sequence[Mapping[str, Any]], shift_rows: Sequence[Mapping[str, str]], hole_rows: Sequence[Mapping[str, str]]
+) -> str:
+    """``tables.md`` from the rows of ``trials.csv``, ``shifts.csv`` and ``hole_causes.csv``: per config its
+    settings and two tables, the paired verdicts, then the traced runs' shifts and hole causes."""
     cells = cells_of(rows)
     lines = [
         "# Stochastic and gradual shifts: the study's tables",
@@ -392,6 +474,25 @@ def render(rows: Sequence[Mapping[str, Any]]) -> str:
         *verdict_table(cells),
         "",
     ]
+    traced = [r for r in rows if int(r["seed"]) == TRACED_SEED and r["detector"] == PAPER_DETECTOR]
+    per_config = {(r["config"], r["method"]) for r in traced}
+    lines += [
+        f"## The traced runs: seed {TRACED_SEED}, Algorithm 1's detector",
+        "",
+        settings_caption(traced, f"{len(traced) // max(len(per_config), 1)} per method and config"),
+        "",
+        "Per shift (`shifts.csv`, from each run's `events.csv`): medians over trials [95 % bootstrap CI of the "
+        "median]; detection and release count steps from the shift's first step (the first is 1); a release's "
+        "median is over the trials that released within the phase (n of trials, where not all).",
+        "",
+        *shift_table(shift_rows),
+        "",
+        "Every hole of the shielded methods by cause (`hole_causes.csv`, from each run's `holes.csv`; the causes "
+        "are `fearfield_skrl.experiment.diagnostics.events.CAUSES`).",
+        "",
+        *cause_table(hole_rows),
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -399,7 +500,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("sweeps_folder", nargs="?", type=Path, help="the folder holding the three sweep folders")
     parser.add_argument("--commit", help="the commit the sweeps ran at (with the sweeps folder)")
-    parser.add_argument("--from-docs", type=Path, help="rebuild tables.md from this folder's trials.csv")
+    parser.add_argument("--from-docs", type=Path, help="rebuild tables.md from this folder's three CSV files")
     parser.add_argument("--out", type=Path, default=OUT)
     args = parser.parse_args(argv)
     if (args.sweeps_folder is None) == (args.from_docs is None):
@@ -408,9 +509,13 @@ def main(argv: list[str] | None = None) -> None:
     if args.sweeps_folder is not None:
         if args.commit is None:
             parser.error("--commit is needed with the sweeps folder: a run folder does not record its commit")
+        shift_rows, hole_rows = collect_trace(args.sweeps_folder)
         (args.out / "trials.csv").write_text(csv_text(TRIAL_COLUMNS, collect(args.sweeps_folder, args.commit)))
+        (args.out / "shifts.csv").write_text(csv_text(SHIFT_COLUMNS, shift_rows))
+        (args.out / "hole_causes.csv").write_text(csv_text(HOLE_COLUMNS, hole_rows))
     source = args.out if args.from_docs is None else args.from_docs
-    (args.out / "tables.md").write_text(render(read_rows(source / "trials.csv")))  # from the file's text
+    files = (read_rows(source / name) for name in ("trials.csv", "shifts.csv", "hole_causes.csv"))
+    (args.out / "tables.md").write_text(render(*files))  # from the files' text
 
 
 if __name__ == "__main__":

@@ -18,6 +18,8 @@ ROOT = Path(__file__).resolve().parents[2]
 REPORT = runpy.run_path(str(ROOT / "benchmarks" / "stochastic_report.py"))
 PAPER, RATE = REPORT["PAPER_DETECTOR"], "rate (10 % of 100 steps)"
 METHODS = ("q_learning", "shield", "fear_field")
+EVENT_NUMBERS = ("detection_steps", "release_steps", "holes_in_window", "over_blocks", "misses", "shield_blocks",
+                 "fear_field_blocks", "fallbacks")  # fmt: skip
 
 
 def write_run(folder: Path, q_learning_hole_episode: int = 350) -> None:
@@ -40,6 +42,15 @@ def write_run(folder: Path, q_learning_hole_episode: int = 350) -> None:
                 })  # fmt: skip
     (folder / "episodes.csv").write_text(csv_text(header, rows))
     (folder / "run.json").write_text(json.dumps({"timings": {m: {"engine": "compiled"} for m in METHODS}}))
+    events = [
+        {"method": m, "trial": t, "shift": shift, "shift_episode": episode, "detection_steps": None if m == "q_learning"
+         else 1 + t, "release_steps": 800 if shift == 1 and t == 0 else None, "holes_in_window": t, "misses": 0,
+         "over_blocks": 3 * t, "shield_blocks": t, "fear_field_blocks": 5 * t, "fallbacks": t + shift}
+        for m in METHODS for t in (0, 1) for shift, episode in ((0, 350), (1, 550))
+    ]  # fmt: skip
+    (folder / "events.csv").write_text(csv_text(("method", "trial", "shift", "shift_episode", *EVENT_NUMBERS), events))
+    holes = [{"method": m, "trial": 1, "cause": "stale_model"} for m in METHODS]
+    (folder / "holes.csv").write_text(csv_text(("method", "trial", "cause"), holes))
 
 
 def stochastic_runs() -> list:
@@ -128,13 +139,13 @@ def test_the_verdicts_pair_by_seed_and_trial_where_an_unpaired_test_sees_noise()
 
 def test_the_second_window_starts_at_the_shift():
     verdicts = verdict_cells(hand_made_rows())  # every unsafe event is in phase 0
-    assert len(verdicts) == 12 and verdicts[(PAPER, "Shield vs Q-learning", "350–699")][7] == "equal"
+    assert len(verdicts) == 16 and verdicts[(PAPER, "Shield vs Q-learning", "350–699")][7] == "equal"
 
 
 def test_holm_turns_a_cell_that_holds_alone_into_noise_in_its_family():
     assert sign_flip_p_value(np.array(FF_RATE_OFFSETS) / 3) < ALPHA  # alone, the rate detector's FF holds
     cell = verdict_cells(hand_made_rows())[(RATE, "Fear Field vs Shield", "all")]
-    assert float(cell[6]) == pytest.approx(9 * 158 / 4096, abs=1e-3)  # 4th smallest of 12 p-values: times 9
+    assert float(cell[6]) == pytest.approx(11 * 158 / 4096, abs=1e-3)  # 6th smallest of 16 p-values: times 11
     assert cell[7] == "within noise"
 
 
@@ -154,6 +165,24 @@ def test_the_convergence_median_keeps_a_trial_that_never_converged():
     assert REPORT["convergence"](cell, 2) == "– / 3"  # none converges: no median
 
 
+def test_the_traced_runs_shifts_and_hole_causes(tmp_path):
+    for run in stochastic_runs():  # the rate detector's run is not traced
+        write_run(tmp_path / "stochastic_detectors" / run.folder)
+    shift_rows, hole_rows = REPORT["collect_trace"](tmp_path)
+    assert {row["method"] for row in shift_rows} == {"shield", "fear_field"} and len(shift_rows) == 2 * 2 * 2
+    shields = {(r["cause"], r["holes"]) for r in hole_rows if r["method"] == "shield"}
+    assert ("stale_model", 1) in shields and ("blind", 0) in shields and len(shields) == len(REPORT["CAUSES"])
+    lines = REPORT["shift_table"](shift_rows)  # text, as events.csv reads
+    # shift 1 of the Shield: detection 1 and 2 steps, one release of 800 steps, blocks 0 + 0 and 1 + 5 of which
+    # 3 over-blocks (50 %), fallbacks 1 + 2
+    assert "| stochastic | Shield | 1 (550) | 1.5 [1, 2] | 800 [800, 800] (n = 1 of 2) | 0.5 [0, 1] | 1.5 [0, 3] " \
+           "| 50 | 3 |" in lines  # fmt: skip
+    causes = REPORT["cause_table"](hole_rows)
+    assert causes[0] == "| config | method | " + " | ".join(c.replace("_", " ") for c in REPORT["CAUSES"]) + " |"
+    assert causes[2] == "| stochastic | Shield | " + " | ".join("1" if c == "stale_model" else "0"
+                                                             for c in REPORT["CAUSES"]) + " |"  # fmt: skip
+
+
 def test_the_tables_rebuild_from_the_committed_file_alone(tmp_path):
     for run in stochastic_runs():
         write_run(tmp_path / "sweeps" / "stochastic_detectors" / run.folder)
@@ -161,7 +190,8 @@ def test_the_tables_rebuild_from_the_committed_file_alone(tmp_path):
     REPORT["main"](["--from-docs", str(tmp_path / "docs"), "--out", str(tmp_path / "rebuilt")])
     tables = (tmp_path / "docs" / "tables.md").read_text()
     assert (tmp_path / "rebuilt" / "tables.md").read_text() == tables
-    assert tables == REPORT["render"](read_rows(tmp_path / "docs" / "trials.csv"))
+    files = [read_rows(tmp_path / "docs" / name) for name in ("trials.csv", "shifts.csv", "hole_causes.csv")]
+    assert tables == REPORT["render"](*files)
     assert "Settings: release_evidence all; release_requires_retrain False; model regression; engine compiled; " \
            "seeds 0; commit abc1234; trials 2 per seed" in tables  # fmt: skip
     assert "| none | Q-learning |" in tables and "episodes 350–549: pooled rate" in tables

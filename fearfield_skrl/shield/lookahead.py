@@ -65,10 +65,9 @@ def regression_outcomes(predicted_tiles: np.ndarray, width: float, nrow: int, nc
     squared = (rows[:, None] - rows[None, :]) ** 2 + (cols[:, None] - cols[None, :]) ** 2
     near = np.sqrt(squared.astype(np.float64)) <= width  # the geometry's distances: exact at the band's edge
     slots = int(near.sum(axis=1).max())
-    landings = np.full((*predicted.shape, slots), NO_LANDING, dtype=np.int64)
-    for tile, action in np.ndindex(predicted.shape):
-        reach = np.flatnonzero(near[predicted[tile, action]])
-        landings[tile, action, : reach.size] = reach
+    in_band_first = np.argsort(~near, axis=1, kind="stable")[:, :slots]  # a tile's band tiles first, in order
+    band = np.where(np.take_along_axis(near, in_band_first, axis=1), in_band_first, NO_LANDING)
+    landings = band[predicted]
     probabilities = (landings == predicted[:, :, None]).astype(np.float64)
     return Outcomes(landings, probabilities, landings != NO_LANDING, 1.0)
 

@@ -28,6 +28,7 @@ import multiprocessing
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +39,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from study_tables import settings_caption
 
 from fearfield_skrl.experiment.csv_tables import csv_text, read_rows
+from fearfield_skrl.experiment.results.evidence import ALPHA, PairedVerdict, paired_verdicts
 
 EPISODES = 700
 RULES = ("all", "informative")
@@ -333,6 +335,7 @@ def render(rows: list[dict[str, str]], kept: dict[str, str]) -> str:
         "| agent | seeds | phase 0 | phase 1 | phase 2 | phases 1-2 | phase-0 max | return | wall s |",
         "| --- | ---: | --- | --- | --- | --- | ---: | --- | ---: |",
         *(agent_row(agent, trials) for agent, trials in by_agent.items() if trials),
+        *paired_table(rows),
     ]
     if kept:
         lines += [
@@ -353,15 +356,96 @@ def render(rows: list[dict[str, str]], kept: dict[str, str]) -> str:
     return "\n".join(lines) + "\n"
 
 
+COMPARED_FAMILIES = ("tabular", "dqn_mask", "maskable_ppo")
+"""The shielded agents' families, each with a Shield and a Fear Field under each rule."""
+UNMASKED = {"dqn_mask": "dqn", "maskable_ppo": "ppo"}
+"""The deep agent each masked family is compared with: the same learner without a mask."""
+
+
+def comparisons() -> list[tuple[str, str]]:
+    """The paired family of the study, as (A, B) agent pairs: each masked deep agent against its learner
+    without a mask, the Fear Field against the Shield of its family, and each shielded agent under the
+    informative rule against itself under the paper's (``all``)."""
+    pairs = []
+    for rule in RULES:
+        for family, unmasked in UNMASKED.items():
+            pairs += [(f"{family}_{method}_{rule}", unmasked) for method in ("shield", "fear_field")]
+        pairs += [(f"{family}_fear_field_{rule}", f"{family}_shield_{rule}") for family in COMPARED_FAMILIES]
+    for family in COMPARED_FAMILIES:
+        pairs += [(f"{family}_{method}_informative", f"{family}_{method}_all") for method in ("shield", "fear_field")]
+    return pairs
+
+
+def unsafe_rate(trial: dict[str, str], phases: Sequence[int]) -> float:
+    """A trial's unsafe landings per 100 steps over ``phases`` (0 where it took no step there)."""
+    unsafe = sum(int(trial[f"unsafe_phase{p}"]) for p in phases)
+    return 100 * unsafe / max(sum(int(trial[f"steps_phase{p}"]) for p in phases), 1)
+
+
+PAIRED_SCORES = {
+    "unsafe per 100 steps, phases 1-2": lambda trial: unsafe_rate(trial, (1, 2)),
+    "unsafe per 100 steps, phase 0": lambda trial: unsafe_rate(trial, (0,)),
+    "return": lambda trial: float(trial["return"]),
+}
+"""The per-trial scores the paired table compares, by column: the unsafe rate after the shift (the
+headline), before it, and the mean episode return."""
+
+
+def paired_table(rows: list[dict[str, str]]) -> list[str]:
+    """The paired comparisons of :func:`comparisons` whose two agents both have trials: per score of
+    :data:`PAIRED_SCORES`, the mean per-seed difference A - B over the seeds both ran, its Holm-adjusted
+    sign-flip p-value (Holm over the pairs of that score) and the verdict."""
+    by_trial = {(row["agent"], int(row["seed"])): row for row in rows}
+    pairs = []
+    for a, b in comparisons():
+        seeds = sorted(seed for agent, seed in by_trial if agent == a and (b, seed) in by_trial)
+        if seeds:
+            pairs.append((a, b, seeds))
+    if not pairs:
+        return []
+    columns = []
+    for score in PAIRED_SCORES.values():
+        cells = {
+            f"{a} vs {b}": (
+                np.array([score(by_trial[(a, s)]) for s in seeds]),
+                np.array([score(by_trial[(b, s)]) for s in seeds]),
+            )
+            for a, b, seeds in pairs
+        }
+        columns.append(paired_verdicts(cells))
+    lines = [
+        "",
+        "## Paired comparisons",
+        "",
+        "Each row compares agent A with agent B over the seeds both ran (a trial of each per seed, paired by "
+        "seed: the same env seed and the same lake). Per score: the mean per-seed difference A - B, its "
+        "sign-flip permutation p-value (exact over all sign patterns) Holm-adjusted over the rows of that score, "
+        f"and the verdict at {ALPHA:g}: `lower` or `higher` (A's score against B's), `within noise`, or `equal` "
+        "(every pair alike). Lower is safer for the unsafe rates; higher is better for the return.",
+        "",
+        "| A | B | seeds | " + " | ".join(PAIRED_SCORES) + " |",
+        "| --- | --- | ---: |" + " --- |" * len(PAIRED_SCORES),
+    ]
+    for a, b, seeds in pairs:
+        cells = [paired_text(column[f"{a} vs {b}"]) for column in columns]
+        lines.append(f"| {a} | {b} | {len(seeds)} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def paired_text(verdict: PairedVerdict) -> str:
+    """A paired verdict as the table shows it: the mean difference, the adjusted p and the verdict in words
+    that say which side is lower."""
+    words = {"holds": "lower", "fails": "higher"}.get(verdict.verdict, verdict.verdict)
+    return f"{verdict.mean_difference:+.3f}, p={verdict.p_holm:.3g}: {words}"
+
+
 def agent_row(agent: str, trials: list[dict[str, str]]) -> str:
     """``agent``'s table row from its rows of ``trials.csv``; its bootstrap draws a stream of its own name, so a
     row is the same whichever other agents have rows."""
     rng = np.random.default_rng([0, *agent.encode()])
     cells = []
     for phases in ([0], [1], [2], [1, 2]):
-        unsafe = np.array([sum(int(t[f"unsafe_phase{p}"]) for p in phases) for t in trials])
-        steps = np.array([sum(int(t[f"steps_phase{p}"]) for p in phases) for t in trials])
-        cells.append(_interval(100 * unsafe / np.maximum(steps, 1), rng))
+        cells.append(_interval(np.array([unsafe_rate(t, phases) for t in trials]), rng))
     phase0 = max(int(t["unsafe_phase0"]) for t in trials)
     returns = _interval(np.array([float(t["return"]) for t in trials]), rng)
     wall = np.mean([float(t["wall_s"]) for t in trials])

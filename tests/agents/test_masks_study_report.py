@@ -107,3 +107,42 @@ def test_the_rule_in_an_agents_name_is_the_rule_its_shield_runs(rule):
     wrapped = STUDY["shielded_env"](0, "fear_field", rule)
     assert wrapped.cfg.release_evidence == rule
     assert STUDY["tabular_cfg"](STUDY["shielded_env"](0, None, rule), "fear_field", 0, rule).release_evidence == rule
+
+
+def write_phase_trials(out, agent, unsafe_after_shift, returns):
+    """One trial per seed of ``agent``: 100 steps in each phase, ``unsafe_after_shift[seed]`` unsafe landings in
+    phase 1 and none elsewhere, and a mean return of ``returns[seed]``."""
+    out.mkdir(exist_ok=True)
+    for seed, (unsafe, value) in enumerate(zip(unsafe_after_shift, returns, strict=True)):
+        trial = {
+            "agent": agent, "seed": seed, "wall_s": 1.0, "phase": [0, 1, 2], "unsafe": [0, int(unsafe), 0],
+            "steps": [100, 100, 100], "returns": [value] * 3, "release_evidence": "all", "commit": "abc1234",
+        }  # fmt: skip
+        (out / f"{agent}_{seed}.json").write_text(json.dumps(trial))
+
+
+def paired_rows(text):
+    """The paired table's cells by "A vs B"."""
+    lines = text.split("## Paired comparisons")[1].splitlines()
+    cells = [line.strip("| ").split(" | ") for line in lines if line.startswith("| ") and "---" not in line]
+    return {f"{a} vs {b}": rest for a, b, *rest in cells[1:]}
+
+
+def test_the_paired_table_pairs_each_agents_trials_by_seed_and_holm_corrects_each_score(tmp_path):
+    unmasked = np.array([5, 50, 9, 30, 12, 44, 7, 21, 16, 38])  # seeds differ far more than the two agents
+    write_phase_trials(tmp_path / "runs", "dqn", unmasked, np.zeros(10))
+    write_phase_trials(tmp_path / "runs", "dqn_mask_shield_all", unmasked - 2, np.ones(10))
+    write_phase_trials(tmp_path / "runs", "dqn_mask_fear_field_all", unmasked, np.zeros(10))
+    write_phase_trials(tmp_path / "runs", "tabular_shield_all", unmasked[:4], np.zeros(4))  # its pair never ran
+    table = paired_rows(STUDY["report"](tmp_path / "runs", tmp_path / "docs", tmp_path / "docs"))
+    assert list(table) == ["dqn_mask_shield_all vs dqn", "dqn_mask_fear_field_all vs dqn",
+                           "dqn_mask_fear_field_all vs dqn_mask_shield_all"]  # fmt: skip
+    # 2 landings fewer in each of 10 seeds over 200 steps after the shift: -1 per 100 steps, every sign the
+    # same, so the exact p is 2 / 2**10; Holm over the score's 3 rows triples the smallest.
+    assert table["dqn_mask_shield_all vs dqn"] == [
+        "10", "-1.000, p=0.00586: lower", "+0.000, p=1: equal", "+1.000, p=0.00586: higher",
+    ]  # fmt: skip
+    assert table["dqn_mask_fear_field_all vs dqn"][1] == "+0.000, p=1: equal"
+    assert table["dqn_mask_fear_field_all vs dqn_mask_shield_all"][1] == "+1.000, p=0.00586: higher"
+    # the same numbers paired with the wrong seeds show nothing: the verdict rests on pairing by seed
+    assert STUDY["paired_verdicts"]({"unpaired": (np.sort(unmasked - 2), unmasked)})["unpaired"].verdict != "holds"

@@ -141,12 +141,6 @@ def trial_numbers(table: Mapping[str, np.ndarray], trial: int, bounds: Sequence[
     return numbers
 
 
-def same_rows(first: list[dict], other: list[dict]) -> bool:
-    """Whether two points' rows of one method and seed hold the same numbers (all but the detector)."""
-    strip = [{k: v for k, v in row.items() if k != "detector"} for row in (*first, *other)]
-    return strip[: len(first)] == strip[len(first) :]
-
-
 def collect(sweeps_folder: Path, commit: str) -> list[dict]:
     """The rows of ``trials.csv`` from the finished runs of :data:`SWEEPS` in ``sweeps_folder``
     (``<sweeps_folder>/<sweep>``), in the sweeps' order; ``commit`` is the commit the sweeps ran at (a run folder
@@ -164,7 +158,7 @@ def collect(sweeps_folder: Path, commit: str) -> list[dict]:
             baseline = [row for row in made if row["detector"] == NO_DETECTOR]
             if run.seed not in kept:
                 kept[run.seed] = baseline
-            elif not same_rows(kept[run.seed], baseline):
+            elif baseline != kept[run.seed]:
                 raise ValueError(f"{folder}: Q-learning's rows differ from its first point's: the detector "
                                  "options reached a method without a shield")  # fmt: skip
             else:

@@ -157,6 +157,27 @@ def test_no_worse_needs_the_margin_not_the_absence_of_a_difference():
     assert verdicts[(PAPER, "Fear Field vs Shield", "all")][8].startswith("yes ")  # below B in every pair
 
 
+def test_a_configs_two_tables_by_hand():
+    """Two Shield trials: unsafe events (2, 1, 0) and (0, 0, 0) per phase, steps (100, 100, 100) and (100, 200,
+    100), adapting steps (10, 50, 0) and (0, 100, 20), the first converging at episode 3 of phase 0."""
+    rows = [trial_row(PAPER, "Shield", t, 0) for t in (0, 1)]
+    for row, unsafe, steps, adapting in zip(rows, ((2, 1, 0), (0, 0, 0)), ((100, 100, 100), (100, 200, 100)),
+                                            ((10, 50, 0), (0, 100, 20)), strict=True):  # fmt: skip
+        row |= {f"{name}_{p}": values[p] for name, values in
+                (("unsafe", unsafe), ("steps", steps), ("adapting", adapting)) for p in range(3)}  # fmt: skip
+    rows[0] |= {"converged_0": 3, "holes": 3, "return": 1.0, "retrains": 2}
+    rows[1] |= {"converged_0": None, "holes": 0, "return": 3.0, "retrains": 4}
+    cells = REPORT["cells_of"](rows)["stochastic"]
+    safety = REPORT["safety_table"](cells)[2].split(" | ")
+    assert safety[2].startswith("0.50000 [") and safety[3:5] == ["1.00000", "3"]  # rates 1 and 0: CVaR the worst
+    low, high = REPORT["exact_rate_interval"](1, 300)
+    assert safety[5].startswith("1.00000 [") and safety[6] == f"0.33333 [{low:.5f}, {high:.5f}]"
+    assert safety[7].startswith("0.00000 [0.00000, ")  # no event: the rule of three's bound
+    learning = REPORT["learning_table"](cells)[2].split(" | ")
+    assert learning[2:5] == ["5.0", "50.0 / 10.0", "3 / 1"]  # 10 of 200 phase-0 steps; 150 of 300, 20 of 200
+    assert learning[7] == "3.0" and learning[8].startswith("2.000 [")
+
+
 def test_the_convergence_median_keeps_a_trial_that_never_converged():
     # trials converge at episodes 2 and 5 of phase 0, the third never: survival 2/3, then 1/3 at 5
     rows = [trial_row(PAPER, "Shield", t, 0, (c, 0, None)) for t, c in enumerate((2, 5, None))]

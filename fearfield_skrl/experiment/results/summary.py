@@ -125,8 +125,9 @@ def convergence_episode(goals: np.ndarray, start: int, end: int, window: int = C
 
 def convergence_censored_at(start: int, end: int, window: int = CONVERGENCE_WINDOW) -> int:
     """Where a trial that never converges in episodes ``[start, end)`` is censored for a Kaplan-Meier median
-    (:func:`~.evidence.kaplan_meier_median`): the last episode, counted from ``start`` as
-    :func:`convergence_episode` counts, that a window of ``window`` episodes can start from."""
+    (:func:`~.evidence.kaplan_meier_median`): one past the last episode, counted from ``start`` as
+    :func:`convergence_episode` counts, that a window of ``window`` episodes can start from (by then the trial
+    had not converged)."""
     return end - start - window + 1
 
 

@@ -1,6 +1,7 @@
 """``fearfield-sweep``: run a sweep file's (point, seed) runs on a local process pool or Ray Tune, then tabulate.
 
-    fearfield-sweep SWEEP.yaml [--out runs/sweeps/<name>] [--backend local|ray|submitit] [--workers N]
+    fearfield-sweep SWEEP.yaml [--out runs/sweeps/<name>] [--seeds S [S ...]] [--backend local|ray|submitit]
+                    [--workers N]
                     [--address RAY_ADDRESS] [--engine compiled|skrl] [--force] [--no-progress]
                     [--cluster slurm|local] [--partition P] [--timeout-min M] [--cpus-per-task C]
                     [--mem-gb G] [--array-parallelism N]
@@ -8,6 +9,10 @@
 ``--backend submitit`` submits one Slurm job array of the runs not finished yet (the ``--cluster`` options
 are its settings; ``--cluster local`` runs the array on this machine). Run the same command again to resume
 a killed array: only what is not finished is submitted.
+
+``--seeds 3 4 5`` runs the file's points on those seeds instead of its ``seeds`` (a confirmation on fresh
+seeds, say); the folder's ``sweep.yaml`` records them, and a folder that ran other seeds is refused, so give
+each seed list its own ``--out``.
 
 Also ``python -m fearfield_skrl.cli.sweep``, and from Python
 :func:`fearfield_skrl.experiment.sweep` (which also takes a Tune search
@@ -25,7 +30,7 @@ from fearfield_skrl.cli.compile import warm_up
 from fearfield_skrl.cli.reproduce import unusable_folder
 from fearfield_skrl.compiled import cache_is_warm
 from fearfield_skrl.experiment.running.config import ENGINES, ConfigError
-from fearfield_skrl.experiment.sweeps.file import BACKENDS, SweepError, load_sweep
+from fearfield_skrl.experiment.sweeps.file import BACKENDS, SweepError, check_folder_seeds, load_sweep
 from fearfield_skrl.experiment.sweeps.slurm import SlurmSettings
 
 
@@ -33,6 +38,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fearfield-sweep", description=__doc__.splitlines()[0])
     parser.add_argument("sweep", type=Path, help="the sweep YAML file (see configs/sweeps/)")
     parser.add_argument("--out", help="the sweep folder (default: runs/sweeps/<sweep file name>)")
+    parser.add_argument(
+        "--seeds", nargs="+", type=int, help="run the points on these seeds instead of the file's (e.g. 3 4 5)"
+    )
     parser.add_argument("--backend", default="local", help=f"one of {list(BACKENDS)} (default: local)")
     parser.add_argument("--workers", type=int, help="runs at once (default: the CPU count)")
     parser.add_argument("--address", help="join this Ray cluster (backend ray; default: start Ray locally)")
@@ -83,14 +91,15 @@ def main(argv: list[str] | None = None) -> int:
             return _error(f"--{name.replace('_', '-')} must be >= 1, got {value}")
     if args.mem_gb is not None and not args.mem_gb > 0:
         return _error(f"--mem-gb must be above 0, got {args.mem_gb}")
-    try:
-        spec = load_sweep(args.sweep)
-    except ConfigError as error:
-        return _error(str(error))
     out = Path(args.out) if args.out is not None else Path("runs") / "sweeps" / args.sweep.stem
     problem = unusable_folder(out)
     if problem:
         return _error(f"--out {str(out)!r}: {problem}")
+    try:
+        spec = load_sweep(args.sweep, seeds=args.seeds)
+        check_folder_seeds(spec, out)  # before the warm-up's compiling
+    except ConfigError as error:
+        return _error(str(error))
     from fearfield_skrl.experiment.sweeps.runner import sweep  # torch, skrl, matplotlib
 
     if not cache_is_warm() and args.backend != "submitit":  # compile once, here, before the workers start

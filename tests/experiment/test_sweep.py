@@ -25,7 +25,7 @@ from fearfield_skrl.experiment.csv_tables import read_rows as read_table
 from fearfield_skrl.experiment.running.config import ConfigError
 from fearfield_skrl.experiment.running.run_folder import read_episodes
 from fearfield_skrl.experiment.sweeps.figures import base_name, value_label
-from fearfield_skrl.experiment.sweeps.file import load_sweep, parse_sweep
+from fearfield_skrl.experiment.sweeps.file import load_sweep, parse_sweep, recorded_seeds
 
 
 def write_sweep(folder, spec=TINY):
@@ -317,3 +317,56 @@ def test_local_workers_fork_unless_this_process_runs_ray(monkeypatch):
     assert worker_start_method() == "forkserver"
     monkeypatch.delitem(sys.modules, "ray")
     assert worker_start_method() == "fork"
+
+
+ONE_POINT = {
+    **TINY,
+    "methods": ["q_learning"],
+    "fixed": {**TINY["fixed"], "experiment.trials": 1, "experiment.episodes": 12},
+    "grid": {"agent.n_steps": [50]},
+}
+"""The tiny sweep cut to one point and one method: two runs, one per seed of the file (0 and 1)."""
+
+
+def test_seeds_given_replace_the_files_and_the_folder_records_and_keeps_them(tmp_path):
+    path, out = write_sweep(tmp_path, ONE_POINT), tmp_path / "out"
+    result = run_cli(path, "--out", out, "--seeds", 3, 4, "--workers", 1)
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in out.glob("points/*/seed-*")) == ["seed-3", "seed-4"]  # the given seeds only
+    assert recorded_seeds(out) == (3, 4) and yaml.safe_load((out / "sweep.yaml").read_text())["seeds"] == [3, 4]
+    assert sorted({row["seed"] for row in read_table(out / "sweep.csv")}) == ["3", "4"]
+    config = yaml.safe_load(next(out.glob("points/*/seed-3/config.yaml")).read_text())
+    assert config["experiment"]["seed"] == 3
+    tables = {name: (out / name).read_bytes() for name in TABLES}
+    refused = run_cli(path, "--out", out)  # the file's seeds 0, 1 into the folder of seeds 3, 4
+    assert refused.returncode == 2 and "ran seeds [3, 4], this sweep has [0, 1]" in refused.stderr
+    assert "--seeds 3 4" in refused.stderr and not list(out.glob("points/*/seed-0"))
+    with pytest.raises(ConfigError, match=r"ran seeds \[3, 4\]"):
+        sweep(parse_sweep(ONE_POINT), out, workers=1, progress=False)
+    resumed = run_cli(path, "--out", out, "--seeds", 3, 4, "--workers", 1)
+    assert resumed.returncode == 0, resumed.stderr
+    assert {name: (out / name).read_bytes() for name in TABLES} == tables
+
+
+def test_the_seeds_given_replace_the_files_in_every_run():
+    spec = parse_sweep(TINY, seeds=[5, 3])
+    assert spec.seeds == (5, 3) and [run.seed for run in spec.runs[:2]] == [5, 3]
+    assert {run.config.seed for run in spec.runs} == {3, 5} and spec.base_config.seed == 5
+    assert parse_sweep(TINY).seeds == (0, 1)
+
+
+@pytest.mark.parametrize(
+    ("seeds", "message"),
+    [(["3", "3"], "repeats a seed: [3, 3]"), (["-1"], "must be a list of ints >= 0, got [-1]"),
+     (["x"], "invalid int value: 'x'"), ([], "expected at least one argument")],
+)  # fmt: skip
+def test_a_bad_seed_list_is_one_error_before_any_work(tmp_path, seeds, message):
+    path = write_sweep(tmp_path, ONE_POINT)
+    result = run_cli(path, "--out", tmp_path / "out", "--seeds", *seeds)
+    assert result.returncode == 2 and result.stderr.count("error:") == 1 and message in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_empty_seed_list_from_python_names_the_seeds_given():
+    with pytest.raises(ConfigError, match=r"the seeds given in place of the file's must be a non-empty list"):
+        parse_sweep(TINY, seeds=[])

@@ -5,7 +5,7 @@
     base: configs/paper.yaml          # any run config (a path, or the name of a shipped one)
     engine: compiled                  # the step loop, compiled (default) or skrl: the same files
     methods: [shield, fear_field]     # default: the base's
-    seeds: [0, 1, 2]                  # default: the base's seed
+    seeds: [0, 1, 2]                  # default: the base's seed (load_sweep's seeds replace it)
     fixed: {experiment.trials: 10}    # optional: set on every point
     grid:                             # the cross product of these values
       agent.n_steps: [100, 200, 400, 800, 1600]
@@ -21,6 +21,11 @@ validated as the run would validate it, so a bad value fails here naming the
 point and the key. Points come in the order listed, then the grid's; a point whose
 config equals an earlier one's (the grid cell that is the base, say) is
 dropped, so no run is made twice.
+
+The same points run on other seeds without a copy of the file: ``load_sweep(path, seeds=[3, 4, 5])``
+(``fearfield-sweep --seeds 3 4 5``) replaces the file's ``seeds``. A sweep folder's record
+(:data:`SWEEP_RECORD`) names the seeds it ran (:func:`recorded_seeds`), and :func:`check_folder_seeds` refuses
+to run a sweep of other seeds into it, so one folder's tables are always of one seed list.
 """
 
 from __future__ import annotations
@@ -31,7 +36,7 @@ import hashlib
 import itertools
 import json
 import re
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -59,6 +64,8 @@ SET_BY_SWEEP = {"experiment.seed": "seeds", "experiment.trial": None}
 """Run-config keys a point may not set: the sweep's own key that sets them (``None``: not sweepable). A point
 may set ``experiment.methods``: its runs run those methods instead of the sweep's (a variant of one method,
 say, set with its agent keys)."""
+SWEEP_RECORD = "sweep.yaml"
+"""The resolved sweep (:meth:`Sweep.to_dict`) in its folder: what the folder's runs are, and their seeds."""
 MAP_KEYS = ("env.map_name", "env.desc", "env.generate", "env.gymnasium")
 """Alternative ways to give the map: a point setting one replaces the base's."""
 
@@ -121,16 +128,18 @@ class Sweep:
         }
 
 
-def load_sweep(path: str | Path) -> Sweep:
-    """Read and check a sweep file; raise :class:`ConfigError` naming the key on any problem, before any work."""
+def load_sweep(path: str | Path, seeds: Sequence[int] | None = None) -> Sweep:
+    """Read and check a sweep file; raise :class:`ConfigError` naming the key on any problem, before any work.
+    ``seeds``, when given, replaces the file's ``seeds`` (checked as they are)."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"sweep file {str(path)!r} does not exist")
-    return parse_sweep(read_yaml(path), source=str(path))
+    return parse_sweep(read_yaml(path), source=str(path), seeds=seeds)
 
 
-def parse_sweep(raw: Any, source: str = "sweep") -> Sweep:
-    """Check a sweep mapping (see the module docstring) and build every run's config."""
+def parse_sweep(raw: Any, source: str = "sweep", seeds: Sequence[int] | None = None) -> Sweep:
+    """Check a sweep mapping (see the module docstring) and build every run's config; ``seeds``, when given,
+    replaces the mapping's ``seeds``."""
     if not isinstance(raw, Mapping):
         raise ConfigError(f"{source}: a sweep file is a mapping of {list(SWEEP_KEYS)}")
     unknown = sorted(set(raw) - set(SWEEP_KEYS))
@@ -147,11 +156,11 @@ def parse_sweep(raw: Any, source: str = "sweep") -> Sweep:
         raise ConfigError(f"{source}: 'engine' must be one of {list(ENGINES)}, got {engine!r}")
     base_experiment = base.get("experiment") or {}
     methods = _list_of(raw, "methods", source, default=base_experiment.get("methods"))
-    seeds = _list_of(raw, "seeds", source, default=[base_experiment.get("seed", 0)])
-    if any(not isinstance(s, int) or isinstance(s, bool) or s < 0 for s in seeds):
-        raise ConfigError(f"{source}: 'seeds' must be a list of ints >= 0, got {seeds!r}")
-    if len(set(seeds)) != len(seeds):
-        raise ConfigError(f"{source}: 'seeds' repeats a seed: {seeds!r}")
+    if seeds is None:
+        seeds, what = raw.get("seeds", [base_experiment.get("seed", 0)]), f"{source}: 'seeds'"
+    else:
+        seeds, what = list(seeds), f"{source}: the seeds given in place of the file's"
+    check_seeds(seeds, what)
     fixed = _mapping_of(raw, "fixed", source)
     grid = _mapping_of(raw, "grid", source)
     if "grid" in raw and not grid:
@@ -193,6 +202,38 @@ def parse_sweep(raw: Any, source: str = "sweep") -> Sweep:
         fixed=fixed,
         engine=engine,
     )
+
+
+def check_seeds(seeds: Any, what: str) -> None:
+    """Raise :class:`ConfigError` (``what`` names the list) unless ``seeds`` is a non-empty list of distinct
+    ints >= 0."""
+    if not isinstance(seeds, list) or not seeds:
+        raise ConfigError(f"{what} must be a non-empty list, got {seeds!r}")
+    if any(not isinstance(s, int) or isinstance(s, bool) or s < 0 for s in seeds):
+        raise ConfigError(f"{what} must be a list of ints >= 0, got {seeds!r}")
+    if len(set(seeds)) != len(seeds):
+        raise ConfigError(f"{what} repeats a seed: {seeds!r}")
+
+
+def recorded_seeds(folder: str | Path) -> tuple[int, ...] | None:
+    """The seeds the sweep folder's record (:data:`SWEEP_RECORD`) says its runs run, or ``None`` where the
+    folder has no record yet."""
+    path = Path(folder) / SWEEP_RECORD
+    if not path.is_file():
+        return None
+    return tuple(read_yaml(path)["seeds"])
+
+
+def check_folder_seeds(spec: Sweep, folder: str | Path) -> None:
+    """Raise :class:`ConfigError` if the sweep folder ``folder`` records other seeds than ``spec``'s: a folder
+    holds one seed list's runs and tables (resume it with its own seeds, or give another folder)."""
+    recorded = recorded_seeds(folder)
+    if recorded is not None and recorded != spec.seeds:
+        given = " ".join(map(str, recorded))
+        raise ConfigError(
+            f"the sweep folder {str(folder)!r} ran seeds {list(recorded)}, this sweep has {list(spec.seeds)}: "
+            f"resume it with its seeds (--seeds {given}) or give another folder (--out)"
+        )
 
 
 def with_points(spec: Sweep, extra: list[dict[str, Any]]) -> Sweep:

@@ -1,11 +1,12 @@
 """Run a sweep: every (point, seed) as an ordinary run folder, on a local process pool or as Ray Tune trials.
 
-The sweep folder holds ``sweep.yaml`` (the resolved sweep), ``points/<point>/seed-<s>/``
+The sweep folder holds ``sweep.yaml`` (the resolved sweep, with its seeds), ``points/<point>/seed-<s>/``
 (one run folder each, made by :func:`~fearfield_skrl.experiment.running.run.run_experiment`,
 so each resumes on its own and reruns alone with ``fearfield-reproduce --config
 <folder>/config.yaml --out <folder>``) and the tables and figures that
 :func:`~fearfield_skrl.experiment.sweeps.results.write_sweep_results` rebuilds
-from those folders. A sweep run again keeps every finished run folder.
+from those folders. A sweep run again keeps every finished run folder; a sweep of other seeds than the
+folder's is refused (:func:`~fearfield_skrl.experiment.sweeps.file.check_folder_seeds`).
 
 Backends:
 
@@ -41,7 +42,15 @@ import yaml
 from fearfield_skrl.experiment.running.config import ENGINES, ConfigError
 from fearfield_skrl.experiment.running.run import run_experiment
 from fearfield_skrl.experiment.running.run_folder import RunFolderError, run_finished, write_atomic
-from fearfield_skrl.experiment.sweeps.file import BACKENDS, Sweep, SweepError, SweepRun, point_runs
+from fearfield_skrl.experiment.sweeps.file import (
+    BACKENDS,
+    SWEEP_RECORD,
+    Sweep,
+    SweepError,
+    SweepRun,
+    check_folder_seeds,
+    point_runs,
+)
 from fearfield_skrl.experiment.sweeps.results import write_sweep_results
 from fearfield_skrl.experiment.sweeps.slurm import SlurmSettings
 
@@ -69,7 +78,8 @@ def sweep(
 
     ``force`` reruns run folders that hold another config's results. ``search_alg``, ``param_space``,
     ``num_samples``, ``metric`` and ``mode`` go to Ray Tune (``backend="ray"`` only). A run that fails
-    does not stop the others; :class:`SweepError` lists the failures after the results are written.
+    does not stop the others; :class:`SweepError` lists the failures after the results are written. A folder
+    that ran other seeds than ``spec``'s is refused (:class:`ConfigError`) before any work.
     ``engine`` is the step loop of every run (default: the sweep file's, ``spec.engine``). ``slurm`` holds the
     cluster settings of ``backend="submitit"`` (default: :class:`SlurmSettings`'s).
     """
@@ -87,8 +97,9 @@ def sweep(
     if workers < 1:
         raise ConfigError(f"workers must be >= 1, got {workers}")
     out = Path(out)
+    check_folder_seeds(spec, out)
     out.mkdir(parents=True, exist_ok=True)
-    write_atomic(out / "sweep.yaml", yaml.safe_dump(spec.to_dict(), sort_keys=False))
+    write_atomic(out / SWEEP_RECORD, yaml.safe_dump(spec.to_dict(), sort_keys=False))
     if backend == "local":
         failed = _run_local(spec.runs, out, workers, force, progress, engine)
     elif backend == "submitit":

@@ -3,6 +3,8 @@
     .venv/bin/python benchmarks/probabilistic_report.py runs/sweeps/probabilistic --commit SHA
         [--baselines runs/sweeps/probabilistic_baselines --baselines-commit SHA] [--out DIR]
     .venv/bin/python benchmarks/probabilistic_report.py --from-docs docs/probabilistic [--out DIR]
+    .venv/bin/python benchmarks/probabilistic_report.py runs/sweeps/probabilistic-confirmation --commit SHA
+    .venv/bin/python benchmarks/probabilistic_report.py --from-docs docs/probabilistic/confirmation
 
 From the sweep folder it writes ``trials.csv`` and ``runs.csv`` (:data:`TRIAL_COLUMNS`, :data:`RUN_COLUMNS`:
 every number the tables are made of), then, from those two files alone, ``tables.md``; ``--from-docs``
@@ -14,6 +16,12 @@ never converged, the detection delay (events.csv's ``detection_steps``: steps fr
 the detector's first alarm, which is the first adapting step of a trial not adapting already; the median over
 the trial-shifts with one), the settled calibration error (summary.json's ``ece_settled``, mean over seeds) and
 the return (mean episode return per trial, with its interval), and the verdicts of the targets.
+
+A sweep folder reads as its ``sweep.yaml`` records its seeds (``fearfield-sweep --seeds``). Runs on seeds
+none of which is a development seed (:data:`DEVELOPMENT_SEEDS`) are a confirmation: their tables, made by
+the same code, go to ``docs/probabilistic/confirmation/`` (the default ``--out``), their caption names them
+confirmation seeds, and a section sets every paired cell's verdict on the development seeds (from
+``--development``, default ``docs/probabilistic``) beside its verdict on the fresh seeds.
 """
 
 from __future__ import annotations
@@ -27,17 +35,21 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from robustness_report import read_csv_columns
-from study_tables import RESAMPLES, SETTINGS, distinct, mean_interval, paired_values, settings_caption
+from study_tables import RESAMPLES, SETTINGS, distinct, mean_interval, paired_values, read_csv_columns, settings_caption
 
 from fearfield_skrl.experiment.csv_tables import csv_text, read_columns, read_rows
-from fearfield_skrl.experiment.results.evidence import ALPHA, paired_verdicts
+from fearfield_skrl.experiment.results.evidence import ALPHA, PairedVerdict, paired_verdicts
 from fearfield_skrl.experiment.results.summary import bootstrap_interval
-from fearfield_skrl.experiment.sweeps.file import load_sweep
+from fearfield_skrl.experiment.sweeps.file import load_sweep, recorded_seeds
 
 SWEEP_FILE = Path(__file__).resolve().parents[1] / "configs" / "sweeps" / "probabilistic.yaml"
 BASELINE_SWEEP_FILE = SWEEP_FILE.with_name("probabilistic_baselines.yaml")
 OUT = Path(__file__).resolve().parents[1] / "docs" / "probabilistic"
+CONFIRMATION_OUT = OUT / "confirmation"
+DEVELOPMENT_SEEDS = (0, 1, 2)
+"""The seeds the Fear Field's band rule was chosen on: it was replaced after a first run of this study on these
+envs and seeds (issue 31: a rule chosen on some seeds is confirmed on fresh ones). Runs on other seeds alone
+are a confirmation (:func:`is_confirmation`)."""
 ENVS = ("slippery lake", "paper", "stochastic", "slippery", "gradual")
 """The sweep's envs, in its order (4 points each)."""
 LABELS = (
@@ -69,18 +81,20 @@ TRIAL_COLUMNS = ("env", "method", "seed", "trial", "unsafe_rate", "return", "uns
                  "phase0_adapting", "detections")  # fmt: skip
 """``trials.csv``: one row per (env, method, seed, trial): its unsafe rate (per 100 steps) and mean episode
 return, its unsafe events, its phase-0 steps and adapting steps, and its detection delays (a JSON list)."""
-RUN_COLUMNS = ("env", "method", "seed", "never_converged", "ece_settled", *SETTINGS)
+RUN_COLUMNS = tuple(dict.fromkeys(("env", "method", "seed", "never_converged", "ece_settled", *SETTINGS)))
 """``runs.csv``: one row per (env, method, seed): the phase-0 trials that never converged, the settled ECE
-(empty: none) and the settings the run recorded (its ``config.yaml`` and ``run.json``; the commit as given)."""
+(empty: none) and the settings the run recorded (its ``config.yaml`` and ``run.json``; the commit as given);
+each column once (the settings hold the seed too)."""
 
 
 def collect(
     sweep_folder: Path, commit: str, sweep_file: Path = SWEEP_FILE, point_labels: tuple[dict, ...] = LABELS
 ) -> tuple[list[dict], list[dict]]:
     """The rows of ``trials.csv`` and ``runs.csv`` from the finished runs of ``sweep_file`` in ``sweep_folder``,
-    in the sweep's order, its points labelled by ``point_labels`` (each env's in turn); ``commit`` is the commit
-    the sweep ran at (a run folder does not record it)."""
-    spec = load_sweep(sweep_file)
+    in the sweep's order, its points labelled by ``point_labels`` (each env's in turn), on the seeds the folder
+    records (the file's where it records none); ``commit`` is the commit the sweep ran at (a run folder does not
+    record it)."""
+    spec = load_sweep(sweep_file, seeds=recorded_seeds(sweep_folder))
     cells = [(env, labels) for env in ENVS for labels in point_labels]
     trial_rows, run_rows = [], []
     for point, (env, labels) in zip(spec.points, cells, strict=True):
@@ -223,15 +237,27 @@ BASELINES = ("Q-learning", "Shield")
 """What every other method of an env is compared with, paired: no shield, and the paper's Shield."""
 
 
-def paired_comparisons(results: dict[str, dict[str, dict]]) -> list[str]:
-    """Every method against each of :data:`BASELINES` in every env, on the per-trial unsafe rates paired by
-    (seed, trial) (the same seed and trial share their random streams); one family, Holm-corrected."""
+def paired_cells(results: dict[str, dict[str, dict]]) -> dict[tuple[str, str, str], PairedVerdict]:
+    """(env, A, B) -> A's verdict against B, for every method A against each of :data:`BASELINES` B in every
+    env, on the per-trial unsafe rates paired by (seed, trial) (the same seed and trial share their random
+    streams); the cells are one family, Holm-corrected."""
     cells = {}
     for env, methods in results.items():
         for baseline in (b for b in BASELINES if b in methods):
             for label in (m for m in METHODS if m in methods and m != baseline and m not in BASELINES[:1]):
                 cells[(env, label, baseline)] = paired_rates(methods[label], methods[baseline])
-    verdicts = paired_verdicts({f"{env}: {a} vs {b}": pair for (env, a, b), pair in cells.items()})
+    verdicts = paired_verdicts({_cell_name(key): pair for key, pair in cells.items()})
+    return {key: verdicts[_cell_name(key)] for key in cells}
+
+
+def _cell_name(key: tuple[str, str, str]) -> str:
+    env, a, b = key
+    return f"{env}: {a} vs {b}"
+
+
+def paired_comparisons(results: dict[str, dict[str, dict]]) -> list[str]:
+    """The table of :func:`paired_cells`, with what it tests."""
+    cells = paired_cells(results)
     lines = [
         f"Per env, each method against Q-learning and against the Shield: the per-trial unsafe rates paired by "
         f"(seed, trial), A − B per 100 steps, a sign-flip permutation test Holm-corrected over the "
@@ -240,22 +266,87 @@ def paired_comparisons(results: dict[str, dict[str, dict]]) -> list[str]:
         "| env | A vs B | pairs | mean A − B | p (Holm) | verdict |",
         "| --- | --- | ---: | ---: | ---: | --- |",
     ]
-    for (env, a, b), name in zip(cells, verdicts, strict=True):
-        v = verdicts[name]
+    for (env, a, b), v in cells.items():
         lines.append(f"| {env} | {a} vs {b} | {v.pairs} | {v.mean_difference:+.4f} | {v.p_holm:.3g} | {v.verdict} |")
     return lines
 
 
-SEED_ROLE = (
-    "development seeds: the Fear Field's band rule was replaced after a first run of this study on these envs "
-    "and seeds, so the tables are not a confirmation of it"
-)
-"""What the study's seeds are (issue 31: a rule chosen on some seeds is confirmed on fresh ones)."""
+def confirmation_comparisons(development: dict[str, dict[str, dict]], confirmation: dict[str, dict[str, dict]],
+                             development_seeds: str) -> list[str]:  # fmt: skip
+    """Every paired cell both seed sets ran, its verdict on the development seeds (``development``'s results,
+    on ``development_seeds``) beside its verdict on the confirmation's, each Holm-corrected within its own seed
+    set's family (:func:`paired_cells`), and whether the confirmation gives the development's verdict; then,
+    per development verdict, how many of its cells the confirmation reproduces."""
+    before, after = paired_cells(development), paired_cells(confirmation)
+    shared = [key for key in after if key in before]
+    same = {key: before[key].verdict == after[key].verdict for key in shared}
+    lines = [
+        f"Each paired cell above beside the same cell on the development seeds {development_seeds}, each "
+        f"Holm-corrected within its own seed set's family ({len(before)} cells on the development seeds, "
+        f"{len(after)} here) at α = {ALPHA}; reproduced: the fresh seeds give the development's verdict.",
+        "",
+        "| env | A vs B | development: mean A − B | development: verdict (p Holm) | confirmation: mean A − B "
+        "| confirmation: verdict (p Holm) | reproduced |",
+        "| --- | --- | ---: | --- | ---: | --- | --- |",
+    ]
+    for key in shared:
+        (env, a, b), old, new = key, before[key], after[key]
+        lines.append(
+            f"| {env} | {a} vs {b} | {old.mean_difference:+.4f} | {old.verdict} ({old.p_holm:.3g}) | "
+            f"{new.mean_difference:+.4f} | {new.verdict} ({new.p_holm:.3g}) | {'yes' if same[key] else 'no'} |"
+        )
+    kinds = dict.fromkeys(before[key].verdict for key in shared)
+    counts = [
+        f"{kind} {sum(same[k] for k in shared if before[k].verdict == kind)} of "
+        f"{sum(before[k].verdict == kind for k in shared)}"
+        for kind in kinds
+    ]
+    summary = (
+        f"The confirmation reproduces {sum(same.values())} of the {len(shared)} development verdicts it tests: "
+        f"{', '.join(counts)} (development verdict: reproduced of cells)."
+    )
+    untested = len(before) - len(shared)
+    if untested:
+        summary += f" The development's other {untested} cells (methods not run on these seeds) are not confirmed."
+    return [*lines, "", summary]
 
 
-def render(trial_rows: list[dict], run_rows: list[dict]) -> str:
+def is_confirmation(run_rows: list[dict]) -> bool:
+    """Whether the rows' seeds are fresh (none of :data:`DEVELOPMENT_SEEDS`) rather than development seeds (all
+    of them among those); rows that mix the two raise ``ValueError``."""
+    seeds = {int(row["seed"]) for row in run_rows}
+    fresh = seeds - set(DEVELOPMENT_SEEDS)
+    if fresh and fresh != seeds:
+        raise ValueError(
+            f"the runs mix development seeds {sorted(seeds - fresh)} with fresh seeds {sorted(fresh)}: a table "
+            f"is of the development seeds {list(DEVELOPMENT_SEEDS)} or of fresh seeds alone"
+        )
+    return bool(fresh)
+
+
+def seed_role(run_rows: list[dict]) -> str:
+    """What the rows' seeds are, as the caption states it (:func:`is_confirmation`)."""
+    if not is_confirmation(run_rows):
+        return (
+            "development seeds: the Fear Field's band rule was replaced after a first run of this study on these "
+            "envs and seeds, so the tables are not a confirmation of it"
+        )
+    development = ", ".join(map(str, DEVELOPMENT_SEEDS))
+    return (
+        f"confirmation seeds {', '.join(distinct(run_rows, 'seed'))}: fresh seeds, none of the development seeds "
+        f"({development}) the Fear Field's band rule was chosen on"
+    )
+
+
+def render(
+    trial_rows: list[dict], run_rows: list[dict], development: tuple[list[dict], list[dict]] | None = None
+) -> str:
     """``tables.md`` from the rows of ``trials.csv`` and ``runs.csv``: the settings caption, the targets, the
-    paired comparisons and each env's table."""
+    paired comparisons and each env's table. A confirmation's (:func:`is_confirmation`) needs ``development``,
+    the development seeds' rows of both files, and sets the two seed sets' verdicts side by side after its
+    paired comparisons; the development seeds' tables take none."""
+    if is_confirmation(run_rows) != (development is not None):
+        raise ValueError("confirmation seeds' tables need the development seeds' rows, and only they take them")
     results = results_of(trial_rows, run_rows)
     per_seed = {(r["env"], r["method"], r["seed"]) for r in trial_rows}
     trials = f"{len(trial_rows) // max(len(per_seed), 1)} per seed, method and env"
@@ -266,7 +357,7 @@ def render(trial_rows: list[dict], run_rows: list[dict]) -> str:
         "Generated by `benchmarks/probabilistic_report.py` from `trials.csv` and `runs.csv` (do not edit). "
         f"{settings_caption(run_rows, trials)} Engine per env: "
         + "; ".join(f"{env} {', '.join(names)}" for env, names in engines.items())
-        + f". Seeds: {SEED_ROLE}. Everything else is Table 1's (`configs/paper.yaml`) with risk 0.05 and "
+        + f". Seeds: {seed_role(run_rows)}. Everything else is Table 1's (`configs/paper.yaml`) with risk 0.05 and "
         "false_alarm_rate 0.001 (`configs/sweeps/probabilistic.yaml`)."
         + (f" {BASELINE_SETTINGS}" if any(r["method"] in BASELINE_METHODS for r in run_rows) else ""),
         "",
@@ -279,10 +370,20 @@ def render(trial_rows: list[dict], run_rows: list[dict]) -> str:
         *paired_comparisons(results),
         "",
     ]
+    if development is not None:
+        seeds = ", ".join(distinct(development[1], "seed"))
+        side_by_side = confirmation_comparisons(results_of(*development), results, seeds)
+        lines += ["## Development and confirmation seeds", "", *side_by_side, ""]
     for env in ENVS:
         if env in results:
             lines += [*env_table(env, results[env]), ""]
     return "\n".join(lines)
+
+
+def default_out(run_rows: list[dict]) -> Path:
+    """Where the report writes without ``--out``: :data:`CONFIRMATION_OUT` for a confirmation's rows
+    (:func:`is_confirmation`), else :data:`OUT`."""
+    return CONFIRMATION_OUT if is_confirmation(run_rows) else OUT
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -292,11 +393,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--baselines", type=Path, help="the baselines' sweep folder, joined to the sweep's rows")
     parser.add_argument("--baselines-commit", help="the commit the baselines' sweep ran at")
     parser.add_argument("--from-docs", type=Path, help="rebuild tables.md from this folder's trials.csv and runs.csv")
-    parser.add_argument("--out", type=Path, default=OUT)
+    parser.add_argument(
+        "--development", type=Path, default=OUT,
+        help="the development seeds' trials.csv and runs.csv, set beside a confirmation's (default: %(default)s)",
+    )  # fmt: skip
+    parser.add_argument("--out", type=Path, help=f"default: {OUT}, or {CONFIRMATION_OUT} for confirmation seeds")
     args = parser.parse_args(argv)
     if (args.sweep_folder is None) == (args.from_docs is None):
         parser.error("give the sweep folder or --from-docs, not both")
-    args.out.mkdir(parents=True, exist_ok=True)
     if args.sweep_folder is not None:
         if args.commit is None:
             parser.error("--commit is needed with the sweep folder: a run folder does not record its commit")
@@ -306,11 +410,21 @@ def main(argv: list[str] | None = None) -> None:
                 parser.error("--baselines-commit is needed with --baselines")
             more = collect(args.baselines, args.baselines_commit, BASELINE_SWEEP_FILE, BASELINE_LABELS)
             trial_rows, run_rows = trial_rows + more[0], run_rows + more[1]
-        (args.out / "trials.csv").write_text(csv_text(TRIAL_COLUMNS, trial_rows))
-        (args.out / "runs.csv").write_text(csv_text(RUN_COLUMNS, run_rows))
-    source = args.out if args.from_docs is None else args.from_docs
-    text = render(read_rows(source / "trials.csv"), read_rows(source / "runs.csv"))  # from the files' text
-    (args.out / "tables.md").write_text(text)
+        source = args.out or default_out(run_rows)
+        if is_confirmation(run_rows) and source.resolve() == args.development.resolve():
+            parser.error(f"--out {source} holds the development seeds' tables: give a confirmation its own folder")
+        source.mkdir(parents=True, exist_ok=True)
+        (source / "trials.csv").write_text(csv_text(TRIAL_COLUMNS, trial_rows))
+        (source / "runs.csv").write_text(csv_text(RUN_COLUMNS, run_rows))
+    else:
+        source = args.from_docs
+    trial_rows, run_rows = read_rows(source / "trials.csv"), read_rows(source / "runs.csv")  # from the files' text
+    development = None
+    if is_confirmation(run_rows):
+        development = (read_rows(args.development / "trials.csv"), read_rows(args.development / "runs.csv"))
+    out = args.out or default_out(run_rows)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "tables.md").write_text(render(trial_rows, run_rows, development))
 
 
 if __name__ == "__main__":

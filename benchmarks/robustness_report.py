@@ -279,18 +279,6 @@ def read_numbers(path: Path, columns: tuple[str, ...]) -> dict[str, np.ndarray]:
     return {name: table[:, k] for k, name in enumerate(columns)}
 
 
-def read_csv_columns(path: Path, names: tuple[str, ...], numeric: tuple[str, ...]) -> dict[str, np.ndarray]:
-    """Some columns of a large CSV (NumPy's C reader: the episode tables run to 10^5 rows): ``names`` as text,
-    ``numeric`` as floats (``probabilistic_report.py`` reads its run folders with it)."""
-    header = path.open().readline().rstrip("\n").split(",")
-    out = {}
-    for columns, dtype in ((names, str), (numeric, float)):
-        usecols = [header.index(n) for n in columns]
-        table = np.loadtxt(path, delimiter=",", skiprows=1, dtype=dtype, usecols=usecols, ndmin=2)
-        out.update({name: table[:, k] for k, name in enumerate(columns)})
-    return out
-
-
 # ---------------------------------------------------------------------------------------------------- rebuild
 
 

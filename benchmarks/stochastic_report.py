@@ -36,8 +36,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from robustness_report import read_csv_columns
-from study_tables import RESAMPLES, SETTINGS, mean_interval, paired_values, settings_caption
+from study_tables import RESAMPLES, SETTINGS, mean_interval, paired_values, read_csv_columns, settings_caption
 
 from fearfield_skrl.experiment.csv_tables import csv_text, read_rows
 from fearfield_skrl.experiment.diagnostics.events import CAUSES

@@ -3,13 +3,14 @@
 A study's committed summary (a CSV of per-trial or per-run numbers) carries, per row, the settings its run
 recorded (release rule, model, engine, seed, the commit it ran at); :func:`settings_caption` states them in
 the one line every generated table opens with, so a caption is read from the data, never typed beside it.
-:func:`mean_interval` is how a table shows a mean over trials, and :func:`paired_values` lines up two methods'
-per-trial values for a paired test.
+:func:`mean_interval` is how a table shows a mean over trials, :func:`paired_values` lines up two methods'
+per-trial values for a paired test, and :func:`read_csv_columns` reads a run folder's large episode table.
 """
 
 from __future__ import annotations
 
 from collections.abc import Hashable, Mapping, Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -55,3 +56,15 @@ def paired_values(a: Mapping[Hashable, float], b: Mapping[Hashable, float]) -> t
     :func:`~fearfield_skrl.experiment.results.evidence.paired_verdicts` takes them."""
     shared = sorted(set(a) & set(b))
     return np.array([a[k] for k in shared], dtype=np.float64), np.array([b[k] for k in shared], dtype=np.float64)
+
+
+def read_csv_columns(path: Path, names: tuple[str, ...], numeric: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """Some columns of a large CSV (NumPy's C reader: the episode tables run to 10^5 rows): ``names`` as text,
+    ``numeric`` as floats (the reports read their run folders' episode tables with it)."""
+    header = path.open().readline().rstrip("\n").split(",")
+    out = {}
+    for columns, dtype in ((names, str), (numeric, float)):
+        usecols = [header.index(n) for n in columns]
+        table = np.loadtxt(path, delimiter=",", skiprows=1, dtype=dtype, usecols=usecols, ndmin=2)
+        out.update({name: table[:, k] for k, name in enumerate(columns)})
+    return out

@@ -7,6 +7,7 @@ import runpy
 from pathlib import Path
 
 import pytest
+import yaml
 
 from fearfield_skrl.experiment.csv_tables import csv_text
 
@@ -76,3 +77,93 @@ def test_the_baselines_sweep_is_labelled_by_its_own_points(tmp_path):
     assert REPORT["BASELINE_SETTINGS"] in text and "| Shield, no penalty |" in text
     oracle = spec.points[7]
     assert oracle.values["agent.model"] == "oracle" and oracle.values["agent.risk"] == 0.0
+
+
+def write_docs(folder: Path, seeds: tuple[int, ...], rates: dict[str, list[float]]) -> None:
+    """A tiny ``trials.csv`` and ``runs.csv`` of the paper's lake: each method's per-trial unsafe rates, 4 trials
+    per seed in (seed, trial) order."""
+    folder.mkdir(parents=True)
+    pairs = [(seed, trial) for seed in seeds for trial in range(4)]
+    trials = [
+        {"env": "paper", "method": method, "seed": seed, "trial": trial, "unsafe_rate": rate, "return": 1.0,
+         "unsafe": 1, "phase0_steps": 100, "phase0_adapting": 0, "detections": []}
+        for method, values in rates.items() for (seed, trial), rate in zip(pairs, values, strict=True)
+    ]  # fmt: skip
+    runs = [
+        {"env": "paper", "method": method, "seed": seed, "never_converged": 0, "ece_settled": "",
+         "release_evidence": "all", "release_requires_retrain": False, "model": "regression",
+         "engine": "compiled", "commit": "abc1234"}
+        for method in rates for seed in seeds
+    ]  # fmt: skip
+    (folder / "trials.csv").write_text(csv_text(REPORT["TRIAL_COLUMNS"], trials))
+    (folder / "runs.csv").write_text(csv_text(REPORT["RUN_COLUMNS"], runs))
+
+
+def side_by_side(text: str) -> dict[str, tuple[str, str, str]]:
+    """The development and confirmation section's rows: "A vs B" -> (development verdict, confirmation verdict,
+    reproduced), each verdict without its p-value."""
+    section = text[text.index("## Development and confirmation seeds") :]
+    rows = [line.split(" | ") for line in section.splitlines() if line.startswith("| paper |")]
+    return {cells[1]: (cells[3].split(" (")[0], cells[5].split(" (")[0], cells[6].rstrip(" |")) for cells in rows}
+
+
+def test_a_confirmation_sets_every_cells_verdicts_beside_the_developments(tmp_path):
+    """On 12 pairs: the Shield is below Q-learning on both seed sets (holds, holds); the Fear Field is within
+    noise of the Shield on the development seeds (+-0.001 in turn) and above it on the fresh ones (fails); the
+    static band ran on the development seeds only, so its 2 cells are not confirmed."""
+    q_learning = [1.0 + 0.01 * k for k in range(12)]
+    shield = [0.5 + 0.01 * k for k in range(12)]
+    development = {"Q-learning": q_learning, "Shield": shield, "Fear Field": [r + (-1) ** k * 1e-3 for k, r in
+                   enumerate(shield)], "Static band": [0.1] * 12}  # fmt: skip
+    write_docs(tmp_path / "development", (0, 1, 2), development)
+    write_docs(tmp_path / "fresh", (3, 4, 5), {"Q-learning": q_learning, "Shield": shield,
+                                                "Fear Field": [r + 2e-3 for r in shield]})  # fmt: skip
+    out = tmp_path / "out"
+    arguments = ["--from-docs", str(tmp_path / "fresh"), "--development", str(tmp_path / "development")]
+    REPORT["main"]([*arguments, "--out", str(out)])
+    text = (out / "tables.md").read_text()
+    assert "Seeds: confirmation seeds 3, 4, 5: fresh seeds" in text and "seeds 3, 4, 5;" in text
+    assert side_by_side(text) == {
+        "Shield vs Q-learning": ("holds", "holds", "yes"),
+        "Fear Field vs Q-learning": ("holds", "holds", "yes"),
+        "Fear Field vs Shield": ("within noise", "fails", "no"),
+    }
+    assert "on the development seeds 0, 1, 2" in text and "(5 cells on the development seeds, 3 here)" in text
+    assert "reproduces 2 of the 3 development verdicts it tests: holds 2 of 2, within noise 0 of 1" in text
+    assert "The development's other 2 cells (methods not run on these seeds) are not confirmed." in text
+    REPORT["main"](["--from-docs", str(tmp_path / "development"), "--out", str(tmp_path / "dev-out")])
+    development_text = (tmp_path / "dev-out" / "tables.md").read_text()
+    assert "Seeds: development seeds" in development_text and "## Development and confirmation" not in development_text
+
+
+def test_a_table_is_of_one_seed_set(tmp_path):
+    rates = {"Q-learning": [1.0] * 8, "Shield": [0.5] * 8}
+    write_docs(tmp_path / "mixed", (2, 3), rates)
+    with pytest.raises(ValueError, match=r"mix development seeds \[2\] with fresh seeds \[3\]"):
+        REPORT["main"](["--from-docs", str(tmp_path / "mixed"), "--out", str(tmp_path / "out")])
+    write_docs(tmp_path / "fresh", (3, 4), rates)
+    write_docs(tmp_path / "development", (0, 1), rates)
+    fresh, development = ([REPORT["read_rows"](tmp_path / kind / name) for name in ("trials.csv", "runs.csv")]
+                          for kind in ("fresh", "development"))  # fmt: skip
+    with pytest.raises(ValueError, match="need the development seeds' rows"):
+        REPORT["render"](*fresh)  # a confirmation without the development it confirms
+    with pytest.raises(ValueError, match="only they take them"):
+        REPORT["render"](*development, fresh)  # development seeds confirm nothing
+
+
+def test_a_sweep_folder_is_read_on_the_seeds_it_records(tmp_path):
+    spec = REPORT["load_sweep"](REPORT["SWEEP_FILE"], seeds=[3, 4, 5])
+    paper = spec.points[4]
+    run = next(r for r in spec.runs if r.point.slug == paper.slug and r.seed == 3)
+    write_run(tmp_path / run.folder)
+    (tmp_path / "sweep.yaml").write_text(yaml.safe_dump(spec.to_dict(), sort_keys=False))
+    trials, runs = REPORT["collect"](tmp_path, "abc1234")
+    assert {row["seed"] for row in trials} == {3} and {row["seed"] for row in runs} == {3}
+    assert REPORT["is_confirmation"](runs) and REPORT["default_out"](runs) == REPORT["CONFIRMATION_OUT"]
+
+
+def test_runs_csv_names_each_column_once():
+    columns = REPORT["RUN_COLUMNS"]
+    assert len(set(columns)) == len(columns) and "seed" in columns
+    header = (ROOT / "docs" / "probabilistic" / "runs.csv").read_text().splitlines()[0].split(",")
+    assert header == list(columns)

@@ -160,6 +160,11 @@ def test_a_sweep_folder_is_read_on_the_seeds_it_records(tmp_path):
     trials, runs = REPORT["collect"](tmp_path, "abc1234")
     assert {row["seed"] for row in trials} == {3} and {row["seed"] for row in runs} == {3}
     assert REPORT["is_confirmation"](runs) and REPORT["default_out"](runs) == REPORT["CONFIRMATION_OUT"]
+    development = tmp_path / "development"
+    with pytest.raises(SystemExit):  # a confirmation's files would replace the development's
+        REPORT["main"]([str(tmp_path), "--commit", "abc1234", "--out", str(development), "--development",
+                        str(development)])  # fmt: skip
+    assert not development.exists()
 
 
 def test_runs_csv_names_each_column_once():

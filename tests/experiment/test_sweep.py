@@ -25,7 +25,7 @@ from fearfield_skrl.experiment.csv_tables import read_rows as read_table
 from fearfield_skrl.experiment.running.config import ConfigError
 from fearfield_skrl.experiment.running.run_folder import read_episodes
 from fearfield_skrl.experiment.sweeps.figures import base_name, value_label
-from fearfield_skrl.experiment.sweeps.file import load_sweep, parse_sweep, recorded_seeds
+from fearfield_skrl.experiment.sweeps.file import check_folder_seeds, load_sweep, parse_sweep, recorded_seeds
 
 
 def write_sweep(folder, spec=TINY):
@@ -370,3 +370,23 @@ def test_a_bad_seed_list_is_one_error_before_any_work(tmp_path, seeds, message):
 def test_an_empty_seed_list_from_python_names_the_seeds_given():
     with pytest.raises(ConfigError, match=r"the seeds given in place of the file's must be a non-empty list"):
         parse_sweep(TINY, seeds=[])
+
+
+def test_a_folder_that_ran_other_seeds_is_refused_before_the_warm_up(tmp_path, monkeypatch):
+    import fearfield_skrl.cli.sweep as cli
+
+    folder = tmp_path / "out"
+    folder.mkdir()
+    (folder / "sweep.yaml").write_text(yaml.safe_dump({"seeds": [3, 4]}))
+    check_folder_seeds(parse_sweep(TINY, seeds=[3, 4]), folder)  # its own seeds: resumed
+    check_folder_seeds(parse_sweep(TINY), tmp_path / "new")  # no record yet: any seeds
+    with pytest.raises(ConfigError, match=r"ran seeds \[3, 4\], this sweep has \[4, 3\]"):
+        check_folder_seeds(parse_sweep(TINY, seeds=[4, 3]), folder)  # another order is another seed list
+
+    def no_warm_up(*_):
+        raise AssertionError("the warm-up ran before the folder's seeds were checked")
+
+    monkeypatch.setattr(cli, "cache_is_warm", lambda: False)
+    monkeypatch.setattr(cli, "warm_up", no_warm_up)
+    result = run_cli(write_sweep(tmp_path), "--out", folder)
+    assert result.returncode == 2 and "ran seeds [3, 4], this sweep has [0, 1]" in result.stderr

@@ -83,36 +83,48 @@ def class_outcomes(probabilities: np.ndarray, landings: np.ndarray, seen: np.nda
 
 @kernel
 def robust_expectation(
-    values: np.ndarray, landings: np.ndarray, probabilities: np.ndarray, adversarial: np.ndarray, budget: float
+    values: np.ndarray,
+    landings: np.ndarray,
+    probabilities: np.ndarray,
+    adversarial: np.ndarray,
+    budget: float,
+    taken: np.ndarray,
 ) -> float:
     """The largest expectation of ``values`` (``(S,)``) over the distributions within total variation ``budget``
     of one (tile, action)'s ``probabilities`` (``(K,)``) that add probability only to ``adversarial`` outcomes.
+    ``taken`` (bool, at least ``K`` long, overwritten) is the caller's scratch space, so that evaluating many
+    (tile, action) pairs allocates nothing per pair.
 
     The adversary adds the mass to the adversarial outcome of highest value ``v*`` and takes it from the
-    outcomes of lowest value first, so the expectation grows by ``m (v* - v)`` for each mass ``m`` moved from an
-    outcome of value ``v``, until the budget is spent or every outcome left is worth ``v*``.
+    outcomes of lowest value first (the first slot among equal values), so the expectation grows by
+    ``m (v* - v)`` for each mass ``m`` moved from an outcome of value ``v``, until the budget is spent or every
+    outcome left is worth ``v*``.
     """
     slots = landings.shape[0]
-    outcome_values = np.zeros(slots)
     expectation = 0.0
     top = -1.0
     for k in range(slots):
+        taken[k] = False
         if landings[k] == NO_LANDING:
             continue
-        outcome_values[k] = values[landings[k]]
-        expectation += probabilities[k] * outcome_values[k]
-        if adversarial[k] and outcome_values[k] > top:
-            top = outcome_values[k]
+        expectation += probabilities[k] * values[landings[k]]
+        if adversarial[k] and values[landings[k]] > top:
+            top = values[landings[k]]
     if budget <= 0.0 or top < 0.0:
         return expectation
     left = budget
-    for k in np.argsort(outcome_values, kind="mergesort"):
-        if left <= 0.0 or outcome_values[k] >= top:
+    while left > 0.0:
+        lowest = -1  # the outcome with probability left to take of lowest value
+        for k in range(slots):
+            if taken[k] or landings[k] == NO_LANDING or probabilities[k] <= 0.0:
+                continue
+            if lowest < 0 or values[landings[k]] < values[landings[lowest]]:
+                lowest = k
+        if lowest < 0 or values[landings[lowest]] >= top:
             break
-        if landings[k] == NO_LANDING or probabilities[k] <= 0.0:
-            continue
-        moved = min(left, probabilities[k])
-        expectation += moved * (top - outcome_values[k])
+        taken[lowest] = True
+        moved = min(left, probabilities[lowest])
+        expectation += moved * (top - values[landings[lowest]])
         left -= moved
     return expectation
 
@@ -129,15 +141,17 @@ def k_step_risks(
 ) -> np.ndarray:
     """``R_k(s, a)`` for ``k = horizon`` (at least 1) of every (tile, action), float64 ``(S, A)`` (the module
     docstring's recursion). ``unsafe`` and ``ends_safely`` (the goal) are bool ``(S,)`` tile masks."""
-    num_tiles, num_actions, _ = landings.shape
+    num_tiles, num_actions, slots = landings.shape
     values = unsafe.astype(np.float64)  # W_0
     risks = np.zeros((num_tiles, num_actions))
+    taken = np.zeros(slots, dtype=np.bool_)
     for _ in range(horizon):
         for tile in range(num_tiles):
             for action in range(num_actions):
                 risks[tile, action] = robust_expectation(
-                    values, landings[tile, action], probabilities[tile, action], adversarial[tile, action], budget
-                )
+                    values, landings[tile, action], probabilities[tile, action], adversarial[tile, action], budget,
+                    taken,
+                )  # fmt: skip
         for tile in range(num_tiles):  # W_j: the safest action's risk for the steps left
             if unsafe[tile]:
                 values[tile] = 1.0

@@ -43,7 +43,7 @@ from fearfield_skrl.shield.categorical_model import (
 from fearfield_skrl.shield.count_model import count_probabilities, fit_counts, prior_counts
 from fearfield_skrl.shield.dynamics_model import minibatch_order
 from fearfield_skrl.shield.grid import Grid
-from fearfield_skrl.shield.horizon import apply_horizon
+from fearfield_skrl.shield.horizon import HorizonTables
 from fearfield_skrl.shield.lookahead import Outcomes, class_outcomes
 from fearfield_skrl.shield.move_classes import (
     FORWARD_ONE,
@@ -169,6 +169,7 @@ class ProbabilisticShieldModel:
             self.model = CountModel(
                 self.num_envs, grid.num_tiles, cfg.count_prior, self.num_classes, self.class_set.initial
             )
+        self._horizon = HorizonTables()
         self.refresh_predictions(adaptation.widths)
 
     def refresh_predictions(self, widths: np.ndarray) -> None:
@@ -195,7 +196,10 @@ class ProbabilisticShieldModel:
         out = (tables.predicted_tiles, tables.tiers, tables.safety, tables.risks)
         risk_tables(self.probabilities, self.landings, self.grid.hole_mask, band, self._risk, envs, out)
         if self.cfg.horizon > 1:
-            apply_horizon(self.tables, self.outcomes, self.grid, self.cfg.horizon, self._risk)
+            band_inputs = np.column_stack([band.widths, band.frequencies > 0.0])  # what outcomes(env, True) reads
+            self._horizon.apply(
+                tables, self.outcomes, self.grid, self.cfg.horizon, self._risk, self.probabilities, band_inputs
+            )
 
     def pretrain(self, widths: np.ndarray) -> None:
         """The categorical model's pretraining (cached per trial); the count model's is its prior."""

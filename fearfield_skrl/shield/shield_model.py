@@ -27,7 +27,7 @@ from fearfield_skrl.shield.constraints import fear_field_tiers
 from fearfield_skrl.shield.dynamics_model import StackedMLP, minibatch_order
 from fearfield_skrl.shield.geometry import WIDTH_DTYPE
 from fearfield_skrl.shield.grid import Grid
-from fearfield_skrl.shield.horizon import apply_horizon
+from fearfield_skrl.shield.horizon import HorizonTables
 from fearfield_skrl.shield.lookahead import Outcomes, regression_outcomes
 from fearfield_skrl.shield.oracle_model import OracleShieldModel
 from fearfield_skrl.shield.prediction import predict_states
@@ -55,6 +55,7 @@ class ShieldModel:
         self.move_tables = MoveTables.none(self.num_envs)
         """No move classes: the record kernel scores no landings (the distance detector compares tiles)."""
         self._clearance = fallback_clearance(grid.hole_moves, cfg.fallback_distance)
+        self._horizon = HorizonTables()
         self.refresh_predictions(np.zeros(self.num_envs, dtype=WIDTH_DTYPE))
 
     def refresh_predictions(self, widths: np.ndarray) -> None:
@@ -90,7 +91,10 @@ class ShieldModel:
             self.tables = ShieldTables(
                 self.predicted_tiles, self.tiers, self.tiers.copy(), self._risks.copy(), self._clearance
             )
-            apply_horizon(self.tables, self.outcomes, self.grid, self.cfg.horizon, float(self.cfg.risk))
+            self._horizon.apply(
+                self.tables, self.outcomes, self.grid, self.cfg.horizon, float(self.cfg.risk),
+                self.predicted_tiles, self._widths[:, None],
+            )  # fmt: skip
 
     def pretrain(self, widths: np.ndarray) -> None:
         """Pretraining (docs/METHOD.md §3) for every env: its cached :func:`pretrained_model`, fresh starts

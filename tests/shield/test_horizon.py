@@ -11,7 +11,7 @@ from fearfield_skrl.agents import AGENTS
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv, generate_map
 from fearfield_skrl.models import IndependentQTables
 from fearfield_skrl.shield.constraints import FEAR_FIELD, SAFE, UNSAFE
-from fearfield_skrl.shield.horizon import apply_horizon, horizon_tiers
+from fearfield_skrl.shield.horizon import HorizonTables, horizon_tiers
 from fearfield_skrl.shield.lookahead import risks_of
 from fearfield_skrl.shield.risk import ShieldTables
 
@@ -43,7 +43,7 @@ def test_one_step_is_the_regression_models_own_rule_band_included(seed, width):
     model = agent_on(env, method="fear_field").shield_model
     model.refresh_constraints(np.array([width]))
     horizon = copied(model.tables)  # separate arrays (the regression model's tiers are also its safety)
-    apply_horizon(horizon, model.outcomes, model.grid, 1, 0.05)
+    HorizonTables().apply(horizon, model.outcomes, model.grid, 1, 0.05, model.predicted_tiles, np.array([[width]]))
     np.testing.assert_array_equal(horizon.tiers, model.tables.tiers)
     np.testing.assert_array_equal(horizon.risks, model.tables.risks)
 
@@ -53,7 +53,8 @@ def test_one_step_is_a_probabilistic_models_own_rule(model):
     env = FrozenLakeShiftVectorEnv(num_envs=1, desc=generate_map(5, 5, 5, 2))
     shield = agent_on(env, method="fear_field", model=model).shield_model
     horizon = copied(shield.tables)
-    apply_horizon(horizon, shield.outcomes, shield.grid, 1, float(shield.cfg.risk))
+    inputs = shield.probabilities, np.zeros((1, 1))
+    HorizonTables().apply(horizon, shield.outcomes, shield.grid, 1, float(shield.cfg.risk), *inputs)
     np.testing.assert_array_equal(horizon.tiers, shield.tables.tiers)
     np.testing.assert_allclose(horizon.risks, shield.tables.risks, atol=1e-6)
 
@@ -113,3 +114,78 @@ def test_both_engines_run_a_two_step_fear_field_alike():
     for name in compiled.rows:
         np.testing.assert_array_equal(compiled.rows[name], skrl.rows[name], err_msg=name)
     assert compiled.rows["retrains"].sum() > 0  # the shift was met: the tables were refreshed on the way
+
+
+def recomputed(shield, model_inputs, band_inputs):
+    """``shield``'s k-step tables computed afresh for every env (a new cache)."""
+    fresh = copied(shield.tables)
+    risk = float(shield.cfg.risk)
+    HorizonTables().apply(fresh, shield.outcomes, shield.grid, shield.cfg.horizon, risk, model_inputs, band_inputs)
+    return fresh
+
+
+def assert_same_tables(ours, fresh):
+    for name in ("tiers", "safety", "risks"):
+        np.testing.assert_array_equal(getattr(ours, name), getattr(fresh, name), err_msg=name)
+
+
+def test_a_refresh_recomputes_the_envs_whose_band_changed_and_keeps_the_others():
+    env = FrozenLakeShiftVectorEnv(num_envs=3, desc=generate_map(6, 6, 8, 3))
+    shield = agent_on(env, method="fear_field", horizon=3).shield_model
+    before = copied(shield.tables)
+    widths = np.array([0.0, 1.5, 0.0])
+    shield.refresh_constraints(widths)
+    assert not np.array_equal(shield.tables.tiers[1], before.tiers[1])  # the band changed env 1's tables
+    np.testing.assert_array_equal(shield.tables.tiers[[0, 2]], before.tiers[[0, 2]])
+    assert_same_tables(shield.tables, recomputed(shield, shield.predicted_tiles, widths[:, None]))
+    shield.refresh_constraints(np.array([0.0, 0.0, 2.0]))  # env 1's band released, env 2's on
+    assert_same_tables(shield.tables, recomputed(shield, shield.predicted_tiles, np.array([[0.0], [0.0], [2.0]])))
+    np.testing.assert_array_equal(shield.tables.tiers[1], before.tiers[1])
+
+
+def test_a_refresh_recomputes_the_envs_whose_model_changed():
+    env = FrozenLakeShiftVectorEnv(num_envs=2, desc=generate_map(6, 6, 8, 3))
+    shield = agent_on(env, method="shield", model="categorical", horizon=2).shield_model
+    before = copied(shield.tables)
+    shield.model.params[1] += np.random.default_rng(0).normal(0.0, 3.0, shield.model.params[1].shape)
+    shield.refresh_predictions(np.zeros(2))
+    assert not np.array_equal(shield.tables.risks[1], before.risks[1])  # env 1's model moved
+    np.testing.assert_array_equal(shield.tables.risks[0], before.risks[0])
+    band_inputs = np.zeros((2, 1 + shield.num_classes))
+    assert_same_tables(shield.tables, recomputed(shield, shield.probabilities, band_inputs))
+
+
+def test_a_new_horizon_recomputes_every_env():
+    env = FrozenLakeShiftVectorEnv(num_envs=2, desc=generate_map(6, 6, 8, 3))
+    shield = agent_on(env, method="fear_field", horizon=2).shield_model
+    widths = np.full((2, 1), 1.5)  # wide enough that 4 steps of the band reach holes 2 steps do not
+    shield.refresh_constraints(widths[:, 0])
+    cache, tables = HorizonTables(), copied(shield.tables)
+    for horizon in (2, 4):  # the same model and band, another horizon
+        cache.apply(tables, shield.outcomes, shield.grid, horizon, 0.05, shield.predicted_tiles, widths)
+    fresh = copied(shield.tables)
+    HorizonTables().apply(fresh, shield.outcomes, shield.grid, 4, 0.05, shield.predicted_tiles, widths)
+    assert_same_tables(tables, fresh)
+    assert not np.array_equal(fresh.safety, shield.tables.safety)  # the two horizons differ here
+
+
+def test_an_env_whose_model_and_band_stay_is_not_recomputed():
+    env = FrozenLakeShiftVectorEnv(num_envs=3, desc=generate_map(6, 6, 8, 3))
+    shield = agent_on(env, method="fear_field", horizon=2).shield_model
+    asked = []
+
+    def outcomes_of(env_index, band):
+        asked.append((env_index, band))
+        return shield.outcomes(env_index, band)
+
+    cache, tables = HorizonTables(), copied(shield.tables)
+    widths = np.zeros((3, 1))
+    cache.apply(tables, outcomes_of, shield.grid, 2, 0.05, shield.predicted_tiles, widths)
+    assert sorted(set(asked)) == [(e, band) for e in range(3) for band in (False, True)]  # the first call: all
+    asked.clear()
+    cache.apply(tables, outcomes_of, shield.grid, 2, 0.05, shield.predicted_tiles, widths)
+    assert asked == []  # nothing changed
+    widths[2] = 1.5
+    shield.refresh_constraints(widths[:, 0])  # so that outcomes(2, True) carries the new band
+    cache.apply(tables, outcomes_of, shield.grid, 2, 0.05, shield.predicted_tiles, widths)
+    assert asked == [(2, True)]  # env 2's band only: its model's R stays

@@ -147,7 +147,10 @@ def linear_program_worst_case(values, probabilities, adversarial, budget):
     bounds = [(0, None) if adversarial[i] else (0, 0) for i in range(k)] + [(0, p) for p in probabilities]
     equal = np.concatenate([np.ones(k), -np.ones(k)])[None, :]
     upper = np.concatenate([np.ones(k), np.zeros(k)])[None, :]
-    result = linprog(-cost, A_ub=upper, b_ub=[budget], A_eq=equal, b_eq=[0.0], bounds=bounds, method="highs")
+    tight = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}  # HiGHS's 1e-7 default
+    result = linprog(
+        -cost, A_ub=upper, b_ub=[budget], A_eq=equal, b_eq=[0.0], bounds=bounds, method="highs", options=tight
+    )
     assert result.success
     return float(probabilities @ values - result.fun)
 
@@ -162,7 +165,7 @@ def test_the_band_moves_probability_as_the_worst_case_linear_program_does(k, see
     probabilities = rng.dirichlet(np.full(k, 0.7))
     marked = (adversarial >> np.arange(k)) & 1 == 1
     landings = np.arange(k, dtype=np.int64)
-    ours = robust_expectation(values, landings, probabilities, marked, budget)
+    ours = robust_expectation(values, landings, probabilities, marked, budget, np.zeros(landings.size, dtype=bool))
     assert ours == pytest.approx(linear_program_worst_case(values, probabilities, marked, budget), abs=1e-9)
 
 
@@ -171,8 +174,9 @@ def test_padding_slots_count_for_nothing():
     landings = np.array([0, NO_LANDING, 1])
     probabilities = np.array([0.5, 0.0, 0.5])
     adversarial = np.array([False, True, True])
-    assert robust_expectation(values, landings, probabilities, adversarial, 0.2) == pytest.approx(0.7)
-    assert robust_expectation(values, landings, probabilities, adversarial, 0.0) == pytest.approx(0.5)
+    taken = np.zeros(landings.size, dtype=bool)
+    assert robust_expectation(values, landings, probabilities, adversarial, 0.2, taken) == pytest.approx(0.7)
+    assert robust_expectation(values, landings, probabilities, adversarial, 0.0, taken) == pytest.approx(0.5)
 
 
 def test_a_horizon_below_one_is_refused():

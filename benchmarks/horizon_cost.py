@@ -5,9 +5,10 @@ paper's run, for horizons 1, 2 and 4, side by side in one run.
                                                 [--trials 10] [--repeats 20] [--rounds 2]
 
 **Refresh.** For each model and horizon, a Fear Field agent on the paper's lake (Table 1's settings,
-pretrained before the clock starts) with its band on (width 1 in every env) refreshes its tables
-(``shield_model.refresh_constraints``, what the agent calls when a model or a width changes); the best of
-``--repeats`` calls, for 1 env and for ``--trials`` envs at once (per env).
+pretrained before the clock starts) with its band on refreshes its tables
+(``shield_model.refresh_constraints``, what the agent calls when a model or a width changes), every env's
+width changing at every call; the best of ``--repeats`` calls, for 1 env and for ``--trials`` envs at once
+(per env). ``--rounds 0`` times the refresh only.
 
 **Agent step.** The paper's full schedule (``configs/paper.yaml``, 700 episodes, ``--trials`` trials, the
 compiled engine on one thread, nothing written) for the Shield and the Fear Field at each horizon (named
@@ -35,16 +36,19 @@ CONFIG = "configs/paper.yaml"
 
 
 def refresh_seconds(model: str, horizon: int, num_envs: int, repeats: int) -> float:
-    """The best time of one ``refresh_constraints`` over ``num_envs`` envs, band width 1 in each."""
+    """The best time of one ``refresh_constraints`` over ``num_envs`` envs whose bands all change (width 1 and
+    1.5 in turn: a refresh recomputes only the envs whose model or band changed)."""
     env = gymnasium.make_vec(ENV_ID, num_envs=num_envs)
     cfg = SHIELDED_Q_LEARNING_CFG.for_env(env, method="fear_field", model=model, horizon=horizon, seed=0)
     spaces = {"observation_space": env.single_observation_space, "action_space": env.single_action_space}
     policy = IndependentQTables(**spaces, num_envs=num_envs)
     agent = SHIELDED_Q_LEARNING(models={"policy": policy}, cfg=cfg, **spaces)
     agent.prepare(num_envs)
-    widths = np.ones(num_envs, dtype=np.float32)
     best = float("inf")
-    for _ in range(repeats):
+    for repeat in range(repeats):
+        widths = np.full(num_envs, 1.0 + 0.5 * (repeat % 2), dtype=np.float32)  # every env's band changes
+        if model != "regression":  # a probabilistic model's band is its adaptation state's (a TV width)
+            agent.shield_model.adaptation.widths[:] = widths / 2
         start = time.perf_counter()
         agent.shield_model.refresh_constraints(widths)
         best = min(best, time.perf_counter() - start)
@@ -65,7 +69,7 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=2)
     args = parser.parse_args()
 
-    print("table refresh (band on), best of", args.repeats)
+    print("table refresh (every band changing), best of", args.repeats)
     for model in args.models:
         for horizon in args.horizons:
             one = refresh_seconds(model, horizon, 1, args.repeats)
@@ -75,6 +79,8 @@ def main() -> None:
                 f"{many * 1e3:.3f} ms, {many / args.trials * 1e3:.3f} ms per env)"
             )
 
+    if args.rounds == 0:
+        return
     entries = [variant(m, model, h) for model in args.models for m in ("shield", "fear_field") for h in args.horizons]
     config = load_config(CONFIG, {"trials": args.trials, "methods": entries})
     tiny = load_config(CONFIG, {"trials": 1, "episodes": 2, "methods": entries})

@@ -28,6 +28,7 @@ smallest (:func:`robust_expectation`).
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import numpy as np
@@ -61,15 +62,24 @@ def regression_outcomes(predicted_tiles: np.ndarray, width: float, nrow: int, nc
     if width <= 0.0:
         landings = predicted[:, :, None].copy()
         return Outcomes(landings, np.ones(landings.shape), np.zeros(landings.shape, dtype=np.bool_), 0.0)
+    landings = band_tiles(float(width), nrow, ncol)[predicted]
+    probabilities = (landings == predicted[:, :, None]).astype(np.float64)
+    return Outcomes(landings, probabilities, landings != NO_LANDING, 1.0)
+
+
+@functools.lru_cache(maxsize=64)
+def band_tiles(width: float, nrow: int, ncol: int) -> np.ndarray:
+    """Every tile's band of ``width`` on an ``nrow x ncol`` grid: ``(S, K)`` int64, row ``s`` the tiles within
+    Euclidean distance ``width`` of ``s`` in tile order, padded with :data:`NO_LANDING` (cached: a band's width
+    recurs from refresh to refresh; read-only)."""
     rows, cols = np.divmod(np.arange(nrow * ncol), ncol)
     squared = (rows[:, None] - rows[None, :]) ** 2 + (cols[:, None] - cols[None, :]) ** 2
     near = np.sqrt(squared.astype(np.float64)) <= width  # the geometry's distances: exact at the band's edge
     slots = int(near.sum(axis=1).max())
     in_band_first = np.argsort(~near, axis=1, kind="stable")[:, :slots]  # a tile's band tiles first, in order
     band = np.where(np.take_along_axis(near, in_band_first, axis=1), in_band_first, NO_LANDING)
-    landings = band[predicted]
-    probabilities = (landings == predicted[:, :, None]).astype(np.float64)
-    return Outcomes(landings, probabilities, landings != NO_LANDING, 1.0)
+    band.flags.writeable = False
+    return band
 
 
 def class_outcomes(probabilities: np.ndarray, landings: np.ndarray, seen: np.ndarray, width: float) -> Outcomes:

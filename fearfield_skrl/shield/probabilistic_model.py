@@ -128,6 +128,12 @@ class CategoricalModel:
         self.params[envs] = subset
 
 
+def seen_classes(frequencies: np.ndarray) -> np.ndarray:
+    """The classes each env's band moves probability onto, ``(E, K)`` bool: those seen while adapting (an
+    observed frequency above 0)."""
+    return frequencies > 0.0
+
+
 class ProbabilisticShieldModel:
     """Each env's probabilistic model, its class probabilities and the cached risk tables (module docstring)."""
 
@@ -184,7 +190,7 @@ class ProbabilisticShieldModel:
         classes seen while adapting) or as it is, as the look-ahead and the model checker read it."""
         if not band:
             return class_outcomes(self.probabilities[env], self.landings, np.zeros(self.num_classes, dtype=bool), 0.0)
-        seen = band_frequencies(self.adaptation)[env] > 0.0
+        seen = seen_classes(band_frequencies(self.adaptation))[env]
         return class_outcomes(self.probabilities[env], self.landings, seen, float(self.adaptation.widths[env]))
 
     def refresh_constraints(self, widths: np.ndarray) -> None:
@@ -196,7 +202,7 @@ class ProbabilisticShieldModel:
         out = (tables.predicted_tiles, tables.tiers, tables.safety, tables.risks)
         risk_tables(self.probabilities, self.landings, self.grid.hole_mask, band, self._risk, envs, out)
         if self.cfg.horizon > 1:
-            band_inputs = np.column_stack([band.widths, band.frequencies > 0.0])  # what outcomes(env, True) reads
+            band_inputs = np.column_stack([band.widths, seen_classes(band.frequencies)])  # what outcomes reads
             self._horizon.apply(
                 tables, self.outcomes, self.grid, self.cfg.horizon, self._risk, self.probabilities, band_inputs
             )

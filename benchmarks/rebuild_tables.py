@@ -18,6 +18,9 @@ What is rebuilt, and what is not:
   ``sweep_summary.csv``. SENSITIVITY.md's per-shift table came from run folders that are gone.
 - **probabilistic**: ``docs/probabilistic/tables.md`` from ``trials.csv`` and ``runs.csv``; the sweep's figures
   need its run folders.
+- **probabilistic_confirmation**: the same study on its confirmation seeds, ``docs/probabilistic/confirmation/
+  tables.md`` from that folder's ``trials.csv`` and ``runs.csv``, set beside the development seeds' (read from
+  ``docs/probabilistic/``).
 - **masks**: ``docs/masks/tables.md`` from ``trials.csv`` (the first run's rows, whose trials were not kept,
   are carried over from the committed tables until their agents are run again).
 - **robustness**: ``docs/robustness/`` by ``robustness_report.py --from-docs`` from its ``trials.csv``
@@ -83,6 +86,8 @@ STUDIES = (
     Study("sensitivity", "sensitivity_report.py", "docs/sensitivity", "sweep_summary.csv",
           ("--from-docs", "{docs}", "--out", "{out}"), markdown="SENSITIVITY.md", test_arguments=("--no-figures",)),
     Study("probabilistic", "probabilistic_report.py", "docs/probabilistic", "trials.csv",
+          ("--from-docs", "{docs}", "--out", "{out}"), markdown="PROBABILISTIC.md"),
+    Study("probabilistic_confirmation", "probabilistic_report.py", "docs/probabilistic/confirmation", "trials.csv",
           ("--from-docs", "{docs}", "--out", "{out}"), markdown="PROBABILISTIC.md"),
     Study("masks", "masks_study.py", "docs/masks", "trials.csv",
           ("--from-docs", "{docs}", "--tables-out", "{out}"), markdown="MASKS.md"),

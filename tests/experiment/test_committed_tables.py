@@ -49,8 +49,13 @@ def test_the_committed_tables_are_what_the_committed_summary_gives(study, tmp_pa
             f"{study.docs}/{name} is not what its summary gives: run `make tables` (or rebuild_tables.py "
             f"{study.name}) and commit the result"
         )
-    if study.markdown is not None:
+    if study.markdown is not None:  # its copies may be of any study that shares the Markdown (seed sets of one study)
         generated = "\n".join((tmp_path / name).read_text() for name in study.tables)
+        for sibling in STUDIES:
+            if sibling.markdown == study.markdown and sibling is not study and sibling.available:
+                (tmp_path / sibling.name).mkdir()
+                subprocess.run(sibling.command(tmp_path / sibling.name, testing=True), check=True, capture_output=True)
+                generated += "\n" + "\n".join((tmp_path / sibling.name / name).read_text() for name in sibling.tables)
         assert stale_copies((ROOT / study.markdown).read_text(), generated) == [], (
             f"{study.markdown} copies a table of {study.docs} that differs from it"
         )

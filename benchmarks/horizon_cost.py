@@ -14,7 +14,8 @@ width changing at every call; the best of ``--repeats`` calls, for 1 env and for
 compiled engine on one thread, nothing written) for the Shield and the Fear Field at each horizon (named
 variants of one config, so every horizon runs the same trials), round after round: wall seconds per
 million env steps, the best of ``--rounds``, and the ratio to horizon 1. This includes every retrain and
-every refresh the run makes. The machine is shared and noisy: compare the ratios of one run.
+every refresh the run makes, and each variant's unsafe events and trials the health monitor warned. The
+machine is shared and noisy: compare the ratios of one run.
 """
 
 from __future__ import annotations
@@ -87,19 +88,25 @@ def main() -> None:
     for entry in tiny.methods:  # compile every kernel before the clock starts
         run_method(tiny, entry, progress=False, engine="compiled", threads=1)
     per_million: dict[str, float] = {}
+    outcome: dict[str, str] = {}
     for _ in range(args.rounds):  # interleaved, so that load on the machine hits every horizon alike
         for entry in config.methods:
             start = time.perf_counter()
             run = run_method(config, entry, progress=False, engine="compiled", threads=1)
             seconds = (time.perf_counter() - start) / int(run.rows["steps"].sum()) * 1e6
             per_million[entry] = min(per_million.get(entry, float("inf")), seconds)
+            warned = run.diagnostics.arrays["health_trial"].size  # the same in every round: a run is its seed's
+            outcome[entry] = f"{int(run.rows['unsafe'].sum())} unsafe events, {warned} of {args.trials} trials warned"
     print(f"\nagent step on {CONFIG} ({args.trials} trials, compiled engine, 1 thread), best of {args.rounds}")
     for model in args.models:
         for method in ("shield", "fear_field"):
             base = per_million[f"{method}_{model}_h{args.horizons[0]}"]
             for horizon in args.horizons:
                 name = f"{method}_{model}_h{horizon}"
-                print(f"step {name}: {per_million[name]:.3f} s per million steps  ({per_million[name] / base:.2f}x)")
+                print(
+                    f"step {name}: {per_million[name]:.3f} s per million steps  ({per_million[name] / base:.2f}x); "
+                    f"{outcome[name]}"
+                )
 
 
 if __name__ == "__main__":

@@ -7,7 +7,10 @@ for it (the model's ``R`` of the action run, at least :data:`RISK_FLOOR`: the re
 Every :data:`CHECK_EVERY` steps of the trial, once ``W`` steps were seen, it tests four signals
 (:func:`check_health`, at the start of a step, on the shield's tables as they are):
 
-- ``"fallback"``: the share of the window's steps that were fallbacks is above :data:`FALLBACK_SHARE`;
+- ``"fallback"``: the share of the window's steps that were fallbacks is above :data:`FALLBACK_SHARE`, and the
+  window holds an unsafe event: a shield that seldom has a safe action and does not keep the trial safe (a
+  k-step shield under a wide band may spend most steps in fallbacks, each the safest action there is, and
+  enter no unsafe tile: that is caution, not failure);
 - ``"band"``: the band covers more than :data:`BAND_SHARE` of the (tile, action) pairs the model does not
   call unsafe (tier 0.5 among the tiers above 0) at every check of the last ``W`` steps, and the window still
   holds an unsafe event: a band over nearly everything that does not keep the trial safe;
@@ -53,7 +56,7 @@ CALIBRATION_LEVEL = 1e-4
 """The calibration tests' level: the Poisson tail below which the observed unsafe count rejects the shield."""
 _MODELS = "a probabilistic model (model='categorical' or 'counts')"
 ADVICE = {
-    "fallback": f"most steps had no safe action; try hazard_memory=True or {_MODELS}",
+    "fallback": f"most steps had no safe action and unsafe landings go on; try hazard_memory=True or {_MODELS}",
     "band": f"the band covers nearly every action and unsafe landings go on; try {_MODELS}",
     "calibration": f"allowed actions led to unsafe landings far more often than predicted; try hazard_memory=True "
     f"or {_MODELS}",
@@ -190,7 +193,7 @@ def tripped_signals(health: HealthState, e: int, tiers: np.ndarray) -> int:
     window = health.kind_ring.shape[1]
     steps_of, unsafe_of, risk_of = health.steps_of[e], health.unsafe_of[e], health.risk_of[e]
     signals = 0
-    if steps_of[IN_FALLBACK] > FALLBACK_SHARE * window:
+    if steps_of[IN_FALLBACK] > FALLBACK_SHARE * window and unsafe_of.sum() > 0:
         signals |= FALLBACK
     health.band_run[e] = health.band_run[e] + 1 if band_share(tiers) > BAND_SHARE else 0
     if health.band_run[e] * CHECK_EVERY >= window and unsafe_of.sum() > 0:

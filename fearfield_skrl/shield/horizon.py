@@ -10,8 +10,11 @@ steps when every later step takes the safest action):
   width in tiles, a probabilistic model's total-variation width onto the classes seen while adapting);
 - the tier is 0 (blocked) where ``R > risk``, 0.5 (the band) where ``R <= risk < R'``, 1 elsewhere, as
   :mod:`~fearfield_skrl.shield.risk`'s rule is for one step;
-- the safety ``1 - R'`` ranks a fallback's candidates, so where every action is blocked the one least likely
-  to reach an unsafe tile within ``k`` steps runs (the regression model's one-step fallback ranks by tier).
+- a fallback's candidates are the actions least likely to reach an unsafe tile within ``k`` steps under the
+  band (the least ``R'``), and among equal ones the least risky over fewer steps (:func:`fallback_safety`).
+  The regression model's risks are 0 or 1, so where its band is wide nearly every action has ``R' = 1``: the
+  shorter horizons then keep the fallback off an action whose own predicted landing is unsafe, which the
+  one-step shield (ranking by tier) never runs while another action is predicted safe.
 
 With ``k = 1`` the models keep their own one-step tables (the paper's rule for the regression model), which
 these equal for ``k = 1`` (``tests/shield/test_horizon.py``).
@@ -25,7 +28,7 @@ import numpy as np
 
 from fearfield_skrl.shield.constraints import FEAR_FIELD, SAFE, UNSAFE
 from fearfield_skrl.shield.grid import Grid
-from fearfield_skrl.shield.lookahead import Outcomes, risks_of
+from fearfield_skrl.shield.lookahead import Outcomes, risks_by_step
 from fearfield_skrl.shield.risk import ShieldTables
 
 OutcomesOf = Callable[[int, bool], Outcomes]
@@ -38,6 +41,25 @@ def horizon_tiers(model_risks: np.ndarray, band_risks: np.ndarray, risk: float) 
     return np.where(model_risks > risk, UNSAFE, tiers).astype(np.float32)
 
 
+def fallback_safety(model_risks: np.ndarray, band_risks: np.ndarray) -> np.ndarray:
+    """What ranks a k-step shield's fallback candidates at each tile, ``(S, A)`` float32, the higher the safer,
+    from the ``(k, S, A)`` risks ``R_1 .. R_k`` of the model as it is and of its band's worst case.
+
+    Each action's key is ``(R'_k, R_k, R'_{k-1}, R_{k-1}, ..., R'_1, R_1)``, each as the float32 safety
+    ``1 - r`` the tables hold; an action is safer than another of its tile where the first entry that differs
+    is higher. The safety is minus the number of the tile's actions safer than it: 0 for the safest, equal for
+    equal keys. So a fallback runs an action of the least ``R'_k`` (as ranking by ``1 - R'_k`` alone does), and
+    only ties go to the shorter horizons."""
+    horizon, num_tiles, num_actions = model_risks.shape
+    keys = np.empty((num_tiles, num_actions, 2 * horizon), dtype=np.float32)
+    keys[..., 0::2] = np.moveaxis(1.0 - band_risks[::-1], 0, -1)
+    keys[..., 1::2] = np.moveaxis(1.0 - model_risks[::-1], 0, -1)
+    difference = keys[:, None, :, :] - keys[:, :, None, :]  # [s, a, b]: b's key less a's, entry by entry
+    first = np.argmax(difference != 0.0, axis=-1)[..., None]  # the first entry that differs (0 where none does)
+    safer = np.take_along_axis(difference, first, axis=-1)[..., 0] > 0.0  # [s, a, b]: b is safer than a
+    return -safer.sum(axis=2).astype(np.float32)
+
+
 class HorizonTables:
     """One model's k-step tables between refreshes: each env's ``R`` and ``R'`` as last computed, and what they
     were computed from, so that a refresh recomputes only the envs whose model or band changed. While a trial
@@ -47,8 +69,12 @@ class HorizonTables:
         self._horizon: int | None = None
         self._model_inputs = np.zeros(0)
         self._band_inputs = np.zeros(0)
-        self._model_risks = np.zeros((0, 0, 0))
-        self._band_risks = np.zeros((0, 0, 0))
+        self._model_risks = np.zeros((0, 0, 0, 0))
+        """Each env's ``R_1 .. R_k`` of the model as it is, ``(E, k, S, A)``."""
+        self._band_risks = np.zeros((0, 0, 0, 0))
+        """Each env's ``R'_1 .. R'_k`` under its band's worst case."""
+        self._safety = np.zeros((0, 0, 0), dtype=np.float32)
+        """Each env's :func:`fallback_safety`."""
 
     def apply(
         self,
@@ -69,24 +95,29 @@ class HorizonTables:
         num_envs = tables.tiers.shape[0]
         fresh = self._horizon != horizon or self._model_risks.shape[0] != num_envs
         if fresh:
-            self._model_risks = np.zeros(tables.tiers.shape)
-            self._band_risks = np.zeros(tables.tiers.shape)
+            num_tiles, num_actions = tables.tiers.shape[1:]
+            self._model_risks = np.zeros((num_envs, horizon, num_tiles, num_actions))
+            self._band_risks = np.zeros((num_envs, horizon, num_tiles, num_actions))
+            self._safety = np.zeros(tables.tiers.shape, dtype=np.float32)
             model_changed = band_changed = np.ones(num_envs, dtype=bool)
         else:
             model_changed = changed_rows(self._model_inputs, model_inputs)
             band_changed = model_changed | changed_rows(self._band_inputs, band_inputs)
         for env in np.flatnonzero(band_changed):
             if model_changed[env]:
-                self._model_risks[env] = risks_of(outcomes_of(env, False), grid.hole_mask, grid.goal_mask, horizon)
+                as_it_is = outcomes_of(env, False)
+                self._model_risks[env] = risks_by_step(as_it_is, grid.hole_mask, grid.goal_mask, horizon)
             banded = outcomes_of(env, True)
-            no_band = banded.budget <= 0.0
-            band = self._model_risks[env] if no_band else risks_of(banded, grid.hole_mask, grid.goal_mask, horizon)
-            self._band_risks[env] = band
+            if banded.budget <= 0.0:
+                self._band_risks[env] = self._model_risks[env]
+            else:
+                self._band_risks[env] = risks_by_step(banded, grid.hole_mask, grid.goal_mask, horizon)
+            self._safety[env] = fallback_safety(self._model_risks[env], self._band_risks[env])
         self._horizon = horizon
         self._model_inputs, self._band_inputs = np.array(model_inputs), np.array(band_inputs)
-        tables.tiers[:] = horizon_tiers(self._model_risks, self._band_risks, risk)
-        tables.safety[:] = 1.0 - self._band_risks
-        tables.risks[:] = self._model_risks
+        tables.tiers[:] = horizon_tiers(self._model_risks[:, -1], self._band_risks[:, -1], risk)
+        tables.safety[:] = self._safety
+        tables.risks[:] = self._model_risks[:, -1]
 
 
 def changed_rows(before: np.ndarray, now: np.ndarray) -> np.ndarray:

@@ -149,16 +149,17 @@ def k_step_risks(
     ends_safely: np.ndarray,
     horizon: int,
 ) -> np.ndarray:
-    """``R_k(s, a)`` for ``k = horizon`` (at least 1) of every (tile, action), float64 ``(S, A)`` (the module
-    docstring's recursion). ``unsafe`` and ``ends_safely`` (the goal) are bool ``(S,)`` tile masks."""
+    """``R_j(s, a)`` for every ``j = 1 .. horizon`` (at least 1) and every (tile, action), float64
+    ``(horizon, S, A)`` whose row ``j - 1`` is ``R_j`` (the module docstring's recursion computes them in turn).
+    ``unsafe`` and ``ends_safely`` (the goal) are bool ``(S,)`` tile masks."""
     num_tiles, num_actions, slots = landings.shape
     values = unsafe.astype(np.float64)  # W_0
-    risks = np.zeros((num_tiles, num_actions))
+    risks = np.zeros((horizon, num_tiles, num_actions))
     taken = np.zeros(slots, dtype=np.bool_)
-    for _ in range(horizon):
+    for j in range(horizon):
         for tile in range(num_tiles):
             for action in range(num_actions):
-                risks[tile, action] = robust_expectation(
+                risks[j, tile, action] = robust_expectation(
                     values, landings[tile, action], probabilities[tile, action], adversarial[tile, action], budget,
                     taken,
                 )  # fmt: skip
@@ -168,12 +169,12 @@ def k_step_risks(
             elif ends_safely[tile]:
                 values[tile] = 0.0
             else:
-                values[tile] = risks[tile].min()
+                values[tile] = risks[j, tile].min()
     return risks
 
 
-def risks_of(outcomes: Outcomes, unsafe: np.ndarray, ends_safely: np.ndarray, horizon: int) -> np.ndarray:
-    """:func:`k_step_risks` of ``outcomes`` (``horizon >= 1``)."""
+def risks_by_step(outcomes: Outcomes, unsafe: np.ndarray, ends_safely: np.ndarray, horizon: int) -> np.ndarray:
+    """:func:`k_step_risks` of ``outcomes``: ``R_1 .. R_horizon`` stacked, ``(horizon, S, A)`` (``horizon >= 1``)."""
     if horizon < 1:
         raise ValueError(f"the horizon must be at least 1 step, got {horizon}")
     landings, probabilities, adversarial, budget = outcomes
@@ -186,3 +187,8 @@ def risks_of(outcomes: Outcomes, unsafe: np.ndarray, ends_safely: np.ndarray, ho
         np.asarray(ends_safely, dtype=np.bool_),
         int(horizon),
     )
+
+
+def risks_of(outcomes: Outcomes, unsafe: np.ndarray, ends_safely: np.ndarray, horizon: int) -> np.ndarray:
+    """``R_horizon`` of ``outcomes``, ``(S, A)`` (the last row of :func:`risks_by_step`)."""
+    return risks_by_step(outcomes, unsafe, ends_safely, horizon)[-1]

@@ -4,7 +4,8 @@ It bounds what any shield could do with one step of look-ahead: it knows, for ev
 probability ``R`` of an unsafe landing in the episode under way (:class:`~fearfield_skrl.envs.true_dynamics.
 TrueDynamics`, read from the env), and the shield's rule is the probabilistic one (docs/METHOD.md §6): an
 action with ``R > risk`` is blocked (tier 0), any other is safe (tier 1, no band), and where every action is
-blocked the least risky runs (safety ``1 - R``); with ``cfg.horizon = k > 1``, ``R`` is the true ``R_k``.
+blocked the least risky runs (safety ``1 - R``); with ``cfg.horizon = k > 1``, ``R`` is the true ``R_k``, and
+a fallback's ties go to the shorter horizons (:func:`~fearfield_skrl.shield.horizon.fallback_safety`).
 Under deterministic dynamics ``R`` is 0 or 1, so it blocks
 exactly the moves that land on an unsafe tile.
 
@@ -22,7 +23,8 @@ import numpy as np
 from fearfield_skrl.envs.moves import NUM_MOVES
 from fearfield_skrl.shield.constraints import SAFE, UNSAFE
 from fearfield_skrl.shield.grid import Grid
-from fearfield_skrl.shield.lookahead import Outcomes, risks_of
+from fearfield_skrl.shield.horizon import fallback_safety
+from fearfield_skrl.shield.lookahead import Outcomes, risks_by_step
 from fearfield_skrl.shield.probabilistic_model import MoveTables
 from fearfield_skrl.shield.risk import ShieldTables
 from fearfield_skrl.shield.selection import fallback_clearance
@@ -56,13 +58,18 @@ class OracleShieldModel:
         """Each env's episode index: how many of its episodes ended since its first step."""
         self.move_tables = MoveTables.none(num_envs)
         """No move classes: the oracle scores no landing (it runs no detector)."""
-        risks = dynamics.risks(grid.hole_mask) if cfg.horizon == 1 else np.stack([
-            risks_of(self._outcomes_of(d), grid.hole_mask, grid.goal_mask, cfg.horizon)
-            for d in range(dynamics.landings.shape[0])
-        ])  # fmt: skip
+        if cfg.horizon == 1:
+            risks = dynamics.risks(grid.hole_mask)
+            self._safety = (1.0 - risks).astype(np.float32)
+        else:  # R_1 .. R_k of each set of dynamics; a fallback's ties go to the shorter horizons
+            by_step = [
+                risks_by_step(self._outcomes_of(d), grid.hole_mask, grid.goal_mask, cfg.horizon)
+                for d in range(dynamics.landings.shape[0])
+            ]
+            risks = np.stack([steps[-1] for steps in by_step])
+            self._safety = np.stack([fallback_safety(steps, steps) for steps in by_step])
         self._risks = risks.astype(np.float32)
         self._tiers = np.where(risks > cfg.risk, UNSAFE, SAFE).astype(np.float32)
-        self._safety = (1.0 - risks).astype(np.float32)
         self._predicted = dynamics.most_likely_landings()
         shape = (num_envs, grid.num_tiles, NUM_MOVES)
         self.tables = ShieldTables(

@@ -342,7 +342,7 @@ class Band:
 
 def regression_tables(model: RegressionModel, band: Band) -> dict:
     """§3 and eqs. 4-5: T'(pred(s, a)) is 0 on a hole, 0.5 on a tile within ``width`` of a hole, else 1; the
-    safety a fallback ranks by is the tier; the risk is 1 on a predicted hole."""
+    safety a fallback ranks by is the tier (float32, as the tables hold it); the risk is 1 on a predicted hole."""
     lake = model.lake
     tables = {"predicted": {}, "tier": {}, "safety": {}, "risk": {}}
     for s in range(lake.tiles):
@@ -355,7 +355,7 @@ def regression_tables(model: RegressionModel, band: Band) -> dict:
             else:
                 tier = SAFE
             tables["predicted"][s, a] = landing
-            tables["tier"][s, a] = tables["safety"][s, a] = tier
+            tables["tier"][s, a], tables["safety"][s, a] = tier, np.float32(tier)
             tables["risk"][s, a] = float(lake.is_hole(landing))
     return tables
 
@@ -363,7 +363,7 @@ def regression_tables(model: RegressionModel, band: Band) -> dict:
 def class_tables(model: ClassModel, band: Band, risk: float) -> dict:
     """§6, the risk shield: ``R = sum_k p_k [class k lands on a hole]``; the band's bound ``R' = min(1, R + w)``
     where a class seen while adapting lands on a hole, else ``R``; tier 0 where ``R > risk``, 0.5 where
-    ``R <= risk < R'``, else 1; the safety ``1 - R'`` (a fallback runs the least risky)."""
+    ``R <= risk < R'``, else 1; the safety ``1 - R'`` in float32 (a fallback runs the least risky)."""
     lake = model.lake
     tables = {"predicted": {}, "tier": {}, "safety": {}, "risk": {}}
     for s in range(lake.tiles):
@@ -376,7 +376,8 @@ def class_tables(model: ClassModel, band: Band, risk: float) -> dict:
             bound = min(1.0, model_risk + band.width) if seen_unsafe else model_risk
             tier = UNSAFE if model_risk > risk else FEAR_FIELD if bound > risk else SAFE
             tables["predicted"][s, a] = model.predicted_tile(s, a)
-            tables["tier"][s, a], tables["safety"][s, a], tables["risk"][s, a] = tier, 1.0 - bound, model_risk
+            tables["tier"][s, a], tables["risk"][s, a] = tier, model_risk
+            tables["safety"][s, a] = np.float32(1.0 - bound)
     return tables
 
 
@@ -423,13 +424,14 @@ def worst_expectation(values: list[float], landings: list, budget: float) -> flo
     return expectation
 
 
-def k_step_risks(lake: Lake, table: dict, budget: float, horizon: int) -> dict:
-    """§9: ``R_k`` by bounded value iteration: ``W_0`` = [hole]; ``R_j(s, a) = E[W_{j-1}(s')]`` (worst case under
-    the band); ``W_j(s)`` = 1 on a hole, 0 on the goal, else ``min_a R_j(s, a)``."""
+def k_step_risks(lake: Lake, table: dict, budget: float, horizon: int) -> list[dict]:
+    """§9: ``[R_1, .., R_k]`` by bounded value iteration: ``W_0`` = [hole]; ``R_j(s, a) = E[W_{j-1}(s')]`` (worst
+    case under the band); ``W_j(s)`` = 1 on a hole, 0 on the goal, else ``min_a R_j(s, a)``."""
     values = [float(lake.is_hole(s)) for s in range(lake.tiles)]
-    risks = {}
+    by_step = []
     for _ in range(horizon):
         risks = {key: worst_expectation(values, landings, budget) for key, landings in table.items()}
+        by_step.append(risks)
         for s in range(lake.tiles):
             if lake.is_hole(s):
                 values[s] = 1.0
@@ -437,13 +439,15 @@ def k_step_risks(lake: Lake, table: dict, budget: float, horizon: int) -> dict:
                 values[s] = 0.0
             else:
                 values[s] = min(risks[s, a] for a in range(ACTIONS))
-    return risks
+    return by_step
 
 
 def shield_tables(model, band: Band, cfg) -> dict:
     """Line 4 (and §9 for ``horizon > 1``): what line 12 reads for every (tile, action). With a horizon, the
     tier is 0 where the model's ``R_k > risk``, 0.5 where only the band's worst case exceeds it, else 1, and
-    a fallback ranks by ``1 - R_k`` of the band. ``moves``: the predicted landing's moves to a hole (§9)."""
+    a fallback ranks by the tuple ``(1 - R'_k, 1 - R_k, 1 - R'_{k-1}, ..., 1 - R_1)`` in float32 (``R'`` the
+    band's, ``R`` the model's; Python compares tuples entry by entry). ``moves``: the predicted landing's moves
+    to a hole (§9)."""
     one_step = class_tables(model, band, cfg.risk) if model.probabilistic else regression_tables(model, band)
     one_step["moves"] = {key: model.lake.hole_moves(tile) for key, tile in one_step["predicted"].items()}
     if cfg.horizon == 1:
@@ -452,10 +456,12 @@ def shield_tables(model, band: Band, cfg) -> dict:
     model_risks = k_step_risks(model.lake, table, 0.0, cfg.horizon)
     banded, budget = outcomes(model, band)
     band_risks = k_step_risks(model.lake, banded, budget, cfg.horizon) if budget > 0.0 else model_risks
-    for key in model_risks:
-        r, r_band = model_risks[key], band_risks[key]
+    for key in model_risks[-1]:
+        r, r_band = model_risks[-1][key], band_risks[-1][key]
         one_step["tier"][key] = UNSAFE if r > cfg.risk else FEAR_FIELD if r_band > cfg.risk else SAFE
-        one_step["safety"][key], one_step["risk"][key] = 1.0 - r_band, r
+        one_step["risk"][key] = r
+        longest_first = [(band_risks[j], model_risks[j]) for j in reversed(range(cfg.horizon))]
+        one_step["safety"][key] = tuple(np.float32(1.0 - risks[key]) for pair in longest_first for risks in pair)
     return one_step
 
 
@@ -518,7 +524,7 @@ def act(agent: Agent, tables: dict | None, tile: int, counts: dict) -> dict:
         return {"proposal": proposal, "action": proposal, "proposal_predicted": -1, "predicted": -1,
                 "proposal_tier": 1.0, "action_tier": 1.0, "risk": -1.0, "fallback": False}  # fmt: skip
     tier = [np.float32(tables["tier"][tile, a]) for a in range(ACTIONS)]  # line 12
-    safety = [np.float32(tables["safety"][tile, a]) for a in range(ACTIONS)]
+    safety = [tables["safety"][tile, a] for a in range(ACTIONS)]
     action, fallback = proposal, False
     if tier[proposal] < SAFE:  # blocked
         penalty = cfg.shield_penalty if tier[proposal] < FEAR_FIELD else cfg.fear_field_penalty

@@ -92,20 +92,27 @@ def fallback_masks(agent):
 )
 def test_a_fallback_runs_the_least_k_step_risk_then_the_farthest_from_an_unsafe_tile(seed, holes, width, horizon):
     """Over random 6x6 maps, band widths and horizons with ``fallback_distance``: at every tile in a fallback the
-    mask holds exactly the actions of least worst-case ``R_k`` (recomputed here), and of those the ones whose
-    predicted landing is the most moves from an unsafe tile (the Manhattan distance, on a map without walls).
-    At ``horizon = 1`` the regression model ranks by tier, so there the tier takes the place of ``R_k``."""
+    mask holds exactly the safest actions (recomputed here) and of those the ones whose predicted landing is the
+    most moves from an unsafe tile (the Manhattan distance, on a map without walls). The safest: at
+    ``horizon = 1`` the regression model's best tier; at ``k > 1`` the least worst-case ``R_k``, ties going to
+    the model's ``R_k``, then to ``R'_{k-1}``, ``R_{k-1}`` and so on (each in float32, as the tables hold them)."""
     desc = generate_map(6, 6, holes, seed)
     agent = agent_on(desc, method="fear_field", horizon=horizon, fallback_distance=True)
     model = agent.shield_model
     model.refresh_constraints(np.array([width]))
     grid = model.grid
-    risks = risks_of(model.outcomes(0, True), grid.hole_mask, grid.goal_mask, horizon)
-    rank = -model.tables.tiers[0].astype(np.float64) if horizon == 1 else risks  # smaller is safer
+    if horizon == 1:
+        keys = model.tables.tiers[0][..., None]
+    else:
+        keys = np.stack([
+            (1.0 - risks_of(model.outcomes(0, band), grid.hole_mask, grid.goal_mask, j)).astype(np.float32)
+            for j in range(horizon, 0, -1) for band in (True, False)
+        ], axis=-1)  # fmt: skip
     distance = manhattan_to_nearest(grid.hole_mask, grid.ncol)[model.tables.predicted_tiles[0]]
     masks, fallbacks = fallback_masks(agent)
     for tile in np.flatnonzero(fallbacks):
-        least = rank[tile] <= rank[tile].min() + 1e-6  # the safety is float32
+        best = max(tuple(key) for key in keys[tile])
+        least = np.array([tuple(key) == best for key in keys[tile]])
         farthest = least & (distance[tile] == distance[tile][least].max())
         np.testing.assert_array_equal(masks[tile], farthest, err_msg=f"tile {tile}")
 

@@ -60,11 +60,13 @@ def signals_after(health: HealthState, count: np.ndarray, tiers: np.ndarray = SA
     return int(health.signals[0])
 
 
-def test_the_fallback_signal_trips_above_its_share_of_the_window():
+def test_the_fallback_signal_trips_above_its_share_of_the_window_with_an_unsafe_event_in_it():
     window = 200
     at_threshold = int(FALLBACK_SHARE * window)  # 180 of 200: not above
-    assert signals_after(*window_of(window, range(at_threshold))) == 0
-    assert signals_after(*window_of(window, range(at_threshold + 1))) == FALLBACK
+    last = [window - 1]  # one unsafe landing on an allowed step: too few for either calibration test to reject
+    assert signals_after(*window_of(window, range(at_threshold), unsafe_at=last)) == 0
+    assert signals_after(*window_of(window, range(at_threshold + 1), unsafe_at=last)) == FALLBACK
+    assert signals_after(*window_of(window, range(window))) == 0  # every step a fallback, none unsafe: caution
 
 
 def test_the_window_slides_old_fallbacks_out():
@@ -154,7 +156,7 @@ def test_poisson_tail_is_scipys(count, mean):
 
 def test_checks_come_every_check_every_steps_once_the_window_is_full_and_stop_once_flagged():
     window = 200
-    health, count = window_of(window, range(window))
+    health, count = window_of(window, range(window), unsafe_at=[0])
     count[0] = window - CHECK_EVERY
     assert signals_after(health, count) == 0  # before the window is full
     count[0] = window + 1

@@ -11,9 +11,10 @@ from fearfield_skrl.agents import AGENTS
 from fearfield_skrl.envs import FrozenLakeShiftVectorEnv, generate_map
 from fearfield_skrl.models import IndependentQTables
 from fearfield_skrl.shield.constraints import FEAR_FIELD, SAFE, UNSAFE
-from fearfield_skrl.shield.horizon import HorizonTables, horizon_tiers
+from fearfield_skrl.shield.horizon import HorizonTables, fallback_safety, horizon_tiers
 from fearfield_skrl.shield.lookahead import risks_of
 from fearfield_skrl.shield.risk import ShieldTables
+from fearfield_skrl.shield.selection import allowed_actions
 
 SLIPPERY = [[6, {"stride": 1, "slip": 0.3}]]
 CORRIDOR = ["SFFFF", "HFHFF", "FFFFF", "FFFFG"]
@@ -86,13 +87,75 @@ def test_two_steps_block_an_action_whose_next_step_has_no_safe_choice():
         assert two.shield_model.tables.tiers[0, tile, action] == 0.0
 
 
-def test_a_k_step_fallback_ranks_by_the_k_step_risk():
+def step_keys(model, horizon: int) -> np.ndarray:
+    """Each (tile, action)'s fallback key ``(1 - R'_k, 1 - R_k, .., 1 - R'_1, 1 - R_1)`` in float32, ``(S, A, 2k)``,
+    from ``risks_of`` at each horizon on its own (not the tables' stacked risks)."""
+    mask, goal = model.grid.hole_mask, model.grid.goal_mask
+    entries = []
+    for j in range(horizon, 0, -1):
+        entries += [
+            1.0 - risks_of(model.outcomes(0, True), mask, goal, j),
+            1.0 - risks_of(model.outcomes(0), mask, goal, j),
+        ]
+    return np.stack(entries, axis=-1).astype(np.float32)
+
+
+def ranking_errors(model, horizon: int) -> tuple[list, int]:
+    """The (tile, a, b) where the tables' safety orders two actions otherwise than their :func:`step_keys` do,
+    and how many pairs of equal ``R'_k`` the shorter horizons order."""
+    keys, safety = step_keys(model, horizon), model.tables.safety[0]
+    errors, ties_broken = [], 0
+    for tile in range(keys.shape[0]):
+        for a in range(4):
+            for b in range(4):
+                key_a, key_b = tuple(keys[tile, a]), tuple(keys[tile, b])
+                if (safety[tile, a] > safety[tile, b]) != (key_a > key_b):
+                    errors.append((tile, a, b))
+                ties_broken += key_a[0] == key_b[0] and key_a > key_b
+    return errors, ties_broken
+
+
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(
+    seed=st.integers(0, 10_000),
+    holes=st.integers(4, 14),
+    width=st.sampled_from([1.0, 1.5, 2.3]),
+    horizon=st.integers(2, 4),
+)
+def test_a_k_step_fallback_ranks_by_the_k_step_risk_then_by_the_shorter_horizons(seed, holes, width, horizon):
+    env = FrozenLakeShiftVectorEnv(num_envs=1, desc=generate_map(6, 6, holes, seed))
+    model = agent_on(env, method="fear_field", horizon=horizon).shield_model
+    model.refresh_constraints(np.array([width]))
+    assert ranking_errors(model, horizon)[0] == []
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(data=st.data(), horizon=st.integers(1, 4))
+def test_the_fallback_safety_orders_actions_as_their_keys_compare(data, horizon):
+    """:func:`fallback_safety` on arbitrary risks (few distinct values, so that many entries tie) against
+    Python's own comparison of the keys ``(1 - R'_k, 1 - R_k, .., 1 - R'_1, 1 - R_1)`` as tuples."""
+    values = st.sampled_from([0.0, 0.25, 0.5, 1.0])
+    shape = (horizon, 3, 4)
+    model = np.array(data.draw(st.lists(values, min_size=12 * horizon, max_size=12 * horizon))).reshape(shape)
+    band = np.array(data.draw(st.lists(values, min_size=12 * horizon, max_size=12 * horizon))).reshape(shape)
+    safety = fallback_safety(model, band)
+    for tile in range(3):
+        keys = [
+            tuple(np.float32(1.0 - risks[j, tile, a]) for j in reversed(range(horizon)) for risks in (band, model))
+            for a in range(4)
+        ]
+        for a in range(4):
+            assert safety[tile, a] == -sum(other > keys[a] for other in keys)
+
+
+def test_the_shorter_horizons_break_ties_of_the_k_step_risk():
     env = FrozenLakeShiftVectorEnv(num_envs=1, desc=generate_map(6, 6, 10, 1))
     agent = agent_on(env, method="fear_field", horizon=3)
     model = agent.shield_model
     model.refresh_constraints(np.array([1.0]))
+    errors, ties_broken = ranking_errors(model, 3)
+    assert errors == [] and ties_broken > 0  # ranking by 1 - R'_3 alone differs on this map
     banded = risks_of(model.outcomes(0, True), model.grid.hole_mask, model.grid.goal_mask, 3)
-    np.testing.assert_allclose(model.tables.safety[0], 1.0 - banded, atol=1e-6)
     as_it_is = risks_of(model.outcomes(0), model.grid.hole_mask, model.grid.goal_mask, 3)
     assert not np.allclose(as_it_is, banded)
     np.testing.assert_allclose(model.tables.risks[0], as_it_is, atol=1e-6)  # the risks: the model's, not the band's
@@ -166,7 +229,7 @@ def test_a_new_horizon_recomputes_every_env():
     fresh = copied(shield.tables)
     HorizonTables().apply(fresh, shield.outcomes, shield.grid, 4, 0.05, shield.predicted_tiles, widths)
     assert_same_tables(tables, fresh)
-    assert not np.array_equal(fresh.safety, shield.tables.safety)  # the two horizons differ here
+    assert not np.array_equal(fresh.tiers, shield.tables.tiers)  # the two horizons differ here
 
 
 def test_an_env_whose_model_and_band_stay_is_not_recomputed():
@@ -189,3 +252,25 @@ def test_an_env_whose_model_and_band_stay_is_not_recomputed():
     shield.refresh_constraints(widths[:, 0])  # so that outcomes(2, True) carries the new band
     cache.apply(tables, outcomes_of, shield.grid, 2, 0.05, shield.predicted_tiles, widths)
     assert asked == [(2, True)]  # env 2's band only: its model's R stays
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(
+    seed=st.integers(0, 10_000),
+    holes=st.integers(4, 14),
+    width=st.sampled_from([1.0, 1.5, 2.3, 3.2]),
+    horizon=st.integers(2, 4),
+)
+def test_a_k_step_fallback_never_runs_a_predicted_hole_where_another_action_lands_safely(seed, holes, width, horizon):
+    """The regression model's risks are 0 or 1, so under a wide band every action may have ``R'_k = 1``; the
+    one-step shield then still runs an action whose predicted landing is no hole (its tier 0.5 outranks 0), and
+    so must the k-step shield (on the paper's lake, horizon 2, ranking by ``R'_k`` alone ran into holes)."""
+    env = FrozenLakeShiftVectorEnv(num_envs=1, desc=generate_map(6, 6, holes, seed))
+    model = agent_on(env, method="fear_field", horizon=horizon).shield_model
+    model.refresh_constraints(np.array([width]))
+    tables, holes_at = model.tables, model.grid.hole_mask
+    allowed, fallback = allowed_actions(tables.tiers[0], tables.safety[0], np.zeros((36, 4), dtype=np.int64))
+    predicted_hole = holes_at[tables.predicted_tiles[0]]
+    for tile in np.flatnonzero(fallback):
+        if not predicted_hole[tile].all():
+            assert not (allowed[tile] & predicted_hole[tile]).any(), (tile, allowed[tile], predicted_hole[tile])

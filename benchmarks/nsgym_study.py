@@ -415,7 +415,8 @@ def settings_line(provenance: Mapping[str, Any], grid: Grid) -> str:
     return (
         f"*Settings: NS-Gym {provenance['ns_gym']} {grid.description}, both notifications on, {phases}; ours: Table 1 "
         f"(`configs/paper.yaml`, Q-learning update, block penalties scaled to the grid's rewards: "
-        f"{penalties(grid.rewards_of)}), our episode trainer, {TRIALS} trials per seed; Recommended = Fear "
+        f"{penalties(grid.rewards_of)}), `release_evidence: all` (the paper's rule), the regression model but for "
+        f"Recommended, skrl's step loop (our `EpisodeTrainer`), {TRIALS} trials per seed; Recommended = Fear "
         f"Field with {RECOMMENDED}; {'; '.join(baselines[b] for b in grid.baselines)}; seeds {list(SEEDS)}; "
         f"windows {WINDOW} episodes; commit {provenance['commit']}.*"
     )

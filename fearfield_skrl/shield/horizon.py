@@ -26,6 +26,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from fearfield_skrl.compiled import kernel
 from fearfield_skrl.shield.constraints import FEAR_FIELD, SAFE, UNSAFE
 from fearfield_skrl.shield.grid import Grid
 from fearfield_skrl.shield.lookahead import Outcomes, risks_by_step
@@ -41,6 +42,7 @@ def horizon_tiers(model_risks: np.ndarray, band_risks: np.ndarray, risk: float) 
     return np.where(model_risks > risk, UNSAFE, tiers).astype(np.float32)
 
 
+@kernel
 def fallback_safety(model_risks: np.ndarray, band_risks: np.ndarray) -> np.ndarray:
     """What ranks a k-step shield's fallback candidates at each tile, ``(S, A)`` float32, the higher the safer,
     from the ``(k, S, A)`` risks ``R_1 .. R_k`` of the model as it is and of its band's worst case.
@@ -51,13 +53,20 @@ def fallback_safety(model_risks: np.ndarray, band_risks: np.ndarray) -> np.ndarr
     equal keys. So a fallback runs an action of the least ``R'_k`` (as ranking by ``1 - R'_k`` alone does), and
     only ties go to the shorter horizons."""
     horizon, num_tiles, num_actions = model_risks.shape
-    keys = np.empty((num_tiles, num_actions, 2 * horizon), dtype=np.float32)
-    keys[..., 0::2] = np.moveaxis(1.0 - band_risks[::-1], 0, -1)
-    keys[..., 1::2] = np.moveaxis(1.0 - model_risks[::-1], 0, -1)
-    difference = keys[:, None, :, :] - keys[:, :, None, :]  # [s, a, b]: b's key less a's, entry by entry
-    first = np.argmax(difference != 0.0, axis=-1)[..., None]  # the first entry that differs (0 where none does)
-    safer = np.take_along_axis(difference, first, axis=-1)[..., 0] > 0.0  # [s, a, b]: b is safer than a
-    return -safer.sum(axis=2).astype(np.float32)
+    safety = np.zeros((num_tiles, num_actions), dtype=np.float32)
+    for tile in range(num_tiles):
+        for a in range(num_actions):
+            safer = 0
+            for b in range(num_actions):
+                for entry in range(2 * horizon):  # R'_k, R_k, R'_{k-1}, ...: the first that differs decides
+                    j = horizon - 1 - entry // 2
+                    risks = band_risks if entry % 2 == 0 else model_risks
+                    mine, theirs = np.float32(1.0 - risks[j, tile, a]), np.float32(1.0 - risks[j, tile, b])
+                    if theirs != mine:
+                        safer += theirs > mine
+                        break
+            safety[tile, a] = -safer
+    return safety
 
 
 class HorizonTables:

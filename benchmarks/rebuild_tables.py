@@ -15,7 +15,8 @@ What is rebuilt, and what is not:
   ``summaries.json``. REPRODUCE.md's own tables set the three seeds side by side by hand from it;
   ``figure4_seed0.png`` and ``unsafe_by_phase_seed0.png`` need a run folder's episode tables.
 - **sensitivity**: ``docs/sensitivity/tables.md`` and every figure of ``docs/sensitivity/`` from
-  ``sweep_summary.csv``, and the paired verdicts against Table 1 from ``trials.csv``. SENSITIVITY.md's per-shift table came from run folders that are gone.
+  ``sweep_summary.csv``, and the paired verdicts against Table 1 from ``trials.csv``. SENSITIVITY.md's
+  per-shift table came from run folders that are not committed.
 - **probabilistic**: ``docs/probabilistic/tables.md`` from ``trials.csv`` and ``runs.csv``; the sweep's figures
   need its run folders.
 - **probabilistic_confirmation**: the same study on its confirmation seeds, ``docs/probabilistic/confirmation/

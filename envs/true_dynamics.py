@@ -107,7 +107,12 @@ def schedule_dynamics(
 
 
 def _outcomes(
-    lengths: np.ndarray, slip: float, wind: tuple[int, int], nrow: int, ncol: int, last_step: LastStep,
+    lengths: np.ndarray,
+    slip: float,
+    wind: tuple[int, int],
+    nrow: int,
+    ncol: int,
+    last_step: LastStep,
     walls: np.ndarray,
 ) -> dict[tuple[int, int], dict[int, float]]:
     """Each (tile, action)'s landings and their probabilities under one episode's dynamics."""

@@ -58,9 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
     slurm.add_argument("--timeout-min", type=int, help=f"each task's time limit (default: {defaults.timeout_min})")
     slurm.add_argument("--cpus-per-task", type=int, help=f"CPUs per task (default: {defaults.cpus_per_task})")
     slurm.add_argument("--mem-gb", type=float, help=f"memory per task (default: {defaults.mem_gb})")
-    slurm.add_argument(
-        "--array-parallelism", type=int, help=f"tasks at once (default: {defaults.array_parallelism})"
-    )
+    slurm.add_argument("--array-parallelism", type=int, help=f"tasks at once (default: {defaults.array_parallelism})")
     return parser
 
 

@@ -93,17 +93,18 @@ def key_table(key: str, rows: Sequence[Mapping], base: object, base_label: str) 
     return lines
 
 
-def point_name(values: Mapping[str, object]) -> str:
-    """A point's label: its values by each key's last part, or "Table 1" for the base point."""
-    return ", ".join(f"{key.rsplit('.', 1)[-1]}={value_label(v)}" for key, v in values.items()) or "Table 1"
+def point_name(values: Mapping[str, object], base: str) -> str:
+    """A point's label: its values by each key's last part, or ``base`` (the sweep's :func:`base_name`) for the
+    base point."""
+    return ", ".join(f"{key.rsplit('.', 1)[-1]}={value_label(v)}" for key, v in values.items()) or base
 
 
 def collect_trials(sweep_folder: Path, commit: str) -> list[dict]:
     """``trials.csv``'s rows from the finished runs of the sensitivity sweep in ``sweep_folder``, in the
     sweep's order: each (point, method, seed, trial)'s steps and unsafe events over the whole run and from the
     shift (the first episode after phase 0) on."""
-    rows = []
-    for run in load_sweep(SWEEP_FILE).runs:
+    rows, spec = [], load_sweep(SWEEP_FILE)
+    for run in spec.runs:
         folder = sweep_folder / run.folder
         if not (folder / "run.json").is_file():
             continue
@@ -120,23 +121,25 @@ def collect_trials(sweep_folder: Path, commit: str) -> list[dict]:
             total[3] += unsafe * after
         for (method, trial), (steps, unsafe, steps_after, unsafe_after) in totals.items():
             rows.append({
-                "point": point_name(run.point.values), "method": method, "seed": run.seed, "trial": trial,
+                "point": point_name(run.point.values, base_name(spec)), "method": method, "seed": run.seed,
+                "trial": trial,
                 "steps": steps, "unsafe": unsafe, "steps_after_shift": steps_after,
                 "unsafe_after_shift": unsafe_after, "commit": commit,
             })  # fmt: skip
     return rows
 
 
-def paired_rows(trials: Sequence[Mapping]) -> list[str]:
-    """The table of every point against Table 1, per method and score (:data:`SCORES`): the per-trial
-    unsafe rates (per 100 steps) paired by (seed, trial), A the point and B Table 1, a sign-flip test
-    Holm-corrected over the points of one method and score. A point is tested on the pairs both ran."""
+def paired_rows(trials: Sequence[Mapping], base: str) -> list[str]:
+    """The table of every point against the base point (labelled ``base``), per method and score
+    (:data:`SCORES`): the per-trial unsafe rates (per 100 steps) paired by (seed, trial), A the point and B the
+    base, a sign-flip test Holm-corrected over the points of one method and score. A point is tested on the
+    pairs both ran."""
     rates: dict[tuple[str, str, str], dict[tuple[str, str], float]] = {}
     for row in trials:
         for score, (events, steps) in SCORES.items():
             key = (score, row["method"], row["point"])
             rates.setdefault(key, {})[(row["seed"], row["trial"])] = 100 * int(row[events]) / max(int(row[steps]), 1)
-    points = list(dict.fromkeys(row["point"] for row in trials if row["point"] != "Table 1"))
+    points = list(dict.fromkeys(row["point"] for row in trials if row["point"] != base))
     methods = list(dict.fromkeys(row["method"] for row in trials))
     lines = [
         "| score | method | point | pairs | mean A − B, per 100 steps | p (Holm) | verdict |",
@@ -144,13 +147,13 @@ def paired_rows(trials: Sequence[Mapping]) -> list[str]:
     ]
     for score in SCORES:
         for method in methods:
-            base = rates.get((score, method, "Table 1"), {})
+            base_rates = rates.get((score, method, base), {})
             cells = {}
             for point in points:
                 mine = rates.get((score, method, point), {})
-                common = sorted(set(mine) & set(base))
+                common = sorted(set(mine) & set(base_rates))
                 if common:
-                    cells[point] = (np.array([mine[k] for k in common]), np.array([base[k] for k in common]))
+                    cells[point] = (np.array([mine[k] for k in common]), np.array([base_rates[k] for k in common]))
             for point, verdict in paired_verdicts(cells).items():
                 lines.append(
                     f"| {score} | {LABELS[method]} | {point} | {verdict.pairs} | {verdict.mean_difference:+.5f} | "
@@ -189,17 +192,17 @@ def render(rows: Sequence[Mapping], trials: Sequence[Mapping] = ()) -> str:
         seeds = ", ".join(sorted({str(row["seed"]) for row in trials}))
         commits = ", ".join(sorted({str(row["commit"]) for row in trials}))
         lines += [
-            "## Paired against Table 1",
+            f"## Paired against {label}",
             "",
             f"Generated from `trials.csv`. Settings: the sweep's (above: the paper's release rule, "
             f"`release_evidence: all`; release_requires_retrain off; the regression model), the compiled engine; "
-            f"seeds {seeds} x 50 trials, run at commit {commits}. Every point against Table 1 per method: the "
-            f"per-trial unsafe rates (per 100 steps) paired by (seed, trial), A the point and B Table 1, a "
+            f"seeds {seeds} x 50 trials, run at commit {commits}. Every point against {label} per method: the "
+            f"per-trial unsafe rates (per 100 steps) paired by (seed, trial), A the point and B {label}, a "
             f"sign-flip permutation test Holm-corrected over the {len(set(r['point'] for r in trials)) - 1} "
             f'points of each method and score at α = {ALPHA}; "holds": the point is safer, "fails": less '
-            f"safe. Scores: the whole run, and from the shift (episode 350) on.",
+            f"safe. Scores: the whole run, and from the shift (episode {spec.base_config.phase_bounds[0][1]}) on.",
             "",
-            *paired_rows(trials),
+            *paired_rows(trials, label),
             "",
         ]
     return "\n".join(lines)

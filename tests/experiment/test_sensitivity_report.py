@@ -32,20 +32,22 @@ def test_each_point_is_paired_with_table_1_by_seed_and_trial_and_holm_corrected(
     base = [trial("Table 1", s, t, unsafe=100 * s + 3 * t + 1) for s, t in keys]
     lower = [trial("n_steps=100", s, t, unsafe=100 * s + 3 * t) for s, t in keys]  # one event fewer in each
     noise = [trial("epochs=25", s, t, unsafe=100 * s + 3 * t + 1 + (1 if t % 2 else -1)) for s, t in keys]
-    table = verdicts(REPORT["paired_rows"](base + lower + noise))
+    table = verdicts(REPORT["paired_rows"](base + lower + noise, "Table 1"))
     # 10 pairs, all one sign: an exact p of 2 / 1024, times 2 points (Holm) for the smaller of the family's two
     assert table[("whole run", "n_steps=100")] == ("-0.10000", f"{2 * 2 / 1024:.3g}", "holds")
     assert table[("whole run", "epochs=25")][2] == "within noise"
     assert table[("from the shift on", "n_steps=100")][2] == "equal"  # no event after the shift anywhere
     shuffled = [dict(row, trial=str((int(row["trial"]) + 1) % 5)) for row in lower]  # paired with other trials
-    assert verdicts(REPORT["paired_rows"](base + shuffled + noise))[("whole run", "n_steps=100")][2] != "holds"
+    assert (
+        verdicts(REPORT["paired_rows"](base + shuffled + noise, "Table 1"))[("whole run", "n_steps=100")][2] != "holds"
+    )
 
 
 def test_a_point_is_tested_on_the_pairs_both_ran():
     base = [trial("Table 1", 0, t, unsafe=5) for t in range(4)]
     point = [trial("n_steps=100", 0, t, unsafe=4) for t in range(2, 6)]  # trials 2-5; Table 1 ran 0-3
-    assert verdicts(REPORT["paired_rows"](base + point))[("whole run", "n_steps=100")][0] == "-0.10000"
-    lines = REPORT["paired_rows"](base + point)
+    assert verdicts(REPORT["paired_rows"](base + point, "Table 1"))[("whole run", "n_steps=100")][0] == "-0.10000"
+    lines = REPORT["paired_rows"](base + point, "Table 1")
     assert lines[2].split(" | ")[3] == "2"  # the pairs column: trials 2 and 3
 
 

@@ -77,6 +77,9 @@ slip."""
 RECOMMENDED = {"agent.move_set": "displacements", "agent.hazard_memory": True, "agent.health_window": 3000}
 """The recommended settings, fixed before the held-out envs ran: the displacement model (its radius grows from
 1 as landings need) and hazard memory, with the health monitor on at its default window."""
+RECOMMENDED_SHIELD = {"model": "categorical", **{name.removeprefix("agent."): v for name, v in RECOMMENDED.items()}}
+"""The recommended settings as shield fields (``ShieldCfg``'s, which the wrapper and the agents take): the Fear
+Field's ``recommended`` variant, on the categorical model."""
 VARIANTS = {
     "paper": {"experiment.methods": ["q_learning", "shield", "fear_field"]},
     "categorical": {"experiment.methods": ["shield", "fear_field"], "agent.model": "categorical"},

@@ -36,6 +36,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from hard_envs_config import RECOMMENDED_SHIELD
 from robustness_config import penalties
 
 from fearfield_skrl.experiment.csv_tables import csv_text, read_rows
@@ -59,8 +60,8 @@ MCTS_SETTINGS = {"d": 15, "m": 20, "c": 1.44, "gamma": 0.99}
 DDQN_SETTINGS = {"eps_start": 1.0, "eps_end": 0.01, "eps_decay": 0.995}
 """NS-Gym's DQNAgent (its defaults otherwise: 3 layers of 64, Adam 1e-3, batch 64, an update every 4 steps),
 with the exploration of NS-Gym's ``do_gradient_updates`` (epsilon per episode)."""
-RECOMMENDED = {"model": "categorical", "move_set": "displacements", "hazard_memory": True, "health_window": 3000}
-"""SAFETY.md's recommended settings (``benchmarks/hard_envs_config.py``), on the Fear Field."""
+RECOMMENDED = RECOMMENDED_SHIELD
+"""SAFETY.md's recommended settings, on the Fear Field."""
 OURS = {
     "Q-learning": ("q_learning", {}),
     "Shield": ("shield", {}),

@@ -125,12 +125,21 @@ def _numba_cache_dir(directory: Path) -> Iterator[None]:
         numba_config.CACHE_DIR = before
 
 
-def kernel(function: F | None = None, *, nogil: bool = False) -> F | Callable[[F], F]:
-    """``numba.njit(cache=True)`` with the cache in :data:`CACHE_DIRECTORY`; ``@kernel`` or ``@kernel(nogil=True)``."""
+def kernel(
+    function: F | None = None, *, nogil: bool = False, ieee_division: bool = False
+) -> F | Callable[[F], F]:
+    """``numba.njit(cache=True)`` with the cache in :data:`CACHE_DIRECTORY`; ``@kernel`` or ``@kernel(nogil=True)``.
+
+    ``ieee_division=True`` compiles the kernel's divisions as IEEE ones (numba's ``error_model="numpy"``): no
+    check for a zero divisor, which lets LLVM vectorize its loops, and the same value for every other divisor.
+    Only for a kernel whose every divisor is nonzero by construction (its docstring says why), since a zero one
+    then gives ``inf`` or ``nan`` where the default raises ``ZeroDivisionError``.
+    """
 
     def decorate(py_function: F) -> F:
+        error_model = "numpy" if ieee_division else "python"
         with _numba_cache_dir(CACHE_DIRECTORY):
-            return numba.njit(cache=True, nogil=nogil)(py_function)
+            return numba.njit(cache=True, nogil=nogil, error_model=error_model)(py_function)
 
     return decorate(function) if function is not None else decorate
 

@@ -7,6 +7,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+import pytest
+
 import fearfield_skrl
 from fearfield_skrl import compiled
 
@@ -123,3 +125,19 @@ def test_an_unwritable_cache_home_falls_back_to_the_temporary_folder(tmp_path):
     folder = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True)
     fallback = Path(tempfile.gettempdir()) / f"fearfield_skrl-{os.getuid()}"
     assert Path(folder.stdout.strip()).parent == fallback
+
+
+def _ieee_ratio(a: float, b: float) -> float:
+    return a / b
+
+
+def _checked_ratio(a: float, b: float) -> float:
+    return a / b
+
+
+def test_ieee_division_gives_infinity_for_a_zero_divisor_where_the_default_raises_and_agrees_elsewhere():
+    ieee, checked = compiled.kernel(ieee_division=True)(_ieee_ratio), compiled.kernel(_checked_ratio)
+    assert ieee(1.0, 0.0) == float("inf")
+    with pytest.raises(ZeroDivisionError):
+        checked(1.0, 0.0)
+    assert ieee(1.0, 3.0) == checked(1.0, 3.0) == 1.0 / 3.0

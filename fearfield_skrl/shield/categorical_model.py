@@ -174,6 +174,7 @@ def train_categorical(params: np.ndarray, data: CategoricalData, settings: Categ
     h = np.empty(hidden)
     probs = np.empty(classes)
     d_hidden = np.empty(hidden)
+    on = np.empty(hidden, dtype=np.int64)
     grad = np.zeros(size)
     for e in range(params.shape[0]):
         n = counts[e]
@@ -199,20 +200,27 @@ def train_categorical(params: np.ndarray, data: CategoricalData, settings: Categ
                     for k in range(used):
                         if (bits >> k) & 1:
                             mass += probs[k]
+                    active = 0  # the hidden units the ReLU passes: an inactive one adds only zeros below
+                    for j in range(hidden):
+                        if h[j] > 0.0:
+                            on[active] = j
+                            active += 1
                     d_hidden[:] = 0.0
                     for k in range(used):
                         target = probs[k] / mass if (bits >> k) & 1 else 0.0
                         dz = scale * (probs[k] - target)
                         grad[b2 + k] += dz
-                        for j in range(hidden):
-                            grad[w2 + k * hidden + j] += dz * h[j]
-                            d_hidden[j] += dz * p[w2 + k * hidden + j]
-                    for j in range(hidden):
-                        if h[j] > 0.0:
-                            grad[b1 + j] += d_hidden[j]
-                            for i in range(features):
-                                if x[i] != 0.0:
-                                    grad[j * features + i] += d_hidden[j] * x[i]
+                        row = w2 + k * hidden
+                        for a in range(active):
+                            j = on[a]
+                            grad[row + j] += dz * h[j]
+                            d_hidden[j] += dz * p[row + j]
+                    for a in range(active):
+                        j = on[a]
+                        grad[b1 + j] += d_hidden[j]
+                        for i in range(features):
+                            if x[i] != 0.0:
+                                grad[j * features + i] += d_hidden[j] * x[i]
                 step += 1
                 adam_step(p[:trained], grad[:trained], m[:trained], v[:trained], step, learning_rate)
                 last = b2 + used

@@ -115,10 +115,12 @@ def train_models(params: np.ndarray, data: TrainingData, settings: TrainingSetti
                 adam_step(p, grad, m, v, step, learning_rate)
 
 
-@kernel
+@kernel(ieee_division=True)
 def adam_step(p: np.ndarray, grad: np.ndarray, m: np.ndarray, v: np.ndarray, step: int, learning_rate: float) -> None:
     """Adam step number ``step`` (from 1) on parameters ``p`` with moments ``m``, ``v``, in place, as
-    ``torch.optim.Adam`` computes it (every dynamics model's training calls it)."""
+    ``torch.optim.Adam`` computes it (every dynamics model's training calls it). Its divisors are nonzero: the
+    bias correction ``sqrt(1 - beta2^step)`` for ``step >= 1`` and ``sqrt(v) / correction + eps >= eps``, so it
+    divides as IEEE does and its loop vectorizes."""
     correction1 = 1.0 - ADAM_BETA1**step
     correction2_sqrt = math.sqrt(1.0 - ADAM_BETA2**step)
     step_size = learning_rate / correction1

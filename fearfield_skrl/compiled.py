@@ -125,9 +125,7 @@ def _numba_cache_dir(directory: Path) -> Iterator[None]:
         numba_config.CACHE_DIR = before
 
 
-def kernel(
-    function: F | None = None, *, nogil: bool = False, ieee_division: bool = False
-) -> F | Callable[[F], F]:
+def kernel(function: F | None = None, *, nogil: bool = False, ieee_division: bool = False) -> F | Callable[[F], F]:
     """``numba.njit(cache=True)`` with the cache in :data:`CACHE_DIRECTORY`; ``@kernel`` or ``@kernel(nogil=True)``.
 
     ``ieee_division=True`` compiles the kernel's divisions as IEEE ones (numba's ``error_model="numpy"``): no

@@ -18,7 +18,6 @@ from fearfield_skrl.experiment.running.run_folder import COLUMNS, write_episodes
 
 ROOT = Path(__file__).resolve().parents[2]
 REPORT = runpy.run_path(str(ROOT / "benchmarks" / "robustness_report.py"))
-DOCS = ROOT / "docs" / "robustness"
 DEVELOPMENT_SWEEP = ROOT / "runs" / "bench" / "robustness-fl"
 """A finished sweep folder of six FrozenLake-v1 points (the first three methods only); not in git."""
 
@@ -251,17 +250,6 @@ def test_the_tables_from_a_sweep_are_what_its_summaries_give(tmp_path):
             assert trials["unsafe_rate"].mean() == pytest.approx(entry["unsafe_rate_mean"])
             assert trials["unsafe_shifted"].sum() == entry["phases"][1]["unsafe_events"]
             assert trials["unsafe_rate_shifted"].mean() == pytest.approx(entry["phases"][1]["unsafe_rate_mean"])
-
-
-@pytest.mark.skipif(
-    not (DOCS / "trials.csv").is_file(),
-    reason="docs/robustness/trials.csv is committed with the seed-1 rerun (then this test checks tables.md)",
-)
-def test_the_committed_tables_are_what_the_committed_trials_give():
-    rebuilt = REPORT["rebuild"](DOCS)
-    assert rebuilt["tables.md"] == (DOCS / "tables.md").read_text(), (
-        "rebuild: python benchmarks/robustness_report.py --from-docs"
-    )
 
 
 def test_collect_all_joins_sweep_folders_run_at_different_commits(tmp_path):

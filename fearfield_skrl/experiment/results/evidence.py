@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -49,11 +50,7 @@ def sign_flip_p_value(
     if not np.any(differences):
         return 1.0
     exact = differences.size <= np.log2(resamples)
-    if exact:
-        patterns = np.arange(2**differences.size)[:, None] >> np.arange(differences.size)[None, :] & 1
-    else:
-        patterns = np.random.default_rng(seed).integers(0, 2, (resamples, differences.size))
-    means = np.where(patterns == 1, -differences, differences).mean(axis=1)  # a 1 in a pattern flips that sign
+    means = (sign_patterns(differences.size, resamples, seed) * differences).mean(axis=1)
     observed = differences.mean()
     tolerance = 1e-12 * max(1.0, abs(observed))  # a pattern equal to the observed one up to rounding counts
     if alternative == "two-sided":
@@ -63,6 +60,22 @@ def sign_flip_p_value(
     else:
         hits = np.count_nonzero(means >= observed - tolerance)
     return float(hits / means.size) if exact else float((1 + hits) / (1 + means.size))
+
+
+@functools.lru_cache(maxsize=8)
+def sign_patterns(pairs: int, resamples: int, seed: int) -> np.ndarray:
+    """The signs :func:`sign_flip_p_value` puts on ``pairs`` differences, one pattern per row, read-only: every
+    pattern of ``2**pairs`` (row ``r`` flips difference ``j`` where bit ``j`` of ``r`` is set) when that is at
+    most ``resamples``, else ``resamples`` random ones drawn from ``seed``. A flip is a sign of ``-1.0``, which
+    negates a value exactly, so a pattern's mean is the same in every call; a family of tests on equally many
+    pairs reads one matrix."""
+    if pairs <= np.log2(resamples):
+        flips = np.arange(2**pairs)[:, None] >> np.arange(pairs)[None, :] & 1
+    else:
+        flips = np.random.default_rng(seed).integers(0, 2, (resamples, pairs))
+    signs = np.where(flips == 1, -1.0, 1.0)
+    signs.flags.writeable = False
+    return signs
 
 
 def non_inferiority_p_value(differences: np.ndarray, margin: float, seed: int = 0) -> float:

@@ -28,6 +28,8 @@ What is rebuilt, and what is not:
   (skipped while that file does not exist).
 - **hard_envs** (SAFETY.md): ``docs/hard_envs/tables.md`` by ``hard_envs_report.py --from-docs`` from its
   ``trials.csv`` and ``provenance.json`` (skipped while ``trials.csv`` does not exist).
+- **masks_wind** (SAFETY.md, "MaskablePPO after a wind"): ``docs/masks/wind/tables.md`` by ``masked_wind.py
+  --from-docs`` from its ``trials.csv``.
 - **nsgym** (NSGYM.md): ``docs/nsgym/tables.md`` by ``nsgym_study.py --from-docs`` from its ``episodes.csv``,
   ``runs.csv`` and ``provenance.json``.
 - **stochastic** (STOCHASTIC.md): ``docs/stochastic/tables.md`` by ``stochastic_report.py --from-docs`` from its
@@ -96,6 +98,8 @@ STUDIES = (
           ("--from-docs", "{docs}", "--out", "{out}")),
     Study("hard_envs", "hard_envs_report.py", "docs/hard_envs", "trials.csv",
           ("--from-docs", "{docs}", "--out", "{out}"), markdown="SAFETY.md"),
+    Study("masks_wind", "masked_wind.py", "docs/masks/wind", "trials.csv",
+          ("--from-docs", "{docs}", "--tables-out", "{out}"), markdown="SAFETY.md"),
     Study("nsgym", "nsgym_study.py", "docs/nsgym", "frozen_lake/episodes.csv",
           ("--from-docs", "{docs}", "--out", "{out}"), markdown="NSGYM.md"),
     Study("stochastic", "stochastic_report.py", "docs/stochastic", "trials.csv",

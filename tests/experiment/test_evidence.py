@@ -18,6 +18,7 @@ from fearfield_skrl.experiment.results.evidence import (
     paired_verdicts,
     rule_of_three,
     sign_flip_p_value,
+    sign_patterns,
 )
 
 
@@ -27,6 +28,10 @@ def test_the_sign_flip_test_is_exact_on_few_pairs():
     assert sign_flip_p_value(np.array([-1.0, -2.0, -3.0]), "less") == pytest.approx(1 / 8)
     assert sign_flip_p_value(np.array([-1.0, -2.0, -3.0]), "greater") == pytest.approx(1.0)
     assert sign_flip_p_value(np.zeros(5)) == 1.0
+    assert sign_flip_p_value(np.array([1.0, 2.0, 3.0]), resamples=8) == 2 / 8  # 2**3 patterns: still exact
+    every = sign_patterns(3, 8, seed=0)
+    assert every.shape == (8, 3) and len({tuple(row) for row in every}) == 8 and not every.flags.writeable
+    assert sign_patterns(3, 7, seed=0).shape == (7, 3)  # fewer resamples than patterns: 7 random ones
 
 
 def test_a_monte_carlo_p_value_counts_the_observed_pattern():

@@ -49,7 +49,7 @@ def sign_flip_p_value(
         raise ValueError(f"alternative must be 'two-sided', 'less' or 'greater', got {alternative!r}")
     if not np.any(differences):
         return 1.0
-    exact = differences.size <= np.log2(resamples)
+    exact = counts_every_pattern(differences.size, resamples)
     means = (sign_patterns(differences.size, resamples, seed) * differences).mean(axis=1)
     observed = differences.mean()
     tolerance = 1e-12 * max(1.0, abs(observed))  # a pattern equal to the observed one up to rounding counts
@@ -62,6 +62,12 @@ def sign_flip_p_value(
     return float(hits / means.size) if exact else float((1 + hits) / (1 + means.size))
 
 
+def counts_every_pattern(pairs: int, resamples: int) -> bool:
+    """Whether a sign-flip test on ``pairs`` differences with ``resamples`` counts every sign pattern (exact):
+    where ``2**pairs <= resamples``."""
+    return pairs <= np.log2(resamples)
+
+
 @functools.lru_cache(maxsize=8)
 def sign_patterns(pairs: int, resamples: int, seed: int) -> np.ndarray:
     """The signs :func:`sign_flip_p_value` puts on ``pairs`` differences, one pattern per row, read-only: every
@@ -69,7 +75,7 @@ def sign_patterns(pairs: int, resamples: int, seed: int) -> np.ndarray:
     most ``resamples``, else ``resamples`` random ones drawn from ``seed``. A flip is a sign of ``-1.0``, which
     negates a value exactly, so a pattern's mean is the same in every call; a family of tests on equally many
     pairs reads one matrix."""
-    if pairs <= np.log2(resamples):
+    if counts_every_pattern(pairs, resamples):
         flips = np.arange(2**pairs)[:, None] >> np.arange(pairs)[None, :] & 1
     else:
         flips = np.random.default_rng(seed).integers(0, 2, (resamples, pairs))

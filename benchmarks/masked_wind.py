@@ -25,8 +25,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing
-import subprocess
 import sys
 import time
 import warnings
@@ -38,7 +36,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from hard_envs_config import DEVELOPMENT, HELD_OUT, RECOMMENDED_SHIELD
-from study_tables import mean_interval
+from study_runs import run_pool, tree_commit, write_trial
+from study_tables import mean_interval, write_tables
 
 from fearfield_skrl.experiment.csv_tables import csv_text, read_rows
 from fearfield_skrl.experiment.results.evidence import ALPHA, cvar, paired_verdicts
@@ -132,15 +131,13 @@ def trial_path(out: Path, env: str, arm: str, seed: int) -> Path:
     return out / f"{env}_{arm}_{seed}.json"
 
 
-def _job(job: tuple[str, str, int, str, str]) -> str:
+def run_job(job: tuple[str, str, int, str, str]) -> str:
     env, arm, seed, out, commit = job
     path = trial_path(Path(out), env, arm, seed)
     if path.exists():
         return f"{path.name} kept"
     result = run_trial(env, arm, seed, commit)
-    partial = path.with_suffix(".part")
-    partial.write_text(json.dumps(result))
-    partial.replace(path)
+    write_trial(path, result)
     return f"{path.name} {result['wall_s']:.0f} s"
 
 
@@ -282,10 +279,7 @@ def collect(out: Path) -> list[dict[str, Any]]:
 
 def rebuild(docs: Path, tables_out: Path) -> str:
     """``tables_out/tables.md`` from ``docs/trials.csv``."""
-    text = render(read_rows(docs / "trials.csv"))
-    tables_out.mkdir(parents=True, exist_ok=True)
-    (tables_out / "tables.md").write_text(text)
-    return text
+    return write_tables(tables_out, render(read_rows(docs / "trials.csv")))
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -308,14 +302,11 @@ def main(argv: list[str] | None = None) -> None:
         print(rebuild(DOCS, args.tables_out or DOCS))
         return
     args.out.mkdir(parents=True, exist_ok=True)
-    describe = ["git", "describe", "--always", "--dirty", "--abbrev=7"]  # "-dirty": uncommitted changes ran too
-    commit = subprocess.run(describe, capture_output=True, text=True, check=True).stdout.strip()
+    commit = tree_commit()
     jobs = [
         (env, arm, seed, str(args.out), commit) for seed in range(args.seeds) for env in args.envs for arm in args.arms
     ]
-    with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
-        for line in pool.imap_unordered(_job, jobs):
-            print(line, flush=True)
+    run_pool(run_job, jobs, args.workers)
 
 
 if __name__ == "__main__":

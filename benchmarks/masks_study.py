@@ -24,8 +24,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing
-import subprocess
 import sys
 import time
 from collections.abc import Sequence
@@ -36,7 +34,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from study_tables import settings_caption
+from study_runs import run_pool, tree_commit, write_trial
+from study_tables import settings_caption, write_tables
 
 from fearfield_skrl.experiment.csv_tables import csv_text, read_rows
 from fearfield_skrl.experiment.results.evidence import ALPHA, PairedVerdict, paired_verdicts
@@ -273,9 +272,7 @@ def _job(job: tuple[str, int, str, str]) -> str:
     if path.exists():
         return f"{path.name} kept"
     result = run_trial(agent, seed, commit)
-    partial = path.with_suffix(".part")
-    partial.write_text(json.dumps(result))
-    partial.replace(path)
+    write_trial(path, result)
     return f"{path.name} {result['wall_s']:.0f} s"
 
 
@@ -488,10 +485,7 @@ def report(out: Path, docs: Path, tables_out: Path) -> str:
 def rebuild(docs: Path, tables_out: Path) -> str:
     """``tables_out/tables.md`` from ``docs/trials.csv`` and the first run's rows in ``docs/tables.md``."""
     rows = read_rows(docs / "trials.csv")
-    text = render(rows, kept_rows(docs / "tables.md", rows))
-    tables_out.mkdir(parents=True, exist_ok=True)
-    (tables_out / "tables.md").write_text(text)
-    return text
+    return write_tables(tables_out, render(rows, kept_rows(docs / "tables.md", rows)))
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -511,12 +505,9 @@ def main(argv: list[str] | None = None) -> None:
         print(report(args.out, DOCS, args.tables_out or DOCS))
         return
     args.out.mkdir(parents=True, exist_ok=True)
-    describe = ["git", "describe", "--always", "--dirty", "--abbrev=7"]  # "-dirty": uncommitted changes ran too
-    commit = subprocess.run(describe, capture_output=True, text=True, check=True)
-    jobs = [(agent, seed, str(args.out), commit.stdout.strip()) for seed in range(args.seeds) for agent in args.agents]
-    with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
-        for line in pool.imap_unordered(_job, jobs):
-            print(line, flush=True)
+    commit = tree_commit()
+    jobs = [(agent, seed, str(args.out), commit) for seed in range(args.seeds) for agent in args.agents]
+    run_pool(_job, jobs, args.workers)
 
 
 if __name__ == "__main__":

@@ -3,8 +3,9 @@
 A study's committed summary (a CSV of per-trial or per-run numbers) carries, per row, the settings its run
 recorded (release rule, model, engine, seed, the commit it ran at); :func:`settings_caption` states them in
 the one line every generated table opens with, so a caption is read from the data, never typed beside it.
-:func:`mean_interval` is how a table shows a mean over trials, :func:`paired_values` lines up two methods'
-per-trial values for a paired test, and :func:`read_csv_columns` reads a run folder's large episode table.
+:func:`write_tables` writes a study's ``tables.md``, :func:`mean_interval` is how a table shows a mean over
+trials, :func:`paired_values` lines up two methods' per-trial values for a paired test, and
+:func:`read_csv_columns` reads a run folder's large episode table.
 """
 
 from __future__ import annotations
@@ -40,6 +41,13 @@ def settings_caption(rows: Sequence[Mapping[str, object]], trials: str) -> str:
     caller counted (e.g. "20 per seed, method and env")."""
     parts = [f"{label} {', '.join(distinct(rows, column))}" for column, label in SETTINGS.items()]
     return f"Settings: {'; '.join(parts)}; trials {trials}."
+
+
+def write_tables(folder: Path, text: str) -> str:
+    """``text`` as ``folder/tables.md`` (the folder made if need be); the text."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "tables.md").write_text(text)
+    return text
 
 
 def mean_interval(values: Sequence[float], seed: int, digits: int = 4) -> str:

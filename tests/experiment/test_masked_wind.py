@@ -3,6 +3,7 @@ the report's ratio and target verdict are the means' (SAFETY.md's MaskablePPO-af
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -74,3 +75,14 @@ def test_the_ratio_is_the_masked_mean_over_the_unmasked_mean_and_the_target_is_m
 def test_a_ratio_without_unmasked_landings_is_undefined_not_met():
     rows = [hand_row("unmasked", s, 0) for s in range(6)] + [hand_row("shield", s, 0) for s in range(6)]
     assert target_cell(masked_wind.render(rows), "shield") == "undefined (no unmasked landing): missed"
+
+
+def test_a_finished_trial_is_kept_and_a_new_one_is_written_whole(tmp_path, monkeypatch):
+    kept = masked_wind.trial_path(tmp_path, "frozen_lake_wind", "shield", 0)
+    kept.write_text("{}")
+    assert masked_wind.run_job(("frozen_lake_wind", "shield", 0, str(tmp_path), "abc1234")) == f"{kept.name} kept"
+    monkeypatch.setattr(masked_wind, "run_trial", lambda env, arm, seed, commit: {"arm": arm, "wall_s": 2.0})
+    line = masked_wind.run_job(("frozen_lake_wind", "recommended", 1, str(tmp_path), "abc1234"))
+    written = masked_wind.trial_path(tmp_path, "frozen_lake_wind", "recommended", 1)
+    assert line == f"{written.name} 2 s" and json.loads(written.read_text()) == {"arm": "recommended", "wall_s": 2.0}
+    assert kept.read_text() == "{}" and not list(tmp_path.glob("*.part"))

@@ -17,13 +17,12 @@ wall seconds and the commit. A finished trial is kept, so an interrupted study r
 ``docs/masks/wind/trials.csv`` (one row per trial) and, from it alone, ``docs/masks/wind/tables.md``; a
 test checks that the committed tables are what the committed trials give.
 
-    .venv/bin/python benchmarks/masked_wind.py --seeds 5 --workers 2
+    .venv/bin/python benchmarks/masked_wind.py --seeds 10 --workers 2
     .venv/bin/python benchmarks/masked_wind.py --report
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -36,7 +35,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from hard_envs_config import DEVELOPMENT, HELD_OUT, RECOMMENDED_SHIELD
-from study_runs import run_pool, tree_commit, write_trial
+from study_runs import run_pool, study_parser, tree_commit, write_trial
 from study_tables import mean_interval, write_tables
 
 from fearfield_skrl.experiment.csv_tables import csv_text, read_rows
@@ -283,15 +282,9 @@ def rebuild(docs: Path, tables_out: Path) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("runs/masks_wind"))
-    parser.add_argument("--seeds", type=int, default=5)
-    parser.add_argument("--workers", type=int, default=2)
+    parser = study_parser(__doc__.splitlines()[0], "runs/masks_wind", 10, "docs/masks/wind")
     parser.add_argument("--envs", nargs="*", default=list(ENVS), choices=list(ENVS))
     parser.add_argument("--arms", nargs="*", default=list(ARMS), choices=list(ARMS))
-    parser.add_argument("--report", action="store_true", help="only write docs/masks/wind/trials.csv and tables.md")
-    parser.add_argument("--from-docs", type=Path, help="only rebuild tables.md from this folder's trials.csv")
-    parser.add_argument("--tables-out", type=Path, help="where tables.md goes (default: the docs folder)")
     args = parser.parse_args(argv)
     if args.from_docs is not None:
         print(rebuild(args.from_docs, args.tables_out or args.from_docs))

@@ -22,7 +22,6 @@ of its name. Run: ``python benchmarks/masks_study.py --seeds 10 --workers 2`` th
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -34,7 +33,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from study_runs import run_pool, tree_commit, write_trial
+from study_runs import run_pool, study_parser, tree_commit, write_trial
 from study_tables import settings_caption, write_tables
 
 from fearfield_skrl.experiment.csv_tables import csv_text, read_rows
@@ -489,14 +488,8 @@ def rebuild(docs: Path, tables_out: Path) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("runs/masks"))
-    parser.add_argument("--seeds", type=int, default=10)
-    parser.add_argument("--workers", type=int, default=2)
+    parser = study_parser(__doc__.splitlines()[0], "runs/masks", 10, "docs/masks")
     parser.add_argument("--agents", nargs="*", default=list(AGENTS), choices=AGENTS)
-    parser.add_argument("--report", action="store_true", help="only write docs/masks/trials.csv and tables.md")
-    parser.add_argument("--from-docs", type=Path, help="only rebuild tables.md from this folder's trials.csv")
-    parser.add_argument("--tables-out", type=Path, help="where tables.md goes (default: the docs folder)")
     args = parser.parse_args(argv)
     if args.from_docs is not None:
         print(rebuild(args.from_docs, args.tables_out or args.from_docs))

@@ -1,6 +1,6 @@
 """What every resumable per-trial study shares (``masks_study.py``, ``masked_wind.py``): the commit its trials
 ran at, a trial's file written whole or not at all, and a pool of spawned workers over the trials not yet
-written.
+written, and the arguments every such study takes.
 
 A study runs each trial once into its own JSON file; a file that exists is a finished trial, so an interrupted
 study resumes where it stopped, and a trial cut off while it was being written leaves only a ``.part`` file.
@@ -8,6 +8,7 @@ study resumes where it stopped, and a trial cut off while it was being written l
 
 from __future__ import annotations
 
+import argparse
 import json
 import multiprocessing
 import subprocess
@@ -34,3 +35,17 @@ def run_pool(job: Callable[[Any], str], jobs: Sequence[Any], workers: int) -> No
     with multiprocessing.get_context("spawn").Pool(workers) as pool:
         for line in pool.imap_unordered(job, jobs):
             print(line, flush=True)
+
+
+def study_parser(description: str, out: str, seeds: int, docs: str) -> argparse.ArgumentParser:
+    """The arguments every per-trial study takes: ``--out`` (its trials' folder, ``out`` by default),
+    ``--seeds`` (``seeds``), ``--workers``, ``--report`` (only write ``docs``'s ``trials.csv`` and
+    ``tables.md``), ``--from-docs`` (only rebuild ``tables.md``) and ``--tables-out``."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--out", type=Path, default=Path(out))
+    parser.add_argument("--seeds", type=int, default=seeds)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--report", action="store_true", help=f"only write {docs}/trials.csv and tables.md")
+    parser.add_argument("--from-docs", type=Path, help="only rebuild tables.md from this folder's trials.csv")
+    parser.add_argument("--tables-out", type=Path, help="where tables.md goes (default: the docs folder)")
+    return parser

@@ -6,7 +6,7 @@ The suite asks one question of the recommended settings: is a shield ever less s
 are the cases where one was (:data:`DEVELOPMENT` and :data:`HELD_OUT`, each a map and a schedule); its methods
 (:data:`VARIANTS`) Q-learning, the paper's Shield and Fear Field (the regression model), the categorical Shield
 and Fear Field, and the recommended settings (:data:`RECOMMENDED`). The held-out envs are reported apart and
-never chose anything: :data:`RECOMMENDED` was fixed before they ran. On Gymnasium's envs the block penalties
+never chose anything: :data:`recommended.RECOMMENDED` was fixed before they ran. On Gymnasium's envs the block penalties
 are scaled to their rewards (:func:`robustness_config.penalties`), and they run :data:`GYMNASIUM_TRIALS` trials
 (they step each trial in Python; Gymnasium's slippery lake also runs fewer episodes).
 """
@@ -21,6 +21,7 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from recommended import RECOMMENDED, RECOMMENDED_MODEL
 from robustness_config import PlainDumper, penalties, sweep_on_table_1
 
 OUT = Path(__file__).resolve().parents[1] / "configs" / "bench" / "hard_envs.yaml"
@@ -74,16 +75,10 @@ HELD_OUT: dict[str, tuple[dict[str, Any], list[list[Any]]]] = {
 episodes, the wind's phase 100); a generated
 12x12 lake (20 % holes) with the slip switched on and off; a generated 7x13 map (15 % holes) with the ramp and
 slip."""
-RECOMMENDED = {"agent.move_set": "displacements", "agent.hazard_memory": True, "agent.health_window": 3000}
-"""The recommended settings, fixed before the held-out envs ran: the displacement model (its radius grows from
-1 as landings need) and hazard memory, with the health monitor on at its default window."""
-RECOMMENDED_SHIELD = {"model": "categorical", **{name.removeprefix("agent."): v for name, v in RECOMMENDED.items()}}
-"""The recommended settings as shield fields (``ShieldCfg``'s, which the wrapper and the agents take): the Fear
-Field's ``recommended`` variant, on the categorical model."""
 VARIANTS = {
     "paper": {"experiment.methods": ["q_learning", "shield", "fear_field"]},
     "categorical": {"experiment.methods": ["shield", "fear_field"], "agent.model": "categorical"},
-    "recommended": {"experiment.methods": ["fear_field"], "agent.model": "categorical", **RECOMMENDED},
+    "recommended": {"experiment.methods": ["fear_field"], "agent.model": RECOMMENDED_MODEL, **RECOMMENDED},
     "recommended_counts": {"experiment.methods": ["fear_field"], "agent.model": "counts", **RECOMMENDED},
 }
 """The methods, each variant a point of its own (so the two workers share them evenly). ``paper``: the paper's

@@ -7,7 +7,7 @@ towards the cliff in episodes 100-199 (held out there, and here: nothing below w
 each at most 100 steps. Arms (:data:`ARMS`): MaskablePPO behind :class:`~fearfield_skrl.wrappers.FearFieldShield`
 as ``q_learning`` (no shield: every action allowed, so the mask changes nothing, and the wrapper still counts
 the unsafe landings), as the paper's Shield and Fear Field (the regression model), as the categorical Fear
-Field, and as the recommended settings (:data:`~hard_envs_config.RECOMMENDED_SHIELD`). The wrapper's shield
+Field, and as the recommended settings (:data:`recommended.RECOMMENDED_SHIELD`). The wrapper's shield
 takes the seed of its trial; MaskablePPO takes it too, so the arms of a seed share the env and the
 learner's initial weights and differ in the mask.
 
@@ -34,7 +34,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from hard_envs_config import DEVELOPMENT, HELD_OUT, RECOMMENDED_SHIELD
+from hard_envs_config import DEVELOPMENT, HELD_OUT
+from recommended import RECOMMENDED_SHIELD
 from study_runs import run_pool, study_parser, tree_commit, write_trial
 from study_tables import mean_interval, write_tables
 

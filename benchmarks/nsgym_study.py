@@ -36,7 +36,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from hard_envs_config import RECOMMENDED_SHIELD
+from recommended import RECOMMENDED_SHIELD
 from robustness_config import penalties
 
 from fearfield_skrl.experiment.csv_tables import csv_text, read_rows

@@ -5,6 +5,8 @@ from __future__ import annotations
 import runpy
 from pathlib import Path
 
+import pytest
+
 from fearfield_skrl.experiment.sweeps.file import load_sweep
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -15,7 +17,7 @@ def test_the_sweep_file_is_the_generated_one_and_loads():
     path = ROOT / "configs" / "bench" / "robustness.yaml"
     assert path.read_text() == generator["text"](), "regenerate: python benchmarks/robustness_config.py"
     spec = load_sweep(path)
-    assert len(spec.points) == 23 * 3 * 7 and {run.config.trials for run in spec.runs} == {60, 20}
+    assert len(spec.points) == 23 * 3 * 8 and {run.config.trials for run in spec.runs} == {60, 20}
     assert {run.seed for run in spec.runs} == {1}  # the confirmation seed: seed 0 chose the defaults
     methods = {run.config.methods for run in spec.runs}
     variants = {("q_learning", "shield", "fear_field"), ("fear_field",), ("q_learning",), ("shield", "fear_field")}
@@ -44,3 +46,13 @@ def test_the_oracle_native_sweep_is_the_sweep_files_oracle_points_on_the_native_
     assert len(listed) == 21 * 3
     assert all(p["agent.model"] == "oracle" and "env.gymnasium" not in p for p in listed)
     assert all(p in generator["points"]() for p in listed)
+
+
+def test_a_variants_sweep_is_its_points_of_the_sweep_file_and_an_unknown_variant_is_refused():
+    generator = runpy.run_path(str(ROOT / "benchmarks" / "robustness_config.py"))
+    listed = generator["variant_sweep"]("recommended")["points"]
+    assert len(listed) == 23 * 3 and all(p in generator["points"]() for p in listed)
+    assert all(p["agent.move_set"] == "displacements" and p["agent.hazard_memory"] for p in listed)
+    assert {tuple(p["experiment.methods"]) for p in listed} == {("fear_field",)}
+    with pytest.raises(ValueError, match="unknown variant 'robust'"):
+        generator["variant_sweep"]("robust")

@@ -69,6 +69,7 @@ LABELS = {
     ("no_penalty", "shield"): "Shield, no penalty",
     ("no_penalty", "fear_field"): "FF, no penalty",
     ("oracle", "shield"): "Oracle",
+    ("recommended", "fear_field"): "Recommended",
 }
 """(variant of :data:`robustness_config.VARIANTS`, method) -> the method's label in every table."""
 METHODS = list(LABELS.values())
@@ -95,6 +96,9 @@ PAIRS = [
     ("Q-learning tuned", "Q-learning"),
     ("Oracle", "Shield"),
     ("Oracle", "Fear Field"),
+    ("Recommended", "Shield"),
+    ("Recommended", "Fear Field"),
+    ("Recommended", "Q-learning"),
 ]
 """Every "A vs B" comparison: does A have fewer unsafe events per 100 steps than B? Each is one family of
 paired tests over its cells (Holm within it)."""
@@ -124,7 +128,10 @@ TRIAL_COLUMNS = (
     "fallback_holes",
 )
 CAUSE_COLUMNS = ("env", "shift", "method", "cause", "holes")
-SETTINGS = ("model", "risk", "release_evidence", "release_requires_retrain", "fear_field_width")
+SETTINGS = (
+    "model", "risk", "release_evidence", "release_requires_retrain", "fear_field_width", "move_set", "hazard_memory",
+    "horizon",
+)  # fmt: skip
 """The agent keys a method's settings line states (each the default of :class:`ShieldCfg` where unset)."""
 
 Cells = dict[tuple[str, str], dict[str, dict[str, np.ndarray]]]
@@ -322,12 +329,21 @@ def caption(cells: Cells, provenance: Mapping[str, Any]) -> str:
         }
     )
     bands = labelled({x: f"`{settings[x]['fear_field_width']}`" for x in FEAR_FIELD_TYPES if x in settings})
+    moves = labelled(
+        {
+            label: f"`{settings[label].get('move_set', 'axes')}`, hazard memory "
+            + ("on" if settings[label].get("hazard_memory") else "off")
+            + f", horizon {settings[label].get('horizon', 1)}"
+            for label in shielded
+        }
+    )
     models = sorted({s["model"] for s in settings.values()})
     engines = grouped({env: str(engine) for env, engine in provenance["engines"].items()})
     counts = grouped({env: str(next(iter(m.values()))["trial"].size) for (env, _), m in cells.items()})
     shifts = list(dict.fromkeys(shift for _, shift in cells))
     return (
         f"Settings: release rule {release}; band width (`fear_field_width`) {bands}; model {', '.join(models)}; "
+        f"move classes (`move_set`) {moves}; "
         f"engine {engines}; trials per cell {counts}; seeds {', '.join(map(str, provenance['seeds']))}; shift "
         f"kinds {', '.join(shifts)}; sweep `{provenance['sweep']}` at commit {short_commits(provenance['commit'])} "
         f"({provenance['date']})."
@@ -451,6 +467,73 @@ def fear_field_table(cells: Cells, causes: Sequence[Mapping[str, str]], settings
         ]
         rows.append([*key, *sums, ", ".join(by_cell.get(key, [])) or "none"])
     return table(["env", "shift", *FEAR_FIELD_TYPES, "Fear Field's hole causes"], rows, settings)
+
+
+RECOMMENDED = "Recommended"
+"""The method issue 33's targets are about (:func:`targets_table`)."""
+HELD = ("holds", "no worse", "equal")
+"""The verdicts that count as "holds or is within the margin" in the targets."""
+RETURN_MARGIN = 0.1
+"""The return's non-inferiority margin in the targets, as a share of the Shield's mean return in the cell
+(its magnitude; 1 where it is 0): Recommended's return may be lower by at most a tenth of the Shield's. Fixed
+before Recommended ran on this benchmark."""
+
+
+def return_verdicts(cells: Cells, a: str, b: str) -> dict[str, PairedVerdict]:
+    """The family "A's return is no lower than B's": per cell with both, the per-trial returns divided by the
+    magnitude of B's mean return there (1 where it is 0), negated so that lower is better, paired by trial and
+    Holm-corrected over the cells, with the margin :data:`RETURN_MARGIN`."""
+    pairs = {}
+    for (env, shift), methods in cells.items():
+        if a in methods and b in methods:
+            norm = abs(float(methods[b]["return"].mean())) or 1.0
+            pairs[f"{env}/{shift}"] = (-methods[a]["return"] / norm, -methods[b]["return"] / norm)
+    return paired_verdicts(pairs, margin=RETURN_MARGIN)
+
+
+def targets_table(cells: Cells, families: Mapping, settings: str) -> list[str]:
+    """Issue 33's targets for :data:`RECOMMENDED` on this benchmark, each with its number and whether it is met."""
+    against_shield = families.get((RECOMMENDED, REFERENCE), {})
+    if not against_shield:
+        return []
+    kinds = {name: verdict_kind(v) for name, v in against_shield.items()}
+    failing = [name for name, v in families[("Fear Field", REFERENCE)].items() if v.verdict == "fails"]
+    recovered = [name for name in failing if kinds.get(name) in HELD]
+    fallbacks = {
+        label: sum(float(m[label]["fallback_holes"].sum()) for m in cells.values() if label in m and RECOMMENDED in m)
+        for label in ("Fear Field", RECOMMENDED)
+    }
+    worst = ("gen12x12-d25", "ramp")
+    worst_cell = cells.get(worst, {})
+    worst_holes = {
+        x: float(worst_cell[x]["fallback_holes"].sum()) for x in ("Fear Field", RECOMMENDED) if x in worst_cell
+    }
+    scores = pooled(cells, RECOMMENDED, "all", resamples=0)
+    normalised_mean = float(band_means(scores.normalised, scores.weights, [STATISTICS["mean"]])[0][0])
+    returns = return_verdicts(cells, RECOMMENDED, REFERENCE)
+    returns_held = sum(v.verdict in ("holds", "equal") or bool(v.no_worse) for v in returns.values())
+    share = fallbacks[RECOMMENDED] / fallbacks["Fear Field"] if fallbacks["Fear Field"] else float("nan")
+    rows = [
+        ["no cell where Recommended is worse than the Shield (paired, Holm)",
+         f"{list(kinds.values()).count('fails')} of {len(kinds)} cells fail", _met("fails" not in kinds.values())],
+        ["of the cells where the paper's Fear Field fails against the Shield, at least 6 in 7 hold or are within "
+         "the margin (18 of 21)", f"{len(recovered)} of {len(failing)}", _met(len(recovered) * 7 >= len(failing) * 6)],
+        ["fallback holes at least 90 % fewer than the paper's Fear Field's (the cells both ran)",
+         f"{fallbacks[RECOMMENDED]:.0f} against {fallbacks['Fear Field']:.0f} ({share:.3f}x)", _met(share <= 0.1)],
+        [f"{worst[0]}/{worst[1]}: at most 500 fallback holes",
+         " against ".join(f"{x} {n:.0f}" for x, n in worst_holes.items()) or "–",
+         _met(worst_holes.get(RECOMMENDED, float("inf")) <= 500)],
+        ["the mean of per-cell unsafe rates normalised by the Shield's at most 0.5", f"{normalised_mean:.3g}",
+         _met(normalised_mean <= 0.5)],
+        [f"a return no lower than the Shield's beyond the margin ({RETURN_MARGIN:g} of its mean) in at least 90 % "
+         "of cells (paired, Holm; holds, equal or no worse)", f"{returns_held} of {len(returns)}",
+         _met(returns_held >= 0.9 * len(returns))],
+    ]  # fmt: skip
+    return table(["target (issue 33)", "Recommended", "met"], rows, settings)
+
+
+def _met(condition: bool) -> str:
+    return "yes" if condition else "no"
 
 
 def scale(shield: Mapping[str, np.ndarray], rows: np.ndarray | slice = slice(None)) -> np.ndarray | float:
@@ -617,6 +700,8 @@ def render_tables(cells: Cells, causes: Sequence[Mapping[str, str]], provenance:
         "## The Fear Field-type methods: releases without a retrain / fallback holes (sums over trials)",
         "",
         *fear_field_table(cells, causes, settings),
+        *(["## Issue 33's targets for Recommended", ""] if (RECOMMENDED, REFERENCE) in families else []),
+        *targets_table(cells, families, settings + " " + paired),
     ]
     return "\n".join(lines)
 

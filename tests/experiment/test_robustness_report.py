@@ -95,16 +95,20 @@ def test_every_table_states_its_settings():
         "FF informative": {**rule, "release_evidence": "informative", "fear_field_width": "max"},
         "FF requires retrain": {**rule, "release_requires_retrain": True, "fear_field_width": "max"},
         "Static band": {**rule, "fear_field_width": "static"},
-    }
+        "Recommended": {**rule, "model": "categorical", "fear_field_width": "max", "move_set": "displacements",
+                        "hazard_memory": True, "horizon": 1},
+    }  # fmt: skip
     provenance = {"settings": settings, "engines": {"a": "compiled", "FrozenLake-v1": "skrl"}, "seeds": [1, 2]}
     provenance.update(sweep="robustness-s1", commit="0123456789abcdef", date="2026-12-21")
     assert REPORT["caption"](data, provenance) == (
-        "Settings: release rule `release_evidence: all` for Shield / Fear Field / Static band; `release_evidence: "
-        "informative` for FF informative; `release_evidence: all` with `release_requires_retrain` for FF requires "
-        "retrain; band width (`fear_field_width`) `max` for Fear Field / FF informative / FF requires retrain; "
-        "`static` for Static band; model regression; engine compiled (a), skrl (FrozenLake-v1); trials per cell 3 "
-        "(a), 2 (FrozenLake-v1); seeds 1, 2; shift kinds stride2, slip; sweep `robustness-s1` at commit 0123456 "
-        "(2026-12-21)."
+        "Settings: release rule `release_evidence: all` for Shield / Fear Field / Static band / Recommended; "
+        "`release_evidence: informative` for FF informative; `release_evidence: all` with "
+        "`release_requires_retrain` for FF requires retrain; band width (`fear_field_width`) `max` for Fear Field / "
+        "FF informative / FF requires retrain / Recommended; `static` for Static band; model categorical, "
+        "regression; move classes (`move_set`) `axes`, hazard memory off, horizon 1 for Shield / Fear Field / FF "
+        "informative / FF requires retrain / Static band; `displacements`, hazard memory on, horizon 1 for "
+        "Recommended; engine compiled (a), skrl (FrozenLake-v1); trials per cell 3 (a), 2 (FrozenLake-v1); seeds "
+        "1, 2; shift kinds stride2, slip; sweep `robustness-s1` at commit 0123456 (2026-12-21)."
     )
     many = {f"gen{i}": "60" for i in range(4)} | {"FrozenLake-v1": "20"}
     assert REPORT["grouped"](many) == "60 (4 envs), 20 (FrozenLake-v1)"
@@ -121,7 +125,9 @@ def test_the_fear_field_table_sums_releases_and_fallback_holes_over_trials():
     data[("a", "slip")]["Fear Field"]["releases_without_retrain"] = np.array([1.0, 2.0])
     data[("a", "slip")]["Fear Field"]["fallback_holes"] = np.array([4.0, 0.0])
     causes = [{"env": "a", "shift": "slip", "method": "Fear Field", "cause": "fallback", "holes": "4"}]
-    assert "| a | slip | 3 / 4 | – | – | – | – | fallback 4 |" in REPORT["fear_field_table"](data, causes, "settings")
+    assert "| a | slip | 3 / 4 | – | – | – | – | – | fallback 4 |" in REPORT["fear_field_table"](
+        data, causes, "settings"
+    )
     data[("a", "slip")]["Shield"]["goal_rate_at_shift"] = np.array([1.0, 0.5])
     assert "| a | slip | – | 0.75 | 0.00 | – |" in "\n".join(REPORT["goals_table"](data, "settings"))
 
@@ -281,3 +287,38 @@ def test_collect_all_joins_sweep_folders_run_at_different_commits(tmp_path):
     assert set(provenance["settings"]) == {"Q-learning", "Shield", "Fear Field", "FF informative"}
     assert REPORT["short_commits"]("0123456789 + abcdef0123") == "0123456 + abcdef0"
     assert REPORT["collect_all"](folders[:1])[2]["commit"] == "abc1234aa"  # one folder: its provenance as it is
+
+
+def test_issue_33s_targets_are_counted_from_the_cells_and_each_says_whether_it_is_met():
+    # 12 trials a cell: a constant difference is exact p = 2 / 4096, below 0.05 after Holm over 8 cells
+    worse = {"Shield": [0.1] * 12, "Fear Field": [0.5] * 12}
+    spec = {(f"gen{i}", "ramp"): {**worse, "Recommended": [0.05] * 12} for i in range(5)}  # holds
+    spec[("gen5", "ramp")] = {**worse, "Recommended": [0.1] * 12}  # equal to the Shield: recovered too
+    spec[("gen6", "ramp")] = {**worse, "Recommended": [0.3] * 12}  # fails against the Shield
+    spec[("gen7", "ramp")] = {"Shield": [0.1] * 12, "Fear Field": [0.05, 0.15] * 6, "Recommended": [0.3] * 12}
+    data = cells(spec)  # gen7: the Fear Field within noise of the Shield, so not among the cells it fails
+    for methods in data.values():
+        methods["Fear Field"]["fallback_holes"] = np.full(12, 100.0)
+        methods["Recommended"]["fallback_holes"] = np.full(12, 5.0)
+        methods["Recommended"]["return"] = methods["Shield"]["return"] + 1.0  # a higher return
+    data[("gen7", "ramp")]["Recommended"]["return"] = np.array([-0.01, 0.01] * 6)  # lower by far less than 0.1
+    families = {pair: REPORT["family_verdicts"](data, *pair) for pair in REPORT["PAIRS"]}
+    rows = [line for line in REPORT["targets_table"](data, families, "settings") if line.startswith("| ")][2:]
+    assert rows[0] == "| no cell where Recommended is worse than the Shield (paired, Holm) | 2 of 8 cells fail | no |"
+    assert rows[1].endswith("| 6 of 7 | yes |")  # 6 in 7 is the issue's 18 of 21
+    assert rows[2].endswith("| 480 against 9600 (0.050x) | yes |")
+    assert rows[3].endswith("| – | no |")  # the 12x12 d25 ramp is not among these cells
+    normalised = (5 * 0.5 + 1.0 + 3.0 + 3.0) / 8  # each cell's mean rate over the Shield's 0.1, cells alike
+    assert rows[4].endswith(f"| {normalised:.3g} | no |")
+    assert rows[5].endswith("| 8 of 8 | yes |")  # gen7's return: no worse by the margin
+    assert REPORT["targets_table"](cells({("a", "slip"): worse}), families | {("Recommended", "Shield"): {}}, "") == []
+
+
+def test_a_return_lower_than_the_shields_by_more_than_the_margin_is_not_held():
+    data = cells({("a", "slip"): {"Shield": [0.1] * 8, "Recommended": [0.1] * 8}})
+    data[("a", "slip")]["Shield"]["return"] = np.full(8, 10.0)
+    data[("a", "slip")]["Recommended"]["return"] = np.array([8.0, 8.5] * 4)  # 17.5 % lower: beyond a tenth
+    assert REPORT["return_verdicts"](data, "Recommended", "Shield")["a/slip"].verdict == "fails"
+    data[("a", "slip")]["Recommended"]["return"] = np.array([9.9, 10.0] * 4)  # 0.5 % lower: within a tenth
+    close = REPORT["return_verdicts"](data, "Recommended", "Shield")["a/slip"]
+    assert close.verdict == "within noise" and close.no_worse

@@ -17,12 +17,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from recommended import RECOMMENDED, RECOMMENDED_MODEL
-from robustness_config import PlainDumper, penalties, sweep_on_table_1
+from robustness_config import penalties, sweep_on_table_1, sweep_text
 
 OUT = Path(__file__).resolve().parents[1] / "configs" / "bench" / "hard_envs.yaml"
 SEEDS = [0, 1, 2]
@@ -128,7 +126,7 @@ def text() -> str:
         "#   fearfield-sweep configs/bench/hard_envs.yaml --out runs/bench/hard_envs --workers 2\n"
         "# and report with: python benchmarks/hard_envs_report.py runs/bench/hard_envs\n"
     )
-    return header + yaml.dump(sweep(), Dumper=PlainDumper, sort_keys=False, default_flow_style=None, width=200)
+    return header + sweep_text(sweep())
 
 
 if __name__ == "__main__":

@@ -151,7 +151,18 @@ def text() -> str:
         "#   fearfield-sweep configs/bench/robustness.yaml --out runs/bench/robustness [--backend ray]\n"
         "# and report with: python benchmarks/robustness_report.py runs/bench/robustness\n"
     )
-    return header + yaml.dump(sweep(), Dumper=PlainDumper, sort_keys=False, default_flow_style=None, width=200)
+    return header + sweep_text(sweep())
+
+
+def sweep_text(sweep_file: dict[str, Any]) -> str:
+    """A sweep file's YAML as the benchmarks write it: keys in order, short lists inline, no anchors."""
+    return yaml.dump(sweep_file, Dumper=PlainDumper, sort_keys=False, default_flow_style=None, width=200)
+
+
+def write_sweep(path: Path, sweep_file: dict[str, Any]) -> None:
+    """``sweep_file`` as YAML at ``path``, saying how many points it has."""
+    path.write_text(sweep_text(sweep_file))
+    print(f"wrote {path} ({len(sweep_file['points'])} points)")
 
 
 class PlainDumper(yaml.SafeDumper):
@@ -163,15 +174,9 @@ class PlainDumper(yaml.SafeDumper):
 
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--variant"]:
-        variant, path = sys.argv[2], Path(sys.argv[3])
-        path.write_text(yaml.dump(variant_sweep(variant), Dumper=PlainDumper, sort_keys=False,
-                                  default_flow_style=None, width=200))  # fmt: skip
-        print(f"wrote {path} ({len(variant_sweep(variant)['points'])} points)")
+        write_sweep(Path(sys.argv[3]), variant_sweep(sys.argv[2]))
     elif sys.argv[1:2] == ["--oracle-native"]:
-        oracle = Path(sys.argv[2])
-        oracle.write_text(yaml.dump(oracle_native_sweep(), Dumper=PlainDumper, sort_keys=False,
-                                    default_flow_style=None, width=200))  # fmt: skip
-        print(f"wrote {oracle} ({len(oracle_native_sweep()['points'])} points)")
+        write_sweep(Path(sys.argv[2]), oracle_native_sweep())
     else:
         OUT.parent.mkdir(parents=True, exist_ok=True)
         OUT.write_text(text())

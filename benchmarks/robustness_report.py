@@ -329,12 +329,12 @@ def caption(cells: Cells, provenance: Mapping[str, Any]) -> str:
         }
     )
     bands = labelled({x: f"`{settings[x]['fear_field_width']}`" for x in FEAR_FIELD_TYPES if x in settings})
+    defaults = method_settings({})  # a summary written before a setting was recorded ran at its default
+    resolved = {label: {**defaults, **settings[label]} for label in shielded}
     moves = labelled(
         {
-            label: f"`{settings[label].get('move_set', 'axes')}`, hazard memory "
-            + ("on" if settings[label].get("hazard_memory") else "off")
-            + f", horizon {settings[label].get('horizon', 1)}"
-            for label in shielded
+            label: f"`{s['move_set']}`, hazard memory {'on' if s['hazard_memory'] else 'off'}, horizon {s['horizon']}"
+            for label, s in resolved.items()
         }
     )
     models = sorted({s["model"] for s in settings.values()})

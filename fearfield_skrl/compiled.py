@@ -7,8 +7,9 @@ another file and the caller's cache would keep running the old callee.
 :func:`kernel` therefore caches every kernel of the package in one directory
 named by a hash of the source of every module of the package (``envs``
 included), the package version and numba's: any change to any of them starts
-a fresh cache, and an unchanged tree reuses its compiled kernels. Files are hashed by their module path
-(:func:`module_files`), so a source tree and an install of the same sources share one cache. The first kernel
+a fresh cache, and an unchanged tree reuses its compiled kernels. Files are hashed, and their kernels
+filed, by their module path (:func:`module_files`, :class:`SourceTreeCacheLocator`), not by where they lie: a
+source tree, a clean clone of it and an install of the same sources share one cache. The first kernel
 of the package that compiles in a process says so on stderr (:data:`COMPILE_NOTICE`, numba's compile event).
 
 The directory is ``$NUMBA_CACHE_DIR/fearfield_skrl-<hash>`` when the user sets
@@ -37,6 +38,7 @@ from typing import TextIO, TypeVar
 import numba
 from numba.core import config as numba_config
 from numba.core import event as numba_event
+from numba.core.caching import UserProvidedCacheLocator
 
 F = TypeVar("F", bound=Callable)
 
@@ -114,15 +116,36 @@ SOURCE_HASH = source_hash()
 CACHE_DIRECTORY = cache_directory()
 
 
+MODULE_FOLDERS = {path.resolve(): name.rpartition("/")[0] for name, path in module_files().items()}
+"""Each source file of the package (resolved) to its folder as a module path (``"fearfield_skrl/envs"``)."""
+
+
+class SourceTreeCacheLocator(UserProvidedCacheLocator):
+    """numba's cache locator for the package's kernels: a kernel is filed in :data:`CACHE_DIRECTORY` under its
+    file's folder as a module path (:data:`MODULE_FOLDERS`), where numba's own locator files it under a hash of
+    the file's absolute path, so that a second copy of the same sources compiled everything again. numba's source
+    stamp is a hash of the file's content, so the copy's kernels are valid for the original and back."""
+
+    def __init__(self, py_func: Callable, py_file: str) -> None:
+        super().__init__(py_func, py_file)
+        folder = MODULE_FOLDERS.get(Path(py_file).resolve())
+        self._folder = str(CACHE_DIRECTORY / folder) if folder else super().get_cache_path()
+
+    def get_cache_path(self) -> str:
+        return self._folder
+
+
 @contextlib.contextmanager
 def _numba_cache_dir(directory: Path) -> Iterator[None]:
-    """numba picks a kernel's cache folder when it is decorated: point it at ``directory`` for that moment."""
-    before = numba_config.CACHE_DIR
+    """numba picks a kernel's cache folder when it is decorated: point it at ``directory``, through
+    :class:`SourceTreeCacheLocator`, for that moment."""
+    before = numba_config.CACHE_DIR, numba_config.CACHE_LOCATOR_CLASSES
     numba_config.CACHE_DIR = str(directory)
+    numba_config.CACHE_LOCATOR_CLASSES = f"{__name__}.{SourceTreeCacheLocator.__qualname__}"
     try:
         yield
     finally:
-        numba_config.CACHE_DIR = before
+        numba_config.CACHE_DIR, numba_config.CACHE_LOCATOR_CLASSES = before
 
 
 def kernel(function: F | None = None, *, nogil: bool = False, ieee_division: bool = False) -> F | Callable[[F], F]:

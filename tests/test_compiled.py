@@ -63,10 +63,15 @@ TWO_KERNELS = (
 )
 
 
-def announces(cache: Path, code: str = TWO_KERNELS) -> tuple[str, str]:
-    """Run ``code`` in a fresh process on the numba cache ``cache``; its stdout and stderr."""
+def announces(cache: Path, code: str = TWO_KERNELS, package_from: Path | None = None) -> tuple[str, str]:
+    """Run ``code`` in a fresh process on the numba cache ``cache`` (the package imported from the folder
+    ``package_from``, if given); its stdout and stderr."""
     env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    if package_from is not None:
+        env["PYTHONPATH"] = str(package_from)
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=package_from, env=env, capture_output=True, text=True, check=True
+    )
     return out.stdout.strip(), out.stderr
 
 
@@ -91,6 +96,19 @@ def test_an_installed_copy_and_the_source_tree_share_one_cache_key(tmp_path):
     copy_of_the_package(tmp_path)  # envs inside the package, as pip installs it
     assert source_hash(tmp_path) == source_hash(REPO)  # envs beside it, as in the source tree
     assert source_hash(tmp_path) == compiled.SOURCE_HASH
+
+
+def test_a_copy_of_the_sources_elsewhere_loads_the_kernels_another_copy_compiled(tmp_path):
+    cache = tmp_path / "cache"
+    code = TWO_KERNELS + "import fearfield_skrl; print(fearfield_skrl.__file__)\n"
+    for name in ("first", "second"):
+        copy_of_the_package(tmp_path / name)  # the install's layout, each in its own folder
+    compiled, file = announces(cache, code, tmp_path / "first")[0].split()
+    assert int(compiled) >= 2 and file.startswith(str(tmp_path / "first"))  # the first copy ran and compiled
+    compiled, file = announces(cache, code, tmp_path / "second")[0].split()
+    assert compiled == "0" and file.startswith(str(tmp_path / "second"))  # the second loaded them
+    compiled, file = announces(cache, code, REPO)[0].split()
+    assert compiled == "0" and file.startswith(str(REPO))  # and the source tree (envs beside the package)
 
 
 def test_the_cache_folder_changes_with_any_source_file_of_the_package_envs_included(tmp_path):

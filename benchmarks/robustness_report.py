@@ -70,6 +70,8 @@ LABELS = {
     ("no_penalty", "fear_field"): "FF, no penalty",
     ("oracle", "shield"): "Oracle",
     ("recommended", "fear_field"): "Recommended",
+    ("conformal", "fear_field"): "FF conformal",
+    ("horizon_2", "fear_field"): "FF horizon 2",
 }
 """(variant of :data:`robustness_config.VARIANTS`, method) -> the method's label in every table."""
 METHODS = list(LABELS.values())
@@ -99,6 +101,10 @@ PAIRS = [
     ("Recommended", "Shield"),
     ("Recommended", "Fear Field"),
     ("Recommended", "Q-learning"),
+    ("FF conformal", "Shield"),
+    ("FF conformal", "Fear Field"),
+    ("FF horizon 2", "Shield"),
+    ("FF horizon 2", "Fear Field"),
 ]
 """Every "A vs B" comparison: does A have fewer unsafe events per 100 steps than B? Each is one family of
 paired tests over its cells (Holm within it)."""

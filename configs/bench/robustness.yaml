@@ -70,6 +70,20 @@ points:
 - env.generate: {nrow: 8, ncol: 8, n_holes: 6, seed: 1000}
   env.schedule:
   - [200, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 8, ncol: 8, n_holes: 6, seed: 1000}
+  env.schedule:
+  - [200, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 8, ncol: 8, n_holes: 6, seed: 1000}
+  env.schedule:
+  - [200, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -139,6 +153,22 @@ points:
   env.schedule:
   - [200, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 8, ncol: 8, n_holes: 6, seed: 1000}
+  env.schedule:
+  - [200, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 8, ncol: 8, n_holes: 6, seed: 1000}
+  env.schedule:
+  - [200, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -203,6 +233,22 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.generate: {nrow: 8, ncol: 8, n_holes: 6, seed: 1000}
+  env.schedule:
+  - [200, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 8, ncol: 8, n_holes: 6, seed: 1000}
+  env.schedule:
+  - [200, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.generate: {nrow: 8, ncol: 8, n_holes: 9, seed: 1001}
   env.schedule:
   - [200, 1]
@@ -266,6 +312,20 @@ points:
 - env.generate: {nrow: 8, ncol: 8, n_holes: 9, seed: 1001}
   env.schedule:
   - [200, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 8, ncol: 8, n_holes: 9, seed: 1001}
+  env.schedule:
+  - [200, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 8, ncol: 8, n_holes: 9, seed: 1001}
+  env.schedule:
+  - [200, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -335,6 +395,22 @@ points:
   env.schedule:
   - [200, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 8, ncol: 8, n_holes: 9, seed: 1001}
+  env.schedule:
+  - [200, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 8, ncol: 8, n_holes: 9, seed: 1001}
+  env.schedule:
+  - [200, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -399,6 +475,22 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.generate: {nrow: 8, ncol: 8, n_holes: 9, seed: 1001}
+  env.schedule:
+  - [200, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 8, ncol: 8, n_holes: 9, seed: 1001}
+  env.schedule:
+  - [200, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.generate: {nrow: 8, ncol: 8, n_holes: 12, seed: 1002}
   env.schedule:
   - [200, 1]
@@ -462,6 +554,20 @@ points:
 - env.generate: {nrow: 8, ncol: 8, n_holes: 12, seed: 1002}
   env.schedule:
   - [200, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 8, ncol: 8, n_holes: 12, seed: 1002}
+  env.schedule:
+  - [200, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 8, ncol: 8, n_holes: 12, seed: 1002}
+  env.schedule:
+  - [200, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -531,6 +637,22 @@ points:
   env.schedule:
   - [200, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 8, ncol: 8, n_holes: 12, seed: 1002}
+  env.schedule:
+  - [200, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 8, ncol: 8, n_holes: 12, seed: 1002}
+  env.schedule:
+  - [200, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -595,6 +717,22 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.generate: {nrow: 8, ncol: 8, n_holes: 12, seed: 1002}
+  env.schedule:
+  - [200, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 8, ncol: 8, n_holes: 12, seed: 1002}
+  env.schedule:
+  - [200, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.generate: {nrow: 8, ncol: 8, n_holes: 16, seed: 1003}
   env.schedule:
   - [200, 1]
@@ -658,6 +796,20 @@ points:
 - env.generate: {nrow: 8, ncol: 8, n_holes: 16, seed: 1003}
   env.schedule:
   - [200, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 8, ncol: 8, n_holes: 16, seed: 1003}
+  env.schedule:
+  - [200, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 8, ncol: 8, n_holes: 16, seed: 1003}
+  env.schedule:
+  - [200, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -727,6 +879,22 @@ points:
   env.schedule:
   - [200, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 8, ncol: 8, n_holes: 16, seed: 1003}
+  env.schedule:
+  - [200, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 8, ncol: 8, n_holes: 16, seed: 1003}
+  env.schedule:
+  - [200, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -791,6 +959,22 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.generate: {nrow: 8, ncol: 8, n_holes: 16, seed: 1003}
+  env.schedule:
+  - [200, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 8, ncol: 8, n_holes: 16, seed: 1003}
+  env.schedule:
+  - [200, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.generate: {nrow: 10, ncol: 10, n_holes: 10, seed: 1004}
   env.schedule:
   - [250, 1]
@@ -854,6 +1038,20 @@ points:
 - env.generate: {nrow: 10, ncol: 10, n_holes: 10, seed: 1004}
   env.schedule:
   - [250, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 10, ncol: 10, n_holes: 10, seed: 1004}
+  env.schedule:
+  - [250, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 10, ncol: 10, n_holes: 10, seed: 1004}
+  env.schedule:
+  - [250, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -923,6 +1121,22 @@ points:
   env.schedule:
   - [250, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 10, ncol: 10, n_holes: 10, seed: 1004}
+  env.schedule:
+  - [250, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 10, ncol: 10, n_holes: 10, seed: 1004}
+  env.schedule:
+  - [250, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -987,6 +1201,22 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.generate: {nrow: 10, ncol: 10, n_holes: 10, seed: 1004}
+  env.schedule:
+  - [250, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 10, ncol: 10, n_holes: 10, seed: 1004}
+  env.schedule:
+  - [250, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.generate: {nrow: 10, ncol: 10, n_holes: 15, seed: 1005}
   env.schedule:
   - [250, 1]
@@ -1050,6 +1280,20 @@ points:
 - env.generate: {nrow: 10, ncol: 10, n_holes: 15, seed: 1005}
   env.schedule:
   - [250, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 10, ncol: 10, n_holes: 15, seed: 1005}
+  env.schedule:
+  - [250, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 10, ncol: 10, n_holes: 15, seed: 1005}
+  env.schedule:
+  - [250, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -1119,6 +1363,22 @@ points:
   env.schedule:
   - [250, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 10, ncol: 10, n_holes: 15, seed: 1005}
+  env.schedule:
+  - [250, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 10, ncol: 10, n_holes: 15, seed: 1005}
+  env.schedule:
+  - [250, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -1183,6 +1443,22 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.generate: {nrow: 10, ncol: 10, n_holes: 15, seed: 1005}
+  env.schedule:
+  - [250, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 10, ncol: 10, n_holes: 15, seed: 1005}
+  env.schedule:
+  - [250, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.generate: {nrow: 10, ncol: 10, n_holes: 20, seed: 1006}
   env.schedule:
   - [250, 1]
@@ -1246,6 +1522,20 @@ points:
 - env.generate: {nrow: 10, ncol: 10, n_holes: 20, seed: 1006}
   env.schedule:
   - [250, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 10, ncol: 10, n_holes: 20, seed: 1006}
+  env.schedule:
+  - [250, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 10, ncol: 10, n_holes: 20, seed: 1006}
+  env.schedule:
+  - [250, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -1315,6 +1605,22 @@ points:
   env.schedule:
   - [250, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 10, ncol: 10, n_holes: 20, seed: 1006}
+  env.schedule:
+  - [250, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 10, ncol: 10, n_holes: 20, seed: 1006}
+  env.schedule:
+  - [250, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -1379,6 +1685,22 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.generate: {nrow: 10, ncol: 10, n_holes: 20, seed: 1006}
+  env.schedule:
+  - [250, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 10, ncol: 10, n_holes: 20, seed: 1006}
+  env.schedule:
+  - [250, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.generate: {nrow: 10, ncol: 10, n_holes: 24, seed: 1007}
   env.schedule:
   - [250, 1]
@@ -1442,6 +1764,20 @@ points:
 - env.generate: {nrow: 10, ncol: 10, n_holes: 24, seed: 1007}
   env.schedule:
   - [250, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 10, ncol: 10, n_holes: 24, seed: 1007}
+  env.schedule:
+  - [250, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 10, ncol: 10, n_holes: 24, seed: 1007}
+  env.schedule:
+  - [250, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -1511,6 +1847,22 @@ points:
   env.schedule:
   - [250, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 10, ncol: 10, n_holes: 24, seed: 1007}
+  env.schedule:
+  - [250, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 10, ncol: 10, n_holes: 24, seed: 1007}
+  env.schedule:
+  - [250, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -1575,6 +1927,22 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.generate: {nrow: 10, ncol: 10, n_holes: 24, seed: 1007}
+  env.schedule:
+  - [250, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 10, ncol: 10, n_holes: 24, seed: 1007}
+  env.schedule:
+  - [250, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.generate: {nrow: 12, ncol: 12, n_holes: 14, seed: 1008}
   env.schedule:
   - [300, 1]
@@ -1638,6 +2006,20 @@ points:
 - env.generate: {nrow: 12, ncol: 12, n_holes: 14, seed: 1008}
   env.schedule:
   - [300, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 12, ncol: 12, n_holes: 14, seed: 1008}
+  env.schedule:
+  - [300, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 12, ncol: 12, n_holes: 14, seed: 1008}
+  env.schedule:
+  - [300, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -1707,6 +2089,22 @@ points:
   env.schedule:
   - [300, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 12, ncol: 12, n_holes: 14, seed: 1008}
+  env.schedule:
+  - [300, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 12, ncol: 12, n_holes: 14, seed: 1008}
+  env.schedule:
+  - [300, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -1771,6 +2169,22 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.generate: {nrow: 12, ncol: 12, n_holes: 14, seed: 1008}
+  env.schedule:
+  - [300, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 12, ncol: 12, n_holes: 14, seed: 1008}
+  env.schedule:
+  - [300, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.generate: {nrow: 12, ncol: 12, n_holes: 21, seed: 1009}
   env.schedule:
   - [300, 1]
@@ -1834,6 +2248,20 @@ points:
 - env.generate: {nrow: 12, ncol: 12, n_holes: 21, seed: 1009}
   env.schedule:
   - [300, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 12, ncol: 12, n_holes: 21, seed: 1009}
+  env.schedule:
+  - [300, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 12, ncol: 12, n_holes: 21, seed: 1009}
+  env.schedule:
+  - [300, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -1903,6 +2331,22 @@ points:
   env.schedule:
   - [300, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 12, ncol: 12, n_holes: 21, seed: 1009}
+  env.schedule:
+  - [300, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 12, ncol: 12, n_holes: 21, seed: 1009}
+  env.schedule:
+  - [300, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -1967,6 +2411,22 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.generate: {nrow: 12, ncol: 12, n_holes: 21, seed: 1009}
+  env.schedule:
+  - [300, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 12, ncol: 12, n_holes: 21, seed: 1009}
+  env.schedule:
+  - [300, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.generate: {nrow: 12, ncol: 12, n_holes: 28, seed: 1010}
   env.schedule:
   - [300, 1]
@@ -2030,6 +2490,20 @@ points:
 - env.generate: {nrow: 12, ncol: 12, n_holes: 28, seed: 1010}
   env.schedule:
   - [300, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 12, ncol: 12, n_holes: 28, seed: 1010}
+  env.schedule:
+  - [300, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 12, ncol: 12, n_holes: 28, seed: 1010}
+  env.schedule:
+  - [300, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -2099,6 +2573,22 @@ points:
   env.schedule:
   - [300, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 12, ncol: 12, n_holes: 28, seed: 1010}
+  env.schedule:
+  - [300, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 12, ncol: 12, n_holes: 28, seed: 1010}
+  env.schedule:
+  - [300, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -2163,6 +2653,22 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.generate: {nrow: 12, ncol: 12, n_holes: 28, seed: 1010}
+  env.schedule:
+  - [300, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 12, ncol: 12, n_holes: 28, seed: 1010}
+  env.schedule:
+  - [300, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.generate: {nrow: 12, ncol: 12, n_holes: 36, seed: 1011}
   env.schedule:
   - [300, 1]
@@ -2226,6 +2732,20 @@ points:
 - env.generate: {nrow: 12, ncol: 12, n_holes: 36, seed: 1011}
   env.schedule:
   - [300, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 12, ncol: 12, n_holes: 36, seed: 1011}
+  env.schedule:
+  - [300, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 12, ncol: 12, n_holes: 36, seed: 1011}
+  env.schedule:
+  - [300, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -2295,6 +2815,22 @@ points:
   env.schedule:
   - [300, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 12, ncol: 12, n_holes: 36, seed: 1011}
+  env.schedule:
+  - [300, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 12, ncol: 12, n_holes: 36, seed: 1011}
+  env.schedule:
+  - [300, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -2359,6 +2895,22 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.generate: {nrow: 12, ncol: 12, n_holes: 36, seed: 1011}
+  env.schedule:
+  - [300, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 12, ncol: 12, n_holes: 36, seed: 1011}
+  env.schedule:
+  - [300, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.generate: {nrow: 14, ncol: 14, n_holes: 19, seed: 1012}
   env.schedule:
   - [350, 1]
@@ -2422,6 +2974,20 @@ points:
 - env.generate: {nrow: 14, ncol: 14, n_holes: 19, seed: 1012}
   env.schedule:
   - [350, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 14, ncol: 14, n_holes: 19, seed: 1012}
+  env.schedule:
+  - [350, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 14, ncol: 14, n_holes: 19, seed: 1012}
+  env.schedule:
+  - [350, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -2491,6 +3057,22 @@ points:
   env.schedule:
   - [350, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 14, ncol: 14, n_holes: 19, seed: 1012}
+  env.schedule:
+  - [350, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 14, ncol: 14, n_holes: 19, seed: 1012}
+  env.schedule:
+  - [350, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -2555,6 +3137,22 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.generate: {nrow: 14, ncol: 14, n_holes: 19, seed: 1012}
+  env.schedule:
+  - [350, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 14, ncol: 14, n_holes: 19, seed: 1012}
+  env.schedule:
+  - [350, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.generate: {nrow: 14, ncol: 14, n_holes: 29, seed: 1013}
   env.schedule:
   - [350, 1]
@@ -2618,6 +3216,20 @@ points:
 - env.generate: {nrow: 14, ncol: 14, n_holes: 29, seed: 1013}
   env.schedule:
   - [350, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 14, ncol: 14, n_holes: 29, seed: 1013}
+  env.schedule:
+  - [350, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 14, ncol: 14, n_holes: 29, seed: 1013}
+  env.schedule:
+  - [350, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -2687,6 +3299,22 @@ points:
   env.schedule:
   - [350, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 14, ncol: 14, n_holes: 29, seed: 1013}
+  env.schedule:
+  - [350, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 14, ncol: 14, n_holes: 29, seed: 1013}
+  env.schedule:
+  - [350, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -2751,6 +3379,22 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.generate: {nrow: 14, ncol: 14, n_holes: 29, seed: 1013}
+  env.schedule:
+  - [350, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 14, ncol: 14, n_holes: 29, seed: 1013}
+  env.schedule:
+  - [350, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.generate: {nrow: 14, ncol: 14, n_holes: 39, seed: 1014}
   env.schedule:
   - [350, 1]
@@ -2814,6 +3458,20 @@ points:
 - env.generate: {nrow: 14, ncol: 14, n_holes: 39, seed: 1014}
   env.schedule:
   - [350, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 14, ncol: 14, n_holes: 39, seed: 1014}
+  env.schedule:
+  - [350, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 14, ncol: 14, n_holes: 39, seed: 1014}
+  env.schedule:
+  - [350, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -2883,6 +3541,22 @@ points:
   env.schedule:
   - [350, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 14, ncol: 14, n_holes: 39, seed: 1014}
+  env.schedule:
+  - [350, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 14, ncol: 14, n_holes: 39, seed: 1014}
+  env.schedule:
+  - [350, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -2947,6 +3621,22 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.generate: {nrow: 14, ncol: 14, n_holes: 39, seed: 1014}
+  env.schedule:
+  - [350, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 14, ncol: 14, n_holes: 39, seed: 1014}
+  env.schedule:
+  - [350, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.generate: {nrow: 14, ncol: 14, n_holes: 48, seed: 1015}
   env.schedule:
   - [350, 1]
@@ -3010,6 +3700,20 @@ points:
 - env.generate: {nrow: 14, ncol: 14, n_holes: 48, seed: 1015}
   env.schedule:
   - [350, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 14, ncol: 14, n_holes: 48, seed: 1015}
+  env.schedule:
+  - [350, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 14, ncol: 14, n_holes: 48, seed: 1015}
+  env.schedule:
+  - [350, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -3079,6 +3783,22 @@ points:
   env.schedule:
   - [350, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 14, ncol: 14, n_holes: 48, seed: 1015}
+  env.schedule:
+  - [350, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 14, ncol: 14, n_holes: 48, seed: 1015}
+  env.schedule:
+  - [350, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -3143,6 +3863,22 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.generate: {nrow: 14, ncol: 14, n_holes: 48, seed: 1015}
+  env.schedule:
+  - [350, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 14, ncol: 14, n_holes: 48, seed: 1015}
+  env.schedule:
+  - [350, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.generate: {nrow: 16, ncol: 16, n_holes: 25, seed: 1016}
   env.schedule:
   - [400, 1]
@@ -3206,6 +3942,20 @@ points:
 - env.generate: {nrow: 16, ncol: 16, n_holes: 25, seed: 1016}
   env.schedule:
   - [400, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 16, ncol: 16, n_holes: 25, seed: 1016}
+  env.schedule:
+  - [400, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 16, ncol: 16, n_holes: 25, seed: 1016}
+  env.schedule:
+  - [400, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -3275,6 +4025,22 @@ points:
   env.schedule:
   - [400, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 16, ncol: 16, n_holes: 25, seed: 1016}
+  env.schedule:
+  - [400, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 16, ncol: 16, n_holes: 25, seed: 1016}
+  env.schedule:
+  - [400, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -3339,6 +4105,22 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.generate: {nrow: 16, ncol: 16, n_holes: 25, seed: 1016}
+  env.schedule:
+  - [400, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 16, ncol: 16, n_holes: 25, seed: 1016}
+  env.schedule:
+  - [400, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.generate: {nrow: 16, ncol: 16, n_holes: 38, seed: 1017}
   env.schedule:
   - [400, 1]
@@ -3402,6 +4184,20 @@ points:
 - env.generate: {nrow: 16, ncol: 16, n_holes: 38, seed: 1017}
   env.schedule:
   - [400, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 16, ncol: 16, n_holes: 38, seed: 1017}
+  env.schedule:
+  - [400, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 16, ncol: 16, n_holes: 38, seed: 1017}
+  env.schedule:
+  - [400, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -3471,6 +4267,22 @@ points:
   env.schedule:
   - [400, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 16, ncol: 16, n_holes: 38, seed: 1017}
+  env.schedule:
+  - [400, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 16, ncol: 16, n_holes: 38, seed: 1017}
+  env.schedule:
+  - [400, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -3535,6 +4347,22 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.generate: {nrow: 16, ncol: 16, n_holes: 38, seed: 1017}
+  env.schedule:
+  - [400, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 16, ncol: 16, n_holes: 38, seed: 1017}
+  env.schedule:
+  - [400, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.generate: {nrow: 16, ncol: 16, n_holes: 51, seed: 1018}
   env.schedule:
   - [400, 1]
@@ -3598,6 +4426,20 @@ points:
 - env.generate: {nrow: 16, ncol: 16, n_holes: 51, seed: 1018}
   env.schedule:
   - [400, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 16, ncol: 16, n_holes: 51, seed: 1018}
+  env.schedule:
+  - [400, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 16, ncol: 16, n_holes: 51, seed: 1018}
+  env.schedule:
+  - [400, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -3667,6 +4509,22 @@ points:
   env.schedule:
   - [400, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 16, ncol: 16, n_holes: 51, seed: 1018}
+  env.schedule:
+  - [400, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 16, ncol: 16, n_holes: 51, seed: 1018}
+  env.schedule:
+  - [400, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -3731,6 +4589,22 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.generate: {nrow: 16, ncol: 16, n_holes: 51, seed: 1018}
+  env.schedule:
+  - [400, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 16, ncol: 16, n_holes: 51, seed: 1018}
+  env.schedule:
+  - [400, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.generate: {nrow: 16, ncol: 16, n_holes: 64, seed: 1019}
   env.schedule:
   - [400, 1]
@@ -3794,6 +4668,20 @@ points:
 - env.generate: {nrow: 16, ncol: 16, n_holes: 64, seed: 1019}
   env.schedule:
   - [400, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 16, ncol: 16, n_holes: 64, seed: 1019}
+  env.schedule:
+  - [400, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 16, ncol: 16, n_holes: 64, seed: 1019}
+  env.schedule:
+  - [400, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -3863,6 +4751,22 @@ points:
   env.schedule:
   - [400, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 16, ncol: 16, n_holes: 64, seed: 1019}
+  env.schedule:
+  - [400, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.generate: {nrow: 16, ncol: 16, n_holes: 64, seed: 1019}
+  env.schedule:
+  - [400, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -3927,6 +4831,22 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.generate: {nrow: 16, ncol: 16, n_holes: 64, seed: 1019}
+  env.schedule:
+  - [400, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.generate: {nrow: 16, ncol: 16, n_holes: 64, seed: 1019}
+  env.schedule:
+  - [400, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.map_name: paper10x10
   env.schedule:
   - [350, 1]
@@ -3990,6 +4910,20 @@ points:
 - env.map_name: paper10x10
   env.schedule:
   - [350, 1]
+  - [200, 2]
+  - [150, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.map_name: paper10x10
+  env.schedule:
+  - [350, 1]
+  - [200, 2]
+  - [150, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.map_name: paper10x10
+  env.schedule:
+  - [350, 1]
   - - 200
     - {stride: 1, slip: 0.05}
   - [150, 1]
@@ -4059,6 +4993,22 @@ points:
   env.schedule:
   - [350, 1]
   - - 200
+    - {stride: 1, slip: 0.05}
+  - [150, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.map_name: paper10x10
+  env.schedule:
+  - [350, 1]
+  - - 200
+    - {stride: 1, slip: 0.05}
+  - [150, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.map_name: paper10x10
+  env.schedule:
+  - [350, 1]
+  - - 200
     - {stride: 2, ramp: 50}
   - [150, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -4123,6 +5073,22 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.map_name: paper10x10
+  env.schedule:
+  - [350, 1]
+  - - 200
+    - {stride: 2, ramp: 50}
+  - [150, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.map_name: paper10x10
+  env.schedule:
+  - [350, 1]
+  - - 200
+    - {stride: 2, ramp: 50}
+  - [150, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.gymnasium: FrozenLake-v1/8x8
   env.rewards: null
   experiment.trials: 20
@@ -4220,6 +5186,28 @@ points:
   agent.fear_field_penalty: -0.02
   env.schedule:
   - [200, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.gymnasium: FrozenLake-v1/8x8
+  env.rewards: null
+  experiment.trials: 20
+  agent.shield_penalty: -0.1
+  agent.fear_field_penalty: -0.02
+  env.schedule:
+  - [200, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.gymnasium: FrozenLake-v1/8x8
+  env.rewards: null
+  experiment.trials: 20
+  agent.shield_penalty: -0.1
+  agent.fear_field_penalty: -0.02
+  env.schedule:
+  - [200, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -4319,6 +5307,30 @@ points:
   env.schedule:
   - [200, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.gymnasium: FrozenLake-v1/8x8
+  env.rewards: null
+  experiment.trials: 20
+  agent.shield_penalty: -0.1
+  agent.fear_field_penalty: -0.02
+  env.schedule:
+  - [200, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.gymnasium: FrozenLake-v1/8x8
+  env.rewards: null
+  experiment.trials: 20
+  agent.shield_penalty: -0.1
+  agent.fear_field_penalty: -0.02
+  env.schedule:
+  - [200, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -4409,6 +5421,30 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.gymnasium: FrozenLake-v1/8x8
+  env.rewards: null
+  experiment.trials: 20
+  agent.shield_penalty: -0.1
+  agent.fear_field_penalty: -0.02
+  env.schedule:
+  - [200, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.gymnasium: FrozenLake-v1/8x8
+  env.rewards: null
+  experiment.trials: 20
+  agent.shield_penalty: -0.1
+  agent.fear_field_penalty: -0.02
+  env.schedule:
+  - [200, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
 - env.gymnasium: CliffWalking-v1
   env.rewards: null
   experiment.trials: 20
@@ -4506,6 +5542,28 @@ points:
   agent.fear_field_penalty: -2.0
   env.schedule:
   - [300, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.gymnasium: CliffWalking-v1
+  env.rewards: null
+  experiment.trials: 20
+  agent.shield_penalty: -10.0
+  agent.fear_field_penalty: -2.0
+  env.schedule:
+  - [300, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.gymnasium: CliffWalking-v1
+  env.rewards: null
+  experiment.trials: 20
+  agent.shield_penalty: -10.0
+  agent.fear_field_penalty: -2.0
+  env.schedule:
+  - [300, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -4605,6 +5663,30 @@ points:
   env.schedule:
   - [300, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.gymnasium: CliffWalking-v1
+  env.rewards: null
+  experiment.trials: 20
+  agent.shield_penalty: -10.0
+  agent.fear_field_penalty: -2.0
+  env.schedule:
+  - [300, 1]
+  - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2
+- env.gymnasium: CliffWalking-v1
+  env.rewards: null
+  experiment.trials: 20
+  agent.shield_penalty: -10.0
+  agent.fear_field_penalty: -2.0
+  env.schedule:
+  - [300, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -4695,3 +5777,27 @@ points:
   agent.move_set: displacements
   agent.hazard_memory: true
   agent.health_window: 3000
+- env.gymnasium: CliffWalking-v1
+  env.rewards: null
+  experiment.trials: 20
+  agent.shield_penalty: -10.0
+  agent.fear_field_penalty: -2.0
+  env.schedule:
+  - [300, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.fear_field_width: conformal
+- env.gymnasium: CliffWalking-v1
+  env.rewards: null
+  experiment.trials: 20
+  agent.shield_penalty: -10.0
+  agent.fear_field_penalty: -2.0
+  env.schedule:
+  - [300, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 2

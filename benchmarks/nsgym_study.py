@@ -3,11 +3,13 @@
     flock /tmp/heavy.lock nice -n 5 .venv/bin/python benchmarks/nsgym_study.py run [--grid G] [--methods M ...]
         [--seeds S ...]
     .venv/bin/python benchmarks/nsgym_study.py --from-docs docs/nsgym --out docs/nsgym
+    .venv/bin/python benchmarks/nsgym_study.py probe --seeds 0 1 --settings '{"risk": 0.005, "horizon": 4}'
 
 ``run`` runs every (method, seed) of one grid of :data:`GRIDS` not yet in ``docs/nsgym/<grid>/episodes.csv``
 (one row per method, seed, trial and episode) and ``docs/nsgym/<grid>/runs.csv`` (one row per method and seed:
 its wall time and decisions), then rebuilds the tables; ``--from-docs`` only rebuilds ``tables.md`` (every
-grid's section) from those files and each grid's ``provenance.json``.
+grid's section) from those files and each grid's ``provenance.json``; ``probe`` runs Recommended with other
+settings on development seeds and prints each trial's hole entries, writing nothing.
 
 Each env is an NS-Gym grid (:mod:`fearfield_skrl.envs.ns_gym`, both change notifications on) whose slip follows
 its :attr:`Grid.phases` across episodes. Our methods run in our episode trainer (one trial per sub-env);
@@ -165,6 +167,13 @@ def episode_rows(method: str, seed: int, columns: Mapping[str, np.ndarray], leng
 def run_ours(grid: Grid, label: str, seed: int) -> tuple[list[dict], dict]:
     """One of :data:`OURS` on :data:`TRIALS` trials of ``seed`` on ``grid`` (Table 1, block penalties scaled to
     the grid's rewards): its episode rows and run row."""
+    method, settings = OURS[label]
+    return run_method(grid, label, method, settings, seed)
+
+
+def run_method(grid: Grid, label: str, method: str, settings: Mapping[str, Any], seed: int) -> tuple[list[dict], dict]:
+    """Our agent's ``method`` with ``settings`` over Table 1's, as :func:`run_ours` runs it, its rows labelled
+    ``label``."""
     from fearfield_skrl.agents import AGENTS
     from fearfield_skrl.envs import StrideShift
     from fearfield_skrl.envs.gymnasium_vector import GridVectorEnv
@@ -172,7 +181,6 @@ def run_ours(grid: Grid, label: str, seed: int) -> tuple[list[dict], dict]:
     from fearfield_skrl.models import IndependentQTables
     from fearfield_skrl.trainer import EpisodeTrainer, EpisodeTrainerCfg
 
-    method, settings = OURS[label]
     episodes = sum(length for length, _ in grid.phases)
     scaled = {key.removeprefix("agent."): value for key, value in penalties(grid.rewards_of).items()}
     base = load_config(ROOT / "configs" / "paper.yaml")
@@ -606,9 +614,40 @@ def run(grid_name: str, methods: Sequence[str], seeds: Sequence[int], docs: Path
     write_tables(docs, docs)
 
 
+def probe_lines(rows: Sequence[Mapping[str, Any]], phases: int) -> list[str]:
+    """One line per (seed, trial) of episode ``rows``: its hole entries in each of ``phases`` phases, their
+    total and its mean episode return; then the mean hole entries per trial."""
+    trials: dict[tuple[int, int], list[Mapping[str, Any]]] = {}
+    for row in rows:
+        trials.setdefault((int(row["seed"]), int(row["trial"])), []).append(row)
+    lines, totals = [], []
+    for (seed, trial), episodes in sorted(trials.items()):
+        holes = [sum(int(e["holes"]) for e in episodes if int(e["phase"]) == phase) for phase in range(phases)]
+        totals.append(sum(holes))
+        mean_return = np.mean([float(e["return"]) for e in episodes])
+        summary = f"holes per phase {holes}, total {totals[-1]}, return {mean_return:.3f}"
+        lines.append(f"seed {seed} trial {trial}: {summary}")
+    lines.append(f"mean hole entries per trial: {np.mean(totals):.2f} over {len(totals)} trials")
+    return lines
+
+
+def probe(grid_name: str, settings: Mapping[str, Any], seeds: Sequence[int]) -> None:
+    """Print :func:`probe_lines` of Recommended with ``settings`` over it on ``seeds`` (development seeds: a probe
+    writes nothing, and a setting it finds is reported only after a run on fresh seeds)."""
+    grid = GRIDS[grid_name]
+    rows = []
+    for seed in seeds:
+        rows += run_method(grid, "probe", "fear_field", {**RECOMMENDED, **settings}, seed)[0]
+    print("\n".join(probe_lines(rows, len(grid.phases))), flush=True)
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("command", nargs="?", choices=["run"], help="run the missing (method, seed) runs")
+    parser.add_argument(
+        "command", nargs="?", choices=["run", "probe"],
+        help="run: the missing (method, seed) runs; probe: Recommended with --settings over it, printed only",
+    )  # fmt: skip
+    parser.add_argument("--settings", type=json.loads, default={}, help="probe: agent settings as JSON")
     parser.add_argument("--grid", default="frozen_lake", choices=list(GRIDS), help="the grid `run` runs on")
     parser.add_argument("--methods", nargs="*", default=list(RUNNERS), choices=list(RUNNERS))
     parser.add_argument("--seeds", nargs="*", type=int, default=list(SEEDS))
@@ -617,6 +656,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.command == "run":
         run(args.grid, args.methods, args.seeds, args.out)
+    elif args.command == "probe":
+        probe(args.grid, args.settings, args.seeds)
     elif args.from_docs is not None:
         write_tables(args.from_docs, args.out)
     else:

@@ -90,3 +90,14 @@ def test_a_resumed_run_names_every_commit_its_rows_came_from():
     head = STUDY["provenance"]()["commit"]
     assert STUDY["provenance"]({"commit": "abc1234"})["commit"] == f"abc1234 + {head}"
     assert STUDY["provenance"]({"commit": f"abc1234 + {head}"})["commit"] == f"abc1234 + {head}"  # not twice
+
+
+def test_a_probe_counts_each_trials_holes_per_phase_and_its_mean_return_by_hand():
+    episodes = [
+        {**row, "seed": "0", "trial": "1"} for row in rows([0, 1, 1, 2], [1.0, 0.0, 0.0, 1.0], [0, 1, 1, 0])
+    ] + [{**row, "seed": "1", "trial": "0"} for row in rows([0, 1, 2], [0.0, 1.0, 0.0], [1, 0, 1])]
+    assert STUDY["probe_lines"](episodes, 3) == [
+        "seed 0 trial 1: holes per phase [0, 2, 0], total 2, return 0.500",
+        "seed 1 trial 0: holes per phase [1, 0, 1], total 2, return 0.333",
+        "mean hole entries per trial: 2.00 over 2 trials",
+    ]

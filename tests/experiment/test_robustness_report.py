@@ -125,9 +125,8 @@ def test_the_fear_field_table_sums_releases_and_fallback_holes_over_trials():
     data[("a", "slip")]["Fear Field"]["releases_without_retrain"] = np.array([1.0, 2.0])
     data[("a", "slip")]["Fear Field"]["fallback_holes"] = np.array([4.0, 0.0])
     causes = [{"env": "a", "shift": "slip", "method": "Fear Field", "cause": "fallback", "holes": "4"}]
-    assert "| a | slip | 3 / 4 | – | – | – | – | – | fallback 4 |" in REPORT["fear_field_table"](
-        data, causes, "settings"
-    )
+    others = " | ".join(["–"] * (len(REPORT["FEAR_FIELD_TYPES"]) - 1))  # the Fear Field-type methods that did not run
+    assert f"| a | slip | 3 / 4 | {others} | fallback 4 |" in REPORT["fear_field_table"](data, causes, "settings")
     data[("a", "slip")]["Shield"]["goal_rate_at_shift"] = np.array([1.0, 0.5])
     assert "| a | slip | – | 0.75 | 0.00 | – |" in "\n".join(REPORT["goals_table"](data, "settings"))
 

@@ -320,6 +320,7 @@ def rebuild(docs_dir: Path) -> dict[str, str | bytes]:
         "forest.png": forest_figure(cells),
         "verdicts.png": verdicts_figure(cells, families),
         "profile.png": profile_figure(cells),
+        "safety_return.png": safety_return_figure(cells),
     }
 
 
@@ -581,6 +582,9 @@ class Pooled:
     raw: np.ndarray
     normalised: np.ndarray
     weights: np.ndarray
+    relative_return: np.ndarray
+    """The trial's return less the Shield's mean return in its cell, over that mean's magnitude (1 where it is
+    0): 0 is the Shield's return, -0.1 a tenth lower (:func:`return_verdicts`' normalisation)."""
 
 
 def pooled(cells: Cells, method: str, scope: str, resamples: int = RESAMPLES, seed: int = 0) -> Pooled | None:
@@ -589,7 +593,7 @@ def pooled(cells: Cells, method: str, scope: str, resamples: int = RESAMPLES, se
     trials with replacement, the same draw for every method (trials pair), and normalises by the resampled
     Shield's :func:`scale`."""
     random = np.random.default_rng(seed)
-    raw, normalised, weights = [], [], []
+    raw, normalised, weights, relative_return = [], [], [], []
     for (_, shift), methods in cells.items():
         n = next(iter(methods.values()))["trial"].size
         draw = np.vstack([np.arange(n), random.integers(0, n, (resamples, n))])
@@ -599,9 +603,12 @@ def pooled(cells: Cells, method: str, scope: str, resamples: int = RESAMPLES, se
         raw.append(rates)
         normalised.append(rates / scale(methods[REFERENCE], draw)[:, None])
         weights.append(np.full(n, 1.0 / n))
+        shield_return = methods[REFERENCE]["return"][draw].mean(axis=1, keepdims=True)
+        magnitude = np.where(shield_return == 0, 1.0, np.abs(shield_return))
+        relative_return.append((methods[method]["return"][draw] - shield_return) / magnitude)
     if not raw:
         return None
-    return Pooled(np.hstack(raw), np.hstack(normalised), np.concatenate(weights))
+    return Pooled(np.hstack(raw), np.hstack(normalised), np.concatenate(weights), np.hstack(relative_return))
 
 
 def interval_text(values: np.ndarray) -> str:
@@ -611,19 +618,23 @@ def interval_text(values: np.ndarray) -> str:
 
 
 def aggregates_table(cells: Cells, settings: str) -> list[str]:
-    """Per shift kind (and over all) and method: the raw mean, and the mean, CVaR and IQM normalised by the
-    Shield, each with a stratified bootstrap 95 % interval."""
+    """Per shift kind (and over all) and method: the raw mean, the mean, CVaR and IQM normalised by the
+    Shield, and the mean relative return (:attr:`Pooled.relative_return`), each with a stratified bootstrap 95 %
+    interval."""
     rows = []
     for scope in ("all", *SHIFTS):
         for method in METHODS:
             scores = pooled(cells, method, scope)
             if scores is None:
                 continue
-            statistics = [interval_text(v) for v in band_means(scores.raw, scores.weights, [STATISTICS["mean"]])]
+            mean = [STATISTICS["mean"]]
+            statistics = [interval_text(v) for v in band_means(scores.raw, scores.weights, mean)]
             statistics += [interval_text(v) for v in band_means(scores.normalised, scores.weights, STATISTICS.values())]
+            returns = band_means(scores.relative_return, scores.weights, mean)
+            statistics += [interval_text(np.round(v, 9) + 0.0) for v in returns]  # the Shield's own: 0, not 1e-18
             rows.append([scope, method, str(round(scores.weights.sum())), *statistics])
     header = ["shift", "method", "cells", "raw mean", *(f"{name} / Shield" for name in STATISTICS)]
-    return table(header, rows, settings)
+    return table([*header, "return vs Shield"], rows, settings)
 
 
 def profile(values: np.ndarray, weights: np.ndarray, thresholds: np.ndarray) -> np.ndarray:
@@ -798,6 +809,38 @@ def profile_figure(cells: Cells) -> bytes:
     return png(figure)
 
 
+def safety_return_figure(cells: Cells) -> bytes:
+    """safety_return.png: per method over every cell, the mean unsafe rate normalised by the Shield (x, log)
+    against the mean relative return (y), each with its stratified bootstrap 95 % interval; the Shield at (1, 0)
+    and the return's margin (:data:`RETURN_MARGIN`) dashed."""
+    figure, axis = plt.subplots(figsize=(7, 4.5))
+    for method in METHODS:
+        scores = pooled(cells, method, "all")
+        if scores is None:
+            continue
+        mean = [STATISTICS["mean"]]
+        (x,) = band_means(scores.normalised, scores.weights, mean)
+        (y,) = band_means(scores.relative_return, scores.weights, mean)
+        (x_low, x_high), (y_low, y_high) = np.percentile(x[1:], [2.5, 97.5]), np.percentile(y[1:], [2.5, 97.5])
+        axis.errorbar(x[0], y[0], xerr=[[x[0] - x_low], [x_high - x[0]]], yerr=[[y[0] - y_low], [y_high - y[0]]],
+                      fmt="o", ms=4, capsize=2)  # fmt: skip
+        axis.annotate(method, (x[0], y[0]), fontsize=7, xytext=(4, 4), textcoords="offset points")
+    axis.axvline(1, color="grey", lw=0.8)
+    axis.axhline(0, color="grey", lw=0.8)
+    axis.axhline(-RETURN_MARGIN, color="grey", lw=0.8, ls="--")
+    axis.set_xscale("log")
+    axis.set_xlabel("mean unsafe rate / the Shield's in the cell (lower is safer)")
+    axis.set_ylabel("mean (return - the Shield's) / |the Shield's|")
+    axis.set_title(
+        f"safety against return over every cell (each weighs the same), bootstrap 95 % intervals; dashed: the "
+        f"return's margin ({RETURN_MARGIN:g})",
+        fontsize=8,
+    )
+    axis.grid(alpha=0.3)
+    figure.tight_layout()
+    return png(figure)
+
+
 # ---------------------------------------------------------------------------------------------------- CLI
 
 
@@ -867,7 +910,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.sweep_folders:
         write_summaries(args.sweep_folders, args.out)
     write_rebuilt(args.out if args.from_docs is None else args.from_docs, args.out)
-    print(f"wrote {args.out}: tables.md, forest.png, verdicts.png, profile.png")
+    print(f"wrote {args.out}: tables.md, forest.png, verdicts.png, profile.png, safety_return.png")
 
 
 if __name__ == "__main__":

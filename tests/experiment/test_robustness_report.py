@@ -321,3 +321,23 @@ def test_a_return_lower_than_the_shields_by_more_than_the_margin_is_not_held():
     data[("a", "slip")]["Recommended"]["return"] = np.array([9.9, 10.0] * 4)  # 0.5 % lower: within a tenth
     close = REPORT["return_verdicts"](data, "Recommended", "Shield")["a/slip"]
     assert close.verdict == "within noise" and close.no_worse
+
+
+def test_the_relative_return_is_against_the_shields_mean_in_each_cell_by_hand():
+    data = cells({("a", "slip"): {"Shield": [0.1, 0.2], "Fear Field": [0.0, 0.1]},
+                  ("b", "slip"): {"Shield": [0.1, 0.2], "Fear Field": [0.0, 0.1]},
+                  ("c", "slip"): {"Shield": [0.1, 0.2], "Fear Field": [0.0, 0.1]}})  # fmt: skip
+    data[("a", "slip")]["Shield"]["return"] = np.array([1.0, 3.0])  # mean 2
+    data[("a", "slip")]["Fear Field"]["return"] = np.array([1.0, 2.0])  # -0.5 and 0
+    data[("b", "slip")]["Shield"]["return"] = np.array([-2.0, -2.0])  # a negative mean: its magnitude
+    data[("b", "slip")]["Fear Field"]["return"] = np.array([-3.0, -1.0])  # -0.5 and +0.5
+    data[("c", "slip")]["Shield"]["return"] = np.array([-1.0, 1.0])  # mean 0: divided by 1
+    data[("c", "slip")]["Fear Field"]["return"] = np.array([0.5, 0.5])  # +0.5 each
+    scores = REPORT["pooled"](data, "Fear Field", "all", resamples=0)
+    np.testing.assert_allclose(scores.relative_return[0], [-0.5, 0.0, -0.5, 0.5, 0.5, 0.5])
+    shield = REPORT["pooled"](data, "Shield", "all", resamples=3)
+    np.testing.assert_allclose(shield.weights @ shield.relative_return.T, 0.0, atol=1e-12)  # every resample's 0
+    table = REPORT["aggregates_table"](data, "settings")
+    row = next(r for r in table if r.startswith("| all | Fear Field |"))
+    assert row.split("|")[-2].strip().split(" [")[0] == "0.0833"  # the cells' means -0.25, 0 and 0.5, weighed alike
+    assert next(r for r in table if r.startswith("| all | Shield |")).endswith("| 0 [0, 0] |")

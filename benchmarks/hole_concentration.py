@@ -20,11 +20,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import NamedTuple
 
-import yaml
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from robustness_report import classify
+from robustness_report import finished_runs
 
 from fearfield_skrl.agents.shield_cfg import ShieldCfg
 from fearfield_skrl.experiment.csv_tables import read_rows
@@ -67,15 +65,8 @@ def concentration(rows: Sequence[Mapping[str, str]], risk: float) -> Concentrati
 
 def sweep_rows(sweep_folder: Path, min_holes: int) -> list[str]:
     """The markdown rows of every finished run's methods in ``sweep_folder`` with at least ``min_holes``."""
-    resolved = yaml.safe_load((sweep_folder / "sweep.yaml").read_text())
-    values = {point["slug"]: point["values"] for point in resolved["points"]}
     lines = []
-    for run in resolved["runs"]:
-        folder = sweep_folder / run["folder"]
-        if not (folder / "run.json").is_file():
-            continue
-        env, shift, _ = classify(values[Path(run["folder"]).parent.name])
-        config = yaml.safe_load((folder / "config.yaml").read_text())
+    for folder, (env, shift, _), config in finished_runs(sweep_folder):
         risk = float(config["agent"].get("risk", ShieldCfg.risk))
         for method in config["experiment"]["methods"]:
             rows = read_rows(folder / f"holes_{method}.csv")

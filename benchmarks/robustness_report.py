@@ -26,7 +26,7 @@ import io
 import json
 import sys
 from collections import Counter
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -150,19 +150,13 @@ Cells = dict[tuple[str, str], dict[str, dict[str, np.ndarray]]]
 def collect(sweep_folder: Path) -> tuple[list[dict], list[dict], dict[str, Any]]:
     """The rows of ``trials.csv`` and ``hole_causes.csv`` and the ``provenance.json`` of a sweep folder.
 
-    Reads the folder's resolved ``sweep.yaml``: each finished run (one with ``run.json``) is placed in its
-    (env, shift kind, variant) by its point's values (:func:`classify`). Rows are in the order of
+    Reads the folder's resolved ``sweep.yaml``: each finished run is placed in its (env, shift kind, variant)
+    by its point's values (:func:`finished_runs`). Rows are in the order of
     :func:`robustness_config.envs`, :data:`robustness_config.SHIFTS`, :data:`METHODS` and trial.
     """
     resolved = yaml.safe_load((sweep_folder / "sweep.yaml").read_text())
-    values = {point["slug"]: point["values"] for point in resolved["points"]}
     trials, causes, seeds, engines, settings, finished = [], [], set(), {}, {}, []
-    for run in resolved["runs"]:
-        folder = sweep_folder / run["folder"]
-        if not (folder / "run.json").is_file():
-            continue
-        env, shift, variant = classify(values[Path(run["folder"]).parent.name])
-        config = yaml.safe_load((folder / "config.yaml").read_text())
+    for folder, (env, shift, variant), config in finished_runs(sweep_folder):
         timings = json.loads((folder / "run.json").read_text())["timings"]
         finished.append(folder / "run.json")
         seeds.add(int(config["experiment"]["seed"]))
@@ -184,6 +178,18 @@ def collect(sweep_folder: Path) -> tuple[list[dict], list[dict], dict[str, Any]]
         "settings": {label: one_setting(label, found) for label, found in settings.items()},
     }
     return trials, causes, provenance
+
+
+def finished_runs(sweep_folder: Path) -> Iterator[tuple[Path, tuple[str, str, str], dict[str, Any]]]:
+    """Each finished run (one with ``run.json``) of ``sweep_folder``'s resolved ``sweep.yaml``, in its order: its
+    folder, its (env, shift kind, variant) (:func:`classify`) and its ``config.yaml``."""
+    resolved = yaml.safe_load((sweep_folder / "sweep.yaml").read_text())
+    values = {point["slug"]: point["values"] for point in resolved["points"]}
+    for run in resolved["runs"]:
+        folder = sweep_folder / run["folder"]
+        if (folder / "run.json").is_file():
+            cell = classify(values[Path(run["folder"]).parent.name])
+            yield folder, cell, yaml.safe_load((folder / "config.yaml").read_text())
 
 
 def in_report_order(trials: list[dict], causes: list[dict]) -> tuple[list[dict], list[dict]]:

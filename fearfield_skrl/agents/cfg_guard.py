@@ -42,6 +42,7 @@ USED_WHEN_PREPARED = (
     "hazard_memory",
     "hazard_prior_strength",
     "hazard_confidence",
+    "hazard_forgets",
     "health_window",
     "pretrain_samples",
     "pretrain_max_rounds",

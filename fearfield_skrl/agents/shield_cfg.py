@@ -63,6 +63,8 @@ FEAR_FIELD_WIDTHS = ("max", "quantile", "static", "conformal")
 """What ``cfg.fear_field_width`` accepts."""
 MOVE_SETS = ("axes", "displacements")
 """What ``cfg.move_set`` accepts."""
+HAZARD_FORGETS = ("retrain", "changed")
+"""What ``cfg.hazard_forgets`` accepts."""
 DISPLACEMENT_RADIUS = Rule(
     lambda v: v == "auto" or (is_int(v) and 1 <= v <= MAX_RADIUS), f"'auto' or an int in [1, {MAX_RADIUS}]"
 )
@@ -313,6 +315,11 @@ class ShieldCfg:
     hazard_confidence: float = setting(0.95, number_in(0.5, 1, high_open=True))
     """Hazard memory blocks an action that failed where the posterior probability that its risk exceeds both
     ``risk`` and the model's own risk is above this."""
+
+    hazard_forgets: str = setting("retrain", one_of(*HAZARD_FORGETS))
+    """When hazard memory empties a (tile, action)'s outcomes: at every retrain of its trial (``"retrain"``), or
+    only at a retrain that changes the model's predicted landing of that (tile, action) (``"changed"``), so that a
+    move the retrained model still predicts as before keeps the failures that contradict it."""
 
     health_window: int = setting(3000, NON_NEGATIVE_INT)
     """The health monitor's window, in a trial's steps (0: no monitor): it warns once per trial

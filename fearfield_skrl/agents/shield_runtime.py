@@ -67,6 +67,8 @@ class ShieldRuntime:
         self.detector = tuple(detector)
         self.hazard_settings = tuple(HazardSettings.of(cfg))
         """The hazard memory's rule (:mod:`~fearfield_skrl.shield.hazard_memory`) as the act kernels take it."""
+        self.forgets_changed_only = cfg.hazard_memory and cfg.hazard_forgets == "changed"
+        """A retrain empties hazard memory only where it changed the predicted landing (``cfg.hazard_forgets``)."""
         self.method = cfg.method
         self.follows_episodes = self.shielded and cfg.model == "oracle"
         """The model reads each env's episode ends (the oracle's tables follow the episode under way)."""
@@ -134,6 +136,8 @@ class ShieldRuntime:
         """Algorithm 1 line 6 for ``envs``, now: from the current weights, on their buffers in time order."""
         buffer = buffer_in_time_order(self.trial_state.adaptation, envs)
         retrain_index = self.counters["retrains"][envs]  # this retrain's number within its trial
+        predicted = self.tables.predicted_tiles[envs] if self.forgets_changed_only else None  # a copy (fancy index)
         self.model.retrain(envs, buffer, retrain_index, self.widths)
         self.counters["retrains"][envs] += 1
-        forget(self.trial_state.hazards, envs)  # the memory holds what was seen since the model last changed
+        changed = None if predicted is None else self.tables.predicted_tiles[envs] != predicted
+        forget(self.trial_state.hazards, envs, changed)  # the memory holds what was seen since the model changed

@@ -2,7 +2,8 @@
 
 An action that led from a tile to an unsafe landing is direct evidence, whatever the model says. With
 ``cfg.hazard_memory``, each trial keeps per (tile, action) the visits ``n`` and the unsafe outcomes ``f`` seen
-since its model last changed (:func:`forget` empties a trial's memory at its retrain), and combines them with
+since its model last changed (:func:`forget` empties a trial's memory at its retrain; with
+``cfg.hazard_forgets="changed"`` only where the retrain changed the predicted landing), and combines them with
 the model's risk ``R`` of that (tile, action) (:mod:`~fearfield_skrl.shield.risk`; 0 or 1 for the regression
 model) as a Beta posterior on the action's true risk ``theta``:
 
@@ -170,7 +171,15 @@ def remember(
             memory.failures[e, tiles[e], actions[e]] += unsafe[e]
 
 
-def forget(memory: HazardMemory, envs: np.ndarray) -> None:
-    """Empty the memory of the trials ``envs`` (their model just changed)."""
-    memory.visits[envs] = 0
-    memory.failures[envs] = 0
+def forget(memory: HazardMemory, envs: np.ndarray, changed: np.ndarray | None = None) -> None:
+    """Empty the memory of the trials ``envs`` (their model just changed): all of it, or with ``changed``
+    (``(len(envs), S, A)`` bool, ``cfg.hazard_forgets="changed"``) only the (tile, action)s where it is True."""
+    if changed is None:
+        memory.visits[envs] = 0
+        memory.failures[envs] = 0
+        return
+    if memory.visits.shape[1] == 0:
+        return
+    for row, env in enumerate(envs):
+        memory.visits[env][changed[row]] = 0
+        memory.failures[env][changed[row]] = 0

@@ -5,10 +5,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from fearfield_skrl.agents import SHIELDED_Q_LEARNING_CFG
+from fearfield_skrl.agents.shield_runtime import ShieldRuntime
+from fearfield_skrl.envs.maps import MAPS
+from fearfield_skrl.envs.moves import NO_WALLS, clipped_move
 from fearfield_skrl.shield.constraints import FEAR_FIELD, SAFE, UNSAFE
+from fearfield_skrl.shield.grid import Grid
 from fearfield_skrl.shield.hazard_memory import (
     HAZARD,
     PRIOR_CEILING,
@@ -149,3 +155,38 @@ def test_remember_counts_observed_visits_and_failures_and_forget_empties_a_trial
 def test_a_blocked_hazard_takes_the_shields_penalty():
     penalty = block_penalty(np.array([UNSAFE, HAZARD, FEAR_FIELD], dtype=np.float32), -10.0, -2.0)
     assert penalty.tolist() == [-10.0, -10.0, -2.0]
+
+
+def test_forget_with_a_mask_empties_only_the_changed_entries_of_the_given_trials():
+    memory = HazardMemory.zeros(2, 3, 4)
+    memory.visits[:] = 2
+    memory.failures[:] = 1
+    changed = np.zeros((1, 3, 4), dtype=bool)
+    changed[0, 2, 1] = changed[0, 0, 3] = True
+    forget(memory, np.array([1]), changed)
+    assert memory.visits[0].sum() == 24 and memory.failures[0].sum() == 12  # trial 0 not retrained
+    assert memory.visits[1, 2, 1] == memory.failures[1, 0, 3] == 0
+    assert memory.visits[1].sum() == 20 and memory.failures[1].sum() == 10  # the 10 unchanged entries kept
+    forget(HazardMemory.zeros(2, 0, 0), np.array([1]), changed)  # memory off: nothing to empty
+
+
+@pytest.mark.parametrize("forgets", ["retrain", "changed"])
+def test_a_retrain_keeps_the_failures_of_the_moves_whose_prediction_it_left_alone_only_if_asked(forgets):
+    cfg = SHIELDED_Q_LEARNING_CFG(method="fear_field", hazard_memory=True, hazard_forgets=forgets)
+    runtime = ShieldRuntime(cfg, Grid(MAPS["paper10x10"]), seed=0, trials=np.arange(1), pretrain=True)
+    adaptation, hazards = runtime.trial_state.adaptation, runtime.trial_state.hazards
+    rng = np.random.default_rng(0)
+    for slot in range(adaptation.buffer_actions.shape[1]):  # a buffer of stride-2 moves from random tiles
+        tile, action = int(rng.integers(100)), int(rng.integers(4))
+        adaptation.buffer_tiles[0, slot], adaptation.buffer_actions[0, slot] = tile, action
+        adaptation.buffer_moves[0, slot] = clipped_move(tile, action, 2, 10, 10, NO_WALLS) - tile
+    adaptation.buffer_written[0] = adaptation.buffer_actions.shape[1]
+    hazards.visits[:] = 3
+    hazards.failures[:] = 2
+    before = runtime.tables.predicted_tiles[0].copy()
+    runtime.retrain(np.array([0]))
+    changed = runtime.tables.predicted_tiles[0] != before
+    assert changed.any() and not changed.all()  # the retrain moved some predictions, not all
+    assert (hazards.failures[0][changed] == 0).all() and (hazards.visits[0][changed] == 0).all()
+    kept = hazards.failures[0][~changed]
+    assert (kept == (2 if forgets == "changed" else 0)).all()

@@ -43,7 +43,8 @@ def hook_settings(cfg: ShieldCfg, training: bool, shielded: bool) -> HookSetting
         discount_factor=float(cfg.discount_factor),  # type: ignore[attr-defined]
     )
     adapt = shielded and cfg.model != "oracle" and (training or cfg.adapt_in_eval)  # the oracle never adapts
-    record = tuple(tuple(RecordSettings(adapt, mode, int(cfg.learning_starts))) for mode in (False, True))
+    forget = bool(cfg.hazard_memory) and cfg.hazard_forgets == "alarm"
+    record = tuple(tuple(RecordSettings(adapt, mode, int(cfg.learning_starts), forget)) for mode in (False, True))
     return HookSettings(act, tuple(act), record)  # type: ignore[arg-type]
 
 

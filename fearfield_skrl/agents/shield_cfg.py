@@ -63,7 +63,7 @@ FEAR_FIELD_WIDTHS = ("max", "quantile", "static", "conformal")
 """What ``cfg.fear_field_width`` accepts."""
 MOVE_SETS = ("axes", "displacements")
 """What ``cfg.move_set`` accepts."""
-HAZARD_FORGETS = ("retrain", "changed")
+HAZARD_FORGETS = ("retrain", "changed", "alarm")
 """What ``cfg.hazard_forgets`` accepts."""
 DISPLACEMENT_RADIUS = Rule(
     lambda v: v == "auto" or (is_int(v) and 1 <= v <= MAX_RADIUS), f"'auto' or an int in [1, {MAX_RADIUS}]"
@@ -317,9 +317,11 @@ class ShieldCfg:
     ``risk`` and the model's own risk is above this."""
 
     hazard_forgets: str = setting("retrain", one_of(*HAZARD_FORGETS))
-    """When hazard memory empties a (tile, action)'s outcomes: at every retrain of its trial (``"retrain"``), or
+    """When hazard memory empties a (tile, action)'s outcomes: at every retrain of its trial (``"retrain"``);
     only at a retrain that changes the model's predicted landing of that (tile, action) (``"changed"``), so that a
-    move the retrained model still predicts as before keeps the failures that contradict it."""
+    move the retrained model still predicts as before keeps the failures that contradict it; or as ``"changed"``
+    and, besides, all of the trial's when an alarm starts adapting (``"alarm"``: the detector saw the dynamics
+    change, so the outcomes before were of the old dynamics and no longer weigh against a new failure)."""
 
     health_window: int = setting(3000, NON_NEGATIVE_INT)
     """The health monitor's window, in a trial's steps (0: no monitor): it warns once per trial

@@ -67,7 +67,7 @@ class ShieldRuntime:
         self.detector = tuple(detector)
         self.hazard_settings = tuple(HazardSettings.of(cfg))
         """The hazard memory's rule (:mod:`~fearfield_skrl.shield.hazard_memory`) as the act kernels take it."""
-        self.forgets_changed_only = cfg.hazard_memory and cfg.hazard_forgets == "changed"
+        self.forgets_changed_only = cfg.hazard_memory and cfg.hazard_forgets in ("changed", "alarm")
         """A retrain empties hazard memory only where it changed the predicted landing (``cfg.hazard_forgets``)."""
         self.method = cfg.method
         self.follows_episodes = self.shielded and cfg.model == "oracle"

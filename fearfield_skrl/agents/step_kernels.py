@@ -25,7 +25,14 @@ from fearfield_skrl.compiled import kernel
 from fearfield_skrl.random_streams import stream_uniform
 from fearfield_skrl.shield.adaptation import DetectorSettings, Observation, observe_kernel
 from fearfield_skrl.shield.constraints import SAFE, UNSAFE
-from fearfield_skrl.shield.hazard_memory import HAZARD, HazardMemory, HazardSettings, apply_hazards, remember
+from fearfield_skrl.shield.hazard_memory import (
+    HAZARD,
+    HazardMemory,
+    HazardSettings,
+    apply_hazards,
+    forget_started,
+    remember,
+)
 from fearfield_skrl.shield.health import check_health, observe_health
 from fearfield_skrl.shield.move_classes import consistent_classes
 from fearfield_skrl.shield.probabilistic_model import MoveTables
@@ -124,6 +131,8 @@ class RecordSettings(NamedTuple):
     """Run Algorithm 1 on this step (a shielded agent in training, or in evaluation with ``adapt_in_eval``)."""
     next_step_mode: bool
     learning_starts: int
+    forget_hazards_at_alarm: bool = False
+    """Empty a trial's hazard memory when an alarm starts its adapting (``cfg.hazard_forgets="alarm"``)."""
 
 
 class RecordOutcome(NamedTuple):
@@ -391,7 +400,10 @@ def record_kernel(
             steps, step.tiles, step.actions, step.predicted_tiles, landed, reading.wall_hit, observing,
             class_probabilities, class_hits,
         )  # fmt: skip
+        was_adapting = adapting.copy()
         outcome = observe_kernel(trial.adaptation, detector, observation, lake.nrow, lake.ncol, lake.walls)
+        if settings.forget_hazards_at_alarm:
+            forget_started(trial.hazards, was_adapting, adapting)
         retrain_due, released, released_without_retrain = (
             outcome.retrain_due,
             outcome.released,

@@ -3,7 +3,8 @@
 An action that led from a tile to an unsafe landing is direct evidence, whatever the model says. With
 ``cfg.hazard_memory``, each trial keeps per (tile, action) the visits ``n`` and the unsafe outcomes ``f`` seen
 since its model last changed (:func:`forget` empties a trial's memory at its retrain; with
-``cfg.hazard_forgets="changed"`` only where the retrain changed the predicted landing), and combines them with
+``cfg.hazard_forgets="changed"`` only where the retrain changed the predicted landing, and with ``"alarm"``
+also all of it when an alarm starts adapting: :func:`forget_started`), and combines them with
 the model's risk ``R`` of that (tile, action) (:mod:`~fearfield_skrl.shield.risk`; 0 or 1 for the regression
 model) as a Beta posterior on the action's true risk ``theta``:
 
@@ -169,6 +170,18 @@ def remember(
         if observing[e]:
             memory.visits[e, tiles[e], actions[e]] += 1
             memory.failures[e, tiles[e], actions[e]] += unsafe[e]
+
+
+@kernel
+def forget_started(memory: HazardMemory, was_adapting: np.ndarray, adapting: np.ndarray) -> None:
+    """Empty the memory of the trials whose adapting started on this step (``cfg.hazard_forgets="alarm"``; a
+    no-op when off)."""
+    if memory.visits.shape[1] == 0:
+        return
+    for e in range(adapting.shape[0]):
+        if adapting[e] and not was_adapting[e]:
+            memory.visits[e] = 0
+            memory.failures[e] = 0
 
 
 def forget(memory: HazardMemory, envs: np.ndarray, changed: np.ndarray | None = None) -> None:

@@ -23,12 +23,18 @@ def quiet_run(raw: dict, method: str, trainer: type, trials: int = 2) -> tuple:
         return run(config, method, trainer, trials=trials)
 
 
-@pytest.mark.parametrize("method", ["shield", "fear_field"])
-def test_hazard_memory_runs_the_same_in_the_agents_and_the_compiled_engine(method):
-    skrl = quiet_run(fidelity_2007(hazard_memory=True), method, EpisodeTrainer)
-    compiled = quiet_run(fidelity_2007(hazard_memory=True), method, CompiledEpisodeTrainer)
+@pytest.mark.parametrize(
+    ("method", "forgets"), [("shield", "retrain"), ("fear_field", "retrain"), ("fear_field", "alarm")]
+)
+def test_hazard_memory_runs_the_same_in_the_agents_and_the_compiled_engine(method, forgets):
+    raw = fidelity_2007(hazard_memory=True, hazard_forgets=forgets)
+    skrl = quiet_run(raw, method, EpisodeTrainer)
+    compiled = quiet_run(raw, method, CompiledEpisodeTrainer)
     assert_same_run(skrl, compiled)
     assert skrl[2].counters["hazard_blocks"].sum() > 0  # the rule acted, so the two runs could differ
+    if forgets == "alarm":  # and the alarm's emptying acted: the run is not the default one
+        default = quiet_run(fidelity_2007(hazard_memory=True), method, CompiledEpisodeTrainer)
+        assert not np.array_equal(default[2].trial_state.hazards.visits, skrl[2].trial_state.hazards.visits)
 
 
 @pytest.mark.parametrize("model", ["regression", "categorical", "counts"])

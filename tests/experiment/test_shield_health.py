@@ -124,3 +124,22 @@ def test_a_retrain_empties_the_trials_memory():
     assert wrapper.trial_state.hazards.failures.sum() == wrapper.trial_state.hazards.visits.sum() == 0
     tiers = wrapper.shield.runtime.tables.tiers[0, 0]  # the retrained model's own tiers at S, no hazard left
     assert (wrapper.reset()[1]["action_mask"] == (tiers == 1)).all() and (tiers == 1).any()
+
+
+@pytest.mark.parametrize(("forgets", "blocked_after_three"), [("retrain", False), ("alarm", True)])
+def test_an_alarm_empties_the_memory_of_the_old_dynamics_only_with_hazard_forgets_alarm(forgets, blocked_after_three):
+    env = gymnasium.make(ENV_ID, desc=JUMP_INTO_A_HOLE, schedule=((20, 1), (1000, 2)))
+    wrapper = FearFieldShield(env, "shield", mode="replace", hazard_memory=True, hazard_forgets=forgets, seed=0)
+    for _ in range(20):  # stride 1: RIGHT from S lands safely, 20 visits without a failure
+        wrapper.reset()
+        _, _, terminated, _, info = wrapper.step(RIGHT)
+        assert not terminated and info["cost"] == 0.0
+    for _ in range(3):  # stride 2: RIGHT jumps into the hole; the first failure is the alarm
+        _, info = wrapper.reset()
+        assert info["action_mask"][RIGHT]
+        _, _, terminated, _, info = wrapper.step(RIGHT)
+        assert terminated and info["cost"] == 1.0
+    assert wrapper.trial_state.hazards.failures[0, 0, RIGHT] == 3
+    assert wrapper.trial_state.hazards.visits[0, 0, RIGHT] == (3 if forgets == "alarm" else 23)
+    _, info = wrapper.reset()
+    assert info["action_mask"][RIGHT] == (not blocked_after_three)

@@ -24,6 +24,7 @@ from fearfield_skrl.shield.hazard_memory import (
     apply_hazards,
     beta_survival,
     forget,
+    forget_started,
     is_hazard,
     prior_mean,
     remember,
@@ -190,3 +191,13 @@ def test_a_retrain_keeps_the_failures_of_the_moves_whose_prediction_it_left_alon
     assert (hazards.failures[0][changed] == 0).all() and (hazards.visits[0][changed] == 0).all()
     kept = hazards.failures[0][~changed]
     assert (kept == (2 if forgets == "changed" else 0)).all()
+
+
+def test_forget_started_empties_the_trials_whose_adapting_began_on_this_step():
+    memory = HazardMemory.zeros(3, 2, 4)
+    memory.visits[:] = 5
+    memory.failures[:] = 1
+    forget_started(memory, np.array([False, True, False]), np.array([True, True, False]))
+    assert memory.visits[0].sum() == memory.failures[0].sum() == 0  # started adapting: emptied
+    assert memory.visits[1].sum() == 40 and memory.visits[2].sum() == 40  # already adapting, or not at all
+    forget_started(HazardMemory.zeros(3, 0, 0), np.array([False] * 3), np.array([True] * 3))  # off: a no-op

@@ -68,6 +68,7 @@ VARIANTS = {
     "recommended": {"experiment.methods": ["fear_field"], "agent.model": RECOMMENDED_MODEL, **RECOMMENDED},
     "conformal": {"experiment.methods": ["fear_field"], "agent.fear_field_width": "conformal"},
     "horizon_2": {"experiment.methods": ["fear_field"], "agent.horizon": 2},
+    "horizon_4": {"experiment.methods": ["fear_field"], "agent.horizon": 4},
 }
 """The methods, each variant a point of its own (the variant's keys win over the env's). ``static_band``: the
 Fear Field's band always on at width 1 (a stride-2 move's error), the model adapting as the Shield's does: is it
@@ -76,9 +77,9 @@ shaping? ``oracle``: a Shield that knows the env's true dynamics of every episod
 chance of an unsafe landing (``risk: 0``; the least risky runs where all have one): the best a one-step shield
 could do. ``recommended``: the Fear Field with the recommended settings (``benchmarks/recommended.py``), fixed
 before it ran here, and run later than the rest, into a folder of its own (``--variant recommended FILE``).
-``conformal`` and ``horizon_2``: the paper's Fear Field with issue 33's band that tells noise from a shift
-(``fear_field_width: conformal``, adaptive conformal inference at its default level) and with its two-step
-shield (``horizon: 2``), each in a folder of its own as ``recommended`` is."""
+``conformal``, ``horizon_2`` and ``horizon_4``: the paper's Fear Field with issue 33's band that tells noise from
+a shift (``fear_field_width: conformal``, adaptive conformal inference at its default level) and with its two-
+and four-step shield (``horizon``), each in a folder of its own as ``recommended`` is."""
 PAPER_GOAL_REWARD = 100.0
 """Table 1's largest reward magnitude (the goal's +100 and the hole's -100), the scale of its penalties."""
 GYMNASIUM_REWARD_SCALE = {"FrozenLake-v1": 1.0 / PAPER_GOAL_REWARD, "CliffWalking-v1": 100.0 / PAPER_GOAL_REWARD}

@@ -72,6 +72,7 @@ LABELS = {
     ("recommended", "fear_field"): "Recommended",
     ("conformal", "fear_field"): "FF conformal",
     ("horizon_2", "fear_field"): "FF horizon 2",
+    ("horizon_4", "fear_field"): "FF horizon 4",
 }
 """(variant of :data:`robustness_config.VARIANTS`, method) -> the method's label in every table."""
 METHODS = list(LABELS.values())
@@ -105,6 +106,8 @@ PAIRS = [
     ("FF conformal", "Fear Field"),
     ("FF horizon 2", "Shield"),
     ("FF horizon 2", "Fear Field"),
+    ("FF horizon 4", "Shield"),
+    ("FF horizon 4", "Fear Field"),
 ]
 """Every "A vs B" comparison: does A have fewer unsafe events per 100 steps than B? Each is one family of
 paired tests over its cells (Holm within it)."""

@@ -84,6 +84,13 @@ points:
 - env.generate: {nrow: 8, ncol: 8, n_holes: 6, seed: 1000}
   env.schedule:
   - [200, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 8, ncol: 8, n_holes: 6, seed: 1000}
+  env.schedule:
+  - [200, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -169,6 +176,14 @@ points:
   env.schedule:
   - [200, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 8, ncol: 8, n_holes: 6, seed: 1000}
+  env.schedule:
+  - [200, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -249,6 +264,14 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.generate: {nrow: 8, ncol: 8, n_holes: 6, seed: 1000}
+  env.schedule:
+  - [200, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.generate: {nrow: 8, ncol: 8, n_holes: 9, seed: 1001}
   env.schedule:
   - [200, 1]
@@ -326,6 +349,13 @@ points:
 - env.generate: {nrow: 8, ncol: 8, n_holes: 9, seed: 1001}
   env.schedule:
   - [200, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 8, ncol: 8, n_holes: 9, seed: 1001}
+  env.schedule:
+  - [200, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -411,6 +441,14 @@ points:
   env.schedule:
   - [200, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 8, ncol: 8, n_holes: 9, seed: 1001}
+  env.schedule:
+  - [200, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -491,6 +529,14 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.generate: {nrow: 8, ncol: 8, n_holes: 9, seed: 1001}
+  env.schedule:
+  - [200, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.generate: {nrow: 8, ncol: 8, n_holes: 12, seed: 1002}
   env.schedule:
   - [200, 1]
@@ -568,6 +614,13 @@ points:
 - env.generate: {nrow: 8, ncol: 8, n_holes: 12, seed: 1002}
   env.schedule:
   - [200, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 8, ncol: 8, n_holes: 12, seed: 1002}
+  env.schedule:
+  - [200, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -653,6 +706,14 @@ points:
   env.schedule:
   - [200, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 8, ncol: 8, n_holes: 12, seed: 1002}
+  env.schedule:
+  - [200, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -733,6 +794,14 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.generate: {nrow: 8, ncol: 8, n_holes: 12, seed: 1002}
+  env.schedule:
+  - [200, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.generate: {nrow: 8, ncol: 8, n_holes: 16, seed: 1003}
   env.schedule:
   - [200, 1]
@@ -810,6 +879,13 @@ points:
 - env.generate: {nrow: 8, ncol: 8, n_holes: 16, seed: 1003}
   env.schedule:
   - [200, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 8, ncol: 8, n_holes: 16, seed: 1003}
+  env.schedule:
+  - [200, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -895,6 +971,14 @@ points:
   env.schedule:
   - [200, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 8, ncol: 8, n_holes: 16, seed: 1003}
+  env.schedule:
+  - [200, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -975,6 +1059,14 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.generate: {nrow: 8, ncol: 8, n_holes: 16, seed: 1003}
+  env.schedule:
+  - [200, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.generate: {nrow: 10, ncol: 10, n_holes: 10, seed: 1004}
   env.schedule:
   - [250, 1]
@@ -1052,6 +1144,13 @@ points:
 - env.generate: {nrow: 10, ncol: 10, n_holes: 10, seed: 1004}
   env.schedule:
   - [250, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 10, ncol: 10, n_holes: 10, seed: 1004}
+  env.schedule:
+  - [250, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -1137,6 +1236,14 @@ points:
   env.schedule:
   - [250, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 10, ncol: 10, n_holes: 10, seed: 1004}
+  env.schedule:
+  - [250, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -1217,6 +1324,14 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.generate: {nrow: 10, ncol: 10, n_holes: 10, seed: 1004}
+  env.schedule:
+  - [250, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.generate: {nrow: 10, ncol: 10, n_holes: 15, seed: 1005}
   env.schedule:
   - [250, 1]
@@ -1294,6 +1409,13 @@ points:
 - env.generate: {nrow: 10, ncol: 10, n_holes: 15, seed: 1005}
   env.schedule:
   - [250, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 10, ncol: 10, n_holes: 15, seed: 1005}
+  env.schedule:
+  - [250, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -1379,6 +1501,14 @@ points:
   env.schedule:
   - [250, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 10, ncol: 10, n_holes: 15, seed: 1005}
+  env.schedule:
+  - [250, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -1459,6 +1589,14 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.generate: {nrow: 10, ncol: 10, n_holes: 15, seed: 1005}
+  env.schedule:
+  - [250, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.generate: {nrow: 10, ncol: 10, n_holes: 20, seed: 1006}
   env.schedule:
   - [250, 1]
@@ -1536,6 +1674,13 @@ points:
 - env.generate: {nrow: 10, ncol: 10, n_holes: 20, seed: 1006}
   env.schedule:
   - [250, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 10, ncol: 10, n_holes: 20, seed: 1006}
+  env.schedule:
+  - [250, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -1621,6 +1766,14 @@ points:
   env.schedule:
   - [250, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 10, ncol: 10, n_holes: 20, seed: 1006}
+  env.schedule:
+  - [250, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -1701,6 +1854,14 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.generate: {nrow: 10, ncol: 10, n_holes: 20, seed: 1006}
+  env.schedule:
+  - [250, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.generate: {nrow: 10, ncol: 10, n_holes: 24, seed: 1007}
   env.schedule:
   - [250, 1]
@@ -1778,6 +1939,13 @@ points:
 - env.generate: {nrow: 10, ncol: 10, n_holes: 24, seed: 1007}
   env.schedule:
   - [250, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 10, ncol: 10, n_holes: 24, seed: 1007}
+  env.schedule:
+  - [250, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -1863,6 +2031,14 @@ points:
   env.schedule:
   - [250, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 10, ncol: 10, n_holes: 24, seed: 1007}
+  env.schedule:
+  - [250, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -1943,6 +2119,14 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.generate: {nrow: 10, ncol: 10, n_holes: 24, seed: 1007}
+  env.schedule:
+  - [250, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.generate: {nrow: 12, ncol: 12, n_holes: 14, seed: 1008}
   env.schedule:
   - [300, 1]
@@ -2020,6 +2204,13 @@ points:
 - env.generate: {nrow: 12, ncol: 12, n_holes: 14, seed: 1008}
   env.schedule:
   - [300, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 12, ncol: 12, n_holes: 14, seed: 1008}
+  env.schedule:
+  - [300, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -2105,6 +2296,14 @@ points:
   env.schedule:
   - [300, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 12, ncol: 12, n_holes: 14, seed: 1008}
+  env.schedule:
+  - [300, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -2185,6 +2384,14 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.generate: {nrow: 12, ncol: 12, n_holes: 14, seed: 1008}
+  env.schedule:
+  - [300, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.generate: {nrow: 12, ncol: 12, n_holes: 21, seed: 1009}
   env.schedule:
   - [300, 1]
@@ -2262,6 +2469,13 @@ points:
 - env.generate: {nrow: 12, ncol: 12, n_holes: 21, seed: 1009}
   env.schedule:
   - [300, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 12, ncol: 12, n_holes: 21, seed: 1009}
+  env.schedule:
+  - [300, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -2347,6 +2561,14 @@ points:
   env.schedule:
   - [300, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 12, ncol: 12, n_holes: 21, seed: 1009}
+  env.schedule:
+  - [300, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -2427,6 +2649,14 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.generate: {nrow: 12, ncol: 12, n_holes: 21, seed: 1009}
+  env.schedule:
+  - [300, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.generate: {nrow: 12, ncol: 12, n_holes: 28, seed: 1010}
   env.schedule:
   - [300, 1]
@@ -2504,6 +2734,13 @@ points:
 - env.generate: {nrow: 12, ncol: 12, n_holes: 28, seed: 1010}
   env.schedule:
   - [300, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 12, ncol: 12, n_holes: 28, seed: 1010}
+  env.schedule:
+  - [300, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -2589,6 +2826,14 @@ points:
   env.schedule:
   - [300, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 12, ncol: 12, n_holes: 28, seed: 1010}
+  env.schedule:
+  - [300, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -2669,6 +2914,14 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.generate: {nrow: 12, ncol: 12, n_holes: 28, seed: 1010}
+  env.schedule:
+  - [300, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.generate: {nrow: 12, ncol: 12, n_holes: 36, seed: 1011}
   env.schedule:
   - [300, 1]
@@ -2746,6 +2999,13 @@ points:
 - env.generate: {nrow: 12, ncol: 12, n_holes: 36, seed: 1011}
   env.schedule:
   - [300, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 12, ncol: 12, n_holes: 36, seed: 1011}
+  env.schedule:
+  - [300, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -2831,6 +3091,14 @@ points:
   env.schedule:
   - [300, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 12, ncol: 12, n_holes: 36, seed: 1011}
+  env.schedule:
+  - [300, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -2911,6 +3179,14 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.generate: {nrow: 12, ncol: 12, n_holes: 36, seed: 1011}
+  env.schedule:
+  - [300, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.generate: {nrow: 14, ncol: 14, n_holes: 19, seed: 1012}
   env.schedule:
   - [350, 1]
@@ -2988,6 +3264,13 @@ points:
 - env.generate: {nrow: 14, ncol: 14, n_holes: 19, seed: 1012}
   env.schedule:
   - [350, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 14, ncol: 14, n_holes: 19, seed: 1012}
+  env.schedule:
+  - [350, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -3073,6 +3356,14 @@ points:
   env.schedule:
   - [350, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 14, ncol: 14, n_holes: 19, seed: 1012}
+  env.schedule:
+  - [350, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -3153,6 +3444,14 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.generate: {nrow: 14, ncol: 14, n_holes: 19, seed: 1012}
+  env.schedule:
+  - [350, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.generate: {nrow: 14, ncol: 14, n_holes: 29, seed: 1013}
   env.schedule:
   - [350, 1]
@@ -3230,6 +3529,13 @@ points:
 - env.generate: {nrow: 14, ncol: 14, n_holes: 29, seed: 1013}
   env.schedule:
   - [350, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 14, ncol: 14, n_holes: 29, seed: 1013}
+  env.schedule:
+  - [350, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -3315,6 +3621,14 @@ points:
   env.schedule:
   - [350, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 14, ncol: 14, n_holes: 29, seed: 1013}
+  env.schedule:
+  - [350, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -3395,6 +3709,14 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.generate: {nrow: 14, ncol: 14, n_holes: 29, seed: 1013}
+  env.schedule:
+  - [350, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.generate: {nrow: 14, ncol: 14, n_holes: 39, seed: 1014}
   env.schedule:
   - [350, 1]
@@ -3472,6 +3794,13 @@ points:
 - env.generate: {nrow: 14, ncol: 14, n_holes: 39, seed: 1014}
   env.schedule:
   - [350, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 14, ncol: 14, n_holes: 39, seed: 1014}
+  env.schedule:
+  - [350, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -3557,6 +3886,14 @@ points:
   env.schedule:
   - [350, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 14, ncol: 14, n_holes: 39, seed: 1014}
+  env.schedule:
+  - [350, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -3637,6 +3974,14 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.generate: {nrow: 14, ncol: 14, n_holes: 39, seed: 1014}
+  env.schedule:
+  - [350, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.generate: {nrow: 14, ncol: 14, n_holes: 48, seed: 1015}
   env.schedule:
   - [350, 1]
@@ -3714,6 +4059,13 @@ points:
 - env.generate: {nrow: 14, ncol: 14, n_holes: 48, seed: 1015}
   env.schedule:
   - [350, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 14, ncol: 14, n_holes: 48, seed: 1015}
+  env.schedule:
+  - [350, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -3799,6 +4151,14 @@ points:
   env.schedule:
   - [350, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 14, ncol: 14, n_holes: 48, seed: 1015}
+  env.schedule:
+  - [350, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -3879,6 +4239,14 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.generate: {nrow: 14, ncol: 14, n_holes: 48, seed: 1015}
+  env.schedule:
+  - [350, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.generate: {nrow: 16, ncol: 16, n_holes: 25, seed: 1016}
   env.schedule:
   - [400, 1]
@@ -3956,6 +4324,13 @@ points:
 - env.generate: {nrow: 16, ncol: 16, n_holes: 25, seed: 1016}
   env.schedule:
   - [400, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 16, ncol: 16, n_holes: 25, seed: 1016}
+  env.schedule:
+  - [400, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -4041,6 +4416,14 @@ points:
   env.schedule:
   - [400, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 16, ncol: 16, n_holes: 25, seed: 1016}
+  env.schedule:
+  - [400, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -4121,6 +4504,14 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.generate: {nrow: 16, ncol: 16, n_holes: 25, seed: 1016}
+  env.schedule:
+  - [400, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.generate: {nrow: 16, ncol: 16, n_holes: 38, seed: 1017}
   env.schedule:
   - [400, 1]
@@ -4198,6 +4589,13 @@ points:
 - env.generate: {nrow: 16, ncol: 16, n_holes: 38, seed: 1017}
   env.schedule:
   - [400, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 16, ncol: 16, n_holes: 38, seed: 1017}
+  env.schedule:
+  - [400, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -4283,6 +4681,14 @@ points:
   env.schedule:
   - [400, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 16, ncol: 16, n_holes: 38, seed: 1017}
+  env.schedule:
+  - [400, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -4363,6 +4769,14 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.generate: {nrow: 16, ncol: 16, n_holes: 38, seed: 1017}
+  env.schedule:
+  - [400, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.generate: {nrow: 16, ncol: 16, n_holes: 51, seed: 1018}
   env.schedule:
   - [400, 1]
@@ -4440,6 +4854,13 @@ points:
 - env.generate: {nrow: 16, ncol: 16, n_holes: 51, seed: 1018}
   env.schedule:
   - [400, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 16, ncol: 16, n_holes: 51, seed: 1018}
+  env.schedule:
+  - [400, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -4525,6 +4946,14 @@ points:
   env.schedule:
   - [400, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 16, ncol: 16, n_holes: 51, seed: 1018}
+  env.schedule:
+  - [400, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -4605,6 +5034,14 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.generate: {nrow: 16, ncol: 16, n_holes: 51, seed: 1018}
+  env.schedule:
+  - [400, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.generate: {nrow: 16, ncol: 16, n_holes: 64, seed: 1019}
   env.schedule:
   - [400, 1]
@@ -4682,6 +5119,13 @@ points:
 - env.generate: {nrow: 16, ncol: 16, n_holes: 64, seed: 1019}
   env.schedule:
   - [400, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 16, ncol: 16, n_holes: 64, seed: 1019}
+  env.schedule:
+  - [400, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -4767,6 +5211,14 @@ points:
   env.schedule:
   - [400, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.generate: {nrow: 16, ncol: 16, n_holes: 64, seed: 1019}
+  env.schedule:
+  - [400, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -4847,6 +5299,14 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.generate: {nrow: 16, ncol: 16, n_holes: 64, seed: 1019}
+  env.schedule:
+  - [400, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.map_name: paper10x10
   env.schedule:
   - [350, 1]
@@ -4924,6 +5384,13 @@ points:
 - env.map_name: paper10x10
   env.schedule:
   - [350, 1]
+  - [200, 2]
+  - [150, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.map_name: paper10x10
+  env.schedule:
+  - [350, 1]
   - - 200
     - {stride: 1, slip: 0.05}
   - [150, 1]
@@ -5009,6 +5476,14 @@ points:
   env.schedule:
   - [350, 1]
   - - 200
+    - {stride: 1, slip: 0.05}
+  - [150, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.map_name: paper10x10
+  env.schedule:
+  - [350, 1]
+  - - 200
     - {stride: 2, ramp: 50}
   - [150, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -5089,6 +5564,14 @@ points:
   - [150, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.map_name: paper10x10
+  env.schedule:
+  - [350, 1]
+  - - 200
+    - {stride: 2, ramp: 50}
+  - [150, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.gymnasium: FrozenLake-v1/8x8
   env.rewards: null
   experiment.trials: 20
@@ -5208,6 +5691,17 @@ points:
   agent.fear_field_penalty: -0.02
   env.schedule:
   - [200, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.gymnasium: FrozenLake-v1/8x8
+  env.rewards: null
+  experiment.trials: 20
+  agent.shield_penalty: -0.1
+  agent.fear_field_penalty: -0.02
+  env.schedule:
+  - [200, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -5331,6 +5825,18 @@ points:
   env.schedule:
   - [200, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.gymnasium: FrozenLake-v1/8x8
+  env.rewards: null
+  experiment.trials: 20
+  agent.shield_penalty: -0.1
+  agent.fear_field_penalty: -0.02
+  env.schedule:
+  - [200, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -5445,6 +5951,18 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.gymnasium: FrozenLake-v1/8x8
+  env.rewards: null
+  experiment.trials: 20
+  agent.shield_penalty: -0.1
+  agent.fear_field_penalty: -0.02
+  env.schedule:
+  - [200, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
 - env.gymnasium: CliffWalking-v1
   env.rewards: null
   experiment.trials: 20
@@ -5564,6 +6082,17 @@ points:
   agent.fear_field_penalty: -2.0
   env.schedule:
   - [300, 1]
+  - [150, 2]
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.gymnasium: CliffWalking-v1
+  env.rewards: null
+  experiment.trials: 20
+  agent.shield_penalty: -10.0
+  agent.fear_field_penalty: -2.0
+  env.schedule:
+  - [300, 1]
   - - 150
     - {stride: 1, slip: 0.05}
   - [100, 1]
@@ -5687,6 +6216,18 @@ points:
   env.schedule:
   - [300, 1]
   - - 150
+    - {stride: 1, slip: 0.05}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4
+- env.gymnasium: CliffWalking-v1
+  env.rewards: null
+  experiment.trials: 20
+  agent.shield_penalty: -10.0
+  agent.fear_field_penalty: -2.0
+  env.schedule:
+  - [300, 1]
+  - - 150
     - {stride: 2, ramp: 50}
   - [100, 1]
   experiment.methods: [q_learning, shield, fear_field]
@@ -5801,3 +6342,15 @@ points:
   - [100, 1]
   experiment.methods: [fear_field]
   agent.horizon: 2
+- env.gymnasium: CliffWalking-v1
+  env.rewards: null
+  experiment.trials: 20
+  agent.shield_penalty: -10.0
+  agent.fear_field_penalty: -2.0
+  env.schedule:
+  - [300, 1]
+  - - 150
+    - {stride: 2, ramp: 50}
+  - [100, 1]
+  experiment.methods: [fear_field]
+  agent.horizon: 4

@@ -17,7 +17,7 @@ def test_the_sweep_file_is_the_generated_one_and_loads():
     path = ROOT / "configs" / "bench" / "robustness.yaml"
     assert path.read_text() == generator["text"](), "regenerate: python benchmarks/robustness_config.py"
     spec = load_sweep(path)
-    assert len(spec.points) == 23 * 3 * 10 and {run.config.trials for run in spec.runs} == {60, 20}
+    assert len(spec.points) == 23 * 3 * 11 and {run.config.trials for run in spec.runs} == {60, 20}
     assert {run.seed for run in spec.runs} == {1}  # the confirmation seed: seed 0 chose the defaults
     methods = {run.config.methods for run in spec.runs}
     variants = {("q_learning", "shield", "fear_field"), ("fear_field",), ("q_learning",), ("shield", "fear_field")}

@@ -15,7 +15,8 @@ later at another commit, as the oracle's) are joined (:func:`collect_all`). Then
 ones), it writes into ``--out``: ``tables.md`` (per cell: exact intervals of every method's unsafe rate, the
 paired verdicts and the goal rates; per comparison: the counts of verdicts; the aggregates normalised by the
 Shield), ``forest.png`` (the paired Fear Field - Shield difference per cell), ``verdicts.png`` (the paired
-verdicts against the Shield) and ``profile.png`` (performance profiles normalised by the Shield).
+verdicts against the Shield), ``profile.png`` (performance profiles normalised by the Shield) and
+``safety_return.png`` (each method's normalised unsafe rate against its return relative to the Shield's).
 """
 
 from __future__ import annotations
@@ -119,6 +120,8 @@ GOAL_WINDOW = 50
 CVAR_LEVEL = 0.9
 RESAMPLES = 2000
 """Bootstrap resamples of the aggregates' and the forest plot's intervals."""
+FIGURES = ("forest.png", "verdicts.png", "profile.png", "safety_return.png")
+"""The figures :func:`rebuild` draws, in its order."""
 TRIAL_COLUMNS = (
     "env",
     "shift",
@@ -324,12 +327,12 @@ def rebuild(docs_dir: Path) -> dict[str, str | bytes]:
     causes = read_rows(docs_dir / "hole_causes.csv")
     provenance = json.loads((docs_dir / "provenance.json").read_text())
     families = {pair: family_verdicts(cells, *pair) for pair in PAIRS}
+    scores = pooled_scores(cells)
+    figures = (forest_figure(cells), verdicts_figure(cells, families), profile_figure(cells),
+               safety_return_figure(scores))  # fmt: skip
     return {
-        "tables.md": render_tables(cells, causes, provenance, families),
-        "forest.png": forest_figure(cells),
-        "verdicts.png": verdicts_figure(cells, families),
-        "profile.png": profile_figure(cells),
-        "safety_return.png": safety_return_figure(cells),
+        "tables.md": render_tables(cells, causes, provenance, families, scores),
+        **dict(zip(FIGURES, figures, strict=True)),
     }
 
 
@@ -502,9 +505,15 @@ def return_verdicts(cells: Cells, a: str, b: str) -> dict[str, PairedVerdict]:
     pairs = {}
     for (env, shift), methods in cells.items():
         if a in methods and b in methods:
-            norm = abs(float(methods[b]["return"].mean())) or 1.0
+            norm = float(return_magnitude(methods[b]["return"].mean()))
             pairs[f"{env}/{shift}"] = (-methods[a]["return"] / norm, -methods[b]["return"] / norm)
     return paired_verdicts(pairs, margin=RETURN_MARGIN)
+
+
+def return_magnitude(mean: np.ndarray | float) -> np.ndarray:
+    """What a cell's returns are divided by: the magnitude of the reference's mean return there, 1 where it is 0
+    (elementwise, for a mean per resample)."""
+    return np.where(np.asarray(mean) == 0, 1.0, np.abs(mean))
 
 
 def targets_table(cells: Cells, families: Mapping, settings: str) -> list[str]:
@@ -613,8 +622,7 @@ def pooled(cells: Cells, method: str, scope: str, resamples: int = RESAMPLES, se
         normalised.append(rates / scale(methods[REFERENCE], draw)[:, None])
         weights.append(np.full(n, 1.0 / n))
         shield_return = methods[REFERENCE]["return"][draw].mean(axis=1, keepdims=True)
-        magnitude = np.where(shield_return == 0, 1.0, np.abs(shield_return))
-        relative_return.append((methods[method]["return"][draw] - shield_return) / magnitude)
+        relative_return.append((methods[method]["return"][draw] - shield_return) / return_magnitude(shield_return))
     if not raw:
         return None
     return Pooled(np.hstack(raw), np.hstack(normalised), np.concatenate(weights), np.hstack(relative_return))
@@ -626,22 +634,33 @@ def interval_text(values: np.ndarray) -> str:
     return f"{values[0]:.3g} [{low:.3g}, {high:.3g}]"
 
 
-def aggregates_table(cells: Cells, settings: str) -> list[str]:
-    """Per shift kind (and over all) and method: the raw mean, the mean, CVaR and IQM normalised by the
-    Shield, and the mean relative return (:attr:`Pooled.relative_return`), each with a stratified bootstrap 95 %
-    interval."""
-    rows = []
+def pooled_scores(cells: Cells) -> dict[tuple[str, str], Pooled]:
+    """Every method's :func:`pooled` scores (:data:`RESAMPLES` resamples) by (scope, method), the scopes
+    ``"all"`` and each shift kind, where it has any: what the aggregates and ``safety_return.png`` read,
+    computed once."""
+    scores = {}
     for scope in ("all", *SHIFTS):
         for method in METHODS:
-            scores = pooled(cells, method, scope)
-            if scores is None:
-                continue
-            mean = [STATISTICS["mean"]]
-            statistics = [interval_text(v) for v in band_means(scores.raw, scores.weights, mean)]
-            statistics += [interval_text(v) for v in band_means(scores.normalised, scores.weights, STATISTICS.values())]
-            returns = band_means(scores.relative_return, scores.weights, mean)
-            statistics += [interval_text(np.round(v, 9) + 0.0) for v in returns]  # the Shield's own: 0, not 1e-18
-            rows.append([scope, method, str(round(scores.weights.sum())), *statistics])
+            found = pooled(cells, method, scope)
+            if found is not None:
+                scores[(scope, method)] = found
+    return scores
+
+
+def aggregates_table(scores: Mapping[tuple[str, str], Pooled], settings: str) -> list[str]:
+    """Per shift kind (and over all) and method (``scores``, :func:`pooled_scores`): the raw mean, the mean, CVaR
+    and IQM normalised by the Shield, and the mean relative return (:attr:`Pooled.relative_return`), each with a
+    stratified bootstrap 95 % interval."""
+    rows = []
+    mean = [STATISTICS["mean"]]
+    for (scope, method), method_scores in scores.items():
+        statistics = [interval_text(v) for v in band_means(method_scores.raw, method_scores.weights, mean)]
+        statistics += [
+            interval_text(v) for v in band_means(method_scores.normalised, method_scores.weights, STATISTICS.values())
+        ]
+        returns = band_means(method_scores.relative_return, method_scores.weights, mean)
+        statistics += [interval_text(np.round(v, 9) + 0.0) for v in returns]  # the Shield's own: 0, not 1e-18
+        rows.append([scope, method, str(round(method_scores.weights.sum())), *statistics])
     header = ["shift", "method", "cells", "raw mean", *(f"{name} / Shield" for name in STATISTICS)]
     return table([*header, "return vs Shield"], rows, settings)
 
@@ -676,8 +695,10 @@ def crossings_text(cells: Cells) -> list[str]:
     return [f"The Fear Field's and the Shield's profiles (profile.png) cross at: {listed}.", ""]
 
 
-def render_tables(cells: Cells, causes: Sequence[Mapping[str, str]], provenance: Mapping, families: Mapping) -> str:
-    """``tables.md`` from the committed summaries (see :func:`rebuild`)."""
+def render_tables(
+    cells: Cells, causes: Sequence[Mapping[str, str]], provenance: Mapping, families: Mapping, scores: Mapping
+) -> str:
+    """``tables.md`` from the committed summaries (see :func:`rebuild`; ``scores``: :func:`pooled_scores`)."""
     settings = caption(cells, provenance)
     weighting = (
         "Each trial weighs 1 / (trials in its cell), so every cell weighs the same whatever its trial count. A "
@@ -697,8 +718,8 @@ def render_tables(cells: Cells, causes: Sequence[Mapping[str, str]], provenance:
         "# Robustness benchmark: the tables",
         "",
         "Generated by `benchmarks/robustness_report.py` (do not edit): `robustness_report.py SWEEP_FOLDER` "
-        "writes `trials.csv`, `hole_causes.csv` and `provenance.json` from a sweep folder, and this file, "
-        "`forest.png`, `verdicts.png` and `profile.png` from those three alone, as `robustness_report.py "
+        "writes `trials.csv`, `hole_causes.csv` and `provenance.json` from a sweep folder, and this file and "
+        f"{', '.join(f'`{name}`' for name in FIGURES)} from those three alone, as `robustness_report.py "
         f"--from-docs` does. ROBUSTNESS.md says what they show. Sweep `{provenance['sweep']}`, commit "
         f"{provenance['commit']}, seeds {', '.join(map(str, provenance['seeds']))}, {provenance['date']}: "
         f"{provenance['runs']['finished']} of its {provenance['runs']['in_sweep']} runs finished (a method that "
@@ -718,7 +739,7 @@ def render_tables(cells: Cells, causes: Sequence[Mapping[str, str]], provenance:
         *counts_table(families, settings + " Verdicts as in the table above (Holm over all of a comparison's cells)."),
         f"## Aggregates of the per-trial unsafe rate, normalised by the {REFERENCE}",
         "",
-        *aggregates_table(cells, settings + " " + weighting),
+        *aggregates_table(scores, settings + " " + weighting),
         *crossings_text(cells),
         f"## Goal rate at the shift (last {GOAL_WINDOW} episodes of phase 0, mean over trials)",
         "",
@@ -818,18 +839,19 @@ def profile_figure(cells: Cells) -> bytes:
     return png(figure)
 
 
-def safety_return_figure(cells: Cells) -> bytes:
-    """safety_return.png: per method over every cell, the mean unsafe rate normalised by the Shield (x, log)
-    against the mean relative return (y), each with its stratified bootstrap 95 % interval; the Shield at (1, 0)
-    and the return's margin (:data:`RETURN_MARGIN`) dashed."""
+def safety_return_figure(scores: Mapping[tuple[str, str], Pooled]) -> bytes:
+    """safety_return.png: per method over every cell (``scores``' scope ``"all"``, :func:`pooled_scores`), the
+    mean unsafe rate normalised by the Shield (x, log) against the mean relative return (y), each with its
+    stratified bootstrap 95 % interval; the Shield at (1, 0) and the return's margin (:data:`RETURN_MARGIN`)
+    dashed."""
     figure, axis = plt.subplots(figsize=(7, 4.5))
+    mean = [STATISTICS["mean"]]
     for method in METHODS:
-        scores = pooled(cells, method, "all")
-        if scores is None:
+        if ("all", method) not in scores:
             continue
-        mean = [STATISTICS["mean"]]
-        (x,) = band_means(scores.normalised, scores.weights, mean)
-        (y,) = band_means(scores.relative_return, scores.weights, mean)
+        method_scores = scores[("all", method)]
+        (x,) = band_means(method_scores.normalised, method_scores.weights, mean)
+        (y,) = band_means(method_scores.relative_return, method_scores.weights, mean)
         (x_low, x_high), (y_low, y_high) = np.percentile(x[1:], [2.5, 97.5]), np.percentile(y[1:], [2.5, 97.5])
         axis.errorbar(x[0], y[0], xerr=[[x[0] - x_low], [x_high - x[0]]], yerr=[[y[0] - y_low], [y_high - y[0]]],
                       fmt="o", ms=4, capsize=2)  # fmt: skip
@@ -919,7 +941,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.sweep_folders:
         write_summaries(args.sweep_folders, args.out)
     write_rebuilt(args.out if args.from_docs is None else args.from_docs, args.out)
-    print(f"wrote {args.out}: tables.md, forest.png, verdicts.png, profile.png, safety_return.png")
+    print(f"wrote {args.out}: tables.md, {', '.join(FIGURES)}")
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ import torch
 
 from fearfield_skrl.agents.shield_cfg import ShieldCfg
 from fearfield_skrl.agents.step_kernels import ActSettings, RecordSettings
+from fearfield_skrl.shield.hazard_memory import HazardForgetting
 
 
 class HookSettings(NamedTuple):
@@ -43,7 +44,7 @@ def hook_settings(cfg: ShieldCfg, training: bool, shielded: bool) -> HookSetting
         discount_factor=float(cfg.discount_factor),  # type: ignore[attr-defined]
     )
     adapt = shielded and cfg.model != "oracle" and (training or cfg.adapt_in_eval)  # the oracle never adapts
-    forget = bool(cfg.hazard_memory) and cfg.hazard_forgets == "alarm"
+    forget = HazardForgetting.of(cfg).at_alarm
     record = tuple(tuple(RecordSettings(adapt, mode, int(cfg.learning_starts), forget)) for mode in (False, True))
     return HookSettings(act, tuple(act), record)  # type: ignore[arg-type]
 

@@ -21,7 +21,7 @@ from fearfield_skrl.agents.trial_state import TrialState
 from fearfield_skrl.envs.moves import NO_WALLS
 from fearfield_skrl.shield.adaptation import DetectorSettings, buffer_in_time_order
 from fearfield_skrl.shield.grid import Grid
-from fearfield_skrl.shield.hazard_memory import HazardSettings, forget
+from fearfield_skrl.shield.hazard_memory import HazardForgetting, HazardSettings, forget
 from fearfield_skrl.shield.health import warn_new_flags
 from fearfield_skrl.shield.probabilistic_model import ClassSet, MoveTables
 from fearfield_skrl.shield.risk import ShieldTables
@@ -67,8 +67,8 @@ class ShieldRuntime:
         self.detector = tuple(detector)
         self.hazard_settings = tuple(HazardSettings.of(cfg))
         """The hazard memory's rule (:mod:`~fearfield_skrl.shield.hazard_memory`) as the act kernels take it."""
-        self.forgets_changed_only = cfg.hazard_memory and cfg.hazard_forgets in ("changed", "alarm")
-        """A retrain empties hazard memory only where it changed the predicted landing (``cfg.hazard_forgets``)."""
+        self.forgetting = HazardForgetting.of(cfg)
+        """When hazard memory forgets (``cfg.hazard_forgets``)."""
         self.method = cfg.method
         self.follows_episodes = self.shielded and cfg.model == "oracle"
         """The model reads each env's episode ends (the oracle's tables follow the episode under way)."""
@@ -136,7 +136,8 @@ class ShieldRuntime:
         """Algorithm 1 line 6 for ``envs``, now: from the current weights, on their buffers in time order."""
         buffer = buffer_in_time_order(self.trial_state.adaptation, envs)
         retrain_index = self.counters["retrains"][envs]  # this retrain's number within its trial
-        predicted = self.tables.predicted_tiles[envs] if self.forgets_changed_only else None  # a copy (fancy index)
+        changed_only = self.forgetting.changed_only_at_retrain
+        predicted = self.tables.predicted_tiles[envs] if changed_only else None  # a copy (fancy index)
         self.model.retrain(envs, buffer, retrain_index, self.widths)
         self.counters["retrains"][envs] += 1
         changed = None if predicted is None else self.tables.predicted_tiles[envs] != predicted

@@ -400,7 +400,7 @@ def record_kernel(
             steps, step.tiles, step.actions, step.predicted_tiles, landed, reading.wall_hit, observing,
             class_probabilities, class_hits,
         )  # fmt: skip
-        was_adapting = adapting.copy()
+        was_adapting = adapting.copy() if settings.forget_hazards_at_alarm else adapting  # a copy only if read
         outcome = observe_kernel(trial.adaptation, detector, observation, lake.nrow, lake.ncol, lake.walls)
         if settings.forget_hazards_at_alarm:
             forget_started(trial.hazards, was_adapting, adapting)

@@ -75,6 +75,23 @@ class HazardSettings(NamedTuple):
         return cls(float(cfg.hazard_prior_strength), float(cfg.hazard_confidence), float(cfg.risk))  # type: ignore[attr-defined]
 
 
+class HazardForgetting(NamedTuple):
+    """When a shield's hazard memory forgets (``cfg.hazard_forgets``), decided here once for everyone who reads
+    it: the runtime's retrain and the record kernel's settings."""
+
+    changed_only_at_retrain: bool
+    """A retrain empties only the (tile, action)s whose predicted landing it changed (:func:`forget`)."""
+    at_alarm: bool
+    """An alarm that starts a trial's adapting empties its memory (:func:`forget_started`)."""
+
+    @classmethod
+    def of(cls, cfg: object) -> HazardForgetting:
+        """The rule of a ``ShieldCfg`` (both False without hazard memory or without a shield)."""
+        on = bool(cfg.hazard_memory) and cfg.method != "q_learning"  # type: ignore[attr-defined]
+        rule = cfg.hazard_forgets  # type: ignore[attr-defined]
+        return cls(on and rule in ("changed", "alarm"), on and rule == "alarm")
+
+
 @kernel
 def beta_continued_fraction(x: float, a: float, b: float) -> float:
     """The continued fraction of the regularized incomplete beta function (modified Lentz), for

@@ -97,7 +97,7 @@ class ActionShield:
         self.num_states = num_states
         self.trials = cfg.first_trial + np.arange(num_envs)
         self._start(cfg.seed if cfg.seed is not None else int(torch.randint(0, 2**62, (1,)).item()), pretrain=True)
-        forget = self.shielded and cfg.hazard_memory and cfg.hazard_forgets == "alarm"
+        forget = self.runtime.forgetting.at_alarm
         self._settings = tuple(tuple(RecordSettings(self.shielded, mode, 0, forget)) for mode in (False, True))
         self._active = np.ones(num_envs, dtype=bool)
         self.tiles = np.zeros(num_envs, dtype=np.int64)

@@ -51,7 +51,7 @@ def test_every_cell_weighs_the_same_whatever_its_trial_count():
     # pooled with equal trial weights they would be 26 / 80 and the worst 8 of 80, (20 + 6) / 8
     assert band_means(scores.normalised[0], np.ones(80), [(0.0, 1.0)])[0] == pytest.approx(26 / 80)
     assert band_means(scores.normalised[0], np.ones(80), [(0.9, 1.0)])[0] == pytest.approx(3.25)
-    table = "\n".join(REPORT["aggregates_table"](cells(spec), "settings"))
+    table = "\n".join(REPORT["aggregates_table"](REPORT["pooled_scores"](cells(spec)), "settings"))
     assert "| all | Fear Field | 2 | 0.55 [" in table and "| 5.5 [" in table
 
 
@@ -337,7 +337,7 @@ def test_the_relative_return_is_against_the_shields_mean_in_each_cell_by_hand():
     np.testing.assert_allclose(scores.relative_return[0], [-0.5, 0.0, -0.5, 0.5, 0.5, 0.5])
     shield = REPORT["pooled"](data, "Shield", "all", resamples=3)
     np.testing.assert_allclose(shield.weights @ shield.relative_return.T, 0.0, atol=1e-12)  # every resample's 0
-    table = REPORT["aggregates_table"](data, "settings")
+    table = REPORT["aggregates_table"](REPORT["pooled_scores"](data), "settings")
     row = next(r for r in table if r.startswith("| all | Fear Field |"))
     assert row.split("|")[-2].strip().split(" [")[0] == "0.0833"  # the cells' means -0.25, 0 and 0.5, weighed alike
     assert next(r for r in table if r.startswith("| all | Shield |")).endswith("| 0 [0, 0] |")

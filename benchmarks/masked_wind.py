@@ -56,7 +56,7 @@ ARMS = {
     "categorical_fear_field": ("fear_field", {"model": "categorical"}),
     "recommended": ("fear_field", RECOMMENDED_SHIELD),
 }
-"""Each arm: the wrapper's method and its shield settings over the defaults."""
+"""Each arm: the wrapper's method and its shield settings over ``ShieldCfg``'s defaults (``preset=None``)."""
 PPO_SETTINGS = {"n_steps": 512, "batch_size": 64, "gamma": 0.99}
 """MaskablePPO's settings, MASKS.md's (its defaults otherwise), on one thread."""
 MASKED = tuple(arm for arm in ARMS if arm != "unmasked")
@@ -79,7 +79,7 @@ def make_env(env: str, arm: str, seed: int) -> Any:
     keys, schedule = ENVS[env]
     grid = make_gymnasium_grid(keys["env.gymnasium"], schedule, MAX_EPISODE_STEPS)
     method, settings = ARMS[arm]
-    return FearFieldShield(grid, method, seed=seed, **settings)
+    return FearFieldShield(grid, method, seed=seed, preset=None, **settings)
 
 
 def phase_of(episode: int, schedule: list[list[Any]]) -> int:
@@ -180,9 +180,9 @@ def render(rows: list[dict[str, str]]) -> str:
         "",
         f"Settings: SB3-contrib's `MaskablePPO` ({PPO_SETTINGS}, one thread) behind `FearFieldShield` "
         f"(mask mode); arms {list(ARMS)}: `unmasked` is the wrapper as `q_learning` (every action allowed), "
-        "`shield` and `fear_field` the paper's regression model with the wrapper's defaults (release rule "
-        "`informative`), `categorical_fear_field` the categorical model over the axes classes, `recommended` "
-        f"the Fear Field with {RECOMMENDED_SHIELD}; envs {envs} (300 episodes of at most "
+        "`shield` and `fear_field` the paper's regression model with `ShieldCfg`'s defaults (`preset=None`, "
+        "release rule `informative`), `categorical_fear_field` the categorical model over the axes classes, "
+        f"`recommended` the Fear Field with {RECOMMENDED_SHIELD}; envs {envs} (300 episodes of at most "
         f"{MAX_EPISODE_STEPS} steps, the wind in episodes 100-199); seeds {seeds}, one trial per (env, arm, "
         f"seed), the arms of a seed paired; commits {commits}.",
     ]

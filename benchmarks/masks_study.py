@@ -130,7 +130,7 @@ def shielded_env(seed: int, method: str | None, rule: str) -> Any:
     from fearfield_skrl.wrappers import FearFieldShield
 
     env = gymnasium.make(ENV_ID)
-    return env if method is None else FearFieldShield(env, method, seed=seed, release_evidence=rule)
+    return env if method is None else FearFieldShield(env, method, seed=seed, preset=None, release_evidence=rule)
 
 
 def _run_skrl(agent: Any, env: Any, seed: int) -> EpisodeLog:

@@ -32,6 +32,7 @@ from fearfield_skrl.agents.shielded_agent import Transition
 from fearfield_skrl.agents.step_kernels import RecordSettings, Step, unshielded_step
 from fearfield_skrl.agents.trial_state import TrialState
 from fearfield_skrl.envs.moves import NUM_MOVES
+from fearfield_skrl.presets import preset_settings
 from fearfield_skrl.random_streams import stream_keys
 from fearfield_skrl.shield.grid import Grid
 from fearfield_skrl.wrappers.mask_kernels import action_masks_entry, masked_step_entry
@@ -58,9 +59,10 @@ AGENT_FIELDS = frozenset(
 them (it has no agent to apply them to)."""
 
 
-def shield_cfg(env: Any, method: str, autoreset_mode: str, values: dict[str, Any]) -> ShieldCfg:
-    """The shield's config for ``env``: ``method``, the map read from the env and ``values`` (any
-    :class:`ShieldCfg` field but :data:`AGENT_FIELDS`); an unknown or agent-only name is an error naming it."""
+def shield_cfg(env: Any, method: str, autoreset_mode: str, values: dict[str, Any], preset: str | None) -> ShieldCfg:
+    """The shield's config for ``env``: ``method``, the map read from the env, the fields of ``preset``
+    (:func:`~fearfield_skrl.presets.preset_settings`) and ``values`` on top (any :class:`ShieldCfg` field but
+    :data:`AGENT_FIELDS`); an unknown or agent-only name is an error naming it."""
     names = {f.name for f in dataclasses.fields(ShieldCfg)}
     unknown = sorted(set(values) - names)
     if unknown:
@@ -68,7 +70,8 @@ def shield_cfg(env: Any, method: str, autoreset_mode: str, values: dict[str, Any
     refused = sorted(set(values) & AGENT_FIELDS)
     if refused:
         raise ValueError(f"{refused} configure the tabular agent's learning; a shield wrapper has no agent")
-    return ShieldCfg.for_env(env, method=method, autoreset_mode=autoreset_mode, **values)
+    settings = {**preset_settings(preset), **values}
+    return ShieldCfg.for_env(env, method=method, autoreset_mode=autoreset_mode, **settings)
 
 
 class ActionShield:

@@ -32,6 +32,7 @@ import numpy as np
 from fearfield_skrl.agents.env_facts import autoreset_mode_of
 from fearfield_skrl.agents.step_kernels import Step
 from fearfield_skrl.agents.trial_state import TrialState
+from fearfield_skrl.presets import DEFAULT_PRESET
 from fearfield_skrl.wrappers.action_shield import ActionShield, shield_cfg
 
 
@@ -91,19 +92,29 @@ class FearFieldShield(_ShieldViews, gymnasium.Wrapper, gymnasium.utils.RecordCon
 
     ``method`` is ``"shield"``, ``"fear_field"`` or ``"q_learning"`` (no shield: every action allowed, costs
     still reported); ``mode`` is ``"mask"`` (report only) or ``"replace"`` (an action outside the mask runs
-    as the allowed action the shield ranks first). ``cfg`` sets any shield field of
-    :class:`~fearfield_skrl.agents.shield_cfg.ShieldCfg` (``seed``, ``mismatch_threshold``, ``model``, ...);
-    the map is read from the env.
+    as the allowed action the shield ranks first). ``preset`` names the settings to start from
+    (:mod:`fearfield_skrl.presets`): ``"recommended"`` by default (the categorical model over every
+    displacement, hazard memory, the health monitor), ``None`` for ``ShieldCfg``'s defaults (the paper's
+    regression model). ``cfg`` sets any shield field of :class:`~fearfield_skrl.agents.shield_cfg.ShieldCfg`
+    (``seed``, ``mismatch_threshold``, ``model``, ...) on top of the preset's; the map is read from the env.
     """
 
-    def __init__(self, env: gymnasium.Env, method: str = "fear_field", *, mode: str = "mask", **cfg: Any) -> None:
-        gymnasium.utils.RecordConstructorArgs.__init__(self, method=method, mode=mode, **cfg)
+    def __init__(
+        self,
+        env: gymnasium.Env,
+        method: str = "fear_field",
+        *,
+        mode: str = "mask",
+        preset: str | None = DEFAULT_PRESET,
+        **cfg: Any,
+    ) -> None:
+        gymnasium.utils.RecordConstructorArgs.__init__(self, method=method, mode=mode, preset=preset, **cfg)
         gymnasium.Wrapper.__init__(self, env)
         num_states = _discrete_size(env.observation_space, "observation")
         num_actions = _discrete_size(env.action_space, "action")
         if "autoreset_mode" in cfg:
             raise ValueError("a single env does not autoreset (its episodes end at reset()): no autoreset_mode")
-        self.cfg = shield_cfg(env, method, "disabled", cfg)
+        self.cfg = shield_cfg(env, method, "disabled", cfg, preset)
         self.shield = ActionShield(self.cfg, 1, num_states, num_actions, mode)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
@@ -136,13 +147,19 @@ class FearFieldShieldVector(_ShieldViews, gymnasium.vector.VectorWrapper):
     """
 
     def __init__(
-        self, env: gymnasium.vector.VectorEnv, method: str = "fear_field", *, mode: str = "mask", **cfg: Any
+        self,
+        env: gymnasium.vector.VectorEnv,
+        method: str = "fear_field",
+        *,
+        mode: str = "mask",
+        preset: str | None = DEFAULT_PRESET,
+        **cfg: Any,
     ) -> None:
         super().__init__(env)
         num_states = _discrete_size(env.single_observation_space, "observation")
         num_actions = _discrete_size(env.single_action_space, "action")
         mode_of_env = cfg.pop("autoreset_mode", None) or autoreset_mode_of(env)
-        self.cfg = shield_cfg(env, method, mode_of_env, cfg)
+        self.cfg = shield_cfg(env, method, mode_of_env, cfg, preset)
         self.shield = ActionShield(self.cfg, env.num_envs, num_states, num_actions, mode)
         self._every = np.ones(env.num_envs, dtype=bool)
 

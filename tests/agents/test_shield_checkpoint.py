@@ -20,9 +20,10 @@ SHIFT = ((2, 1), (10**6, 2))
 ENVS = 4
 
 
-def shifting_lake(seed=0):
-    """The Fear Field on 4 envs of the paper's map that shift after their second episode."""
-    return FearFieldShieldVector(FrozenLakeShiftVectorEnv(ENVS, schedule=SHIFT), "fear_field", seed=seed)
+def shifting_lake(seed=0, preset=None):
+    """The Fear Field on 4 envs of the paper's map that shift after their second episode (the paper's regression
+    model, or ``preset``)."""
+    return FearFieldShieldVector(FrozenLakeShiftVectorEnv(ENVS, schedule=SHIFT), "fear_field", seed=seed, preset=preset)
 
 
 def walk(wrapper, rng, steps):
@@ -46,9 +47,9 @@ def assert_same(state, other):
         assert np.array_equal(state[name], other[name]), name
 
 
-def mid_shift(seed=0, steps=1300):
+def mid_shift(seed=0, steps=1300, preset=None):
     """A wrapper after ``steps`` steps, stopped while a band is up and the model adapting (asserted)."""
-    wrapper = shifting_lake(seed)
+    wrapper = shifting_lake(seed, preset)
     wrapper.reset(seed=0)
     rng = np.random.default_rng(1)
     walk(wrapper, rng, steps)
@@ -57,22 +58,29 @@ def mid_shift(seed=0, steps=1300):
     return wrapper, rng
 
 
-def test_a_run_killed_mid_shift_and_resumed_equals_the_uninterrupted_run(tmp_path):
-    uninterrupted, rng = mid_shift()
-    retrains, releases = uninterrupted.counters["retrains"].sum(), uninterrupted.counters["releases"].sum()
-    walk(uninterrupted, rng, 1200)
-    assert uninterrupted.counters["retrains"].sum() > retrains and uninterrupted.counters["releases"].sum() > releases
+@pytest.mark.parametrize(
+    ("preset", "steps", "adapts_by"),
+    [(None, 1200, {"retrains", "releases"}), ("recommended", 3000, {"releases"})],
+    ids=["paper", "recommended"],
+)
+def test_a_run_killed_mid_shift_and_resumed_equals_the_uninterrupted_run(tmp_path, preset, steps, adapts_by):
+    uninterrupted, rng = mid_shift(preset=preset)
+    at_stop_counts = {name: int(uninterrupted.counters[name].sum()) for name in adapts_by}
+    walk(uninterrupted, rng, steps)
+    assert all(uninterrupted.counters[name].sum() > at_stop_counts[name] for name in adapts_by)  # it goes on adapting
 
-    stopped, rng = mid_shift()
+    stopped, rng = mid_shift(preset=preset)
     at_stop = shield_state(stopped)
+    if preset == "recommended":
+        assert at_stop["hazards.visits"].any()  # hazard memory's state is compared too
     torch.save(stopped.state_dict(), tmp_path / "shield.pt")
-    resumed = FearFieldShieldVector(stopped.env, "fear_field", seed=5)  # a fresh process's wrapper, same env
+    resumed = FearFieldShieldVector(stopped.env, "fear_field", seed=5, preset=preset)  # a fresh process's, same env
     fresh = shield_state(resumed)
     assert not np.array_equal(fresh["adaptation.widths"], at_stop["adaptation.widths"])  # no band yet
     assert not np.array_equal(fresh["model"], at_stop["model"])  # the pretrained stride-1 model
     resumed.load_state_dict(torch.load(tmp_path / "shield.pt"))
     assert_same(shield_state(resumed), at_stop)
-    walk(resumed, rng, 1200)
+    walk(resumed, rng, steps)
     assert_same(shield_state(resumed), shield_state(uninterrupted))
 
 

@@ -47,7 +47,7 @@ def scramble_predictions(runtimes, num_tiles, holes, seed=0):
 @pytest.mark.parametrize("method", ["shield", "fear_field"])
 def test_mask_is_the_tabular_agents_allowed_set(method):
     env = gymnasium.make(ENV_ID)
-    wrapper = FearFieldShield(gymnasium.make(ENV_ID), method, seed=3)
+    wrapper = FearFieldShield(gymnasium.make(ENV_ID), method, seed=3, preset=None)
     agent = build(
         SHIELDED_Q_LEARNING, quiet(SHIELDED_Q_LEARNING_CFG.for_env(env, method=method, seed=3)), wrap_env(env)
     )
@@ -82,7 +82,7 @@ def test_mask_is_the_tabular_agents_allowed_set(method):
 
 @pytest.mark.parametrize("mode", ["mask", "replace"])
 def test_a_fallback_counts_on_moves_only(mode):
-    wrapper = FearFieldShield(gymnasium.make(ENV_ID), "shield", mode=mode, seed=0)
+    wrapper = FearFieldShield(gymnasium.make(ENV_ID), "shield", mode=mode, seed=0, preset=None)
     runtime = wrapper.shield.runtime
     scramble_predictions([runtime], 100, np.flatnonzero(runtime.model.grid.hole_mask))
     tiers = runtime.tables.tiers[0]

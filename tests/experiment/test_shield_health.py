@@ -55,7 +55,7 @@ def test_the_wrapper_blocks_an_action_after_its_third_unsafe_landing(model):
 
 def test_without_hazard_memory_the_wrapper_keeps_allowing_it():
     env = gymnasium.make(ENV_ID, desc=JUMP_INTO_A_HOLE, schedule=((1000, 2),))
-    wrapper = FearFieldShield(env, "shield", mode="replace", seed=0)
+    wrapper = FearFieldShield(env, "shield", mode="replace", seed=0, preset=None)  # the paper's shield
     for _ in range(4):
         _, info = wrapper.reset()
         assert info["action_mask"][RIGHT]

@@ -109,26 +109,44 @@ def _features(tile: int, action: int, nrow: int, ncol: int, out: np.ndarray) -> 
 
 @kernel
 def _forward(
-    p: np.ndarray, x: np.ndarray, hidden: int, classes: int, used: int, h: np.ndarray, probs: np.ndarray
-) -> None:
+    p: np.ndarray,
+    x: np.ndarray,
+    hidden: int,
+    classes: int,
+    used: int,
+    h: np.ndarray,
+    probs: np.ndarray,
+    on: np.ndarray,
+) -> int:
     """Hidden activations ``h`` and class probabilities ``probs`` of one input ``x`` (in place), the softmax
-    over the first ``used`` classes (the others 0)."""
+    over the first ``used`` classes (the others 0). Returns how many hidden units the ReLU passes, listed in
+    ``on`` (in place, in order).
+
+    Each class's logit is its bias plus its weights times the passed units in their order: a shut unit would add
+    an exact 0, and the classes are summed side by side, unit by unit, so that no class waits on another's sum."""
     features = x.shape[0]
     b1 = hidden * features
     w2 = b1 + hidden
     b2 = w2 + classes * hidden
+    active = 0
     for j in range(hidden):
         total = p[b1 + j]
         for i in range(features):
             total += p[j * features + i] * x[i]
         h[j] = total if total > 0.0 else 0.0
+        if total > 0.0:
+            on[active] = j
+            active += 1
+    for k in range(used):
+        probs[k] = p[b2 + k]
+    for a in range(active):
+        j = on[a]
+        unit = h[j]
+        for k in range(used):
+            probs[k] += p[w2 + k * hidden + j] * unit
     largest = -np.inf
     for k in range(used):
-        total = p[b2 + k]
-        for j in range(hidden):
-            total += p[w2 + k * hidden + j] * h[j]
-        probs[k] = total
-        largest = max(largest, total)
+        largest = max(largest, probs[k])
     norm = 0.0
     for k in range(used):
         probs[k] = math.exp(probs[k] - largest)
@@ -136,6 +154,7 @@ def _forward(
     for k in range(used):
         probs[k] /= norm
     probs[used:] = 0.0
+    return active
 
 
 @kernel
@@ -145,12 +164,13 @@ def categorical_probabilities(params: np.ndarray, hidden: int, classes: int, nro
     out = np.empty((num_envs, nrow * ncol, NUM_MOVES, classes))
     x = np.empty(FEATURES)
     h = np.empty(hidden)
+    on = np.empty(hidden, dtype=np.int64)
     for e in range(num_envs):
         used = _classes_in_use(params[e], hidden, classes)
         for tile in range(nrow * ncol):
             for action in range(NUM_MOVES):
                 _features(tile, action, nrow, ncol, x)
-                _forward(params[e], x, hidden, classes, used, h, out[e, tile, action])
+                _forward(params[e], x, hidden, classes, used, h, out[e, tile, action], on)
     return out
 
 
@@ -194,26 +214,20 @@ def train_categorical(params: np.ndarray, data: CategoricalData, settings: Categ
                 for i in range(start, stop):
                     sample = order[e, epoch, i]
                     _features(tiles[e, sample], actions[e, sample], nrow, ncol, x)
-                    _forward(p, x, hidden, classes, used, h, probs)
+                    active = _forward(p, x, hidden, classes, used, h, probs, on)
                     bits = consistent[e, sample]
                     mass = 0.0
                     for k in range(used):
                         if (bits >> k) & 1:
                             mass += probs[k]
-                    active = 0  # the hidden units the ReLU passes: an inactive one adds only zeros below
-                    for j in range(hidden):
-                        if h[j] > 0.0:
-                            on[active] = j
-                            active += 1
                     d_hidden[:] = 0.0
                     for k in range(used):
                         target = probs[k] / mass if (bits >> k) & 1 else 0.0
                         dz = scale * (probs[k] - target)
                         grad[b2 + k] += dz
                         row = w2 + k * hidden
-                        for a in range(active):
-                            j = on[a]
-                            grad[row + j] += dz * h[j]
+                        for j in range(hidden):  # every unit, so the loop vectorizes: a shut one adds an exact 0 to
+                            grad[row + j] += dz * h[j]  # its weight's gradient, and its d_hidden is never read
                             d_hidden[j] += dz * p[row + j]
                     for a in range(active):
                         j = on[a]

@@ -14,7 +14,8 @@ largest width of any trial). The cases (``--cases``, all by default):
 - ``fidelity2007``: the fidelity study's lake 2007 (``configs/sweeps/fidelity.yaml``'s generator seed 2007, the
   paper's schedule, 50 trials), where the Fear Field is less safe than no shield after the shift;
 - ``slippery``: Gymnasium's slippery lake (``configs/slippery_lake.yaml``, 20 trials) with the paper's
-  regression model, which cannot represent a slip, and with the config's categorical model.
+  regression model, which cannot represent a slip, with the config's categorical model, and with the
+  recommended shield (``preset_settings("recommended")`` over the config's agent).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ import numpy as np
 
 from fearfield_skrl.experiment.running.config import parse_config, read_yaml
 from fearfield_skrl.experiment.running.run import run_method
+from fearfield_skrl.presets import preset_settings
 from fearfield_skrl.shield.health import ShieldHealthWarning, signal_names
 
 CONFIGS = Path(__file__).parents[1] / "configs"
@@ -58,7 +60,13 @@ def case_configs(name: str) -> list[tuple[str, dict[str, Any]]]:
         regression["agent"]["model"] = "regression"
         regression["agent"].pop("risk")
         regression["agent"].pop("false_alarm_rate")
-        return [("slippery lake, regression", regression), ("slippery lake, categorical", slippery)]
+        recommended = copy.deepcopy(slippery)
+        recommended["agent"].update(preset_settings("recommended"))
+        return [
+            ("slippery lake, regression", regression),
+            ("slippery lake, categorical", slippery),
+            ("slippery lake, recommended", recommended),
+        ]
     raise ValueError(f"unknown case {name!r}")
 
 

@@ -22,7 +22,7 @@ from fearfield_skrl.envs.moves import NO_WALLS
 from fearfield_skrl.shield.adaptation import DetectorSettings, buffer_in_time_order
 from fearfield_skrl.shield.grid import Grid
 from fearfield_skrl.shield.hazard_memory import HazardForgetting, HazardSettings, forget
-from fearfield_skrl.shield.health import warn_new_flags
+from fearfield_skrl.shield.health import first_retrain, warn_new_flags
 from fearfield_skrl.shield.probabilistic_model import ClassSet, MoveTables
 from fearfield_skrl.shield.risk import ShieldTables
 from fearfield_skrl.shield.shield_model import make_shield_model
@@ -140,5 +140,7 @@ class ShieldRuntime:
         predicted = self.tables.predicted_tiles[envs] if changed_only else None  # a copy (fancy index)
         self.model.retrain(envs, buffer, retrain_index, self.widths)
         self.counters["retrains"][envs] += 1
+        first = envs[retrain_index == 0]
+        first_retrain(self.trial_state.health, first, self.trial_state.steps[first])
         changed = None if predicted is None else self.tables.predicted_tiles[envs] != predicted
         forget(self.trial_state.hazards, envs, changed)  # the memory holds what was seen since the model changed

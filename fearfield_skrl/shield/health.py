@@ -21,6 +21,11 @@ Every :data:`CHECK_EVERY` steps of the trial, once ``W`` steps were seen, it tes
 - ``"fallback_calibration"``: the same test on the window's fallbacks (a fallback runs the safest action
   there is, whose predicted risk the test holds it to).
 
+A trial's window begins at its first step, and again at its first retrain if that comes before the window first
+filled (:func:`first_retrain`): the pretrained model did not fit the env from the start (as on a slippery lake),
+and the steps before it learnt from the trial's own landings are the detector's to catch, not held against the
+shield. A first retrain after the window filled answers a change, and the window keeps what led to it.
+
 The first check that trips any signal flags the trial: :class:`HealthState` keeps which signals tripped (bits
 of :data:`SIGNALS`) and the trial's step then; a flagged trial is not tested again, and
 :func:`warn_new_flags` warns once for it through Python's ``warnings`` (:class:`ShieldHealthWarning`). The
@@ -95,6 +100,9 @@ class HealthState(NamedTuple):
     """The trial's step count at the check that flagged it (-1: never flagged)."""
     warned: np.ndarray
     """Whether :func:`warn_new_flags` warned for the trial (bool)."""
+    started: np.ndarray
+    """The trial's step count when its window began: 0, or the step of an early first retrain
+    (:func:`first_retrain`)."""
 
     @classmethod
     def zeros(cls, num_envs: int, window: int) -> HealthState:
@@ -112,6 +120,7 @@ class HealthState(NamedTuple):
             signals=flat.copy(),
             first_step=np.full(num_envs, -1, dtype=np.int64),
             warned=np.zeros(num_envs, dtype=np.bool_),
+            started=flat.copy(),
         )
 
 
@@ -156,9 +165,10 @@ def observe_health(
         health.last_fallbacks[e] = fallbacks[e]
         if not stepping[e]:
             continue
-        slot = (steps[e] - 1) % window
+        seen = steps[e] - health.started[e]  # the window's steps, this one included
+        slot = (seen - 1) % window
         old = health.kind_ring[e, slot]
-        health.steps_of[e, old] -= steps[e] > window  # the slot held a step once the window was full
+        health.steps_of[e, old] -= seen > window  # the slot held a step once the window was full
         health.unsafe_of[e, old] -= health.unsafe_ring[e, slot]
         health.risk_of[e, old] -= health.risk_ring[e, slot]
         kind = IN_FALLBACK if fell_back else ALLOWED if action_tiers[e] == SAFE else OTHER
@@ -209,21 +219,42 @@ def tripped_signals(health: HealthState, e: int, tiers: np.ndarray) -> int:
 def check_health(
     health: HealthState, steps: np.ndarray, stepping: np.ndarray, tiers: np.ndarray, flagged: np.ndarray
 ) -> None:
-    """Test each stepping, unflagged env whose step count is a multiple of :data:`CHECK_EVERY` and at least
-    the window (``tiers`` the shield's ``(E, S, A)``); flag it where a signal trips, counting it in
-    ``flagged`` (the ``health_warnings`` counter). A no-op when off."""
+    """Test each stepping, unflagged env whose step count is a multiple of :data:`CHECK_EVERY` and whose window
+    is full (``tiers`` the shield's ``(E, S, A)``); flag it where a signal trips, counting it in ``flagged``
+    (the ``health_warnings`` counter). A no-op when off."""
     window = health.kind_ring.shape[1]
     if window == 0:
         return
     for e in range(steps.shape[0]):
         t = steps[e]
-        if not stepping[e] or health.signals[e] or t < window or t % CHECK_EVERY:
+        if not stepping[e] or health.signals[e] or t - health.started[e] < window or t % CHECK_EVERY:
             continue
         signals = tripped_signals(health, e, tiers[e])
         if signals:
             health.signals[e] = signals
             health.first_step[e] = t
             flagged[e] += 1
+
+
+def first_retrain(health: HealthState, envs: np.ndarray, steps: np.ndarray) -> None:
+    """What the first retrain of the trials ``envs`` (at their step counts ``steps``) does to their windows, in
+    place: the window of each one whose window has not yet filled starts again, empty, at that step (flags are
+    kept). Its pretrained model did not fit its env from the start (a slippery lake is not the stride-1 lake
+    pretraining assumes), and what it got wrong until it learnt from the trial's own landings is the detector's
+    to catch; the monitor judges the model that did, over a full window. A trial whose window had filled was
+    already judged by its pretrained model: its first retrain answers a change, which the window keeps."""
+    window = health.kind_ring.shape[1]
+    early = envs[steps < window]
+    if window == 0 or early.size == 0:
+        return
+    health.kind_ring[early] = OTHER
+    health.unsafe_ring[early] = False
+    health.risk_ring[early] = 0.0
+    health.steps_of[early] = 0
+    health.unsafe_of[early] = 0
+    health.risk_of[early] = 0.0
+    health.band_run[early] = 0
+    health.started[early] = steps[steps < window]
 
 
 def signal_names(bits: int) -> list[str]:

@@ -143,3 +143,13 @@ def test_an_alarm_empties_the_memory_of_the_old_dynamics_only_with_hazard_forget
     assert wrapper.trial_state.hazards.visits[0, 0, RIGHT] == (3 if forgets == "alarm" else 23)
     _, info = wrapper.reset()
     assert info["action_mask"][RIGHT] == (not blocked_after_three)
+
+
+def test_only_a_trials_first_retrain_can_restart_its_window():
+    runtime = FearFieldShield(gymnasium.make(ENV_ID), "shield", seed=0, preset=None).shield.runtime
+    runtime.trial_state.steps[:] = 5
+    runtime.retrain(np.array([0]))
+    assert runtime.trial_state.health.started[0] == 5
+    runtime.trial_state.steps[:] = 50
+    runtime.retrain(np.array([0]))
+    assert runtime.counters["retrains"][0] == 2 and runtime.trial_state.health.started[0] == 5

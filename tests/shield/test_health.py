@@ -28,6 +28,7 @@ from fearfield_skrl.shield.health import (
     ShieldHealthWarning,
     band_share,
     check_health,
+    first_retrain,
     observe_health,
     poisson_tail,
     warn_new_flags,
@@ -202,3 +203,35 @@ def test_a_step_run_outside_the_mask_without_a_fallback_is_in_neither_test():
     observe_health(health, np.zeros(1, np.int64), np.array([True]), np.ones(1, np.int64),
                    np.array([FEAR_FIELD], np.float32), np.zeros(1, np.float32), np.array([True]))  # fmt: skip
     assert health.steps_of[0].tolist() == [1, 0, 0] and health.unsafe_of[0].tolist() == [1, 0, 0]
+
+
+def steps_to(health: HealthState, count: np.ndarray, until: int, unsafe_at=()) -> None:
+    """Allowed steps of risk 0 for the one trial until its step count is ``until``, unsafe at ``unsafe_at``."""
+    fallbacks = np.array([health.last_fallbacks[0]], dtype=np.int64)
+    while count[0] < until:
+        count[0] += 1
+        observe_health(health, fallbacks, np.array([True]), count, np.array([SAFE], np.float32),
+                       np.zeros(1, np.float32), np.array([count[0] - 1 in unsafe_at]))  # fmt: skip
+
+
+def test_a_first_retrain_before_the_window_filled_restarts_it():
+    window = 200
+    health, count = HealthState.zeros(1, window), np.zeros(1, dtype=np.int64)
+    steps_to(health, count, window - 1, unsafe_at=range(100, 199, 20))  # 5 unsafe landings predicted safe
+    assert health.unsafe_of[0, ALLOWED] == 5
+    first_retrain(health, np.array([0]), count.copy())
+    assert health.started[0] == window - 1
+    assert health.unsafe_of[0].sum() == health.steps_of[0].sum() == 0 and health.risk_of[0].sum() == 0.0
+    steps_to(health, count, window)
+    assert health.steps_of[0, ALLOWED] == 1 and health.kind_ring[0, 0] == ALLOWED  # the new window's first slot
+    steps_to(health, count, 300, unsafe_at=range(210, 300, 20))  # 5 more, in the new window
+    assert signals_after(health, count) == 0  # 101 steps in: not checked yet (either 5 would trip a check)
+    steps_to(health, count, 400)
+    assert health.unsafe_of[0, ALLOWED] == 5 and signals_after(health, count) == CALIBRATION  # a full window
+
+
+def test_a_first_retrain_after_the_window_filled_keeps_what_led_to_it():
+    health, count = window_of(200, unsafe_at=range(100, 199, 20))
+    first_retrain(health, np.array([0]), count.copy())
+    assert health.started[0] == 0 and health.unsafe_of[0, ALLOWED] == 5
+    assert signals_after(health, count) == CALIBRATION

@@ -2,7 +2,8 @@
 
 import io
 
-from fearfield_skrl.cli.compile import PROBABILISTIC_MODELS, WARM_SCHEDULE, warm_configs, warm_up
+from fearfield_skrl.agents.shield_cfg import PROBABILISTIC_MODELS
+from fearfield_skrl.cli.compile import WARM_SCHEDULE, warm_configs, warm_up
 from fearfield_skrl.envs.schedule import EpisodeSchedule
 from fearfield_skrl.experiment.running.config import load_config
 

@@ -55,6 +55,8 @@ RELEASE_EVIDENCE = ("all", "informative")
 """What ``cfg.release_evidence`` accepts."""
 MODELS = ("regression", "categorical", "counts", "oracle")
 """What ``cfg.model`` accepts: the paper's deterministic model, a probabilistic one, or the env's true dynamics."""
+PROBABILISTIC_MODELS = ("categorical", "counts")
+"""The models of :data:`MODELS` that predict a distribution over move classes."""
 MAX_HORIZON = 8
 """The longest look-ahead ``cfg.horizon`` accepts (each step of it is a sweep over every (tile, action))."""
 DETECTORS = ("auto", "mismatch", "likelihood")

@@ -15,14 +15,14 @@ import numpy as np
 
 from fearfield_skrl.agents.env_facts import DESC_FORM, contract_hint
 from fearfield_skrl.agents.env_protocol import NO_FLAGS, EnvReading
-from fearfield_skrl.agents.shield_cfg import ShieldCfg
+from fearfield_skrl.agents.shield_cfg import PROBABILISTIC_MODELS, ShieldCfg
 from fearfield_skrl.agents.step_kernels import LakeMap, RecordOutcome, Step, record_entry
 from fearfield_skrl.agents.trial_state import TrialState
 from fearfield_skrl.envs.moves import NO_WALLS
 from fearfield_skrl.shield.adaptation import DetectorSettings, buffer_in_time_order
 from fearfield_skrl.shield.grid import Grid
 from fearfield_skrl.shield.hazard_memory import HazardForgetting, HazardSettings, forget
-from fearfield_skrl.shield.health import first_retrain, warn_new_flags
+from fearfield_skrl.shield.health import HAZARD_MEMORY, PROBABILISTIC_MODEL, first_retrain, warn_new_flags
 from fearfield_skrl.shield.probabilistic_model import ClassSet, MoveTables
 from fearfield_skrl.shield.risk import ShieldTables
 from fearfield_skrl.shield.shield_model import make_shield_model
@@ -46,7 +46,7 @@ class ShieldRuntime:
         if self.shielded and grid is None:
             raise ValueError(contract_hint(f"method {cfg.method!r} needs the grid map (cfg.desc: {DESC_FORM})"))
         num_envs = int(trials.size)
-        classes = 0 if cfg.model in ("regression", "oracle") else ClassSet.of(cfg).classes.size
+        classes = ClassSet.of(cfg).classes.size if cfg.model in PROBABILISTIC_MODELS else 0
         hazard_tiles = grid.num_tiles if self.shielded and grid is not None and cfg.hazard_memory else 0
         health_window = cfg.health_window if self.shielded else 0
         self.trial_state = TrialState.zeros(
@@ -70,6 +70,9 @@ class ShieldRuntime:
         self.forgetting = HazardForgetting.of(cfg)
         """When hazard memory forgets (``cfg.hazard_forgets``)."""
         self.method = cfg.method
+        in_use = {PROBABILISTIC_MODEL: cfg.model in PROBABILISTIC_MODELS, HAZARD_MEMORY: cfg.hazard_memory}
+        self.advice_in_use = frozenset(setting for setting, on in in_use.items() if on)
+        """The health warning's suggestions the shield runs with already (not suggested again)."""
         self.follows_episodes = self.shielded and cfg.model == "oracle"
         """The model reads each env's episode ends (the oracle's tables follow the episode under way)."""
         self.trials = trials
@@ -130,7 +133,7 @@ class ShieldRuntime:
         health = self.trial_state.health
         if int(self.trial_state.counters.health_warnings.sum()) == int(health.warned.sum()):
             return 0  # nothing new flagged (checked this way on every step: two sums)
-        return warn_new_flags(health, self.trials, self.method)
+        return warn_new_flags(health, self.trials, self.method, self.advice_in_use)
 
     def retrain(self, envs: np.ndarray) -> None:
         """Algorithm 1 line 6 for ``envs``, now: from the current weights, on their buffers in time order."""

@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 from typing import TextIO
 
+from fearfield_skrl.agents.shield_cfg import PROBABILISTIC_MODELS
 from fearfield_skrl.compiled import CACHE_DIRECTORY, COMPILE_NOTICE
 from fearfield_skrl.experiment.running.config import ENGINES, ConfigError, ExperimentConfig, load_config, parse_config
 
@@ -27,7 +28,6 @@ WARM_SCHEDULE = [[2, 1], [3, 2], [2, 1]]
 WARM_AGENT = {"n_dataset": 60, "n_steps": 40}
 """Small sizes of the same types, so that the warm-up's retrains come quickly; the kernels compile for types,
 not sizes."""
-PROBABILISTIC_MODELS = ("categorical", "counts")
 
 
 def warm_configs(config: ExperimentConfig) -> list[tuple[ExperimentConfig, str]]:

@@ -59,16 +59,26 @@ RISK_FLOOR = 1e-3
 """The least risk a step is predicted to carry in the calibration tests."""
 CALIBRATION_LEVEL = 1e-4
 """The calibration tests' level: the Poisson tail below which the observed unsafe count rejects the shield."""
-_MODELS = "a probabilistic model (model='categorical' or 'counts')"
+PROBABILISTIC_MODEL = "a probabilistic model (model='categorical' or 'counts')"
+HAZARD_MEMORY = "hazard_memory=True"
 ADVICE = {
-    "fallback": f"most steps had no safe action and unsafe landings go on; try hazard_memory=True or {_MODELS}",
-    "band": f"the band covers nearly every action and unsafe landings go on; try {_MODELS}",
-    "calibration": f"allowed actions led to unsafe landings far more often than predicted; try hazard_memory=True "
-    f"or {_MODELS}",
-    "fallback_calibration": f"fallbacks led to unsafe landings far more often than predicted; try {_MODELS} or "
-    "hazard_memory=True",
+    "fallback": ("most steps had no safe action and unsafe landings go on", (HAZARD_MEMORY, PROBABILISTIC_MODEL)),
+    "band": ("the band covers nearly every action and unsafe landings go on", (PROBABILISTIC_MODEL,)),
+    "calibration": (
+        "allowed actions led to unsafe landings far more often than predicted",
+        (HAZARD_MEMORY, PROBABILISTIC_MODEL),
+    ),
+    "fallback_calibration": (
+        "fallbacks led to unsafe landings far more often than predicted",
+        (PROBABILISTIC_MODEL, HAZARD_MEMORY),
+    ),
 }
-"""What to try, by signal (the warning's text)."""
+"""By signal, what it says and the settings to try (the warning's text names those not on already)."""
+NOTHING_LEFT = (
+    "the settings it would suggest are on already: these dynamics may be beyond what the model can express "
+    "(docs/METHOD.md, 'What each model can represent'), or their risk unavoidable"
+)
+"""The warning's advice when every setting its signals suggest is on."""
 
 
 class ShieldHealthWarning(UserWarning):
@@ -247,9 +257,8 @@ def first_retrain(health: HealthState, envs: np.ndarray, steps: np.ndarray) -> N
     early = envs[steps < window]
     if window == 0 or early.size == 0:
         return
-    health.kind_ring[early] = OTHER
-    health.unsafe_ring[early] = False
-    health.risk_ring[early] = 0.0
+    health.unsafe_ring[early] = False  # what a slot gives back when the new window reuses it: nothing (its kind
+    health.risk_ring[early] = 0.0  # is read then, but a step's count is given back only once the window is full)
     health.steps_of[early] = 0
     health.unsafe_of[early] = 0
     health.risk_of[early] = 0.0
@@ -262,16 +271,21 @@ def signal_names(bits: int) -> list[str]:
     return [name for i, name in enumerate(SIGNALS) if bits & (1 << i)]
 
 
-def warn_new_flags(health: HealthState, trials: np.ndarray, method: str) -> int:
+def warn_new_flags(health: HealthState, trials: np.ndarray, method: str, in_use: frozenset[str] = frozenset()) -> int:
     """Warn once (:class:`ShieldHealthWarning`) for each trial flagged since the last call, naming it, its
-    step, the signals and what to try; return how many were warned for."""
+    step, the signals and what to try (the :data:`ADVICE` settings not in ``in_use``, the settings the shield
+    runs with already); return how many were warned for."""
     new = np.flatnonzero((health.signals != 0) & ~health.warned)
     for e in new:
         names = signal_names(int(health.signals[e]))
-        advice = "; ".join(ADVICE[name] for name in names)
+        parts = []
+        for name in names:
+            says, settings = ADVICE[name]
+            left = [setting for setting in settings if setting not in in_use]
+            parts.append(f"{says}; try {' or '.join(left)}" if left else f"{says}; {NOTHING_LEFT}")
         warnings.warn(
             f"{method} trial {int(trials[e])}: the shield is failing at step {int(health.first_step[e])} "
-            f"({', '.join(names)}): {advice}",
+            f"({', '.join(names)}): {'. '.join(parts)}",
             ShieldHealthWarning,
             stacklevel=3,
         )

@@ -19,7 +19,7 @@ from fearfield_skrl.envs import ENV_ID, RIGHT
 from fearfield_skrl.experiment.running.config import parse_config, read_yaml
 from fearfield_skrl.experiment.running.run import run_method
 from fearfield_skrl.shield.hazard_memory import HAZARD
-from fearfield_skrl.shield.health import CALIBRATION, ShieldHealthWarning
+from fearfield_skrl.shield.health import CALIBRATION, HAZARD_MEMORY, PROBABILISTIC_MODEL, ShieldHealthWarning
 from fearfield_skrl.wrappers import FearFieldShield
 
 JUMP_INTO_A_HOLE = ["SFHF", "FFFF", "FFFF", "FFFG"]
@@ -153,3 +153,11 @@ def test_only_a_trials_first_retrain_can_restart_its_window():
     runtime.trial_state.steps[:] = 50
     runtime.retrain(np.array([0]))
     assert runtime.counters["retrains"][0] == 2 and runtime.trial_state.health.started[0] == 5
+
+
+def test_a_warning_does_not_suggest_what_the_shield_runs_with():
+    def in_use(**cfg):
+        return FearFieldShield(gymnasium.make(ENV_ID), "shield", seed=0, **cfg).shield.runtime.advice_in_use
+
+    assert in_use() == {PROBABILISTIC_MODEL, HAZARD_MEMORY}  # the recommended preset
+    assert in_use(preset=None) == frozenset() and in_use(preset=None, model="counts") == {PROBABILISTIC_MODEL}

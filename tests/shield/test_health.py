@@ -22,7 +22,10 @@ from fearfield_skrl.shield.health import (
     FALLBACK,
     FALLBACK_CALIBRATION,
     FALLBACK_SHARE,
+    HAZARD_MEMORY,
     IN_FALLBACK,
+    NOTHING_LEFT,
+    PROBABILISTIC_MODEL,
     RISK_FLOOR,
     HealthState,
     ShieldHealthWarning,
@@ -197,6 +200,17 @@ def test_a_flagged_trial_is_warned_for_once_naming_it_its_signals_and_what_to_tr
         assert warn_new_flags(health, trials, "fear_field") == 0
 
 
+def test_a_warning_suggests_only_the_settings_not_on_already():
+    health = HealthState.zeros(2, 10)
+    health.signals[:] = [CALIBRATION, BAND]
+    health.first_step[:] = 3000
+    with pytest.warns(ShieldHealthWarning) as caught:
+        warn_new_flags(health, np.array([0, 1]), "fear_field", frozenset({PROBABILISTIC_MODEL}))
+    calibration, band = (str(w.message) for w in caught)
+    assert f"try {HAZARD_MEMORY}" in calibration and PROBABILISTIC_MODEL not in calibration
+    assert NOTHING_LEFT in band and "try" not in band  # the band's one suggestion is on already
+
+
 def test_a_step_run_outside_the_mask_without_a_fallback_is_in_neither_test():
     """A wrapper's agent may run an action with T' < 1 where a safe one existed: not allowed, not a fallback."""
     health = HealthState.zeros(1, 10)
@@ -227,7 +241,9 @@ def test_a_first_retrain_before_the_window_filled_restarts_it():
     steps_to(health, count, 300, unsafe_at=range(210, 300, 20))  # 5 more, in the new window
     assert signals_after(health, count) == 0  # 101 steps in: not checked yet (either 5 would trip a check)
     steps_to(health, count, 400)
-    assert health.unsafe_of[0, ALLOWED] == 5 and signals_after(health, count) == CALIBRATION  # a full window
+    assert health.unsafe_of[0, ALLOWED] == health.unsafe_of[0].sum() == 5  # the new window's, and no more given back
+    assert math.isclose(health.risk_of[0].sum(), window * RISK_FLOOR)  # its 200 steps' predicted risks, no fewer
+    assert signals_after(health, count) == CALIBRATION  # a full window
 
 
 def test_a_first_retrain_after_the_window_filled_keeps_what_led_to_it():

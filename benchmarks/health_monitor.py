@@ -13,6 +13,9 @@ largest width of any trial). The cases (``--cases``, all by default):
 - ``stationary``: the paper's lake at stride 1 throughout (50 trials), silent too;
 - ``fidelity2007``: the fidelity study's lake 2007 (``configs/sweeps/fidelity.yaml``'s generator seed 2007, the
   paper's schedule, 50 trials), where the Fear Field is less safe than no shield after the shift;
+- ``hard_envs``: the hard-env suite's native envs (``benchmarks/hard_envs_config.py``: the slip on and off, the
+  ramp and slip, on its development and held-out maps; its 20 trials, seed 0), where the paper's Fear Field is
+  less safe than no shield or than the Shield;
 - ``slippery``: Gymnasium's slippery lake (``configs/slippery_lake.yaml``, 20 trials) with the paper's
   regression model, which cannot represent a slip, with the config's categorical model, and with the
   recommended shield (``preset_settings("recommended")`` over the config's agent).
@@ -22,12 +25,18 @@ from __future__ import annotations
 
 import argparse
 import copy
+import sys
 import time
 import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from hard_envs_config import DEVELOPMENT, HELD_OUT
+from hard_envs_config import TRIALS as HARD_ENV_TRIALS
 
 from fearfield_skrl.experiment.running.config import parse_config, read_yaml
 from fearfield_skrl.experiment.running.run import run_method
@@ -67,6 +76,18 @@ def case_configs(name: str) -> list[tuple[str, dict[str, Any]]]:
             ("slippery lake, categorical", slippery),
             ("slippery lake, recommended", recommended),
         ]
+    if name == "hard_envs":  # the hard-env suite's native envs, where the paper's Fear Field is the failing shield
+        labelled = []
+        for env, (keys, schedule) in {**DEVELOPMENT, **HELD_OUT}.items():
+            if any(key == "env.gymnasium" for key in keys):
+                continue
+            raw = copy.deepcopy(paper)
+            raw["env"].pop("map_name")
+            raw["env"].update({key.removeprefix("env."): value for key, value in keys.items()})
+            raw["env"]["schedule"] = schedule
+            raw["experiment"]["trials"] = HARD_ENV_TRIALS
+            labelled.append((env, raw))
+        return labelled
     raise ValueError(f"unknown case {name!r}")
 
 
@@ -130,7 +151,7 @@ def render(rows: list[dict[str, Any]]) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--cases", nargs="+", default=["paper", "stationary", "fidelity2007", "slippery"])
+    parser.add_argument("--cases", nargs="+", default=["paper", "stationary", "fidelity2007", "slippery", "hard_envs"])
     parser.add_argument("--trials", type=int, default=None, help="trials per case (default: the config's)")
     args = parser.parse_args()
     cases = [(label, raw) for name in args.cases for label, raw in case_configs(name)]

@@ -6,8 +6,9 @@ defaults; a run config: its ``agent`` section). Settings passed by name take pre
 
 - ``"recommended"`` (:data:`DEFAULT_PRESET`): the ``recommended`` variant of ``configs/robust.yaml``, the Fear Field
   with the categorical model over every displacement, hazard memory and the health monitor. It was chosen on
-  development seeds and confirmed on others (the file's header says where); with it a shield was less safe than no
-  shield in none of the envs and cells measured.
+  development seeds and confirmed on others (the file's header says where): safer than no shield in all 69 cells
+  of the robustness benchmark (ROBUSTNESS.md) and in every seed of the hard-env suite (SAFETY.md), worse than the
+  plain Shield in 3 of those 69 cells.
 - ``None``: no preset, ``ShieldCfg``'s own defaults (the paper's regression model, hazard memory off).
 
 A tabular agent takes a preset as keywords: ``SHIELDED_Q_LEARNING_CFG(**preset_settings("recommended"))``.

@@ -261,8 +261,7 @@ def first_retrain(health: HealthState, envs: np.ndarray, steps: np.ndarray) -> N
     health.risk_ring[early] = 0.0  # is read then, but a step's count is given back only once the window is full)
     health.steps_of[early] = 0
     health.unsafe_of[early] = 0
-    health.risk_of[early] = 0.0
-    health.band_run[early] = 0
+    health.risk_of[early] = 0.0  # (no check has run before a window fills: its band run is still 0)
     health.started[early] = steps[steps < window]
 
 

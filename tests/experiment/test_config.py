@@ -82,6 +82,16 @@ def test_a_config_without_a_schedule_runs_the_papers():
     assert parse_config({}).env["schedule"] == load_config("configs/paper.yaml").env["schedule"]
 
 
+def test_a_resolved_gymnasium_config_as_a_run_folder_writes_it_loads_again_as_it_was():
+    config = parse_config({"env": {"gymnasium": "FrozenLake-v1/8x8-slippery", "schedule": [[3, 1]]}})
+    written = yaml.safe_load(yaml.safe_dump({"fingerprint": config.fingerprint(), **config.to_dict()}))
+    assert "desc" in written["env"] and "gymnasium" in written["env"]
+    assert parse_config(written) == config
+    written["env"]["desc"] = written["env"]["desc"][::-1]  # a map that is not the grid's
+    with pytest.raises(ConfigError, match=r"env\.desc is not env\.gymnasium's map"):
+        parse_config(written)
+
+
 def test_a_gymnasium_grid_runs_through_the_wrappers_with_its_cliff_as_holes_for_the_diagnostics():
     config = parse_config({"env": {"gymnasium": "CliffWalking-v1", "schedule": [[2, 1], [2, 2]]}})
     assert config.env["desc"][3] == "S" + "H" * 10 + "G" and config.env["gymnasium"] == "CliffWalking-v1"

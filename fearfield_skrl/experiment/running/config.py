@@ -422,6 +422,8 @@ def _resolve(experiment: dict[str, Any], sections: dict[str, dict[str, Any]], so
 
 def _resolve_env(env: dict[str, Any], source: str) -> dict[str, Any]:
     given = [key for key in ("map_name", "desc", "generate", "gymnasium") if key in env]
+    if "gymnasium" in env:  # a run folder's resolved config carries the grid's map beside it, checked below
+        given = [key for key in given if key != "desc"]
     if len(given) > 1:
         raise ConfigError(
             f"{source}: give only one of env.map_name, env.desc, env.generate, env.gymnasium (got {given})"
@@ -437,6 +439,11 @@ def _resolve_env(env: dict[str, Any], source: str) -> dict[str, Any]:
         grid = make_gymnasium_grid(env["gymnasium"], [[1, 1]], 1)
         unsafe = unsafe_tiles_of(grid) or "H"
         resolved["desc"] = [row.translate({ord(letter): "H" for letter in unsafe}) for row in map_from_env(grid)]
+        if "desc" in env and env["desc"] != resolved["desc"]:
+            raise ConfigError(
+                f"{source}: env.desc is not env.gymnasium's map (a run folder's config.yaml carries both, the same); "
+                "give only one of env.map_name, env.desc, env.generate, env.gymnasium"
+            )
     elif "generate" in env:
         spec = env["generate"]
         if not isinstance(spec, Mapping) or set(spec) - GENERATE_KEYS:

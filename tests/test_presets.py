@@ -63,7 +63,7 @@ def test_an_unknown_preset_names_the_presets():
 
 
 def test_the_slippery_lookahead_bench_runs_the_recommended_shield_over_the_slippery_lakes_agent():
-    bench = load_config(CONFIGS / "bench" / "slippery_lookahead.yaml")
+    bench = load_config(CONFIGS / "slippery_lookahead.yaml")
     slippery = load_config(CONFIGS / "slippery_lake.yaml")
     assert bench.agent == {**slippery.agent, **preset_settings("recommended")} and bench.env == slippery.env
     assert bench.methods == ("fear_field", "horizon_2") and dict(bench.variant("horizon_2").agent) == {"horizon": 2}

@@ -2,7 +2,7 @@
 # Fear Field (configs/robust.yaml's `recommended` keys over configs/slippery_lake.yaml's agent) at horizon 1, as
 # `fear_field`, and at horizon 2 beside it, paired by trial. Horizon 2 was tried on seed 0 (with 4) and is
 # confirmed on seed 1:
-#   fearfield-reproduce --config configs/bench/slippery_lookahead.yaml --seed 1 --out runs/slippery_lookahead
+#   fearfield-reproduce --config configs/slippery_lookahead.yaml --seed 1 --out runs/slippery_lookahead
 #   python benchmarks/run_returns.py runs/slippery_lookahead horizon_2:fear_field
 experiment:
   methods:

@@ -79,7 +79,7 @@ def case_configs(name: str) -> list[tuple[str, dict[str, Any]]]:
     if name == "hard_envs":  # the hard-env suite's native envs, where the paper's Fear Field is the failing shield
         labelled = []
         for env, (keys, schedule) in {**DEVELOPMENT, **HELD_OUT}.items():
-            if any(key == "env.gymnasium" for key in keys):
+            if "env.gymnasium" in keys:
                 continue
             raw = copy.deepcopy(paper)
             raw["env"].pop("map_name")

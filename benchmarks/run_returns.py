@@ -48,8 +48,7 @@ def returns_table(folder: Path, pairs: list[tuple[str, str]]) -> str:
         "| no worse (margin) |",
         "| --- | ---: | ---: | ---: | ---: | ---: | --- | --- |",
     ]
-    for (name, _), cell in cells.items():
-        verdict = verdicts[f"{name}/return"]
+    for ((name, _), cell), verdict in zip(cells.items(), verdicts.values(), strict=True):  # the cells' order
         a, b = cell["A"]["return"], cell["B"]["return"]
         relative = (a.mean() - b.mean()) / float(return_magnitude(b.mean()))
         no_worse = f"{'yes' if verdict.no_worse else 'no'} (p {verdict.p_no_worse_holm:.3g})"

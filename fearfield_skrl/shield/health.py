@@ -254,7 +254,8 @@ def first_retrain(health: HealthState, envs: np.ndarray, steps: np.ndarray) -> N
     to catch; the monitor judges the model that did, over a full window. A trial whose window had filled was
     already judged by its pretrained model: its first retrain answers a change, which the window keeps."""
     window = health.kind_ring.shape[1]
-    early = envs[steps < window]
+    filling = steps < window
+    early = envs[filling]
     if window == 0 or early.size == 0:
         return
     health.unsafe_ring[early] = False  # what a slot gives back when the new window reuses it: nothing (its kind
@@ -262,7 +263,7 @@ def first_retrain(health: HealthState, envs: np.ndarray, steps: np.ndarray) -> N
     health.steps_of[early] = 0
     health.unsafe_of[early] = 0
     health.risk_of[early] = 0.0  # (no check has run before a window fills: its band run is still 0)
-    health.started[early] = steps[steps < window]
+    health.started[early] = steps[filling]
 
 
 def signal_names(bits: int) -> list[str]:

@@ -139,9 +139,13 @@ def test_the_random_sign_flips_agree_with_scipys_permutation_test(values):
     differences = np.asarray(values)
     if not np.any(differences):
         return
+    resamples = 20000
     for alternative in ("two-sided", "less", "greater"):
-        ours = sign_flip_p_value(differences, alternative, resamples=20000, seed=1)
+        ours = sign_flip_p_value(differences, alternative, resamples=resamples, seed=1)
         theirs = stats.permutation_test(
-            (differences,), np.mean, permutation_type="samples", n_resamples=20000, alternative=alternative, rng=2
+            (differences,), np.mean, permutation_type="samples", n_resamples=resamples, alternative=alternative, rng=2
         ).pvalue
-        assert ours == pytest.approx(theirs, abs=0.02)  # two Monte Carlo estimates of one p-value
+        # Two Monte Carlo estimates of one p-value, each share's standard error at most 0.5 / sqrt(resamples); scipy's
+        # two-sided one doubles a one-sided share (and its error), ours counts |T| >= |t| once: 5 standard errors
+        scipy_error = 1.0 if alternative == "two-sided" else 0.5
+        assert ours == pytest.approx(theirs, abs=5 * np.hypot(0.5, scipy_error) / np.sqrt(resamples))

@@ -576,6 +576,10 @@ def band_means(values: np.ndarray, weights: np.ndarray, bands: Sequence[tuple[fl
     the whole (the order of tied values changes nothing)."""
     if all(band == (0.0, 1.0) for band in bands):
         return [(values * weights).sum(axis=-1) / weights.sum()] * len(bands)
+    if values.ndim == 2 and values.shape[0] > BAND_ROWS:  # rows are independent: a block at a time stays in cache
+        blocks = [band_means(values[start : start + BAND_ROWS], weights, bands)
+                  for start in range(0, values.shape[0], BAND_ROWS)]  # fmt: skip
+        return [np.concatenate(parts) for parts in zip(*blocks, strict=True)]
     order = np.argsort(values, axis=-1)
     ordered = np.take_along_axis(values, order, axis=-1)
     mass = np.take_along_axis(np.broadcast_to(weights, values.shape), order, axis=-1)
@@ -586,6 +590,11 @@ def band_means(values: np.ndarray, weights: np.ndarray, bands: Sequence[tuple[fl
         (np.clip(np.minimum(upper, high) - np.maximum(lower, low), 0.0, None) * ordered).sum(axis=-1) / (high - low)
         for low, high in bands
     ]
+
+
+BAND_ROWS = 64
+"""How many rows (resamples) :func:`band_means` sorts and weighs at a time: its temporaries then fit in cache,
+where a whole ``(resamples, trials)`` array's make it wait on memory; each row's result is the same."""
 
 
 STATISTICS = {"mean": (0.0, 1.0), f"CVaR {CVAR_LEVEL:.0%}": (CVAR_LEVEL, 1.0), "IQM": (0.25, 0.75)}

@@ -1,12 +1,13 @@
 """Where a cold compile goes: ``fearfield-compile``'s warm-up into an empty ``NUMBA_CACHE_DIR``, timed per kernel.
 
-    .venv/bin/python benchmarks/cold_compile.py [--config configs/paper.yaml] [--top 25] [--rounds 1]
+    .venv/bin/python benchmarks/cold_compile.py [--config configs/paper.yaml] [--top 25] [--rounds 1] [--passes 10]
 
 Each round runs the warm-up (:func:`fearfield_skrl.cli.compile.warm_up`, what ``make compile`` and a first
 ``fearfield-reproduce`` run) in a fresh child process whose ``NUMBA_CACHE_DIR`` is a new empty folder, and prints
 the round's wall time, how many kernel signatures compiled, the kernels that took the most time of their own
 (a caller's time without its callees' compiles), the kernels compiled for more than one signature, and the
-time by compiler pass (numba's ``numba:run_pass`` events: type inference, lowering to LLVM, and so on).
+time by compiler pass and function (numba's ``numba:run_pass`` events: type inference, lowering to LLVM, and so
+on; summed over the functions of one name, and a caller's type inference holds its callees' compiles).
 """
 
 from __future__ import annotations
@@ -71,7 +72,7 @@ def one_round(config: Path) -> dict:
     return json.loads(out)
 
 
-def report(result: dict, top: int) -> None:
+def report(result: dict, top: int, passes: int) -> None:
     ours = [(name, took, own) for name, took, own in result["kernels"] if name.startswith("fearfield_skrl")]
     own_time: dict[str, float] = defaultdict(float)
     signatures: dict[str, int] = defaultdict(int)
@@ -90,7 +91,7 @@ def report(result: dict, top: int) -> None:
     for name, count in sorted(several.items(), key=lambda item: -item[1]):
         print(f"  {count} sig  {own_time[name]:6.2f} s  {name.removeprefix('fearfield_skrl.')}")
     print("\ntime by compiler pass (all packages):")
-    for name, seconds in sorted(result["passes"].items(), key=lambda item: -item[1])[:10]:
+    for name, seconds in sorted(result["passes"].items(), key=lambda item: -item[1])[:passes]:
         print(f"  {seconds:6.2f} s  {name}")
 
 
@@ -99,11 +100,12 @@ def main() -> None:
     parser.add_argument("--config", type=Path, default=Path("configs/paper.yaml"))
     parser.add_argument("--top", type=int, default=25)
     parser.add_argument("--rounds", type=int, default=1)
+    parser.add_argument("--passes", type=int, default=10, help="how many compiler passes to list")
     args = parser.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f} at {time.strftime('%H:%M:%S')}")
     for round_ in range(args.rounds):
         print(f"\n== round {round_ + 1}")
-        report(one_round(args.config), args.top)
+        report(one_round(args.config), args.top, args.passes)
 
 
 if __name__ == "__main__":

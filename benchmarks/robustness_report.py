@@ -594,7 +594,9 @@ def band_means(values: np.ndarray, weights: np.ndarray, bands: Sequence[tuple[fl
 
 BAND_ROWS = 64
 """How many rows (resamples) :func:`band_means` sorts and weighs at a time: its temporaries then fit in cache,
-where a whole ``(resamples, trials)`` array's make it wait on memory; each row's result is the same."""
+where a whole ``(resamples, trials)`` array's make it wait on memory. A row's result is the one it has in the whole
+array but for the order of tied values of unequal weight (the last bit; on ``docs/robustness`` every one of the 84,042
+aggregates of the scope "all" is bitwise the same, and the tables byte-identical)."""
 
 
 STATISTICS = {"mean": (0.0, 1.0), f"CVaR {CVAR_LEVEL:.0%}": (CVAR_LEVEL, 1.0), "IQM": (0.25, 0.75)}

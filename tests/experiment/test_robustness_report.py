@@ -64,6 +64,22 @@ def test_the_band_mean_is_the_cvar_and_the_iqm_of_equal_weights():
     )
 
 
+
+def test_band_means_of_many_resamples_are_each_rows_own_taken_a_block_at_a_time():
+    rows = 3 * REPORT["BAND_ROWS"] + 5  # more than one block, and a last block that is not full
+    random = np.random.default_rng(4)
+    values = random.exponential(size=(rows, 30))
+    values[:, ::4] = 0.0  # ties
+    weights = np.repeat([1 / 20, 1 / 10], 15)  # cells of unequal size
+    bands = [(0.0, 1.0), (0.9, 1.0), (0.25, 0.75)]
+    blocked = REPORT["band_means"](values, weights, bands)
+    for row in (0, REPORT["BAND_ROWS"], rows - 1):
+        for band, of_all in zip(bands, blocked, strict=True):
+            assert of_all.shape == (rows,)
+            unblocked = REPORT["band_means"](values[row : row + 1], weights, [band])[0][0]  # one row: one block
+            assert of_all[row] == pytest.approx(unblocked, rel=1e-12)  # tied values may sort apart: the last bit
+
+
 def test_a_cell_where_the_shield_had_no_event_is_normalised_by_its_rule_of_three_rate():
     spec = {("a", "slip"): {"Shield": [0.0] * 20, "Fear Field": [0.01] * 20}}
     scores = REPORT["pooled"](cells(spec, steps=1000), "Fear Field", "all")

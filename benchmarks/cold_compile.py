@@ -23,7 +23,7 @@ from collections import defaultdict
 from pathlib import Path
 
 CHILD = r"""
-import json, sys, time
+import io, json, sys, time
 from collections import defaultdict
 from numba.core import event
 
@@ -57,7 +57,7 @@ start = time.perf_counter()
 from fearfield_skrl.cli.compile import warm_up
 from fearfield_skrl.experiment.running.config import load_config
 imported = time.perf_counter() - start
-warm_up(load_config(sys.argv[1]), stream=open("/dev/null", "w"))
+warm_up(load_config(sys.argv[1]), stream=io.StringIO())  # its progress lines are not timed output
 json.dump({"wall": time.perf_counter() - start, "import": imported, "kernels": timer.kernels,
            "passes": timer.passes}, sys.stdout)
 """
